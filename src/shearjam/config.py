@@ -1,0 +1,297 @@
+"""Validated configuration of one sheared run (the model of ``shared/MODEL.md``).
+
+Units: m = sigma0 = eta = 1 unless changed; lengths in sigma0, time in m/eta, rates in eta/m.
+Every value is checked when the object is made, so a bad run fails before any work starts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+from .errors import ConfigError
+
+DEFAULT_DIAMETERS = (0.7, 0.8, 0.9, 1.0)
+DEFAULT_FRACTIONS = (0.25, 0.25, 0.25, 0.25)
+
+#: Largest n accepted without an explicit memory check (the memory estimate still applies).
+MAX_N = 50_000_000
+
+
+def sphere_volume(dim: int, diameter: float) -> float:
+    """Volume of a D-ball of the given diameter: pi^(D/2) / Gamma(D/2 + 1) (d/2)^D."""
+    return math.pi ** (dim / 2) / math.gamma(dim / 2 + 1) * (diameter / 2) ** dim
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _check_real(name: str, value: Any, lo: float | None = None, hi: float | None = None,
+                lo_open: bool = False, hi_open: bool = False) -> float:
+    """Return value as float, or raise ConfigError naming the parameter and its range."""
+    lo_s = "-inf" if lo is None else repr(lo)
+    hi_s = "inf" if hi is None else repr(hi)
+    rng = f"{'(' if lo_open or lo is None else '['}{lo_s}, {hi_s}{')' if hi_open or hi is None else ']'}"
+    if not _is_number(value):
+        raise ConfigError(f"{name} must be a real number in {rng}, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ConfigError(f"{name} must be finite, in {rng}; got {value!r}")
+    if lo is not None and (v < lo or (lo_open and v == lo)):
+        raise ConfigError(f"{name} = {value!r} is outside the allowed range {rng}")
+    if hi is not None and (v > hi or (hi_open and v == hi)):
+        raise ConfigError(f"{name} = {value!r} is outside the allowed range {rng}")
+    return v
+
+
+def _check_int(name: str, value: Any, lo: int | None = None, hi: int | None = None) -> int:
+    rng = f"[{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}]"
+    if isinstance(value, bool) or not isinstance(value, int):
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        else:
+            raise ConfigError(f"{name} must be an integer in {rng}, got {value!r}")
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise ConfigError(f"{name} = {value!r} is outside the allowed range {rng}")
+    return int(value)
+
+
+def _check_bool(name: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"{name} must be true or false, got {value!r}")
+    return value
+
+
+def max_time_step(k: float, mass: float, eta: float, delta: float = 1.0) -> float:
+    """Largest dt accepted [time].
+
+    A tenth of the undamped half-period pi sqrt(m / (2 k max(Delta, 1))) of a pair (reduced
+    mass m/2; the stiffness at unit overlap for Delta != 1), and at most m / (2 eta), below the
+    explicit-integration stability limit m / eta of the pair dashpot.
+    """
+    t_spring = math.pi / math.sqrt(2 * k * max(delta, 1.0) / mass)
+    damping = 0.5 * mass / eta if eta > 0 else math.inf
+    return min(t_spring / 10.0, damping)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """One state point and every engine option; immutable and validated on creation.
+
+    Parameters (dimensions in units of m, sigma0, m/eta):
+        dim: spatial dimension D, 2..4.
+        n: number of particles N.
+        phi: volume fraction in (0, 1).
+        rate: shear rate gammadot [1/time], >= 0.
+        delta: contact exponent Delta > 0 (1 linear, 1.5 Hertz).
+        k: spring constant [force / length^Delta].
+        eta: dashpot coefficient [mass / time].
+        mass: particle mass m.
+        diameters, fractions: size mixture; n * fraction must be whole numbers.
+        dt: time step [time].
+        equil_strain: strain discarded as transient before averaging.
+        strain: strain over which averages are taken (after the transient).
+        sample_every: steps between measurements.
+        seed: seed of the initial configuration.
+        clamp: clamp the normal force at zero (no attraction at the end of a contact).
+        tangential_damping: dashpot on the full relative velocity instead of its normal part.
+        exclude_rattlers: also report the rattler-free coordination number Z_nr.
+        max_records: cap on the number of stored time-series records (measurements are
+            averaged in consecutive groups so that at most this many records are kept).
+        skin: neighbour-list skin [length]; an engine setting that does not change physics.
+    """
+
+    dim: int = 2
+    n: int = 1000
+    phi: float = 0.80
+    rate: float = 1e-4
+    delta: float = 1.0
+    k: float = 1.0
+    eta: float = 1.0
+    mass: float = 1.0
+    diameters: tuple[float, ...] = DEFAULT_DIAMETERS
+    fractions: tuple[float, ...] = DEFAULT_FRACTIONS
+    dt: float = 0.05
+    equil_strain: float | None = None
+    strain: float | None = None
+    sample_every: int = 10
+    seed: int = 0
+    clamp: bool = False
+    tangential_damping: bool = False
+    exclude_rattlers: bool = False
+    max_records: int = 20000
+    skin: float = 0.2
+    _validated: bool = field(default=False, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "dim", _check_int("dim", self.dim, 2, 4))
+        set_(self, "n", _check_int("n", self.n, 4, MAX_N))
+        set_(self, "phi", _check_real("phi", self.phi, 0.0, 1.0, lo_open=True, hi_open=True))
+        set_(self, "rate", _check_real("rate", self.rate, 0.0, 1.0))
+        set_(self, "delta", _check_real("delta", self.delta, 0.0, 5.0, lo_open=True))
+        set_(self, "k", _check_real("k", self.k, 0.0, None, lo_open=True))
+        set_(self, "eta", _check_real("eta", self.eta, 0.0, None))
+        set_(self, "mass", _check_real("mass", self.mass, 0.0, None, lo_open=True))
+        set_(self, "seed", _check_int("seed", self.seed, 0, 2**63 - 1))
+        set_(self, "sample_every", _check_int("sample_every", self.sample_every, 1, 10**6))
+        set_(self, "max_records", _check_int("max_records", self.max_records, 10, 10**8))
+        for name in ("clamp", "tangential_damping", "exclude_rattlers"):
+            set_(self, name, _check_bool(name, getattr(self, name)))
+        set_(self, "skin", _check_real("skin", self.skin, 0.0, 2.0, lo_open=True))
+        self._check_mixture()
+        dt_max = max_time_step(self.k, self.mass, self.eta, self.delta)
+        set_(self, "dt", _check_real("dt", self.dt, 0.0, dt_max, lo_open=True))
+        eq = default_equil_strain(self) if self.equil_strain is None else self.equil_strain
+        meas = default_strain(self) if self.strain is None else self.strain
+        set_(self, "equil_strain", _check_real("equil_strain", eq, 0.0, 1e6))
+        set_(self, "strain", _check_real("strain", meas, 0.0, 1e6, lo_open=True))
+        if self.rate == 0.0:
+            raise ConfigError(
+                "rate = 0 has no steady shear state to measure; the allowed range is (0, 1]"
+            )
+        if self.box_length < 2.0 * (max(self.diameters) + self.skin):
+            raise ConfigError(
+                f"n = {self.n} is too small for phi = {self.phi} in D = {self.dim}: the box side "
+                f"L = {self.box_length:.3g} must be at least 2 (d_max + skin) = "
+                f"{2 * (max(self.diameters) + self.skin):.3g}; use a larger n"
+            )
+        if self.total_steps > 10**13:
+            raise ConfigError(
+                f"strain {self.equil_strain + self.strain} at rate {self.rate} with dt {self.dt} "
+                f"needs {self.total_steps:.3g} steps; the allowed maximum is 1e13"
+            )
+        need = estimate_memory_bytes(self)
+        avail = available_memory_bytes()
+        if avail is not None and need > 0.8 * avail:
+            raise ConfigError(
+                f"n = {self.n} in D = {self.dim} needs about {need / 2**30:.1f} GiB, more than "
+                f"80% of the {avail / 2**30:.1f} GiB available; use a smaller n"
+            )
+        set_(self, "_validated", True)
+
+    def _check_mixture(self) -> None:
+        set_ = object.__setattr__
+        for name in ("diameters", "fractions"):
+            value = getattr(self, name)
+            if isinstance(value, str | bytes) or not hasattr(value, "__iter__"):
+                raise ConfigError(f"{name} must be a list of positive numbers, got {value!r}")
+            value = tuple(value)
+            if not value:
+                raise ConfigError(f"{name} must not be empty")
+            set_(self, name, tuple(
+                _check_real(f"{name}[{i}]", v, 0.0, None, lo_open=True) for i, v in enumerate(value)
+            ))
+        if len(self.diameters) != len(self.fractions):
+            raise ConfigError(
+                f"diameters ({len(self.diameters)} values) and fractions "
+                f"({len(self.fractions)} values) must have the same length"
+            )
+        if abs(sum(self.fractions) - 1.0) > 1e-9:
+            raise ConfigError(f"fractions must sum to 1, they sum to {sum(self.fractions)!r}")
+        counts = [self.n * f for f in self.fractions]
+        if any(abs(c - round(c)) > 1e-6 for c in counts):
+            if self.diameters == DEFAULT_DIAMETERS and self.fractions == DEFAULT_FRACTIONS:
+                raise ConfigError(
+                    f"n = {self.n} must be a multiple of 4 with the default mixture "
+                    "(N/4 particles of each diameter 0.7, 0.8, 0.9, 1.0)"
+                )
+            raise ConfigError(
+                f"n = {self.n} times fractions {self.fractions} must give whole particle numbers"
+            )
+
+    # -- derived quantities -------------------------------------------------------------
+    @property
+    def counts(self) -> tuple[int, ...]:
+        """Number of particles of each diameter."""
+        return tuple(int(round(self.n * f)) for f in self.fractions)
+
+    @property
+    def solid_volume(self) -> float:
+        """sum_i v_D(d_i) [length^D]."""
+        return sum(c * sphere_volume(self.dim, d) for c, d in zip(self.counts, self.diameters,
+                                                                  strict=True))
+
+    @property
+    def box_length(self) -> float:
+        """Side L of the cubic box giving the volume fraction phi [length]."""
+        return (self.solid_volume / self.phi) ** (1.0 / self.dim)
+
+    @property
+    def volume(self) -> float:
+        return self.box_length**self.dim
+
+    @property
+    def number_density(self) -> float:
+        """n = N / L^D."""
+        return self.n / self.volume
+
+    @property
+    def equil_steps(self) -> int:
+        return int(math.ceil(self.equil_strain / (self.rate * self.dt)))
+
+    @property
+    def measure_steps(self) -> int:
+        return max(int(math.ceil(self.strain / (self.rate * self.dt))), self.sample_every)
+
+    @property
+    def total_steps(self) -> int:
+        return self.equil_steps + self.measure_steps
+
+    # -- (de)serialisation -------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.init}
+        d["diameters"] = list(self.diameters)
+        d["fractions"] = list(self.fractions)
+        return d
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> RunConfig:
+        """Build from a mapping; unknown keys are an error that lists the known ones."""
+        if not isinstance(data, dict):
+            raise ConfigError(f"a run configuration must be a table/mapping, got {data!r}")
+        known = {f.name for f in dataclasses.fields(cls) if f.init}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ConfigError(
+                f"unknown run parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
+            )
+        return cls(**data)
+
+    def replace(self, **changes: Any) -> RunConfig:
+        return RunConfig.from_dict({**self.to_dict(), **changes})
+
+
+def default_equil_strain(cfg: RunConfig) -> float:
+    """Transient strain discarded before averaging.
+
+    A strain of 1 rearranges the contact network; in addition at least 200 time units
+    (many dashpot times m/eta) must pass so that fast shears also reach their steady T.
+    """
+    return max(1.0, 200.0 * cfg.rate)
+
+
+def default_strain(cfg: RunConfig) -> float:
+    """Measured strain: 2 (several independent rearrangements), and at least 500 time units."""
+    return max(2.0, 500.0 * cfg.rate)
+
+
+def estimate_memory_bytes(cfg: RunConfig, max_neighbors: int | None = None) -> int:
+    """Rough peak memory of a run [bytes]: particle arrays, neighbour list and time series."""
+    d = cfg.dim
+    nb = max_neighbors if max_neighbors is not None else 8 * 3**d
+    per_particle = 8 * d * 8 + 8 * 4 + 4 * nb
+    records = min(cfg.max_records, cfg.total_steps // cfg.sample_every + 1)
+    return cfg.n * per_particle + records * 8 * (12 + d * d)
+
+
+def available_memory_bytes() -> int | None:
+    """Physical memory available now, or None where it cannot be read."""
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
