@@ -86,7 +86,8 @@ class RunConfig:
         dim: spatial dimension D, 2..4.
         n: number of particles N.
         phi: volume fraction in (0, 1).
-        rate: shear rate gammadot [1/time], >= 0.
+        rate: shear rate gammadot [1/time], in [0, 1]; 0 (no shear) only for the low-level
+            engine API (``simulate`` needs a steady shear).
         delta: contact exponent Delta > 0 (1 linear, 1.5 Hertz).
         k: spring constant [force / length^Delta].
         eta: dashpot coefficient [mass / time].
@@ -130,7 +131,7 @@ class RunConfig:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         set_(self, "dim", _check_int("dim", self.dim, 2, 4))
-        set_(self, "n", _check_int("n", self.n, 4, MAX_N))
+        set_(self, "n", _check_int("n", self.n, 2, MAX_N))
         set_(self, "phi", _check_real("phi", self.phi, 0.0, 1.0, lo_open=True, hi_open=True))
         set_(self, "rate", _check_real("rate", self.rate, 0.0, 1.0))
         set_(self, "delta", _check_real("delta", self.delta, 0.0, 5.0, lo_open=True))
@@ -150,17 +151,13 @@ class RunConfig:
         meas = default_strain(self) if self.strain is None else self.strain
         set_(self, "equil_strain", _check_real("equil_strain", eq, 0.0, 1e6))
         set_(self, "strain", _check_real("strain", meas, 0.0, 1e6, lo_open=True))
-        if self.rate == 0.0:
-            raise ConfigError(
-                "rate = 0 has no steady shear state to measure; the allowed range is (0, 1]"
-            )
         if self.box_length < 2.0 * (max(self.diameters) + self.skin):
             raise ConfigError(
                 f"n = {self.n} is too small for phi = {self.phi} in D = {self.dim}: the box side "
                 f"L = {self.box_length:.3g} must be at least 2 (d_max + skin) = "
                 f"{2 * (max(self.diameters) + self.skin):.3g}; use a larger n"
             )
-        if self.total_steps > 10**13:
+        if self.rate > 0.0 and self.total_steps > 10**13:
             raise ConfigError(
                 f"strain {self.equil_strain + self.strain} at rate {self.rate} with dt {self.dt} "
                 f"needs {self.total_steps:.3g} steps; the allowed maximum is 1e13"
@@ -230,12 +227,22 @@ class RunConfig:
         """n = N / L^D."""
         return self.n / self.volume
 
+    def require_shear(self) -> None:
+        """A steady sheared state, and step counts from strains, need rate > 0."""
+        if self.rate <= 0.0:
+            raise ConfigError(
+                "rate = 0 has no steady shear state to measure; a sheared run needs rate in "
+                "(0, 1]"
+            )
+
     @property
     def equil_steps(self) -> int:
+        self.require_shear()
         return int(math.ceil(self.equil_strain / (self.rate * self.dt)))
 
     @property
     def measure_steps(self) -> int:
+        self.require_shear()
         return max(int(math.ceil(self.strain / (self.rate * self.dt))), self.sample_every)
 
     @property
@@ -285,7 +292,8 @@ def estimate_memory_bytes(cfg: RunConfig, max_neighbors: int | None = None) -> i
     d = cfg.dim
     nb = max_neighbors if max_neighbors is not None else 8 * 3**d
     per_particle = 8 * d * 8 + 8 * 4 + 4 * nb
-    records = min(cfg.max_records, cfg.total_steps // cfg.sample_every + 1)
+    records = cfg.max_records if cfg.rate == 0 else min(
+        cfg.max_records, cfg.total_steps // cfg.sample_every + 1)
     return cfg.n * per_particle + records * 8 * (12 + d * d)
 
 

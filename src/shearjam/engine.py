@@ -1,0 +1,305 @@
+"""Run driver: configuration -> relaxed packing -> sheared steady state -> time series.
+
+``simulate(config)`` is the one entry point. The compiled kernels advance the state in chunks
+of steps; between chunks the driver updates the progress display, writes checkpoints and
+reacts to SIGINT/SIGTERM. All state lives in the arrays of ``EngineState``, so a run resumed
+from a checkpoint continues bit for bit (same thread count).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import integrator as itg
+from ._version import __version__
+from .config import RunConfig
+from .errors import BlowUpError, Interrupted
+from .forces import N_PAIR_MEASURES, pair_forces
+from .initial import Packing, random_packing
+from .integrator import advance, offset_at
+from .neighbors import build_neighbors, neighbor_capacity
+from .progress import ProgressBar
+from .result import RunResult, summarize
+
+#: seconds of wall time between checkpoints when a checkpoint directory is given
+DEFAULT_CHECKPOINT_INTERVAL = 300.0
+
+_ARRAYS = ("x", "u", "f", "upred", "disp", "diam", "nbr", "count", "istate", "acc",
+           "records", "record_steps")
+
+
+@dataclass
+class Schedule:
+    """Step counts of a run: both phases are whole numbers of records."""
+
+    sample_every: int
+    per_record: int
+    equil_steps: int
+    measure_steps: int
+
+    @classmethod
+    def for_config(cls, cfg: RunConfig) -> Schedule:
+        se = cfg.sample_every
+        n_meas = math.ceil(cfg.measure_steps / se)
+        per_record = max(1, math.ceil(n_meas / cfg.max_records))
+        block = se * per_record
+        return cls(se, per_record, math.ceil(cfg.equil_steps / block) * block,
+                   math.ceil(cfg.measure_steps / block) * block)
+
+    @property
+    def total_steps(self) -> int:
+        return self.equil_steps + self.measure_steps
+
+    @property
+    def n_records(self) -> int:
+        return self.total_steps // (self.sample_every * self.per_record)
+
+
+@dataclass
+class EngineState:
+    """Everything that defines a run in progress (arrays named in ``_ARRAYS``)."""
+
+    config: RunConfig
+    schedule: Schedule
+    box: float
+    x: np.ndarray  # positions [N, D], in [0, L)
+    u: np.ndarray  # peculiar velocities [N, D]
+    f: np.ndarray  # forces of the last step [N, D]
+    upred: np.ndarray  # predicted velocities used by the dashpot [N, D]
+    disp: np.ndarray  # peculiar displacement since the last list build [N, D]
+    diam: np.ndarray  # diameters [N]
+    nbr: np.ndarray  # half neighbour list [N, capacity] int32
+    count: np.ndarray  # neighbours per particle [N] int32
+    istate: np.ndarray  # integer state, integrator.I_*
+    acc: np.ndarray  # open record accumulator [n_observables]
+    records: np.ndarray  # [n_records, n_observables]
+    record_steps: np.ndarray  # step at the end of each record [n_records]
+    fire_iterations: int = 0
+    wall_s: float = 0.0  # stepping wall time so far, all sessions of the run
+    scratch: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def step(self) -> int:
+        return int(self.istate[itg.I_STEP])
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {name: getattr(self, name) for name in _ARRAYS}
+
+
+def initial_state(cfg: RunConfig, packing: Packing | None = None,
+                  velocities: np.ndarray | None = None,
+                  schedule: Schedule | None = None) -> EngineState:
+    """Relaxed random packing with u = 0, its forces and neighbour list, empty records.
+
+    ``packing``, ``velocities`` (peculiar, [N, D]) and ``schedule`` replace the defaults, e.g.
+    for a hand-made two-body collision.
+    """
+    packing = random_packing(cfg) if packing is None else packing
+    sched = Schedule.for_config(cfg) if schedule is None else schedule
+    n, d = cfg.n, cfg.dim
+    nobs = itg.n_observables(d)
+    capacity = neighbor_capacity(d, cfg.number_density, float(packing.diameters.max()), cfg.skin)
+    state = EngineState(
+        config=cfg, schedule=sched, box=packing.box, x=packing.positions,
+        u=np.zeros((n, d)) if velocities is None else np.array(velocities, float),
+        f=np.zeros((n, d)), upred=np.zeros((n, d)), disp=np.zeros((n, d)),
+        diam=packing.diameters, nbr=np.empty((n, capacity), np.int32),
+        count=np.zeros(n, np.int32), istate=np.zeros(itg.N_ISTATE, np.int64),
+        acc=np.zeros(nobs), records=np.full((sched.n_records, nobs), np.nan),
+        record_steps=np.zeros(sched.n_records, np.int64), fire_iterations=packing.fire_iterations,
+    )
+    _rebuild(state)
+    _ensure_scratch(state)
+    s = state.scratch
+    pair_forces(state.x, state.u, state.diam, state.nbr, state.count, state.box, 0.0,
+                cfg.rate, cfg.k, cfg.eta, cfg.delta, cfg.clamp, cfg.tangential_damping,
+                state.f, False, s["virial"], s["pair_measures"], s["contacts"], cfg.dim)
+    return state
+
+
+def _ensure_scratch(state: EngineState) -> None:
+    d, n = state.config.dim, state.config.n
+    state.scratch = {"virial": np.zeros((d, d)), "pair_measures": np.zeros(N_PAIR_MEASURES),
+                     "contacts": np.zeros(n, np.int64)}
+
+
+def _rebuild(state: EngineState) -> None:
+    """Build the list at the current step, growing its capacity as needed."""
+    cfg = state.config
+    offset = offset_at(state.step, cfg.dt, cfg.rate, state.box)
+    while True:
+        top = build_neighbors(state.x, state.diam, state.box, offset, cfg.skin, state.nbr,
+                              state.count, cfg.dim)
+        if top <= state.nbr.shape[1]:
+            state.istate[itg.I_MAXCOUNT] = top
+            state.istate[itg.I_BUILD] = state.step
+            state.disp[:] = 0.0
+            return
+        state.nbr = np.empty((cfg.n, int(top * 1.5) + 1), np.int32)
+
+
+def _temperature_bound(cfg: RunConfig) -> float:
+    """T above which the run is declared blown up: kinetic energy per particle far above the
+    elastic energy k d^(Delta+1) of a complete overlap and the shear energy (rate L)^2."""
+    return 100.0 * (cfg.k * max(cfg.diameters) ** (cfg.delta + 1) / cfg.mass
+                    + (cfg.rate * cfg.box_length) ** 2)
+
+
+_BLOWUP_CAUSES = {
+    itg.STATUS_NONFINITE: "a non-finite temperature or dissipation (NaN/inf)",
+    itg.STATUS_OVERLAP: f"an overlap above {itg.MAX_OVERLAP_RATIO} of the contact distance",
+    itg.STATUS_HOT: "a runaway granular temperature",
+}
+
+
+def _step_chunk(state: EngineState, nsteps: int) -> None:
+    cfg, s = state.config, state.scratch
+    mid_step = False
+    target = state.step + nsteps
+    while state.step < target:
+        status = advance(
+            state.x, state.u, state.f, state.upred, state.disp, state.diam, state.nbr,
+            state.count, state.box, cfg.dt, cfg.rate, cfg.k, cfg.eta, cfg.delta, cfg.clamp,
+            cfg.tangential_damping, cfg.mass, cfg.skin, target - state.step,
+            state.schedule.sample_every, state.schedule.per_record, cfg.exclude_rattlers,
+            _temperature_bound(cfg), state.istate, state.acc, state.records,
+            state.record_steps, s["virial"], s["pair_measures"], s["contacts"], mid_step,
+            cfg.dim)
+        if status == itg.STATUS_OK:
+            return
+        if status == itg.STATUS_OVERFLOW:
+            top = int(state.istate[itg.I_MAXCOUNT])
+            state.nbr = np.empty((cfg.n, int(top * 1.5) + 1), np.int32)
+            offset = offset_at(state.step + 1, cfg.dt, cfg.rate, state.box)
+            build_neighbors(state.x, state.diam, state.box, offset, cfg.skin, state.nbr,
+                            state.count, cfg.dim)
+            mid_step = True
+            continue
+        step = state.step
+        raise BlowUpError(
+            f"the run blew up at step {step} (strain {cfg.rate * cfg.dt * step:.4g}): "
+            f"{_BLOWUP_CAUSES[status]}. Likely cause: the time step dt = {cfg.dt} is too large "
+            f"for the contact stiffness k = {cfg.k} (contact time ~ pi sqrt(m/2k)); lower dt or k"
+        )
+
+
+class _SignalTrap:
+    """Turns SIGINT/SIGTERM into a flag checked between chunks (main thread only)."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and threading.current_thread() is threading.main_thread()
+        self.caught: int | None = None
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> _SignalTrap:
+        if self.enabled:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: object) -> None:
+        self.caught = signum
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None] = False,
+              checkpoint_dir: Path | None = None,
+              checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
+              stop_after_steps: int | None = None) -> None:
+    """Advance ``state`` to the end of its schedule (or by ``stop_after_steps``)."""
+    from . import checkpoint as ckpt
+
+    total = state.schedule.total_steps
+    goal = total if stop_after_steps is None else min(total, state.step + stop_after_steps)
+    n = state.config.n
+    chunk = max(1, min(2000, goal - state.step))
+    last_ckpt = time.perf_counter()
+    callback = progress if callable(progress) else None
+    with ProgressBar(f"D={state.config.dim} phi={state.config.phi:g} "
+                     f"rate={state.config.rate:g}",
+                     enabled=None if progress is True else False) as bar, \
+            _SignalTrap(checkpoint_dir is not None) as trap:
+        while state.step < goal:
+            nsteps = min(chunk, goal - state.step)
+            t0 = time.perf_counter()
+            _step_chunk(state, nsteps)
+            dt_wall = time.perf_counter() - t0
+            state.wall_s += dt_wall
+            # aim at ~0.5 s per chunk: responsive progress, signals and checkpoints
+            chunk = int(min(max(1, nsteps * 0.5 / max(dt_wall, 1e-6)), 10 * nsteps + 1))
+            ns = 1e9 * dt_wall / (nsteps * n)
+            bar.update(state.step, total, f"{ns:.1f} ns/particle-step")
+            if callback is not None:
+                callback(state.step, total)
+            now = time.perf_counter()
+            if trap.caught is not None:
+                path = ckpt.write(state, checkpoint_dir) if checkpoint_dir else None
+                raise Interrupted(f"stopped by signal {trap.caught} at step {state.step}; "
+                                  f"checkpoint written to {path}", checkpoint=str(path))
+            if checkpoint_dir is not None and now - last_ckpt >= checkpoint_interval:
+                ckpt.write(state, checkpoint_dir)
+                last_ckpt = now
+
+
+def simulate(config: RunConfig, *, threads: int = 1,
+             progress: bool | Callable[[int, int], None] = False,
+             checkpoint_dir: str | Path | None = None,
+             checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
+             resume: bool = True) -> RunResult:
+    """Run one state point to the end and return its time series and steady-state averages.
+
+    threads: numba threads for the kernels that use them.
+    progress: True for a bar on a terminal, or a callback(done_steps, total_steps).
+    checkpoint_dir: where checkpoints go; with ``resume`` an existing checkpoint there for the
+        same configuration is continued, and SIGINT/SIGTERM write one and raise Interrupted.
+    """
+    from . import checkpoint as ckpt
+
+    if not isinstance(config, RunConfig):
+        raise TypeError(f"config must be a RunConfig, got {type(config).__name__}")
+    config.require_shear()
+    _set_threads(threads)
+    t_start = time.perf_counter()
+    ckpt_dir = Path(checkpoint_dir) if checkpoint_dir is not None else None
+    state = ckpt.load(ckpt_dir, config) if (ckpt_dir is not None and resume) else None
+    if state is None:
+        state = initial_state(config)
+    run_state(state, progress=progress, checkpoint_dir=ckpt_dir,
+              checkpoint_interval=checkpoint_interval)
+    result = summarize(state, wall_total=time.perf_counter() - t_start, threads=threads)
+    if ckpt_dir is not None:
+        ckpt.write(state, ckpt_dir)
+    return result
+
+
+def _set_threads(threads: int) -> None:
+    import numba
+
+    from .errors import ConfigError
+
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise ConfigError(f"threads must be an integer >= 1, got {threads!r}")
+    limit = numba.config.NUMBA_NUM_THREADS
+    if threads > limit:
+        raise ConfigError(f"threads = {threads} is above the {limit} threads numba can use here")
+    numba.set_num_threads(threads)
+
+
+def version_info() -> dict[str, Any]:
+    import numba
+
+    return {"version": __version__, "numba": numba.__version__, "numpy": np.__version__,
+            "pid": os.getpid()}

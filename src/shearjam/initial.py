@@ -1,0 +1,143 @@
+"""Initial state: random positions at the requested phi, then FIRE relaxation of the overlaps.
+
+FIRE (Bitzek et al., PRL 97, 170201 (2006)) minimises the elastic energy
+sum k delta^(Delta+1) / (Delta+1) without shear or dashpot; below jamming it removes every
+overlap, above it reaches a mechanically balanced packing. Reproducible from the seed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numba import njit
+
+from .config import RunConfig
+from .forces import N_PAIR_MEASURES, _pair_forces
+from .geometry import wrap_positions
+from .neighbors import _build_neighbors, neighbor_capacity
+
+
+@dataclass
+class Packing:
+    """Relaxed configuration: positions x[N, D] in [0, L)^D, diameters[N], box side L."""
+
+    positions: np.ndarray
+    diameters: np.ndarray
+    box: float
+    fire_iterations: int
+    max_force: float
+
+
+def particle_diameters(cfg: RunConfig) -> np.ndarray:
+    """Diameters [N] in mixture order: counts[0] of diameters[0], then the next species..."""
+    return np.repeat(np.asarray(cfg.diameters, float), cfg.counts)
+
+
+@njit(cache=True, error_model="numpy")
+def fire_minimize(x, diam, box, skin, nbr, count, k, expo, mass, max_iter, ftol, max_step,
+                  dim):
+    """Entry point from Python: dispatches to the FIRE loop compiled for D = dim."""
+    if dim == 2:
+        return _fire(x, diam, box, skin, nbr, count, k, expo, mass, max_iter, ftol, max_step, 2)
+    if dim == 3:
+        return _fire(x, diam, box, skin, nbr, count, k, expo, mass, max_iter, ftol, max_step, 3)
+    return _fire(x, diam, box, skin, nbr, count, k, expo, mass, max_iter, ftol, max_step, 4)
+
+
+@njit(cache=True, error_model="numpy")
+def _fire(x, diam, box, skin, nbr, count, k, expo, mass, max_iter, ftol, max_step, dim):
+    """Returns (iterations, max |F|, status): status 0 converged/finished, 1 list overflow."""
+    numba.literally(dim)
+    n = x.shape[0]
+    d = dim
+    v = np.zeros((n, d))
+    f = np.zeros((n, d))
+    zero_u = np.zeros((n, d))
+    disp = np.zeros((n, d))
+    virial = np.zeros((d, d))
+    meas = np.zeros(N_PAIR_MEASURES)
+    contacts = np.zeros(n, np.int64)
+    if _build_neighbors(x, diam, box, 0.0, skin, nbr, count, d) > nbr.shape[1]:
+        return 0, np.inf, 1
+    _pair_forces(x, zero_u, diam, nbr, count, box, 0.0, 0.0, k, 0.0, expo, False, False,
+                f, False, virial, meas, contacts, d)
+    dt, dt_max, alpha, alpha0 = 0.05, 0.5, 0.1, 0.1
+    n_positive = 0
+    fmax = np.inf
+    for it in range(max_iter):
+        fmax2 = 0.0
+        for i in range(n):
+            s = 0.0
+            for a in range(d):
+                s += f[i, a] * f[i, a]
+            if s > fmax2:
+                fmax2 = s
+        fmax = np.sqrt(fmax2)
+        if fmax < ftol:
+            return it, fmax, 0
+        power = 0.0
+        vnorm2 = 0.0
+        fnorm2 = 0.0
+        for i in range(n):
+            for a in range(d):
+                power += f[i, a] * v[i, a]
+                vnorm2 += v[i, a] * v[i, a]
+                fnorm2 += f[i, a] * f[i, a]
+        if power > 0.0:
+            n_positive += 1
+            if n_positive > 5:
+                dt = min(dt * 1.1, dt_max)
+                alpha *= 0.99
+        else:
+            n_positive = 0
+            dt *= 0.5
+            alpha = alpha0
+            v[:, :] = 0.0
+        for i in range(n):
+            for a in range(d):
+                v[i, a] += dt * f[i, a] / mass
+        vnorm = np.sqrt(vnorm2)
+        fnorm = np.sqrt(fnorm2)
+        max_d2 = 0.0
+        for i in range(n):
+            step2 = 0.0
+            for a in range(d):
+                if fnorm > 0.0:
+                    v[i, a] = (1.0 - alpha) * v[i, a] + alpha * vnorm * f[i, a] / fnorm
+                step2 += (dt * v[i, a]) ** 2
+            scale = 1.0 if step2 <= max_step * max_step else max_step / np.sqrt(step2)
+            d2 = 0.0
+            for a in range(d):
+                dx = scale * dt * v[i, a]
+                x[i, a] += dx
+                disp[i, a] += dx
+                d2 += disp[i, a] * disp[i, a]
+            if d2 > max_d2:
+                max_d2 = d2
+        wrap_positions(x, box, 0.0, d)
+        if 2.0 * np.sqrt(max_d2) >= skin:
+            disp[:, :] = 0.0
+            if _build_neighbors(x, diam, box, 0.0, skin, nbr, count, d) > nbr.shape[1]:
+                return it, fmax, 1
+        _pair_forces(x, zero_u, diam, nbr, count, box, 0.0, 0.0, k, 0.0, expo, False, False,
+                    f, False, virial, meas, contacts, d)
+    return max_iter, fmax, 0
+
+
+def random_packing(cfg: RunConfig, max_iter: int = 20000, ftol: float = 1e-7) -> Packing:
+    """Uniformly random positions relaxed by FIRE (force tolerance ftol in units of k sigma0)."""
+    rng = np.random.default_rng(np.random.SeedSequence(cfg.seed))
+    diam = particle_diameters(cfg)
+    box = cfg.box_length
+    x = rng.uniform(0.0, box, size=(cfg.n, cfg.dim))
+    capacity = neighbor_capacity(cfg.dim, cfg.number_density, float(diam.max()), cfg.skin)
+    while True:
+        nbr = np.empty((cfg.n, capacity), np.int32)
+        count = np.empty(cfg.n, np.int32)
+        iters, fmax, status = fire_minimize(x, diam, box, cfg.skin, nbr, count, cfg.k, cfg.delta,
+                                    cfg.mass, max_iter, ftol * cfg.k, 0.1 * float(diam.min()), cfg.dim)
+        if status == 0:
+            return Packing(x, diam, box, int(iters), float(fmax))
+        capacity *= 2  # overflow: continue relaxing from where FIRE stopped

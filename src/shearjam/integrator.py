@@ -1,0 +1,224 @@
+"""SLLOD integration with peculiar velocities and Lees-Edwards boundaries (MODEL.md).
+
+    dr/dt = u + gammadot (y - L/2) e_x,      m du/dt = F - m gammadot u_y e_x
+
+One step (velocity Verlet, each sub-step solved exactly for fixed forces):
+  1. half kick  u <- u + h F/m  with  u_x -= gammadot (u_y h + F_y h^2 / 2m),  h = dt/2;
+  2. drift      y += dt u_y,  x += dt (u_x + gammadot (y - L/2)) + gammadot dt^2 u_y / 2;
+  3. wrap through the Lees-Edwards boundaries, rebuild the neighbour list when needed;
+  4. forces, with the dashpot evaluated at the predicted velocity u(t+dt) ~ u + h F(t)/m
+     (second order in dt, unlike the half-step velocity);
+  5. half kick with the new forces.
+
+The dissipation rate and the shear stress enter the energy budget, so they are integrated at
+every step (records hold their exact time averages, and <gammadot S V> = <Dis> holds up to the
+integration error and the drift of the energy over the record). The other observables are
+measured every ``sample_every`` steps; ``per_record`` measurements are averaged into one row
+of ``records`` (layout OBS_* below).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import njit
+
+from .forces import M_CONTACTS, M_DISSIPATION, M_EPOT, M_MAX_OVERLAP, M_VIRIAL_XY, _pair_forces
+from .forces import rattler_free_contacts as _rattler_free
+from .geometry import wrap_positions
+from .neighbors import _build_neighbors, needs_rebuild
+
+# measurement vector: scalars, then the pressure tensor P[a, b] at OBS_P + a * D + b
+OBS_T = 0  # granular temperature, sum m u^2 / (D N)
+OBS_DIS = 1  # dissipation rate sum eta (g.n)^2 [energy / time], time average of every step
+OBS_Z = 2  # coordination number 2 N_contacts / N
+OBS_EPOT = 3  # elastic energy per particle
+OBS_ZNR = 4  # rattler-free coordination number (NaN unless requested)
+OBS_MAX_OVERLAP = 5  # largest overlap / contact distance
+OBS_S = 6  # shear stress -P_xy, time average of every step
+OBS_P = 7
+
+# integer state: istate[...]
+I_STEP = 0  # steps done since the start of shear
+I_BUILD = 1  # step at which the neighbour list was built
+I_RECORD = 2  # number of finished records
+I_ACC = 3  # measurements in the open record
+I_MAXCOUNT = 4  # largest neighbour count at the last build
+N_ISTATE = 5
+
+STATUS_OK = 0
+STATUS_OVERFLOW = 1  # neighbour capacity too small: grow nbr and resume mid-step
+STATUS_NONFINITE = 2
+STATUS_OVERLAP = 3
+STATUS_HOT = 4
+
+#: blow-up bounds checked at every measurement
+MAX_OVERLAP_RATIO = 0.5
+
+
+def n_observables(dim: int) -> int:
+    return OBS_P + dim * dim
+
+
+@njit(cache=True, error_model="numpy")
+def _kick(u, f, h, rate, inv_m, d):
+    """Kick u in place for a time h with fixed forces f (exact, shear term included).
+
+    Returns sum_i u_x u_y after the kick (per unit mass), the kinetic part of P_xy V / m.
+    """
+    n = u.shape[0]
+    kxy = 0.0
+    for i in range(n):
+        fy = f[i, 1] * inv_m
+        uy = u[i, 1]
+        ux = u[i, 0] + h * f[i, 0] * inv_m - rate * (uy * h + 0.5 * fy * h * h)
+        uy += h * fy
+        u[i, 0] = ux
+        u[i, 1] = uy
+        kxy += ux * uy
+        for a in range(2, d):
+            u[i, a] += h * f[i, a] * inv_m
+    return kxy
+
+
+@njit(cache=True, error_model="numpy")
+def _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, offset, disp, d):
+    """Steps 1-3 fused in one pass: half kick, exact drift, Lees-Edwards wrap, and the
+    predicted velocity upred = u + h F/m for the dashpot. Returns max |peculiar
+    displacement|^2 since the last list build."""
+    n = x.shape[0]
+    half_box = 0.5 * box
+    max_d2 = 0.0
+    for i in range(n):
+        fy = f[i, 1] * inv_m
+        ux = u[i, 0] + h * f[i, 0] * inv_m - rate * (u[i, 1] * h + 0.5 * fy * h * h)
+        uy = u[i, 1] + h * fy
+        u[i, 0] = ux
+        u[i, 1] = uy
+        upred[i, 0] = ux + h * f[i, 0] * inv_m - rate * (uy * h + 0.5 * fy * h * h)
+        upred[i, 1] = uy + h * fy
+        for a in range(2, d):
+            u[i, a] += h * f[i, a] * inv_m
+            upred[i, a] = u[i, a] + h * f[i, a] * inv_m
+        x[i, 0] += dt * (ux + rate * (x[i, 1] - half_box)) + 0.5 * rate * dt * dt * uy
+        d2 = 0.0
+        for a in range(d):
+            if a > 0:
+                x[i, a] += dt * u[i, a]
+            disp[i, a] += dt * u[i, a]
+            d2 += disp[i, a] * disp[i, a]
+        if d2 > max_d2:
+            max_d2 = d2
+    wrap_positions(x, box, offset, d)
+    return max_d2
+
+
+@njit(cache=True, error_model="numpy")
+def offset_at(step, dt, rate, box):
+    """Lees-Edwards offset after ``step`` steps; the strain is rebuilt from the integer step."""
+    s = rate * dt * step * box
+    return s - box * np.floor(s / box)
+
+
+@njit(cache=True, error_model="numpy")
+def advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo, clamp,
+            tangential, mass, skin, nsteps, sample_every, per_record, exclude_rattlers,
+            t_max, istate, acc, records, record_steps, virial, pair_measures, contacts,
+            mid_step, dim):
+    """Entry point from Python: dispatches to the loop compiled for D = dim (see _advance)."""
+    if dim == 2:
+        return _advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo,
+                        clamp, tangential, mass, skin, nsteps, sample_every, per_record,
+                        exclude_rattlers, t_max, istate, acc, records, record_steps, virial,
+                        pair_measures, contacts, mid_step, 2)
+    if dim == 3:
+        return _advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo,
+                        clamp, tangential, mass, skin, nsteps, sample_every, per_record,
+                        exclude_rattlers, t_max, istate, acc, records, record_steps, virial,
+                        pair_measures, contacts, mid_step, 3)
+    return _advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo,
+                    clamp, tangential, mass, skin, nsteps, sample_every, per_record,
+                    exclude_rattlers, t_max, istate, acc, records, record_steps, virial,
+                    pair_measures, contacts, mid_step, 4)
+
+
+@njit(cache=True, error_model="numpy")
+def _advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo, clamp,
+             tangential, mass, skin, nsteps, sample_every, per_record, exclude_rattlers,
+             t_max, istate, acc, records, record_steps, virial, pair_measures, contacts,
+             mid_step, dim):
+    """Advance by up to ``nsteps`` steps in place. Returns a STATUS_* code.
+
+    On STATUS_OVERFLOW the step is half done (drifted, list rebuilt into a too small array):
+    grow ``nbr``, rebuild, and call again with ``mid_step=True``. Blow-up codes leave the
+    state at the failing step (istate[I_STEP]).
+    """
+    numba.literally(dim)
+    n = x.shape[0]
+    d = dim
+    inv_m = 1.0 / mass
+    h = 0.5 * dt
+    dmax = diam.max()
+    volume = box**d
+    done = 0
+    while done < nsteps:
+        step = istate[I_STEP]
+        offset = offset_at(step + 1, dt, rate, box)
+        if not mid_step:
+            max_d2 = _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, offset, disp, d)
+            since = (step + 1 - istate[I_BUILD]) * dt
+            if needs_rebuild(max_d2, rate, since, dmax, skin):
+                disp[:, :] = 0.0
+                istate[I_BUILD] = step + 1
+                istate[I_MAXCOUNT] = _build_neighbors(x, diam, box, offset, skin, nbr, count, d)
+                if istate[I_MAXCOUNT] > nbr.shape[1]:
+                    return STATUS_OVERFLOW
+        mid_step = False
+        measure = (step + 1) % sample_every == 0
+        _pair_forces(x, upred, diam, nbr, count, box, offset, rate, k, eta, expo, clamp,
+                    tangential, f, measure, virial, pair_measures, contacts, d)
+        kxy = _kick(u, f, h, rate, inv_m, d)
+        istate[I_STEP] = step + 1
+        done += 1
+        acc[OBS_DIS] += pair_measures[M_DISSIPATION]
+        acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
+        if measure:
+            kin = 0.0
+            for a in range(d):
+                for b in range(d):
+                    kab = 0.0
+                    for i in range(n):
+                        kab += u[i, a] * u[i, b]
+                    kab *= mass
+                    if a == b:
+                        kin += kab
+                    acc[OBS_P + a * d + b] += (kab + virial[a, b]) / volume
+            temp = kin / (d * n)
+            acc[OBS_T] += temp
+            acc[OBS_Z] += 2.0 * pair_measures[M_CONTACTS] / n
+            acc[OBS_EPOT] += pair_measures[M_EPOT] / n
+            acc[OBS_MAX_OVERLAP] += pair_measures[M_MAX_OVERLAP]
+            if exclude_rattlers:
+                c, kept = _rattler_free(x, diam, nbr, count, box, offset, contacts, d)
+                acc[OBS_ZNR] += 2.0 * c / kept if kept > 0 else 0.0
+            else:
+                acc[OBS_ZNR] = np.nan
+            istate[I_ACC] += 1
+            if not np.isfinite(temp) or not np.isfinite(pair_measures[M_DISSIPATION]):
+                return STATUS_NONFINITE
+            if pair_measures[M_MAX_OVERLAP] > MAX_OVERLAP_RATIO:
+                return STATUS_OVERLAP
+            if temp > t_max:
+                return STATUS_HOT
+            if istate[I_ACC] == per_record:
+                r = istate[I_RECORD]
+                if r >= records.shape[0]:  # past the schedule: keep the state, drop the record
+                    r = records.shape[0] - 1
+                for q in range(acc.shape[0]):
+                    every_step = q == OBS_DIS or q == OBS_S
+                    records[r, q] = acc[q] / (per_record * (sample_every if every_step else 1))
+                    acc[q] = 0.0
+                record_steps[r] = step + 1
+                istate[I_RECORD] = r + 1
+                istate[I_ACC] = 0
+    return STATUS_OK

@@ -1,0 +1,155 @@
+"""Verlet neighbour lists built from a Lees-Edwards-aware cell list, dimension-generic.
+
+The list holds each pair once (j > i) whose minimum-image distance is below
+(d_i + d_j)/2 + skin. It stays valid while
+
+    2 max_i |peculiar displacement_i| + gammadot * t_since_build * (d_max + skin) < skin,
+
+because the relative displacement of a pair is the difference of peculiar displacements plus
+the affine shear part gammadot * dy * t, and |dy| <= d_max + skin for any pair that could have
+come into contact (see ``needs_rebuild``). Arrays: nbr[N, capacity] int32, count[N] int32.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import njit
+
+from .geometry import separation
+
+
+@njit(cache=True, error_model="numpy")
+def needs_rebuild(max_disp2, rate, time_since_build, dmax, skin):
+    """True when the list may have missed a pair (criterion in the module docstring)."""
+    return 2.0 * np.sqrt(max_disp2) + rate * time_since_build * (dmax + skin) >= skin
+
+
+@njit(cache=True, error_model="numpy")
+def _store(nbr, count, i, j):
+    c = count[i]
+    if c < nbr.shape[1]:
+        nbr[i, c] = j
+    count[i] = c + 1
+
+
+@njit(cache=True, error_model="numpy")
+def _build_brute(x, diam, box, offset, skin, nbr, count, d):
+    n = x.shape[0]
+    dr = np.empty(d)
+    for i in range(n):
+        for j in range(i + 1, n):
+            cut = 0.5 * (diam[i] + diam[j]) + skin
+            if separation(x, i, j, box, offset, dr, d) < cut * cut:
+                _store(nbr, count, i, j)
+
+
+@njit(cache=True, error_model="numpy")
+def _build_cells(x, diam, box, offset, skin, nbr, count, ncell, d):
+    n = x.shape[0]
+    width = box / ncell
+    total = ncell**d
+    cell_of = np.empty(n, np.int64)
+    for i in range(n):
+        c = 0
+        mult = 1
+        for a in range(d):
+            ca = int(x[i, a] / width)
+            if ca >= ncell:
+                ca = ncell - 1
+            c += ca * mult
+            mult *= ncell
+        cell_of[i] = c
+    start = np.zeros(total + 1, np.int64)
+    for i in range(n):
+        start[cell_of[i] + 1] += 1
+    for c in range(total):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    members = np.empty(n, np.int64)
+    for i in range(n):
+        members[fill[cell_of[i]]] = i
+        fill[cell_of[i]] += 1
+
+    dr = np.empty(d)
+    home = np.empty(d, np.int64)
+    ncombo = 3 ** (d - 1)
+    for i in range(n):
+        for a in range(d):
+            ca = int(x[i, a] / width)
+            home[a] = ncell - 1 if ca >= ncell else ca
+        for combo in range(ncombo):
+            rest = combo
+            base = 0
+            mult = ncell
+            crossed = 0
+            for a in range(1, d):
+                ca = home[a] + rest % 3 - 1
+                rest //= 3
+                if ca < 0:
+                    ca += ncell
+                    if a == 1:
+                        crossed = -1
+                elif ca >= ncell:
+                    ca -= ncell
+                    if a == 1:
+                        crossed = 1
+                base += ca * mult
+                mult *= ncell
+            # A row across the y boundary is seen through the shifted image: its particles
+            # near i sit around x_i + offset (row below) or x_i - offset (row above).
+            xc = x[i, 0]
+            if crossed == -1:
+                xc += offset
+            elif crossed == 1:
+                xc -= offset
+            xc -= box * np.floor(xc / box)
+            cx = int(xc / width)
+            if cx >= ncell:
+                cx = ncell - 1
+            for ox in range(-1, 2):
+                cxx = (cx + ox + ncell) % ncell
+                cell = base + cxx
+                for p in range(start[cell], start[cell + 1]):
+                    j = members[p]
+                    if j <= i:
+                        continue
+                    cut = 0.5 * (diam[i] + diam[j]) + skin
+                    if separation(x, i, j, box, offset, dr, d) < cut * cut:
+                        _store(nbr, count, i, j)
+
+
+@njit(cache=True, error_model="numpy")
+def build_neighbors(x, diam, box, offset, skin, nbr, count, dim):
+    """Entry point from Python: dispatches to the builder compiled for D = dim."""
+    if dim == 2:
+        return _build_neighbors(x, diam, box, offset, skin, nbr, count, 2)
+    if dim == 3:
+        return _build_neighbors(x, diam, box, offset, skin, nbr, count, 3)
+    return _build_neighbors(x, diam, box, offset, skin, nbr, count, 4)
+
+
+@njit(cache=True, error_model="numpy")
+def _build_neighbors(x, diam, box, offset, skin, nbr, count, dim):
+    """Fill nbr/count with the half list; returns the largest per-particle count.
+
+    A return value above nbr.shape[1] means the capacity overflowed: enlarge and call again.
+    """
+    numba.literally(dim)
+    count[:] = 0
+    rlist = diam.max() + skin
+    ncell = int(box // rlist)
+    if ncell >= 3:
+        _build_cells(x, diam, box, offset, skin, nbr, count, ncell, dim)
+    else:
+        _build_brute(x, diam, box, offset, skin, nbr, count, dim)
+    return count.max()
+
+
+def neighbor_capacity(dim: int, number_density: float, dmax: float, skin: float) -> int:
+    """Generous capacity of the half list: twice the mean count in a ball of d_max + skin."""
+    import math
+
+    r = dmax + skin
+    ball = math.pi ** (dim / 2) / math.gamma(dim / 2 + 1) * r**dim
+    return int(max(16, 2.0 * number_density * ball))

@@ -1,0 +1,45 @@
+"""Shared fixtures: hand-made states for analytic checks, and the dimensions under test."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shearjam.config import RunConfig
+from shearjam.engine import EngineState, Schedule, _step_chunk, initial_state
+from shearjam.initial import Packing
+
+DIMS = (2, 3, 4)
+
+
+@pytest.fixture(params=DIMS, ids=lambda d: f"D{d}")
+def dim(request) -> int:
+    return request.param
+
+
+def two_body_state(dim: int, speed: float, *, dt: float = 1e-3, delta: float = 1.0,
+                   eta: float = 1.0, clamp: bool = False, gap: float = 0.01,
+                   steps: int = 100_000) -> EngineState:
+    """Two unit spheres approaching head-on along x with relative speed ``speed``, no shear."""
+    cfg = RunConfig(dim=dim, n=2, phi=0.005, rate=0.0, diameters=(1.0,), fractions=(1.0,),
+                    dt=dt, delta=delta, eta=eta, clamp=clamp, sample_every=1)
+    box = cfg.box_length
+    pos = np.full((2, dim), 0.5 * box)
+    pos[0, 0] -= 0.5 + gap / 2
+    pos[1, 0] += 0.5 + gap / 2
+    vel = np.zeros((2, dim))
+    vel[0, 0], vel[1, 0] = speed / 2, -speed / 2
+    packing = Packing(pos, np.ones(2), box, 0, 0.0)
+    return initial_state(cfg, packing=packing, velocities=vel,
+                         schedule=Schedule(1, 1, 0, steps))
+
+
+def collide(state: EngineState, max_steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Step one by one; returns times, separations r and relative x velocities."""
+    times, seps, rel = [], [], []
+    for _ in range(max_steps):
+        _step_chunk(state, 1)
+        times.append(state.step * state.config.dt)
+        seps.append(abs(state.x[1, 0] - state.x[0, 0]))
+        rel.append(state.u[1, 0] - state.u[0, 0])
+    return np.array(times), np.array(seps), np.array(rel)

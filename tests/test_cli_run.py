@@ -1,0 +1,50 @@
+"""The ``shearjam run`` command line: JSON fields, files and errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import h5py
+import pytest
+
+FIELDS = ("dim", "n", "phi", "rate", "delta", "dt", "seed", "T", "T_err", "S", "S_err", "P",
+          "P_err", "Z", "Z_err", "omega", "omega_err", "energy_balance", "steps", "wall_s",
+          "ns_per_particle_step", "version")
+
+
+def shearjam(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "shearjam.cli", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_json_has_every_field(tmp_path):
+    out = tmp_path / "point"
+    p = shearjam("run", "--dim", "2", "--n", "128", "--phi", "0.8", "--rate", "1e-2",
+                 "--equil-strain", "0.5", "--strain", "1", "--json", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    data = json.loads(p.stdout)  # exactly one JSON object on stdout
+    for key in FIELDS:
+        assert key in data, key
+    assert data["dim"] == 2 and data["n"] == 128 and data["rate"] == 1e-2
+    assert data["config"]["phi"] == 0.8
+    saved = json.loads((out / "summary.json").read_text())
+    assert saved["T"] == data["T"]
+    with h5py.File(out / "timeseries.h5") as h5:
+        assert json.loads(h5.attrs["config"])["n"] == 128
+        assert h5["pressure_tensor"].shape[1:] == (2, 2)
+        assert len(h5["S"]) == len(h5["T"]) > 10
+    assert (out / "final_state.gsd").exists() and (out / "final_state.npz").exists()
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--dim", "7"], "dim = 7"), (["--phi", "1.2"], "phi"), (["--rate", "-1"], "rate"),
+    (["--n", "1001"], "multiple of 4"), (["--dt", "1.0"], "dt"), (["--rate", "0"], "rate"),
+])
+def test_bad_input_exits_nonzero_with_message(args, words):
+    p = shearjam("run", *args, "--json")
+    assert p.returncode != 0
+    assert words in p.stderr
+    assert p.stdout == ""
+    assert "Traceback" not in p.stderr

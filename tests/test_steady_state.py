@@ -1,0 +1,41 @@
+"""Steady shear: exact energy budget and the known rheological regimes (MODEL.md)."""
+
+from __future__ import annotations
+
+import pytest
+
+from shearjam.config import RunConfig
+from shearjam.engine import simulate
+
+
+def run(**kw):
+    return simulate(RunConfig(n=256, equil_strain=1.0, **kw)).summary
+
+
+@pytest.mark.parametrize("dim, phi, strain", [(2, 0.82, 10.0), (3, 0.62, 10.0), (4, 0.44, 5.0)])
+def test_energy_balance(dim, phi, strain):
+    # in steady state the work of the shear, gammadot S V, is all dissipated by the dashpots
+    s = run(dim=dim, phi=phi, rate=1e-3, strain=strain)
+    assert s["T"] > 0 and s["S"] > 0 and s["P"] > 0
+    assert abs(s["energy_balance"]) < 0.02
+    assert s["omega"] == pytest.approx(1e-3 * s["S"] / (s["number_density"] * s["T"]))
+
+
+def test_bagnold_regime():
+    # below jamming (2D, phi = 0.78): S and T scale as gammadot^2
+    slow = run(dim=2, phi=0.78, rate=1e-4, strain=5.0)
+    fast = run(dim=2, phi=0.78, rate=3e-4, strain=5.0)
+    for key in ("S", "T"):
+        a, ea = slow[key] / 1e-4**2, slow[key + "_err"] / 1e-4**2
+        b, eb = fast[key] / 3e-4**2, fast[key + "_err"] / 3e-4**2
+        assert abs(a - b) < 2.5 * (ea**2 + eb**2) ** 0.5, key
+
+
+def test_jammed_regime():
+    # above jamming (2D, phi = 0.86): a dynamic yield stress, and T proportional to gammadot
+    slow = run(dim=2, phi=0.86, rate=1e-4, strain=3.0)
+    fast = run(dim=2, phi=0.86, rate=3e-4, strain=3.0)
+    ratio = fast["S"] / slow["S"]
+    assert 1.0 <= ratio < 1.5  # Bagnold would give 9, Newtonian 3
+    assert fast["T"] / 3e-4 == pytest.approx(slow["T"] / 1e-4, rel=0.25)
+    assert slow["Z"] > 4.0  # isostatic (2D: Z_c = 4) or above
