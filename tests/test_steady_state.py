@@ -39,3 +39,20 @@ def test_jammed_regime():
     assert 1.0 <= ratio < 1.5  # Bagnold would give 9, Newtonian 3
     assert fast["T"] / 3e-4 == pytest.approx(slow["T"] / 1e-4, rel=0.25)
     assert slow["Z"] > 4.0  # isostatic (2D: Z_c = 4) or above
+
+
+def test_halving_dt_changes_nothing_near_jamming():
+    # 2D, phi = 0.84 (just below phi_J = 0.84285): three seeds per time step
+    def mean_of_seeds(dt):
+        runs = [run(dim=2, phi=0.84, rate=1e-3, strain=10.0, dt=dt, seed=s) for s in range(3)]
+        out = {}
+        for key in ("T", "S"):
+            out[key] = sum(r[key] for r in runs) / 3
+            out[key + "_err"] = sum(r[key + "_err"] ** 2 for r in runs) ** 0.5 / 3
+        return out
+
+    coarse, fine = mean_of_seeds(0.05), mean_of_seeds(0.025)
+    for key in ("T", "S"):
+        combined = (coarse[key + "_err"] ** 2 + fine[key + "_err"] ** 2) ** 0.5
+        assert abs(coarse[key] - fine[key]) < 2.0 * combined, key
+        assert combined < 0.05 * fine[key]  # and the check is sharp: errors below 5 %

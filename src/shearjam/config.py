@@ -35,7 +35,9 @@ def _check_real(name: str, value: Any, lo: float | None = None, hi: float | None
     """Return value as float, or raise ConfigError naming the parameter and its range."""
     lo_s = "-inf" if lo is None else repr(lo)
     hi_s = "inf" if hi is None else repr(hi)
-    rng = f"{'(' if lo_open or lo is None else '['}{lo_s}, {hi_s}{')' if hi_open or hi is None else ']'}"
+    left = "(" if lo_open or lo is None else "["
+    right = ")" if hi_open or hi is None else "]"
+    rng = f"{left}{lo_s}, {hi_s}{right}"
     if not _is_number(value):
         raise ConfigError(f"{name} must be a real number in {rng}, got {value!r}")
     v = float(value)
@@ -125,7 +127,7 @@ class RunConfig:
     tangential_damping: bool = False
     exclude_rattlers: bool = False
     max_records: int = 20000
-    skin: float = 0.2
+    skin: float = 0.1
     _validated: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

@@ -52,8 +52,9 @@ def _pair_forces(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp,
     (sum_{i<j} x_ij F_ij,y), cheap enough to integrate the energy budget at every step. When
     ``measure`` is true also fill virial[D, D] with sum_{i<j} r_ij,a F_ij,b (not divided by the
     volume), the rest of pair_measures (number of contacts, elastic energy, largest overlap /
-    contact distance) and contacts[N] with each particle's contact count. Units: force = k length^Delta, virial = force length. ``dim`` = D, a compile-time
-    constant of each specialisation.
+    contact distance) and contacts[N] with each particle's contact count. Units: force =
+    k length^Delta, virial = force length. ``dim`` = D, a compile-time constant of each
+    specialisation.
     """
     numba.literally(dim)
     n = x.shape[0]

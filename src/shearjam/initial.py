@@ -136,8 +136,9 @@ def random_packing(cfg: RunConfig, max_iter: int = 20000, ftol: float = 1e-7) ->
     while True:
         nbr = np.empty((cfg.n, capacity), np.int32)
         count = np.empty(cfg.n, np.int32)
-        iters, fmax, status = fire_minimize(x, diam, box, cfg.skin, nbr, count, cfg.k, cfg.delta,
-                                    cfg.mass, max_iter, ftol * cfg.k, 0.1 * float(diam.min()), cfg.dim)
+        iters, fmax, status = fire_minimize(
+            x, diam, box, cfg.skin, nbr, count, cfg.k, cfg.delta, cfg.mass, max_iter,
+            ftol * cfg.k, 0.1 * float(diam.min()), cfg.dim)
         if status == 0:
             return Packing(x, diam, box, int(iters), float(fmax))
         capacity *= 2  # overflow: continue relaxing from where FIRE stopped

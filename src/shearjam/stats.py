@@ -69,6 +69,8 @@ def ratio_estimate(num: np.ndarray, den: np.ndarray, factor: float = 1.0) -> Est
     """factor * <num> / <den>, with the error of the linearised series num/<num> - den/<den>."""
     a = block_estimate(num)
     b = block_estimate(den)
+    if a.mean == 0.0 or b.mean == 0.0 or not np.isfinite(a.mean * b.mean):
+        return Estimate(float("nan"), float("nan"), 0.0, False)
     value = factor * a.mean / b.mean
     z = np.asarray(num, float) / a.mean - np.asarray(den, float) / b.mean
     rel = block_estimate(z)

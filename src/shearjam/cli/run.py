@@ -59,7 +59,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="directory for summary.json, timeseries.h5 and the final configuration")
     p.add_argument("--resume", type=Path, default=None, metavar="DIR",
-                   help="continue the run whose checkpoint is in DIR (its configuration is used)")
+                   help="continue the interrupted run that was started with --out DIR (its "
+                   "stored configuration is used)")
     p.add_argument("--checkpoint-every", type=float, default=300.0, metavar="SECONDS",
                    help="wall time between checkpoints when --out or --resume is given")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
@@ -84,9 +85,9 @@ def handle(args: argparse.Namespace) -> int:
     from ..engine import simulate
 
     if args.resume is not None:
-        cfg = checkpoint.load_config(args.resume)
-        ckpt_dir = args.resume
-        out = args.out or args.resume
+        out = args.resume
+        ckpt_dir = out / "checkpoint"
+        cfg = checkpoint.load_config(ckpt_dir)
     else:
         cfg = config_from_args(args)
         cfg.require_shear()
@@ -96,7 +97,7 @@ def handle(args: argparse.Namespace) -> int:
         result = simulate(cfg, threads=args.threads, progress=True, checkpoint_dir=ckpt_dir,
                           checkpoint_interval=args.checkpoint_every)
     except Interrupted as exc:
-        print(f"shearjam run: {exc}; continue with: shearjam run --resume {ckpt_dir}",
+        print(f"shearjam run: {exc}; continue with: shearjam run --resume {out}",
               file=sys.stderr)
         return EXIT_INTERRUPTED
     if out is not None:

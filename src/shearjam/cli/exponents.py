@@ -1,0 +1,45 @@
+"""``shearjam exponents``: the six critical exponents of the theory for a force law Delta."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+HELP = "print the paper's six critical exponents and alpha for contact force k delta^Delta"
+
+EPILOG = """\
+The exponents solve the six relations of Otsuki & Hayakawa (2009) numerically; for Delta = 1
+they are x_phi = 3, x_gamma = 6/5, y_phi = 1, y_gamma = 2/5, z_phi = 1/2, z_gamma = 1/5.
+"""
+
+
+def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "exponents", help=HELP, description=HELP, epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--delta", type=float, default=1.0, metavar="DELTA",
+                        help="force-law exponent Delta > 0 (1: linear spring, 1.5: Hertz; "
+                             "default 1)")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object (delta, the six exponents, alpha and the "
+                             "derived exponents) instead of a table")
+    parser.set_defaults(func=handler)
+    return parser
+
+
+def handler(args: argparse.Namespace) -> int:
+    from ..theory import derived_exponents, exponents
+
+    exps = exponents(args.delta)
+    values = exps.as_dict()
+    if args.json:
+        print(json.dumps({"delta": args.delta, **values, "derived": derived_exponents(exps)}))
+        return 0
+    print(f"critical exponents for Delta = {args.delta:g}")
+    for name, value in values.items():
+        print(f"  {name:18s} {value:.6g}")
+    print("predicted power laws (exponents)")
+    for name, value in derived_exponents(exps).items():
+        print(f"  {name:18s} {value:.6g}")
+    return 0

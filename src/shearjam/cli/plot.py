@@ -1,0 +1,51 @@
+"""``shearjam plot``: the paper's figures from a summary table, without the fits report."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+HELP = "make the paper's figures (collapse, viscosity, omega) and raw plots of a summary table"
+
+EPILOG = """\
+STORE_OR_TABLE is a result store (its summary.parquet is read) or a .parquet/.csv table.
+Figures use the paper's phi_J, exponents and amplitudes; they are written as PNG and PDF into
+--out (default STORE/figures, or a 'figures' folder beside the table).
+
+exit status: 0 done, 2 bad input.
+"""
+
+
+def _which(text: str) -> list[str]:
+    return [w.strip() for w in text.split(",") if w.strip()]
+
+
+def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    from ..plots import PLOTS
+
+    parser = subparsers.add_parser(
+        "plot", help=HELP, description=HELP, epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("table", metavar="STORE_OR_TABLE", type=Path,
+                        help="result store folder or summary table (.parquet, .csv)")
+    parser.add_argument("--out", metavar="DIR", type=Path, default=None,
+                        help="output folder (default: STORE/figures)")
+    parser.add_argument("--which", type=_which, default=list(PLOTS),
+                        metavar=",".join(PLOTS),
+                        help=f"comma-separated figure sets (default: all of {', '.join(PLOTS)})")
+    parser.set_defaults(func=handler)
+    return parser
+
+
+def handler(args: argparse.Namespace) -> int:
+    from ..analysis import load_table
+    from ..plots import plot_all
+
+    table = args.table
+    out = args.out if args.out is not None else (
+        (table if table.is_dir() else table.parent) / "figures")
+    paths = plot_all(load_table(table), out, which=args.which)
+    for path in paths:
+        print(path)
+    return 0

@@ -1,0 +1,173 @@
+"""Fits from data: the collapse recovers phi_J and the exponents of synthetic scaling data;
+the viscosity and omega fits recover the laws their data were made with."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from shearjam.collapse import (
+    InsufficientDataError,
+    collapse_quality,
+    fit_collapse,
+    fit_omega_envelope,
+    fit_viscosity,
+)
+from shearjam.errors import ConfigError
+from shearjam.theory import synthetic_table
+
+PHI_TRUE = 0.8430  # not the paper's 0.84285: the fit has to move phi_J
+TRUE = {"phi_J": PHI_TRUE, "alpha": 2.5, "x_phi": 3.0, "y_phi": 1.0, "z_phi": 0.5,
+        "x_gamma": 1.2, "y_gamma": 0.4, "z_gamma": 0.2}
+TOL = {"phi_J": 1e-3, "alpha": 0.1}  # absolute; exponents: 0.05
+OFFSETS = np.array([0.002, 0.004, 0.008, 0.015, 0.025, 0.04])
+
+
+@pytest.fixture(scope="module")
+def table() -> pd.DataFrame:
+    """6 phi on each side of phi_J, 7 rates over 3 decades, 3% multiplicative noise."""
+    phis = np.concatenate([PHI_TRUE - OFFSETS[::-1], PHI_TRUE + OFFSETS])
+    return synthetic_table(dim=2, phis=phis, phi_j=PHI_TRUE, noise=0.03, seed=11)
+
+
+def assert_recovered(fit, names):
+    for name in names:
+        value, err = fit.params[name], fit.errors[name]
+        assert math.isfinite(err) and err > 0, name
+        assert abs(value - TRUE[name]) <= 4 * err, (name, value, err)
+        assert abs(value - TRUE[name]) <= TOL.get(name, 0.05), (name, value)
+
+
+@pytest.mark.parametrize("quantity,exponent", [("T", "x_phi"), ("S", "y_phi"),
+                                               ("omega", "z_phi")])
+def test_collapse_recovers_phi_j_and_exponents(table, quantity, exponent):
+    fit = fit_collapse(table, quantity, dim=2, n_bootstrap=30, seed=1)
+    rate_exponent = exponent.replace("phi", "gamma")
+    assert set(fit.params) == {"phi_J", "alpha", exponent, rate_exponent}
+    assert_recovered(fit, ["phi_J", "alpha", exponent, rate_exponent])
+    assert fit.quality < 2.0 and fit.n_overlap > fit.n_points // 2
+    assert fit.theory["phi_J"] == 0.84285 and fit.theory[exponent] == pytest.approx(TRUE[exponent])
+    assert fit.n_bootstrap == 30
+    json.dumps(fit.to_dict(), allow_nan=False)
+
+
+def test_joint_collapse_shares_phi_j_and_alpha(table):
+    fit = fit_collapse(table, ("T", "S", "omega"), dim=2, n_bootstrap=15, seed=2)
+    assert_recovered(fit, ["phi_J", "alpha", "x_phi", "y_phi", "z_phi"])
+    assert fit.quantities == ("T", "S", "omega")
+
+
+def test_wrong_exponents_collapse_clearly_worse(table):
+    good = collapse_quality(table, "S", 2, {"phi_J": PHI_TRUE})
+    assert 0.3 < good.per_point < 2.0
+    for wrong in ({"y_phi": 1.3}, {"alpha": 2.0}, {"phi_J": 0.839}):
+        bad = collapse_quality(table, "S", 2, {"phi_J": PHI_TRUE, **wrong})
+        assert bad.per_point > 10 * good.per_point, wrong
+    # the paper's phi_J is close to the true one: still a reasonable collapse
+    assert collapse_quality(table, "S", 2).per_point < 20 * good.per_point
+
+
+def test_fixed_parameters_and_start_outside_its_gap(table):
+    fit = fit_collapse(table, "S", dim=2, fix={"alpha": 2.5}, n_bootstrap=10,
+                       initial={"phi_J": 0.8405})  # two gaps below the true phi_J
+    assert fit.params["alpha"] == 2.5 and math.isnan(fit.errors["alpha"])
+    assert fit.fixed == {"alpha": 2.5}
+    assert fit.params["phi_J"] == pytest.approx(PHI_TRUE, abs=TOL["phi_J"])
+    by_name = fit_collapse(table, "S", dim=2, fix=["phi_J", "alpha"], n_bootstrap=0,
+                           initial={"phi_J": PHI_TRUE})
+    assert by_name.params["phi_J"] == PHI_TRUE and by_name.n_bootstrap == 0
+    assert by_name.params["y_phi"] == pytest.approx(1.0, abs=0.05)
+
+
+def test_bootstrap_is_reproducible(table):
+    a = fit_collapse(table, "omega", dim=2, n_bootstrap=5, seed=7)
+    b = fit_collapse(table, "omega", dim=2, n_bootstrap=5, seed=7)
+    assert a.errors == b.errors and a.params == b.params
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"quantity": "P"}, "quantity"),
+    ({"quantity": ("S", "S")}, "quantity"),
+    ({"n_bootstrap": -1}, "n_bootstrap"),
+    ({"fix": {"beta": 4}}, "fix"),
+    ({"initial": {"y_gamma": 0.4}}, "initial"),
+    ({"rel_err_floor": 0.0}, "rel_err_floor"),
+    ({"dim": 3}, "dim = 3"),
+])
+def test_bad_fit_arguments(table, kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        fit_collapse(table, **{"quantity": "S", "dim": 2, "n_bootstrap": 0, **kwargs})
+
+
+def test_too_little_data_is_reported(table):
+    two_phis = table[table["phi"].isin(sorted(table["phi"].unique())[5:7])]
+    with pytest.raises(InsufficientDataError, match="at least 3"):
+        fit_collapse(two_phis, "S", dim=2, n_bootstrap=0)
+    with pytest.raises(InsufficientDataError, match="viscosity"):
+        fit_viscosity(two_phis, dim=2)
+    with pytest.raises(InsufficientDataError, match="omega"):
+        fit_omega_envelope(two_phis, dim=2)
+
+
+def bagnold_table(law, phis, rates=(1e-6, 1e-5, 1e-4), noise=0.03, seed=0) -> pd.DataFrame:
+    """S = rate^2 law(phi) with multiplicative noise: purely Bagnold data."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for phi in phis:
+        for rate in rates:
+            s = rate**2 * law(phi) * math.exp(noise * rng.standard_normal())
+            rows.append({"dim": 2, "phi": phi, "rate": rate, "S": s, "S_err": noise * s})
+    return pd.DataFrame(rows)
+
+
+def test_viscosity_prefers_the_power_law_on_beta4_data(table):
+    fit = fit_viscosity(table, dim=2, phi_j=PHI_TRUE)
+    assert fit.preferred in ("power", "power_beta4")
+    assert fit.delta_aic["inverse"] > 10
+    power = fit.models["power"]
+    assert power.params["beta"] == pytest.approx(4.0, abs=max(4 * power.errors["beta"], 0.05))
+    assert power.params["beta"] == pytest.approx(4.0, abs=0.2)
+    assert power.params["phi_J"] == pytest.approx(PHI_TRUE, abs=1e-3)
+    assert fit.models["inverse"].chi2_per_dof > 10 * fit.models["power_beta4"].chi2_per_dof
+    assert fit.n_beyond_phi_c > 0
+    json.dumps(fit.to_dict(), allow_nan=False)
+
+
+def test_viscosity_on_clean_power_and_inverse_laws():
+    phis = np.linspace(0.70, 0.80, 8)
+    power = fit_viscosity(bagnold_table(lambda p: 1e-3 * (0.83 - p) ** -4.0, phis), phi_j=0.83)
+    assert power.preferred in ("power", "power_beta4")
+    assert power.models["power"].params["beta"] == pytest.approx(4.0, abs=0.3)
+    inverse = fit_viscosity(bagnold_table(lambda p: 5.0 / (0.82 - p), phis), phi_j=0.83)
+    # the free power law contains C/(phi_c - phi) (beta = 1): either may win, not beta = 4
+    assert inverse.delta_aic["inverse"] < 4 and inverse.delta_aic["power_beta4"] > 10
+    free = inverse.models["power"]
+    assert free.params["beta"] == pytest.approx(1.0, abs=4 * free.errors["beta"])
+    assert inverse.models["inverse"].params["phi_c"] == pytest.approx(0.82, abs=2e-3)
+    assert inverse.models["inverse_restricted"].n_points == len(phis)
+
+
+def test_viscosity_at_one_rate_and_bad_arguments(table):
+    one = fit_viscosity(table, dim=2, phi_j=PHI_TRUE, rate=table["rate"].min())
+    assert (one.points["n_rates"] == 1).all() and len(one.points) == 6
+    with pytest.raises(ConfigError, match="rtol"):
+        fit_viscosity(table, dim=2, rtol=-1)
+    with pytest.raises(ConfigError, match="p_min"):
+        fit_viscosity(table, dim=2, p_min=1.5)
+    with pytest.raises(ConfigError, match="phi_J"):
+        fit_viscosity(table.assign(dim=5), dim=5)
+
+
+def test_omega_envelope_exponent(table):
+    env = fit_omega_envelope(table, dim=2, phi_j=PHI_TRUE)
+    z, err = env.fit.params["z_phi"], env.fit.errors["z_phi"]
+    assert abs(z - 0.5) <= max(4 * err, 0.02) and abs(z - 0.5) < 0.06
+    assert env.fit.theory["z_phi"] == pytest.approx(0.5)
+    assert (env.points["phi"] > PHI_TRUE).all()
+    free = fit_omega_envelope(table, dim=2, phi_j=PHI_TRUE, fit_phi_j=True)
+    assert free.fit.params["phi_J"] < env.points["phi"].min()
+    json.dumps(env.to_dict(), allow_nan=False)

@@ -1,0 +1,103 @@
+"""Figures: written as PNG and PDF, not blank, with the expected axes and legends."""
+
+from __future__ import annotations
+
+import matplotlib.image as mpimg
+import numpy as np
+import pandas as pd
+import pytest
+
+from shearjam import plots
+from shearjam.collapse import fit_omega_envelope, fit_viscosity
+from shearjam.errors import ConfigError
+from shearjam.theory import exponents, scale, synthetic_table
+
+PNG = ("png",)
+
+
+@pytest.fixture(scope="module")
+def table() -> pd.DataFrame:
+    phis2 = 0.84285 + np.array([-0.04, -0.02, -0.01, -0.005, -0.002, 0.002, 0.006, 0.02])
+    phis3 = 0.64455 + np.array([-0.03, -0.01, -0.004, 0.003, 0.01, 0.03])
+    rates = np.geomspace(5e-7, 5e-4, 5)
+    return pd.concat([synthetic_table(dim=2, phis=phis2, rates=rates, seed=1),
+                      synthetic_table(dim=3, phis=phis3, rates=rates, seed=2)],
+                     ignore_index=True)
+
+
+def assert_not_blank(path):
+    image = mpimg.imread(path)
+    assert image.ndim == 3 and image.shape[0] > 100 and image.shape[1] > 100
+    assert float(np.var(image[..., :3])) > 1e-3
+
+
+def test_plot_collapse_writes_png_and_pdf(table, tmp_path):
+    paths = plots.plot_collapse(table, tmp_path)
+    assert sorted(p.name for p in paths) == sorted(
+        f"collapse_{q}.{fmt}" for q in ("T", "S", "omega") for fmt in ("png", "pdf"))
+    for p in paths:
+        assert p.is_file() and p.stat().st_size > 1000
+        if p.suffix == ".png":
+            assert_not_blank(p)
+    assert (tmp_path / "collapse_S.pdf").read_bytes().startswith(b"%PDF")
+
+
+def test_collapse_figure_axes_and_legend(table):
+    scaled = scale(table)
+    fig = plots.collapse_figure(scaled, "S", exponents(1.0))
+    ax = fig.axes[0]
+    assert "s_D" in ax.get_xlabel() and "A_{S,D}" in ax.get_ylabel()
+    assert "Fig. 1(b)" in ax.get_title() and "shear stress" in ax.get_title()
+    assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    for d in (2, 3):
+        phi = table.loc[table["dim"] == d, "phi"].min()
+        assert f"({d}, {phi:.4g})" in labels
+    assert any(label.startswith("critical") and "0.4" in label for label in labels)
+    assert any(label.startswith("Bagnold") for label in labels)
+    assert any(label.startswith("jammed") for label in labels)
+    t_fig = plots.collapse_figure(scaled, "T", exponents(1.0))
+    t_labels = [t.get_text() for t in t_fig.axes[0].get_legend().get_texts()]
+    assert "jammed $x$" in t_labels and any("1.2" in label for label in t_labels)
+
+
+def test_viscosity_figures(table, tmp_path):
+    fit = fit_viscosity(table, dim=2)
+    fig_a, fig_b = plots.viscosity_figures(table, 2, fit)
+    ax_a, ax_b = fig_a.axes[0], fig_b.axes[0]
+    assert "Phi" in ax_a.get_xlabel() and "mu" in ax_a.get_ylabel()
+    assert "Fig. 2(a)" in ax_a.get_title() and "Fig. 2(b)" in ax_b.get_title()
+    assert ax_b.get_xlabel() == r"volume fraction $\phi$"
+    legend_b = [t.get_text() for t in ax_b.get_legend().get_texts()]
+    assert any("phi_c" in label for label in legend_b)
+    paths = plots.plot_viscosity(table, tmp_path, formats=PNG)
+    assert sorted(p.name for p in paths) == ["viscosity_a_D2.png", "viscosity_a_D3.png",
+                                             "viscosity_b_D2.png", "viscosity_b_D3.png"]
+    for p in paths:
+        assert_not_blank(p)
+
+
+def test_omega_and_raw_figures(table, tmp_path):
+    fig = plots.omega_figure(table, 2, fit_omega_envelope(table, dim=2, min_rates=1))
+    ax = fig.axes[0]
+    assert "omega" in ax.get_ylabel() and "Phi" in ax.get_xlabel() and "Fig. 3" in ax.get_title()
+    assert any("z_" in t.get_text() for t in ax.get_legend().get_texts())
+    raw = plots.raw_figure(table, 3)
+    assert [a.get_ylabel() for a in raw.axes] == ["$T$", "$S$", r"$\omega$"]
+    assert all(a.get_xlabel() == plots.RATE_LABEL for a in raw.axes)
+    assert "D = 3" in raw.get_suptitle()
+    paths = plots.plot_all(table[table["dim"] == 2], tmp_path, which=["omega", "raw"])
+    assert sorted(p.name for p in paths) == ["omega_D2.pdf", "omega_D2.png", "raw_D2.pdf",
+                                             "raw_D2.png"]
+    for p in paths:
+        if p.suffix == ".png":
+            assert_not_blank(p)
+
+
+def test_unknown_figure_set_and_unknown_dimension(table, tmp_path):
+    with pytest.raises(ConfigError, match="unknown figure set"):
+        plots.plot_all(table, tmp_path, which=["collapse", "fig9"])
+    five = table[table["dim"] == 2].assign(dim=5)
+    with pytest.warns(UserWarning, match="dim = 5"):
+        assert plots.plot_omega(five, tmp_path, formats=PNG) == []
+    assert [p.name for p in plots.plot_raw(five, tmp_path, formats=PNG)] == ["raw_D5.png"]

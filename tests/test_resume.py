@@ -1,0 +1,119 @@
+"""Checkpoints: a resumed run is the same run, bit for bit; kills lose nothing finished."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from shearjam import checkpoint
+from shearjam.config import RunConfig
+from shearjam.engine import initial_state, run_state, simulate
+from shearjam.errors import BlowUpError, ShearjamError
+
+OBSERVABLES = ("T", "S", "P", "Z", "omega", "energy_balance", "T_err", "S_err", "steps")
+CFG = RunConfig(dim=2, n=128, phi=0.84, rate=2e-3, equil_strain=0.5, strain=2.0)
+
+
+def test_resumed_run_is_identical(tmp_path):
+    reference = simulate(CFG).summary
+    state = initial_state(CFG)
+    run_state(state, stop_after_steps=7_777)
+    checkpoint.write(state, tmp_path)
+    del state
+    resumed = simulate(CFG, checkpoint_dir=tmp_path).summary
+    for key in OBSERVABLES:
+        assert resumed[key] == reference[key], key
+
+
+def test_checkpoint_of_other_config_is_refused(tmp_path):
+    state = initial_state(CFG)
+    checkpoint.write(state, tmp_path)
+    with pytest.raises(ShearjamError, match="another configuration"):
+        simulate(CFG.replace(seed=5), checkpoint_dir=tmp_path)
+
+
+def test_failed_checkpoint_write_keeps_previous(tmp_path, monkeypatch):
+    state = initial_state(CFG)
+    run_state(state, stop_after_steps=100)
+    checkpoint.write(state, tmp_path)
+    run_state(state, stop_after_steps=100)
+
+    def broken_savez(fh, **arrays):
+        fh.write(b"partial garbage")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(np, "savez", broken_savez)
+    with pytest.raises(OSError, match="disk full"):
+        checkpoint.write(state, tmp_path)
+    monkeypatch.undo()
+    restored = checkpoint.load(tmp_path, CFG)
+    assert restored.step == 100
+    assert [p.name for p in tmp_path.iterdir()] == [checkpoint.FILENAME]
+
+
+def test_too_large_dt_is_caught_as_blow_up():
+    # RunConfig refuses dt above a tenth of the contact time; force a far larger one past the
+    # validation, as a mis-set stiffness would, to check that the detector stops the run
+    cfg = RunConfig(dim=2, n=128, phi=0.9, rate=1e-3, equil_strain=0.1, strain=0.1)
+    object.__setattr__(cfg, "dt", 1.5)
+    with pytest.raises(BlowUpError, match=r"blew up at step \d+ .*dt = 1.5"):
+        simulate(cfg)
+
+
+def _cli(*args: str, **kw) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "shearjam.cli", "run", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+RUN_ARGS = ("--dim", "2", "--n", "256", "--phi", "0.84", "--rate", "1e-3", "--equil-strain",
+            "1", "--strain", "14", "--checkpoint-every", "0.3", "--json")
+
+
+@pytest.mark.slow
+def test_sigkill_and_resume_gives_the_uninterrupted_result(tmp_path):
+    ref = _cli(*RUN_ARGS)
+    ref_out, err = ref.communicate(timeout=600)
+    assert ref.returncode == 0, err
+    reference = json.loads(ref_out)
+
+    out = tmp_path / "run"
+    rng = np.random.default_rng(0)
+    proc = _cli(*RUN_ARGS, "--out", str(out))
+    kills = 0
+    for _ in range(20):
+        try:
+            stdout, err = proc.communicate(timeout=float(rng.uniform(2.5, 4.0)))
+            break
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+            kills += 1
+            if (out / "checkpoint" / checkpoint.FILENAME).exists():
+                proc = _cli("--resume", str(out), "--json")
+            else:
+                proc = _cli(*RUN_ARGS, "--out", str(out))
+    assert proc.returncode == 0, err
+    assert kills >= 2
+    resumed = json.loads(stdout)
+    for key in OBSERVABLES:
+        assert resumed[key] == reference[key], key
+    assert json.loads((out / "summary.json").read_text())["S"] == reference["S"]
+
+
+@pytest.mark.slow
+def test_sigterm_writes_checkpoint_and_exits_3(tmp_path):
+    out = tmp_path / "run"
+    proc = _cli(*RUN_ARGS, "--out", str(out))
+    time.sleep(3.0)
+    os.kill(proc.pid, signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 3, err
+    assert "checkpoint written" in err and "--resume" in err
+    assert (out / "checkpoint" / checkpoint.FILENAME).exists()
