@@ -1,39 +1,59 @@
 """Engine speed: ns per particle-step and wall time per unit strain in the sheared steady state.
 
     python benchmarks/bench_engine.py [--n 4000] [--rate 1e-5] [--steps 4000] [--dims 2 3 4]
+                                      [--threads 1 2]
 
-N particles near phi_J at the given rate, one thread. Compilation and the initial FIRE
-relaxation are excluded; a short warm-up of shear precedes the timed steps; the best of
-three timed blocks is reported (the machine may be shared).
+N particles near phi_J at the given rate, for each thread count (the speed-up is relative to
+the first). Compilation and the initial FIRE relaxation are excluded; a short warm-up of
+shear precedes the timed steps; the best of three timed blocks is reported (the machine may be
+shared).
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import platform
 import time
 
+import numba
+
 from shearjam.config import RunConfig
-from shearjam.engine import initial_state, run_state
+from shearjam.engine import _ensure_scratch, initial_state, run_state
 
 NEAR_JAMMING = {2: 0.8428, 3: 0.6443, 4: 0.4615}
 
 
-def measure(dim: int, n: int, rate: float, steps: int) -> dict:
+def measure(dim: int, n: int, rate: float, steps: int, threads: list[int]) -> list[dict]:
     cfg = RunConfig(dim=dim, n=n, phi=NEAR_JAMMING[dim], rate=rate, equil_strain=0.0,
                     strain=rate * cfg_dt() * 10 * steps)
     t0 = time.perf_counter()
-    state = initial_state(cfg)
+    start = initial_state(cfg)
     setup = time.perf_counter() - t0
-    run_state(state, stop_after_steps=max(200, steps // 10))  # warm-up (and compilation)
+    run_state(start, stop_after_steps=max(200, steps // 10))  # leave the FIRE minimum
+    rows = []
+    for k in threads:
+        numba.set_num_threads(k)
+        state = copy.deepcopy(start)
+        _ensure_scratch(state, k)
+        rows.append(_time(state, cfg, steps, setup) | {"threads": k})
+    numba.set_num_threads(threads[0])
+    for row in rows:
+        row["speedup"] = rows[0]["ns_per_particle_step"] / row["ns_per_particle_step"]
+    return rows
+
+
+def _time(state, cfg: RunConfig, steps: int, setup: float) -> dict:
+    n, rate = cfg.n, cfg.rate
+    run_state(state, stop_after_steps=200)  # warm-up (and compilation)
     best = float("inf")
     for _ in range(3):
         w0, s0 = state.wall_s, state.step
         run_state(state, stop_after_steps=steps)
         best = min(best, (state.wall_s - w0) / (state.step - s0))
     ns = 1e9 * best / n
-    return {"dim": dim, "n": n, "phi": cfg.phi, "rate": rate, "ns_per_particle_step": ns,
+    return {"dim": cfg.dim, "n": n, "phi": cfg.phi, "rate": rate, "ns_per_particle_step": ns,
             "wall_s_per_unit_strain": best / (rate * cfg.dt),
             "neighbours_per_particle": float(state.count.mean()), "setup_s": setup}
 
@@ -48,16 +68,18 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=1e-5)
     ap.add_argument("--steps", type=int, default=4000)
     ap.add_argument("--dims", type=int, nargs="+", default=[2, 3, 4])
+    ap.add_argument("--threads", type=int, nargs="+", default=[1])
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    rows = [measure(d, args.n, args.rate, args.steps) for d in args.dims]
+    rows = [r for d in args.dims for r in measure(d, args.n, args.rate, args.steps, args.threads)]
     if args.json:
         print(json.dumps({"machine": platform.processor() or platform.machine(), "rows": rows}))
         return
-    print(f"{'D':>2} {'N':>6} {'phi':>7} {'ns/particle-step':>17} {'s per unit strain':>18} "
-          f"{'neigh/particle':>15}")
+    print(f"{'D':>2} {'N':>6} {'phi':>7} {'threads':>7} {'ns/particle-step':>17} "
+          f"{'speed-up':>8} {'s per unit strain':>18} {'neigh/particle':>15}")
     for r in rows:
-        print(f"{r['dim']:>2} {r['n']:>6} {r['phi']:>7} {r['ns_per_particle_step']:>17.1f} "
+        print(f"{r['dim']:>2} {r['n']:>6} {r['phi']:>7} {r['threads']:>7} "
+              f"{r['ns_per_particle_step']:>17.1f} {r['speedup']:>8.2f} "
               f"{r['wall_s_per_unit_strain']:>18.0f} {r['neighbours_per_particle']:>15.2f}")
 
 

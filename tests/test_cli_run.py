@@ -48,3 +48,17 @@ def test_bad_input_exits_nonzero_with_message(args, words):
     assert words in p.stderr
     assert p.stdout == ""
     assert "Traceback" not in p.stderr
+
+
+def test_trajectory_frames(tmp_path):
+    import gsd.hoomd
+
+    out = tmp_path / "traj"
+    p = shearjam("run", "--dim", "3", "--n", "128", "--phi", "0.6", "--rate", "1e-2",
+                 "--equil-strain", "0.05", "--strain", "0.1", "--out", str(out),
+                 "--trajectory-every", "50")
+    assert p.returncode == 0, p.stderr
+    with gsd.hoomd.open(str(out / "trajectory.gsd")) as traj:
+        steps = [f.configuration.step for f in traj]
+        assert traj[0].particles.N == 128 and traj[0].configuration.dimensions == 3
+    assert steps == list(range(50, steps[-1] + 1, 50)) and len(steps) >= 5

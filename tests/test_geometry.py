@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -166,3 +167,33 @@ def test_pair_forces_match_model(args, rate, delta, clamp, tangential):
     if not clamp:
         # default model: the dashpot dissipates eta (g.n)^2 (+ eta |g_t|^2), never less than 0
         assert meas[0] >= -1e-15
+
+
+@pytest.mark.parametrize("slices", [2, 3])
+def test_threaded_forces_equal_serial(slices):
+    from shearjam.config import RunConfig
+    from shearjam.engine import initial_state
+    from shearjam.forces import pair_forces_threaded
+
+    cfg = RunConfig(dim=3, n=256, phi=0.66, rate=1e-3)
+    st = initial_state(cfg)
+    rng = np.random.default_rng(0)
+    u = rng.normal(0, 1e-3, st.u.shape)
+    n, d = cfg.n, cfg.dim
+    out = []
+    for threaded in (False, True):
+        f = np.empty((n, d))
+        virial = np.empty((d, d))
+        meas = np.empty(N_PAIR_MEASURES)
+        contacts = np.empty(n, np.int64)
+        args = (st.x, u, st.diam, st.nbr, st.count, st.box, 0.3, cfg.rate, 1.0, 1.0, 1.0,
+                False, False, f, True, virial, meas, contacts)
+        if threaded:
+            bufs = (np.empty((slices, n, d)), np.empty((slices, d, d)),
+                    np.empty((slices, N_PAIR_MEASURES)), np.empty((slices, n), np.int64))
+            pair_forces_threaded(*args, *bufs, d)
+        else:
+            pair_forces(*args, d)
+        out.append((f, virial, meas.copy(), contacts))
+    for a, b in zip(*out, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)

@@ -9,7 +9,6 @@ from a checkpoint continues bit for bit (same thread count).
 from __future__ import annotations
 
 import math
-import os
 import signal
 import threading
 import time
@@ -21,15 +20,15 @@ from typing import Any
 import numpy as np
 
 from . import integrator as itg
-from ._version import __version__
 from .config import RunConfig
-from .errors import BlowUpError, Interrupted
+from .errors import BlowUpError, ConfigError, Interrupted
 from .forces import N_PAIR_MEASURES, pair_forces
 from .initial import Packing, random_packing
 from .integrator import advance, offset_at
 from .neighbors import build_neighbors, neighbor_capacity
 from .progress import ProgressBar
 from .result import RunResult, summarize
+from .trajectory import TrajectoryWriter, truncate_after
 
 #: seconds of wall time between checkpoints when a checkpoint directory is given
 DEFAULT_CHECKPOINT_INTERVAL = 300.0
@@ -127,10 +126,17 @@ def initial_state(cfg: RunConfig, packing: Packing | None = None,
     return state
 
 
-def _ensure_scratch(state: EngineState) -> None:
+def _ensure_scratch(state: EngineState, threads: int = 1) -> None:
+    """Work arrays of the force kernels; per-thread buffers when threads > 1."""
     d, n = state.config.dim, state.config.n
-    state.scratch = {"virial": np.zeros((d, d)), "pair_measures": np.zeros(N_PAIR_MEASURES),
-                     "contacts": np.zeros(n, np.int64)}
+    t = threads if threads > 1 else 1
+    nb = n if t > 1 else 1
+    state.scratch = {
+        "virial": np.zeros((d, d)), "pair_measures": np.zeros(N_PAIR_MEASURES),
+        "contacts": np.zeros(n, np.int64),
+        "buffers": (np.zeros((t, nb, d)), np.zeros((t, d, d)), np.zeros((t, N_PAIR_MEASURES)),
+                    np.zeros((t, nb), np.int64)),
+    }
 
 
 def _rebuild(state: EngineState) -> None:
@@ -173,8 +179,8 @@ def _step_chunk(state: EngineState, nsteps: int) -> None:
             cfg.tangential_damping, cfg.mass, cfg.skin, target - state.step,
             state.schedule.sample_every, state.schedule.per_record, cfg.exclude_rattlers,
             _temperature_bound(cfg), state.istate, state.acc, state.records,
-            state.record_steps, s["virial"], s["pair_measures"], s["contacts"], mid_step,
-            cfg.dim)
+            state.record_steps, s["virial"], s["pair_measures"], s["contacts"], s["buffers"],
+            mid_step, cfg.dim)
         if status == itg.STATUS_OK:
             return
         if status == itg.STATUS_OVERFLOW:
@@ -218,8 +224,12 @@ class _SignalTrap:
 def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None] = False,
               checkpoint_dir: Path | None = None,
               checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
-              stop_after_steps: int | None = None) -> None:
-    """Advance ``state`` to the end of its schedule (or by ``stop_after_steps``)."""
+              stop_after_steps: int | None = None,
+              trajectory: TrajectoryWriter | None = None, trajectory_every: int = 0) -> None:
+    """Advance ``state`` to the end of its schedule (or by ``stop_after_steps``).
+
+    With ``trajectory``, a frame is appended every ``trajectory_every`` steps.
+    """
     from . import checkpoint as ckpt
 
     total = state.schedule.total_steps
@@ -234,8 +244,14 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
             _SignalTrap(checkpoint_dir is not None) as trap:
         while state.step < goal:
             nsteps = min(chunk, goal - state.step)
+            if trajectory is not None:  # stop exactly on the next frame
+                nsteps = min(nsteps, trajectory_every - state.step % trajectory_every)
             t0 = time.perf_counter()
             _step_chunk(state, nsteps)
+            if trajectory is not None and state.step % trajectory_every == 0:
+                cfg = state.config
+                trajectory.append(state.x, state.u, state.diam, state.box,
+                                  offset_at(state.step, cfg.dt, cfg.rate, state.box), state.step)
             dt_wall = time.perf_counter() - t0
             state.wall_s += dt_wall
             # aim at ~0.5 s per chunk: responsive progress, signals and checkpoints
@@ -258,13 +274,16 @@ def simulate(config: RunConfig, *, threads: int = 1,
              progress: bool | Callable[[int, int], None] = False,
              checkpoint_dir: str | Path | None = None,
              checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
-             resume: bool = True) -> RunResult:
+             resume: bool = True, trajectory_path: str | Path | None = None,
+             trajectory_every: int = 0) -> RunResult:
     """Run one state point to the end and return its time series and steady-state averages.
 
     threads: numba threads for the kernels that use them.
     progress: True for a bar on a terminal, or a callback(done_steps, total_steps).
     checkpoint_dir: where checkpoints go; with ``resume`` an existing checkpoint there for the
         same configuration is continued, and SIGINT/SIGTERM write one and raise Interrupted.
+    trajectory_path, trajectory_every: a GSD file (D = 2, 3) that gets a frame every
+        ``trajectory_every`` steps; on resume, frames past the checkpoint are dropped.
     """
     from . import checkpoint as ckpt
 
@@ -277,8 +296,19 @@ def simulate(config: RunConfig, *, threads: int = 1,
     state = ckpt.load(ckpt_dir, config) if (ckpt_dir is not None and resume) else None
     if state is None:
         state = initial_state(config)
-    run_state(state, progress=progress, checkpoint_dir=ckpt_dir,
-              checkpoint_interval=checkpoint_interval)
+    _ensure_scratch(state, threads)
+    if trajectory_path is not None:
+        if isinstance(trajectory_every, bool) or not isinstance(trajectory_every, int) \
+                or trajectory_every < 1:
+            raise ConfigError(f"trajectory_every must be an integer >= 1, got {trajectory_every!r}")
+        truncate_after(trajectory_path, state.step)
+        with TrajectoryWriter(trajectory_path, config.dim) as traj:
+            run_state(state, progress=progress, checkpoint_dir=ckpt_dir,
+                      checkpoint_interval=checkpoint_interval, trajectory=traj,
+                      trajectory_every=trajectory_every)
+    else:
+        run_state(state, progress=progress, checkpoint_dir=ckpt_dir,
+                  checkpoint_interval=checkpoint_interval)
     result = summarize(state, wall_total=time.perf_counter() - t_start, threads=threads)
     if ckpt_dir is not None:
         ckpt.write(state, ckpt_dir)
@@ -288,18 +318,9 @@ def simulate(config: RunConfig, *, threads: int = 1,
 def _set_threads(threads: int) -> None:
     import numba
 
-    from .errors import ConfigError
-
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise ConfigError(f"threads must be an integer >= 1, got {threads!r}")
     limit = numba.config.NUMBA_NUM_THREADS
     if threads > limit:
         raise ConfigError(f"threads = {threads} is above the {limit} threads numba can use here")
     numba.set_num_threads(threads)
-
-
-def version_info() -> dict[str, Any]:
-    import numba
-
-    return {"version": __version__, "numba": numba.__version__, "numpy": np.__version__,
-            "pid": os.getpid()}

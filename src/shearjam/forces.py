@@ -28,6 +28,84 @@ M_VIRIAL_XY = 4
 N_PAIR_MEASURES = 5
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _contact_force(x, u, diam, i, j, box, offset, rate, k, eta, expo, clamp, tangential, dr,
+                   fij, dim):
+    """F_ij into fij[D] for one listed pair; returns (overlap, elastic force, dissipated
+    power). overlap <= 0 means no contact (fij is then not set)."""
+    sig = 0.5 * (diam[i] + diam[j])
+    r2 = separation(x, i, j, box, offset, dr, dim)
+    if r2 >= sig * sig:
+        return -1.0, 0.0, 0.0
+    r = np.sqrt(r2)
+    inv_r = 1.0 / r
+    overlap = sig - r
+    if expo == 1.0:
+        f_el = k * overlap
+    elif expo == 1.5:
+        f_el = k * overlap * np.sqrt(overlap)
+    else:
+        f_el = k * overlap**expo
+    # normal relative velocity (g.n); the shear flow adds gammadot * dy along x
+    gn = (u[i, 0] - u[j, 0] + rate * dr[1]) * dr[0]
+    for a in range(1, dim):
+        gn += (u[i, a] - u[j, a]) * dr[a]
+    gn *= inv_r
+    fn = f_el - eta * gn
+    if clamp and fn < 0.0:
+        fn = 0.0
+    scale = fn * inv_r
+    for a in range(dim):
+        fij[a] = scale * dr[a]
+    lost = (f_el - fn) * gn
+    if tangential:
+        # -eta times the tangential part g - (g.n) n of the relative velocity
+        for a in range(dim):
+            ga = u[i, a] - u[j, a]
+            if a == 0:
+                ga += rate * dr[1]
+            gt = ga - gn * dr[a] * inv_r
+            fij[a] -= eta * gt
+            lost += eta * gt * gt
+    return overlap, f_el, lost
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _pair_range(x, u, diam, nbr, count, lo, hi, box, offset, rate, k, eta, expo, clamp,
+                tangential, f, measure, virial, pair_measures, contacts, dim):
+    """Forces of the pairs listed for particles lo..hi-1, accumulated into f, virial,
+    pair_measures and contacts (which the caller zeroes)."""
+    dr = np.empty(dim)
+    fij = np.empty(dim)
+    dissipation = 0.0
+    virial_xy = 0.0
+    for i in range(lo, hi):
+        for m in range(count[i]):
+            j = nbr[i, m]
+            overlap, f_el, lost = _contact_force(x, u, diam, i, j, box, offset, rate, k, eta,
+                                                 expo, clamp, tangential, dr, fij, dim)
+            if overlap <= 0.0:
+                continue
+            for a in range(dim):
+                f[i, a] += fij[a]
+                f[j, a] -= fij[a]
+            dissipation += lost
+            virial_xy += dr[0] * fij[1]
+            if measure:
+                for a in range(dim):
+                    for b in range(dim):
+                        virial[a, b] += dr[a] * fij[b]
+                pair_measures[M_CONTACTS] += 1.0
+                pair_measures[M_EPOT] += f_el * overlap / (expo + 1.0)
+                ratio = overlap / (0.5 * (diam[i] + diam[j]))
+                if ratio > pair_measures[M_MAX_OVERLAP]:
+                    pair_measures[M_MAX_OVERLAP] = ratio
+                contacts[i] += 1
+                contacts[j] += 1
+    pair_measures[M_DISSIPATION] += dissipation
+    pair_measures[M_VIRIAL_XY] += virial_xy
+
+
 @njit(cache=True, error_model="numpy")
 def pair_forces(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp, tangential,
                 f, measure, virial, pair_measures, contacts, dim):
@@ -46,7 +124,7 @@ def pair_forces(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp, 
 @njit(cache=True, error_model="numpy")
 def _pair_forces(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp, tangential,
                  f, measure, virial, pair_measures, contacts, dim):
-    """Overwrite f[N, D] with the contact forces on every particle.
+    """Overwrite f[N, D] with the contact forces on every particle (one thread).
 
     Every call sets pair_measures[M_DISSIPATION] (dissipation rate) and [M_VIRIAL_XY]
     (sum_{i<j} x_ij F_ij,y), cheap enough to integrate the energy budget at every step. When
@@ -57,75 +135,73 @@ def _pair_forces(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp,
     specialisation.
     """
     numba.literally(dim)
-    n = x.shape[0]
-    d = dim
-    dr = np.empty(d)
-    fij = np.empty(d)
     f[:, :] = 0.0
+    pair_measures[:] = 0.0
     if measure:
         virial[:, :] = 0.0
-        pair_measures[:] = 0.0
         contacts[:] = 0
-    linear = expo == 1.0
-    hertz = expo == 1.5
-    dissipation = 0.0
-    virial_xy = 0.0
+    _pair_range(x, u, diam, nbr, count, 0, x.shape[0], box, offset, rate, k, eta, expo, clamp,
+                tangential, f, measure, virial, pair_measures, contacts, dim)
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def pair_forces_threaded(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp,
+                         tangential, f, measure, virial, pair_measures, contacts, fbuf, vbuf,
+                         mbuf, cbuf, dim):
+    """``_pair_forces`` split over fbuf.shape[0] slices of the half list, one per thread.
+
+    Each slice (an equal share of the listed pairs) accumulates into its own buffers
+    fbuf[T, N, D], vbuf[T, D, D], mbuf[T, N_PAIR_MEASURES], cbuf[T, N], which are then summed
+    in a fixed order: results depend on the number of slices, not on thread scheduling.
+    """
+    n = x.shape[0]
+    slices = fbuf.shape[0]
+    bounds = np.zeros(slices + 1, np.int64)
+    total = 0
     for i in range(n):
-        di = diam[i]
-        for m in range(count[i]):
-            j = nbr[i, m]
-            sig = 0.5 * (di + diam[j])
-            r2 = separation(x, i, j, box, offset, dr, d)
-            if r2 >= sig * sig:
-                continue
-            r = np.sqrt(r2)
-            inv_r = 1.0 / r
-            overlap = sig - r
-            if linear:
-                f_el = k * overlap
-            elif hertz:
-                f_el = k * overlap * np.sqrt(overlap)
+        total += count[i]
+    done = 0
+    t = 1
+    for i in range(n):
+        done += count[i]
+        while t < slices and done * slices >= t * total:
+            bounds[t] = i + 1
+            t += 1
+    for rest in range(t, slices + 1):
+        bounds[rest] = n
+    for t in numba.prange(slices):
+        fbuf[t, :, :] = 0.0
+        mbuf[t, :] = 0.0
+        if measure:
+            vbuf[t, :, :] = 0.0
+            cbuf[t, :] = 0
+        _pair_range(x, u, diam, nbr, count, bounds[t], bounds[t + 1], box, offset, rate, k,
+                    eta, expo, clamp, tangential, fbuf[t], measure, vbuf[t], mbuf[t], cbuf[t],
+                    dim)
+    for i in numba.prange(n):
+        for a in range(dim):
+            acc = 0.0
+            for t in range(slices):
+                acc += fbuf[t, i, a]
+            f[i, a] = acc
+        if measure:
+            c = 0
+            for t in range(slices):
+                c += cbuf[t, i]
+            contacts[i] = c
+    pair_measures[:] = 0.0
+    for t in range(slices):
+        for q in range(pair_measures.shape[0]):
+            if q == M_MAX_OVERLAP:
+                pair_measures[q] = max(pair_measures[q], mbuf[t, q])
             else:
-                f_el = k * overlap**expo
-            # normal relative velocity (g.n); the shear flow adds gammadot * dy along x
-            gn = (u[i, 0] - u[j, 0] + rate * dr[1]) * dr[0]
-            for a in range(1, d):
-                gn += (u[i, a] - u[j, a]) * dr[a]
-            gn *= inv_r
-            fn = f_el - eta * gn
-            if clamp and fn < 0.0:
-                fn = 0.0
-            scale = fn * inv_r
-            for a in range(d):
-                fij[a] = scale * dr[a]
-            lost = (f_el - fn) * gn
-            if tangential:
-                # -eta times the tangential part g - (g.n) n of the relative velocity
-                for a in range(d):
-                    ga = u[i, a] - u[j, a]
-                    if a == 0:
-                        ga += rate * dr[1]
-                    gt = ga - gn * dr[a] * inv_r
-                    fij[a] -= eta * gt
-                    lost += eta * gt * gt
-            for a in range(d):
-                f[i, a] += fij[a]
-                f[j, a] -= fij[a]
-            dissipation += lost
-            virial_xy += dr[0] * fij[1]
-            if measure:
-                for a in range(d):
-                    for b in range(d):
-                        virial[a, b] += dr[a] * fij[b]
-                pair_measures[M_CONTACTS] += 1.0
-                pair_measures[M_EPOT] += f_el * overlap / (expo + 1.0)
-                ratio = overlap / sig
-                if ratio > pair_measures[M_MAX_OVERLAP]:
-                    pair_measures[M_MAX_OVERLAP] = ratio
-                contacts[i] += 1
-                contacts[j] += 1
-    pair_measures[M_DISSIPATION] = dissipation
-    pair_measures[M_VIRIAL_XY] = virial_xy
+                pair_measures[q] += mbuf[t, q]
+    if measure:
+        virial[:, :] = 0.0
+        for t in range(slices):
+            for a in range(dim):
+                for b in range(dim):
+                    virial[a, b] += vbuf[t, a, b]
 
 
 @njit(cache=True, error_model="numpy")

@@ -23,7 +23,15 @@ import numba
 import numpy as np
 from numba import njit
 
-from .forces import M_CONTACTS, M_DISSIPATION, M_EPOT, M_MAX_OVERLAP, M_VIRIAL_XY, _pair_forces
+from .forces import (
+    M_CONTACTS,
+    M_DISSIPATION,
+    M_EPOT,
+    M_MAX_OVERLAP,
+    M_VIRIAL_XY,
+    _pair_forces,
+    pair_forces_threaded,
+)
 from .forces import rattler_free_contacts as _rattler_free
 from .geometry import wrap_positions
 from .neighbors import _build_neighbors, needs_rebuild
@@ -124,31 +132,33 @@ def offset_at(step, dt, rate, box):
 def advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo, clamp,
             tangential, mass, skin, nsteps, sample_every, per_record, exclude_rattlers,
             t_max, istate, acc, records, record_steps, virial, pair_measures, contacts,
-            mid_step, dim):
+            buffers, mid_step, dim):
     """Entry point from Python: dispatches to the loop compiled for D = dim (see _advance)."""
     if dim == 2:
         return _advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo,
                         clamp, tangential, mass, skin, nsteps, sample_every, per_record,
                         exclude_rattlers, t_max, istate, acc, records, record_steps, virial,
-                        pair_measures, contacts, mid_step, 2)
+                        pair_measures, contacts, buffers, mid_step, 2)
     if dim == 3:
         return _advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo,
                         clamp, tangential, mass, skin, nsteps, sample_every, per_record,
                         exclude_rattlers, t_max, istate, acc, records, record_steps, virial,
-                        pair_measures, contacts, mid_step, 3)
+                        pair_measures, contacts, buffers, mid_step, 3)
     return _advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo,
                     clamp, tangential, mass, skin, nsteps, sample_every, per_record,
                     exclude_rattlers, t_max, istate, acc, records, record_steps, virial,
-                    pair_measures, contacts, mid_step, 4)
+                    pair_measures, contacts, buffers, mid_step, 4)
 
 
 @njit(cache=True, error_model="numpy")
 def _advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo, clamp,
              tangential, mass, skin, nsteps, sample_every, per_record, exclude_rattlers,
              t_max, istate, acc, records, record_steps, virial, pair_measures, contacts,
-             mid_step, dim):
+             buffers, mid_step, dim):
     """Advance by up to ``nsteps`` steps in place. Returns a STATUS_* code.
 
+    ``buffers`` = (fbuf, vbuf, mbuf, cbuf), per-thread scratch of ``pair_forces_threaded``;
+    with fbuf.shape[0] == 1 the single-threaded kernel runs.
     On STATUS_OVERFLOW the step is half done (drifted, list rebuilt into a too small array):
     grow ``nbr``, rebuild, and call again with ``mid_step=True``. Blow-up codes leave the
     state at the failing step (istate[I_STEP]).
@@ -175,8 +185,14 @@ def _advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo
                     return STATUS_OVERFLOW
         mid_step = False
         measure = (step + 1) % sample_every == 0
-        _pair_forces(x, upred, diam, nbr, count, box, offset, rate, k, eta, expo, clamp,
-                    tangential, f, measure, virial, pair_measures, contacts, d)
+        fbuf, vbuf, mbuf, cbuf = buffers
+        if fbuf.shape[0] > 1:
+            pair_forces_threaded(x, upred, diam, nbr, count, box, offset, rate, k, eta, expo,
+                                 clamp, tangential, f, measure, virial, pair_measures,
+                                 contacts, fbuf, vbuf, mbuf, cbuf, d)
+        else:
+            _pair_forces(x, upred, diam, nbr, count, box, offset, rate, k, eta, expo, clamp,
+                         tangential, f, measure, virial, pair_measures, contacts, d)
         kxy = _kick(u, f, h, rate, inv_m, d)
         istate[I_STEP] = step + 1
         done += 1

@@ -73,3 +73,23 @@ class TrajectoryWriter:
     def __exit__(self, *exc: object) -> None:
         if self._file is not None:
             self._file.close()
+
+
+def truncate_after(path: str | Path, step: int) -> None:
+    """Drop the frames of a GSD file written after ``step`` (a run resumed from a checkpoint
+    would write them again)."""
+    import gsd.hoomd
+
+    path = Path(path)
+    if not path.exists():
+        return
+    with gsd.hoomd.open(str(path), "r") as traj:
+        frames = list(traj)
+    if all(f.configuration.step <= step for f in frames):
+        return
+    tmp = path.with_suffix(".gsd.tmp")
+    with gsd.hoomd.open(str(tmp), "w") as out:
+        for frame in frames:
+            if frame.configuration.step <= step:
+                out.append(frame)
+    tmp.replace(path)

@@ -63,6 +63,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "stored configuration is used)")
     p.add_argument("--checkpoint-every", type=float, default=300.0, metavar="SECONDS",
                    help="wall time between checkpoints when --out or --resume is given")
+    p.add_argument("--trajectory-every", type=int, default=None, metavar="K",
+                   help="with --out: append a GSD frame to OUT/trajectory.gsd every K steps")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     p.set_defaults(func=handle)
 
@@ -93,9 +95,16 @@ def handle(args: argparse.Namespace) -> int:
         cfg.require_shear()
         out = args.out
         ckpt_dir = out / "checkpoint" if out is not None else None
+    trajectory = None
+    if args.trajectory_every is not None:
+        if out is None:
+            raise ConfigError("--trajectory-every needs --out DIR (the trajectory goes there)")
+        trajectory = out / "trajectory.gsd"
+        out.mkdir(parents=True, exist_ok=True)
     try:
         result = simulate(cfg, threads=args.threads, progress=True, checkpoint_dir=ckpt_dir,
-                          checkpoint_interval=args.checkpoint_every)
+                          checkpoint_interval=args.checkpoint_every, trajectory_path=trajectory,
+                          trajectory_every=args.trajectory_every or 0)
     except Interrupted as exc:
         print(f"shearjam run: {exc}; continue with: shearjam run --resume {out}",
               file=sys.stderr)

@@ -1,0 +1,31 @@
+"""``shearjam demo``: the reduced 2D campaign, its scaling collapse and fits."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "demo", help="run the demo campaign and produce the scaling collapse and fits",
+        description="Sweep a reduced 2D campaign (N = 512, 9 phi around phi_J, rates 3e-5..3e-3;"
+        " about 10 core-minutes), then fit phi_J and the exponents and draw the paper's "
+        "figures. Rerunning continues where it stopped.",
+    )
+    p.add_argument("--out", type=Path, default=Path("demo-output"),
+                   help="output directory (default ./demo-output)")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: all)")
+    p.add_argument("--bootstrap", type=int, default=50, help="bootstrap samples of the fits")
+    p.add_argument("--quick", action="store_true",
+                   help="a tiny grid at high rates (seconds), to check the installation")
+    p.set_defaults(func=handle)
+
+
+def handle(args: argparse.Namespace) -> int:
+    from ..demo import run_demo
+
+    text, _ = run_demo(args.out, workers=args.workers, quick=args.quick,
+                       n_bootstrap=args.bootstrap)
+    print(text)
+    return 0
