@@ -49,9 +49,9 @@ def _time(state, cfg: RunConfig, steps: int, setup: float) -> dict:
     run_state(state, stop_after_steps=200)  # warm-up (and compilation)
     best = float("inf")
     for _ in range(3):
-        w0, s0 = state.wall_s, state.step
+        w0, s0 = state.wall_s, state.timed_steps
         run_state(state, stop_after_steps=steps)
-        best = min(best, (state.wall_s - w0) / (state.step - s0))
+        best = min(best, (state.wall_s - w0) / (state.timed_steps - s0))
     ns = 1e9 * best / n
     return {"dim": cfg.dim, "n": n, "phi": cfg.phi, "rate": rate, "ns_per_particle_step": ns,
             "wall_s_per_unit_strain": best / (rate * cfg.dt),

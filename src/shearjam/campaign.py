@@ -78,9 +78,27 @@ _NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
 
 # -- identities ---------------------------------------------------------------------------
 def canonical_json(config: RunConfig | Mapping[str, Any]) -> str:
-    """Canonical JSON of a configuration: sorted keys, no spaces, floats as repr."""
+    """Canonical JSON of a configuration: sorted keys, no spaces, floats as repr.
+
+    Fields at their RunConfig default are left out, so that a field added to RunConfig later
+    (with a default that keeps the old physics) does not change the ids of existing points.
+    """
     data = config.to_dict() if isinstance(config, RunConfig) else dict(config)
+    defaults = _field_defaults()
+    data = {k: v for k, v in data.items() if k not in defaults or defaults[k] != v}
     return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=True)
+
+
+def _field_defaults() -> dict[str, Any]:
+    """Defaults of the RunConfig fields, in to_dict() form (the strain defaults depend on the
+    rate, so they are never left out)."""
+    import dataclasses
+
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(RunConfig):
+        if f.init and f.default is not dataclasses.MISSING and f.default is not None:
+            out[f.name] = list(f.default) if isinstance(f.default, tuple) else f.default
+    return out
 
 
 def point_id(config: RunConfig | Mapping[str, Any]) -> str:

@@ -32,7 +32,7 @@ def write(state: EngineState, directory: str | Path) -> Path:
     meta = {
         "config": state.config.to_dict(), "version": __version__, "box": state.box,
         "schedule": vars(state.schedule), "fire_iterations": state.fire_iterations,
-        "wall_s": state.wall_s,
+        "wall_s": state.wall_s, "timed_steps": state.timed_steps,
     }
     try:
         with open(tmp, "wb") as fh:
@@ -73,6 +73,7 @@ def load(directory: str | Path | None, config: RunConfig) -> EngineState | None:
         )
     state = EngineState(config=saved, schedule=Schedule(**meta["schedule"]), box=meta["box"],
                         fire_iterations=meta["fire_iterations"], wall_s=meta["wall_s"],
+                        timed_steps=meta["timed_steps"],
                         **arrays)
     _ensure_scratch(state)
     return state

@@ -84,7 +84,8 @@ class EngineState:
     records: np.ndarray  # [n_records, n_observables]
     record_steps: np.ndarray  # step at the end of each record [n_records]
     fire_iterations: int = 0
-    wall_s: float = 0.0  # stepping wall time so far, all sessions of the run
+    wall_s: float = 0.0  # timed stepping wall time so far, all sessions of the run
+    timed_steps: int = 0  # steps in wall_s (the first chunk of a session compiles: not timed)
     scratch: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
@@ -235,9 +236,10 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
     total = state.schedule.total_steps
     goal = total if stop_after_steps is None else min(total, state.step + stop_after_steps)
     n = state.config.n
-    chunk = max(1, min(2000, goal - state.step))
+    chunk = max(1, min(200, goal - state.step))
     last_ckpt = time.perf_counter()
     callback = progress if callable(progress) else None
+    first_chunk = True
     with ProgressBar(f"D={state.config.dim} phi={state.config.phi:g} "
                      f"rate={state.config.rate:g}",
                      enabled=None if progress is True else False) as bar, \
@@ -253,7 +255,10 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
                 trajectory.append(state.x, state.u, state.diam, state.box,
                                   offset_at(state.step, cfg.dt, cfg.rate, state.box), state.step)
             dt_wall = time.perf_counter() - t0
-            state.wall_s += dt_wall
+            if not first_chunk:
+                state.wall_s += dt_wall
+                state.timed_steps += nsteps
+            first_chunk = False
             # aim at ~0.5 s per chunk: responsive progress, signals and checkpoints
             chunk = int(min(max(1, nsteps * 0.5 / max(dt_wall, 1e-6)), 10 * nsteps + 1))
             ns = 1e9 * dt_wall / (nsteps * n)

@@ -28,64 +28,56 @@ M_VIRIAL_XY = 4
 N_PAIR_MEASURES = 5
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _contact_force(x, u, diam, i, j, box, offset, rate, k, eta, expo, clamp, tangential, dr,
-                   fij, dim):
-    """F_ij into fij[D] for one listed pair; returns (overlap, elastic force, dissipated
-    power). overlap <= 0 means no contact (fij is then not set)."""
-    sig = 0.5 * (diam[i] + diam[j])
-    r2 = separation(x, i, j, box, offset, dr, dim)
-    if r2 >= sig * sig:
-        return -1.0, 0.0, 0.0
-    r = np.sqrt(r2)
-    inv_r = 1.0 / r
-    overlap = sig - r
-    if expo == 1.0:
-        f_el = k * overlap
-    elif expo == 1.5:
-        f_el = k * overlap * np.sqrt(overlap)
-    else:
-        f_el = k * overlap**expo
-    # normal relative velocity (g.n); the shear flow adds gammadot * dy along x
-    gn = (u[i, 0] - u[j, 0] + rate * dr[1]) * dr[0]
-    for a in range(1, dim):
-        gn += (u[i, a] - u[j, a]) * dr[a]
-    gn *= inv_r
-    fn = f_el - eta * gn
-    if clamp and fn < 0.0:
-        fn = 0.0
-    scale = fn * inv_r
-    for a in range(dim):
-        fij[a] = scale * dr[a]
-    lost = (f_el - fn) * gn
-    if tangential:
-        # -eta times the tangential part g - (g.n) n of the relative velocity
-        for a in range(dim):
-            ga = u[i, a] - u[j, a]
-            if a == 0:
-                ga += rate * dr[1]
-            gt = ga - gn * dr[a] * inv_r
-            fij[a] -= eta * gt
-            lost += eta * gt * gt
-    return overlap, f_el, lost
-
-
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _pair_range(x, u, diam, nbr, count, lo, hi, box, offset, rate, k, eta, expo, clamp,
                 tangential, f, measure, virial, pair_measures, contacts, dim):
     """Forces of the pairs listed for particles lo..hi-1, accumulated into f, virial,
-    pair_measures and contacts (which the caller zeroes)."""
+    pair_measures and contacts (which the caller zeroes). The loop body is written out in
+    full: splitting it into a per-pair function made the kernel 1.5-3x slower."""
     dr = np.empty(dim)
     fij = np.empty(dim)
+    linear = expo == 1.0
+    hertz = expo == 1.5
     dissipation = 0.0
     virial_xy = 0.0
     for i in range(lo, hi):
+        di = diam[i]
         for m in range(count[i]):
             j = nbr[i, m]
-            overlap, f_el, lost = _contact_force(x, u, diam, i, j, box, offset, rate, k, eta,
-                                                 expo, clamp, tangential, dr, fij, dim)
-            if overlap <= 0.0:
+            sig = 0.5 * (di + diam[j])
+            r2 = separation(x, i, j, box, offset, dr, dim)
+            if r2 >= sig * sig:
                 continue
+            r = np.sqrt(r2)
+            inv_r = 1.0 / r
+            overlap = sig - r
+            if linear:
+                f_el = k * overlap
+            elif hertz:
+                f_el = k * overlap * np.sqrt(overlap)
+            else:
+                f_el = k * overlap**expo
+            # normal relative velocity (g.n); the shear flow adds gammadot * dy along x
+            gn = (u[i, 0] - u[j, 0] + rate * dr[1]) * dr[0]
+            for a in range(1, dim):
+                gn += (u[i, a] - u[j, a]) * dr[a]
+            gn *= inv_r
+            fn = f_el - eta * gn
+            if clamp and fn < 0.0:
+                fn = 0.0
+            scale = fn * inv_r
+            for a in range(dim):
+                fij[a] = scale * dr[a]
+            lost = (f_el - fn) * gn
+            if tangential:
+                # -eta times the tangential part g - (g.n) n of the relative velocity
+                for a in range(dim):
+                    ga = u[i, a] - u[j, a]
+                    if a == 0:
+                        ga += rate * dr[1]
+                    gt = ga - gn * dr[a] * inv_r
+                    fij[a] -= eta * gt
+                    lost += eta * gt * gt
             for a in range(dim):
                 f[i, a] += fij[a]
                 f[j, a] -= fij[a]
@@ -97,7 +89,7 @@ def _pair_range(x, u, diam, nbr, count, lo, hi, box, offset, rate, k, eta, expo,
                         virial[a, b] += dr[a] * fij[b]
                 pair_measures[M_CONTACTS] += 1.0
                 pair_measures[M_EPOT] += f_el * overlap / (expo + 1.0)
-                ratio = overlap / (0.5 * (diam[i] + diam[j]))
+                ratio = overlap / sig
                 if ratio > pair_measures[M_MAX_OVERLAP]:
                     pair_measures[M_MAX_OVERLAP] = ratio
                 contacts[i] += 1

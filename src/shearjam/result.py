@@ -91,7 +91,8 @@ def summarize(state: EngineState, wall_total: float, threads: int = 1) -> RunRes
         "records": int(steady.sum()),
         "fire_iterations": state.fire_iterations,
         "wall_s": wall_total,
-        "ns_per_particle_step": 1e9 * state.wall_s / max(1, steps * cfg.n),
+        "ns_per_particle_step": (1e9 * state.wall_s / (state.timed_steps * cfg.n)
+                                 if state.timed_steps else float("nan")),
         "threads": threads,
         "version": __version__,
         "config": cfg.to_dict(),

@@ -1,0 +1,36 @@
+"""The main job in its reduced form: sweep, collapse fits, figures and the text summary."""
+
+from __future__ import annotations
+
+import json
+
+import matplotlib.image as mpimg
+
+from shearjam.cli import main
+from shearjam.demo import demo_campaign
+
+
+def test_demo_quick_end_to_end(tmp_path, capsys):
+    assert main(["demo", "--quick", "--out", str(tmp_path), "--workers", "2",
+                 "--bootstrap", "5"]) == 0
+    text = capsys.readouterr().out
+    assert "fitted phi_J" in text and "theory" in text
+    analysis = tmp_path / "analysis"
+    fits = json.loads((analysis / "fits.json").read_text())
+    assert fits["n_rows"] == len(demo_campaign(quick=True))
+    for name in ("collapse_T", "collapse_S", "collapse_omega"):
+        image = mpimg.imread(analysis / f"{name}.png")
+        assert image.std() > 0.01  # not blank
+        assert (analysis / f"{name}.pdf").stat().st_size > 1000
+    # a rerun finds every point in the store and runs nothing
+    assert main(["demo", "--quick", "--out", str(tmp_path), "--bootstrap", "5"]) == 0
+    assert "0 run now" in capsys.readouterr().out
+
+
+def test_demo_campaign_is_the_documented_grid():
+    campaign = demo_campaign()
+    phis = sorted({c.phi for c in campaign.points()})
+    rates = sorted({c.rate for c in campaign.points()})
+    assert min(phis) < 0.84285 < max(phis)  # both sides of phi_J
+    assert rates[-1] / rates[0] >= 100  # at least two decades
+    assert {c.n for c in campaign.points()} == {512} and {c.dim for c in campaign.points()} == {2}
