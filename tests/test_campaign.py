@@ -109,12 +109,17 @@ def test_relative_phi_uses_phi_j() -> None:
 
 def test_point_id_is_hash_of_canonical_json() -> None:
     cfg = RunConfig(dim=2, n=64, phi=0.8, rate=1e-3)
-    text = json.dumps(cfg.to_dict(), sort_keys=True, separators=(",", ":"))
+    # fields at their defaults are left out, so that a new RunConfig field keeps old ids
+    changed = ("n", "rate", "equil_strain", "strain")  # dim = 2, phi = 0.8 are defaults
+    text = json.dumps({k: cfg.to_dict()[k] for k in changed}, sort_keys=True,
+                      separators=(",", ":"))
     assert canonical_json(cfg) == text
     assert point_id(cfg) == hashlib.sha256(text.encode()).hexdigest()[:12]
     assert point_id(cfg) == point_id(RunConfig.from_dict(cfg.to_dict()))
     assert point_id(cfg) != point_id(cfg.replace(seed=1))
     assert point_id(cfg) == point_id(cfg.to_dict())
+    assert point_id(cfg) == point_id({**cfg.to_dict(), "clamp": False})  # a default again
+    assert point_id(cfg) != point_id(cfg.replace(clamp=True))
 
 
 @pytest.mark.parametrize("name", ["paper", "small"])

@@ -28,9 +28,9 @@ from .collapse import (
     fit_collapse,
     fit_omega_envelope,
     fit_viscosity,
-    to_jsonable,
 )
 from .errors import ConfigError
+from .jsonable import to_jsonable
 from .theory import PHI_J, QUANTITIES, derived_exponents, exponents, scale, table_delta
 
 SUMMARY_NAMES = ("summary.parquet", "summary.csv")

@@ -57,7 +57,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .config import RunConfig
+from .config import RunConfig, check_real
 from .errors import ConfigError
 
 #: Fallback jamming points when ``shearjam.theory`` is not importable.
@@ -252,17 +252,7 @@ def _check_keys(table: Mapping[str, Any], path: str, known: set[str]) -> None:
 
 def _real(v: Any, path: str, lo: float, hi: float | None = None, lo_open: bool = False,
           hi_open: bool = False) -> float:
-    lo_b = "(" if lo_open else "["
-    hi_b = ")" if hi_open or hi is None else "]"
-    rng = f"{lo_b}{lo:g}, {'inf' if hi is None else f'{hi:g}'}{hi_b}"
-    if not _is_real(v):
-        raise ConfigError(f"{path} must be a number in {rng}, got {_fmt(v)}")
-    f = float(v)
-    if not math.isfinite(f):
-        raise ConfigError(f"{path} = {v!r}: NaN and infinite numbers are not allowed")
-    if f < lo or (lo_open and f == lo) or (hi is not None and (f > hi or (hi_open and f == hi))):
-        raise ConfigError(f"{path} = {v!r} is outside the allowed range {rng}")
-    return f
+    return check_real(path, v, lo, hi, lo_open=lo_open, hi_open=hi_open)
 
 
 def _int(v: Any, path: str, lo: int, hi: int) -> int:

@@ -26,6 +26,7 @@ from scipy.optimize import least_squares, minimize
 from scipy.stats import chi2 as chi2_dist
 
 from .errors import ConfigError
+from .jsonable import to_jsonable
 from .theory import PHI_J, QUANTITIES, derived_exponents, exponents, table_delta
 
 #: Name of the |Phi| exponent of each quantity, and of its rate exponent.
@@ -78,17 +79,6 @@ def _theory(dim: int, delta: float) -> dict[str, float]:
     return out
 
 
-def to_jsonable(value: Any) -> Any:
-    """Plain JSON types: NaN/inf -> None, numpy scalars -> Python, tuples -> lists."""
-    if isinstance(value, Mapping):
-        return {str(k): to_jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [to_jsonable(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 # --- the Houdayer-Hartmann collapse quality ----------------------------------------------------

@@ -30,7 +30,7 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
 
 
-def _check_real(name: str, value: Any, lo: float | None = None, hi: float | None = None,
+def check_real(name: str, value: Any, lo: float | None = None, hi: float | None = None,
                 lo_open: bool = False, hi_open: bool = False) -> float:
     """Return value as float, or raise ConfigError naming the parameter and its range."""
     lo_s = "-inf" if lo is None else repr(lo)
@@ -134,25 +134,25 @@ class RunConfig:
         set_ = object.__setattr__
         set_(self, "dim", _check_int("dim", self.dim, 2, 4))
         set_(self, "n", _check_int("n", self.n, 2, MAX_N))
-        set_(self, "phi", _check_real("phi", self.phi, 0.0, 1.0, lo_open=True, hi_open=True))
-        set_(self, "rate", _check_real("rate", self.rate, 0.0, 1.0))
-        set_(self, "delta", _check_real("delta", self.delta, 0.0, 5.0, lo_open=True))
-        set_(self, "k", _check_real("k", self.k, 0.0, None, lo_open=True))
-        set_(self, "eta", _check_real("eta", self.eta, 0.0, None))
-        set_(self, "mass", _check_real("mass", self.mass, 0.0, None, lo_open=True))
+        set_(self, "phi", check_real("phi", self.phi, 0.0, 1.0, lo_open=True, hi_open=True))
+        set_(self, "rate", check_real("rate", self.rate, 0.0, 1.0))
+        set_(self, "delta", check_real("delta", self.delta, 0.0, 5.0, lo_open=True))
+        set_(self, "k", check_real("k", self.k, 0.0, None, lo_open=True))
+        set_(self, "eta", check_real("eta", self.eta, 0.0, None))
+        set_(self, "mass", check_real("mass", self.mass, 0.0, None, lo_open=True))
         set_(self, "seed", _check_int("seed", self.seed, 0, 2**63 - 1))
         set_(self, "sample_every", _check_int("sample_every", self.sample_every, 1, 10**6))
         set_(self, "max_records", _check_int("max_records", self.max_records, 10, 10**8))
         for name in ("clamp", "tangential_damping", "exclude_rattlers"):
             set_(self, name, _check_bool(name, getattr(self, name)))
-        set_(self, "skin", _check_real("skin", self.skin, 0.0, 2.0, lo_open=True))
+        set_(self, "skin", check_real("skin", self.skin, 0.0, 2.0, lo_open=True))
         self._check_mixture()
         dt_max = max_time_step(self.k, self.mass, self.eta, self.delta)
-        set_(self, "dt", _check_real("dt", self.dt, 0.0, dt_max, lo_open=True))
+        set_(self, "dt", check_real("dt", self.dt, 0.0, dt_max, lo_open=True))
         eq = default_equil_strain(self) if self.equil_strain is None else self.equil_strain
         meas = default_strain(self) if self.strain is None else self.strain
-        set_(self, "equil_strain", _check_real("equil_strain", eq, 0.0, 1e6))
-        set_(self, "strain", _check_real("strain", meas, 0.0, 1e6, lo_open=True))
+        set_(self, "equil_strain", check_real("equil_strain", eq, 0.0, 1e6))
+        set_(self, "strain", check_real("strain", meas, 0.0, 1e6, lo_open=True))
         if self.box_length < 2.0 * (max(self.diameters) + self.skin):
             raise ConfigError(
                 f"n = {self.n} is too small for phi = {self.phi} in D = {self.dim}: the box side "
@@ -183,7 +183,7 @@ class RunConfig:
             if not value:
                 raise ConfigError(f"{name} must not be empty")
             set_(self, name, tuple(
-                _check_real(f"{name}[{i}]", v, 0.0, None, lo_open=True) for i, v in enumerate(value)
+                check_real(f"{name}[{i}]", v, 0.0, None, lo_open=True) for i, v in enumerate(value)
             ))
         if len(self.diameters) != len(self.fractions):
             raise ConfigError(

@@ -17,6 +17,7 @@ import numpy as np
 
 from . import integrator as itg
 from ._version import __version__
+from .jsonable import to_jsonable
 from .stats import Estimate, block_estimate, ratio_estimate
 
 if TYPE_CHECKING:
@@ -103,18 +104,6 @@ def summarize(state: EngineState, wall_total: float, threads: int = 1) -> RunRes
                                                                      state.box)))
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    return value
-
-
 @dataclass
 class RunResult:
     """Outcome of ``simulate``: ``summary`` (flat, JSON-able), ``timeseries`` (arrays) and the
@@ -135,7 +124,7 @@ class RunResult:
         raise AttributeError(name)
 
     def to_json(self) -> str:
-        return json.dumps(_jsonable(self.summary), sort_keys=False)
+        return json.dumps(to_jsonable(self.summary), sort_keys=False)
 
     def save(self, directory: str | Path) -> list[Path]:
         """Write summary.json, timeseries.h5 and final_state.{npz,gsd} into ``directory``."""
@@ -145,12 +134,12 @@ class RunResult:
         out.mkdir(parents=True, exist_ok=True)
         paths = [out / "summary.json", out / "timeseries.h5", out / "final_state.npz",
                  out / "final_state.gsd"]
-        _atomic_write_text(paths[0], json.dumps(_jsonable(self.summary), indent=2))
+        _atomic_write_text(paths[0], json.dumps(to_jsonable(self.summary), indent=2))
         tmp = paths[1].with_suffix(".h5.tmp")
         with h5py.File(tmp, "w") as h5:
             h5.attrs["config"] = json.dumps(self.summary["config"])
             h5.attrs["version"] = __version__
-            h5.attrs["summary"] = json.dumps(_jsonable(self.summary))
+            h5.attrs["summary"] = json.dumps(to_jsonable(self.summary))
             for key, arr in self.timeseries.items():
                 h5.create_dataset(key, data=arr)
         _fsync_replace(tmp, paths[1])
