@@ -36,10 +36,11 @@ from .errors import ConfigError, Interrupted, ShearjamError, StoreError
 from .store import Store, _jsonable
 
 #: Single-core speed used for cost estimates [ns per particle per time step], by dimension.
-#: Rough figures of the numba engine on one current x86 core; override by editing this dict,
+#: The engine on one core of the 2-core CI machine (benchmarks/bench_engine.py, N = 4000 near
+#: phi_J, rate 1e-5); override by editing this dict,
 #: or pass ``ns_per_particle_step=`` to ``run_campaign``/``plan_campaign``. A store with
 #: finished points gives measured values (``measured_speed``), which a dry run prefers.
-NS_PER_PARTICLE_STEP: dict[int, float] = {2: 15.0, 3: 30.0, 4: 80.0}
+NS_PER_PARTICLE_STEP: dict[int, float] = {2: 37.0, 3: 83.0, 4: 177.0}
 
 #: Seconds the workers get to write a checkpoint after an interrupt before they are killed.
 INTERRUPT_GRACE_S = 30.0
