@@ -244,6 +244,7 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
                      f"rate={state.config.rate:g}",
                      enabled=None if progress is True else False) as bar, \
             _SignalTrap(checkpoint_dir is not None) as trap:
+        bar.update(state.step, total, "first steps (the first run compiles the kernels)")
         while state.step < goal:
             nsteps = min(chunk, goal - state.step)
             if trajectory is not None:  # stop exactly on the next frame

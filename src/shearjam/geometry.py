@@ -11,11 +11,6 @@ import numpy as np
 from numba import njit
 
 
-def lees_edwards_offset(strain: float, box: float) -> float:
-    """x shift of the upper image, (strain * L) mod L, for the accumulated strain gammadot t."""
-    return float(np.mod(strain * box, box))
-
-
 @njit(cache=True, inline="always", error_model="numpy")
 def _periodic(da, box):
     """Nearest periodic image of a difference in (-2L, 2L)."""

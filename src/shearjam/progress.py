@@ -12,9 +12,8 @@ ProgressCallback = Callable[[int, int], None]
 class ProgressBar:
     """Context manager; ``update(done, total)`` with absolute counts. Quiet when not a TTY."""
 
-    def __init__(self, description: str, unit: str = "steps", enabled: bool | None = None):
+    def __init__(self, description: str, enabled: bool | None = None):
         self.description = description
-        self.unit = unit
         self.enabled = sys.stderr.isatty() if enabled is None else enabled
         self._progress: Any = None
         self._task: Any = None

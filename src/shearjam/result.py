@@ -23,10 +23,6 @@ from .stats import Estimate, block_estimate, ratio_estimate
 if TYPE_CHECKING:
     from .engine import EngineState
 
-#: Keys of ``RunResult.summary`` that hold estimates (each has a partner ``<key>_err``).
-ESTIMATED = ("T", "S", "P", "Z", "omega", "mu", "dissipation", "power", "epot", "Z_nr")
-
-
 def time_series(state: EngineState) -> dict[str, np.ndarray]:
     """Named arrays over the finished records; pressure_tensor has shape [R, D, D]."""
     cfg = state.config
