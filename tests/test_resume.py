@@ -73,7 +73,19 @@ def _cli(*args: str, **kw) -> subprocess.Popen:
 
 
 RUN_ARGS = ("--dim", "2", "--n", "256", "--phi", "0.84", "--rate", "1e-3", "--equil-strain",
-            "1", "--strain", "14", "--checkpoint-every", "0.3", "--json")
+            "1", "--strain", "40", "--checkpoint-every", "0.3", "--json")
+
+
+def _wait_for_new_checkpoint(path, proc, since: float, timeout: float = 120.0) -> bool:
+    """True once the checkpoint file is newer than ``since``; False if proc ended first."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if proc.poll() is not None:
+            return False
+        if path.exists() and path.stat().st_mtime > since:
+            return True
+        time.sleep(0.05)
+    raise AssertionError("no checkpoint was written")
 
 
 @pytest.mark.slow
@@ -84,23 +96,22 @@ def test_sigkill_and_resume_gives_the_uninterrupted_result(tmp_path):
     reference = json.loads(ref_out)
 
     out = tmp_path / "run"
+    ckpt = out / "checkpoint" / checkpoint.FILENAME
     rng = np.random.default_rng(0)
     proc = _cli(*RUN_ARGS, "--out", str(out))
     kills = 0
-    for _ in range(20):
-        try:
-            stdout, err = proc.communicate(timeout=float(rng.uniform(2.5, 4.0)))
+    while kills < 3:
+        # kill at a random moment after the run has made progress past a new checkpoint
+        if not _wait_for_new_checkpoint(ckpt, proc, ckpt.stat().st_mtime if ckpt.exists() else 0):
             break
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.communicate()
-            kills += 1
-            if (out / "checkpoint" / checkpoint.FILENAME).exists():
-                proc = _cli("--resume", str(out), "--json")
-            else:
-                proc = _cli(*RUN_ARGS, "--out", str(out))
+        time.sleep(float(rng.uniform(0.0, 0.4)))
+        proc.kill()
+        proc.communicate()
+        kills += 1
+        proc = _cli("--resume", str(out), "--json")
+    stdout, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err
-    assert kills >= 2
+    assert kills == 3
     resumed = json.loads(stdout)
     for key in OBSERVABLES:
         assert resumed[key] == reference[key], key
