@@ -122,7 +122,7 @@ def test_sigkill_and_resume_gives_the_uninterrupted_result(tmp_path):
 def test_sigterm_writes_checkpoint_and_exits_3(tmp_path):
     out = tmp_path / "run"
     proc = _cli(*RUN_ARGS, "--out", str(out))
-    time.sleep(3.0)
+    assert _wait_for_new_checkpoint(out / "checkpoint" / checkpoint.FILENAME, proc, 0.0)
     os.kill(proc.pid, signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 3, err
