@@ -129,3 +129,16 @@ def test_plot_command(store, capsys):
     assert (store / "figures" / "raw_D2.png").is_file()
     assert main(["plot", str(store), "--which", "raw,nonsense"]) == 2
     assert "nonsense" in capsys.readouterr().err
+
+
+def test_sparse_grid_without_overlap_still_reports(tmp_path):
+    # three far-apart phi at three rates (like examples/small.toml): curves need not overlap,
+    # so some qualities are undefined; the report must say so instead of failing
+    from shearjam.analysis import analyze_table
+    from shearjam.theory import synthetic_table
+
+    df = synthetic_table(dim=2, phis=[0.80, 0.84, 0.88], rates=[1e-3, 3e-3, 1e-2], seed=1)
+    result = analyze_table(df, tmp_path, n_bootstrap=3, figures=False)
+    text = (tmp_path / "summary.txt").read_text()
+    assert "D = 2" in text
+    assert result["n_rows"] == len(df)

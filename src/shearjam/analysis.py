@@ -210,13 +210,14 @@ def _summary_text(result: dict[str, Any]) -> str:
         lines.append(f"D = {dim}")
         for q, entry in result["paper_collapse"].get(dim, {}).items():
             if "skipped" not in entry:
-                lines.append(f"  paper-value collapse of {q}: quality {entry['quality']:.3g} "
+                quality = _none_fmt(entry["quality"])
+                lines.append(f"  paper-value collapse of {q}: quality {quality} "
                              f"({entry['n_overlap']} overlapping points)")
         for name, fit in result["collapse"][dim].items():
             if "skipped" in fit:
                 lines.append(f"  collapse {name}: skipped ({fit['skipped']})")
                 continue
-            lines.append(f"  collapse {name}: quality {fit['quality']:.3g} "
+            lines.append(f"  collapse {name}: quality {_none_fmt(fit['quality'])} "
                          f"(paper values: {_none_fmt(fit['quality_theory'])}), "
                          f"{fit['n_bootstrap']} bootstrap replicas")
             for k, v in fit["params"].items():
