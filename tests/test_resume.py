@@ -15,7 +15,7 @@ import pytest
 from shearjam import checkpoint
 from shearjam.config import RunConfig
 from shearjam.engine import initial_state, run_state, simulate
-from shearjam.errors import BlowUpError, ShearjamError
+from shearjam.errors import BlowUpError, ConfigError, ShearjamError
 
 OBSERVABLES = ("T", "S", "P", "Z", "omega", "energy_balance", "T_err", "S_err", "steps")
 CFG = RunConfig(dim=2, n=128, phi=0.84, rate=2e-3, equil_strain=0.5, strain=2.0)
@@ -128,3 +128,23 @@ def test_sigterm_writes_checkpoint_and_exits_3(tmp_path):
     assert proc.returncode == 3, err
     assert "checkpoint written" in err and "--resume" in err
     assert (out / "checkpoint" / checkpoint.FILENAME).exists()
+
+
+def test_checkpoints_at_chosen_strain(tmp_path, monkeypatch):
+    # with checkpoint_strain the checkpoints fall exactly on multiples of that strain
+    steps_seen = []
+    real_write = checkpoint.write
+
+    def spy(state, directory):
+        steps_seen.append(state.step)
+        return real_write(state, directory)
+
+    monkeypatch.setattr(checkpoint, "write", spy)
+    cfg = CFG.replace(strain=0.5, equil_strain=0.2)
+    result = simulate(cfg, checkpoint_dir=tmp_path, checkpoint_interval=1e9,
+                      checkpoint_strain=0.1).summary
+    every = round(0.1 / (cfg.rate * cfg.dt))
+    assert steps_seen[:-1] == list(range(every, result["steps"] + 1, every))
+    assert steps_seen[-1] == result["steps"]  # the final state is checkpointed too
+    with pytest.raises(ConfigError, match="checkpoint_strain"):
+        simulate(cfg, checkpoint_dir=tmp_path, checkpoint_strain=-1.0)

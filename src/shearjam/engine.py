@@ -8,6 +8,7 @@ from a checkpoint continues bit for bit (same thread count).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import signal
 import threading
@@ -20,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from . import integrator as itg
-from .config import RunConfig
+from .config import RunConfig, check_real
 from .errors import BlowUpError, ConfigError, Interrupted
 from .forces import N_PAIR_MEASURES, pair_forces
 from .initial import Packing, random_packing
@@ -226,10 +227,13 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
               checkpoint_dir: Path | None = None,
               checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
               stop_after_steps: int | None = None,
-              trajectory: TrajectoryWriter | None = None, trajectory_every: int = 0) -> None:
+              trajectory: TrajectoryWriter | None = None, trajectory_every: int = 0,
+              checkpoint_steps: int = 0) -> None:
     """Advance ``state`` to the end of its schedule (or by ``stop_after_steps``).
 
-    With ``trajectory``, a frame is appended every ``trajectory_every`` steps.
+    With ``trajectory``, a frame is appended every ``trajectory_every`` steps. Checkpoints go
+    to ``checkpoint_dir`` every ``checkpoint_interval`` seconds of wall time and, when
+    ``checkpoint_steps`` > 0, also at every multiple of that many steps.
     """
     from . import checkpoint as ckpt
 
@@ -247,8 +251,10 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
         bar.update(state.step, total, "first steps (the first run compiles the kernels)")
         while state.step < goal:
             nsteps = min(chunk, goal - state.step)
-            if trajectory is not None:  # stop exactly on the next frame
-                nsteps = min(nsteps, trajectory_every - state.step % trajectory_every)
+            for every in (trajectory_every if trajectory is not None else 0,
+                          checkpoint_steps if checkpoint_dir is not None else 0):
+                if every > 0:  # stop exactly on the next frame / strain checkpoint
+                    nsteps = min(nsteps, every - state.step % every)
             t0 = time.perf_counter()
             _step_chunk(state, nsteps)
             if trajectory is not None and state.step % trajectory_every == 0:
@@ -271,7 +277,8 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
                 path = ckpt.write(state, checkpoint_dir) if checkpoint_dir else None
                 raise Interrupted(f"stopped by signal {trap.caught} at step {state.step}; "
                                   f"checkpoint written to {path}", checkpoint=str(path))
-            if checkpoint_dir is not None and now - last_ckpt >= checkpoint_interval:
+            on_strain = checkpoint_steps > 0 and state.step % checkpoint_steps == 0
+            if checkpoint_dir is not None and (on_strain or now - last_ckpt >= checkpoint_interval):
                 ckpt.write(state, checkpoint_dir)
                 last_ckpt = now
 
@@ -281,13 +288,15 @@ def simulate(config: RunConfig, *, threads: int = 1,
              checkpoint_dir: str | Path | None = None,
              checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
              resume: bool = True, trajectory_path: str | Path | None = None,
-             trajectory_every: int = 0) -> RunResult:
+             trajectory_every: int = 0, checkpoint_strain: float | None = None) -> RunResult:
     """Run one state point to the end and return its time series and steady-state averages.
 
     threads: numba threads for the kernels that use them.
     progress: True for a bar on a terminal, or a callback(done_steps, total_steps).
     checkpoint_dir: where checkpoints go; with ``resume`` an existing checkpoint there for the
         same configuration is continued, and SIGINT/SIGTERM write one and raise Interrupted.
+    checkpoint_interval, checkpoint_strain: a checkpoint every so many seconds of wall time,
+        and (if given) every time the strain passes a multiple of ``checkpoint_strain``.
     trajectory_path, trajectory_every: a GSD file (D = 2, 3) that gets a frame every
         ``trajectory_every`` steps; on resume, frames past the checkpoint are dropped.
     """
@@ -302,19 +311,22 @@ def simulate(config: RunConfig, *, threads: int = 1,
     state = ckpt.load(ckpt_dir, config) if (ckpt_dir is not None and resume) else None
     if state is None:
         state = initial_state(config)
-    _ensure_scratch(state, threads)
+    checkpoint_steps = 0
+    if checkpoint_strain is not None:
+        strain = check_real("checkpoint_strain", checkpoint_strain, 0.0, None, lo_open=True)
+        checkpoint_steps = max(1, math.ceil(strain / (config.rate * config.dt)))
     if trajectory_path is not None:
         if isinstance(trajectory_every, bool) or not isinstance(trajectory_every, int) \
                 or trajectory_every < 1:
             raise ConfigError(f"trajectory_every must be an integer >= 1, got {trajectory_every!r}")
         truncate_after(trajectory_path, state.step)
-        with TrajectoryWriter(trajectory_path, config.dim) as traj:
-            run_state(state, progress=progress, checkpoint_dir=ckpt_dir,
-                      checkpoint_interval=checkpoint_interval, trajectory=traj,
-                      trajectory_every=trajectory_every)
-    else:
+    _ensure_scratch(state, threads)
+    writer = (TrajectoryWriter(trajectory_path, config.dim) if trajectory_path is not None
+              else contextlib.nullcontext())
+    with writer as traj:
         run_state(state, progress=progress, checkpoint_dir=ckpt_dir,
-                  checkpoint_interval=checkpoint_interval)
+                  checkpoint_interval=checkpoint_interval, trajectory=traj,
+                  trajectory_every=trajectory_every, checkpoint_steps=checkpoint_steps)
     result = summarize(state, wall_total=time.perf_counter() - t_start, threads=threads)
     if ckpt_dir is not None:
         ckpt.write(state, ckpt_dir)

@@ -63,6 +63,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "stored configuration is used)")
     p.add_argument("--checkpoint-every", type=float, default=300.0, metavar="SECONDS",
                    help="wall time between checkpoints when --out or --resume is given")
+    p.add_argument("--checkpoint-strain", type=float, default=None, metavar="STRAIN",
+                   help="also checkpoint each time the strain passes a multiple of STRAIN")
     p.add_argument("--trajectory-every", type=int, default=None, metavar="K",
                    help="with --out: append a GSD frame to OUT/trajectory.gsd every K steps")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
@@ -103,7 +105,8 @@ def handle(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
     try:
         result = simulate(cfg, threads=args.threads, progress=True, checkpoint_dir=ckpt_dir,
-                          checkpoint_interval=args.checkpoint_every, trajectory_path=trajectory,
+                          checkpoint_interval=args.checkpoint_every,
+                          checkpoint_strain=args.checkpoint_strain, trajectory_path=trajectory,
                           trajectory_every=args.trajectory_every or 0)
     except Interrupted as exc:
         print(f"shearjam run: {exc}; continue with: shearjam run --resume {out}",
