@@ -197,3 +197,31 @@ def test_threaded_forces_equal_serial(slices):
         out.append((f, virial, meas.copy(), contacts))
     for a, b in zip(*out, strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)
+
+
+def test_rattlers_are_removed_iteratively():
+    from shearjam.forces import rattler_free_contacts
+
+    def contacts_of(x, box):
+        n = len(x)
+        nbr = np.empty((n, n), np.int32)
+        count = np.empty(n, np.int32)
+        build_neighbors(x, np.ones(n), box, 0.0, 0.1, nbr, count, 2)
+        contacts = np.zeros(n, np.int64)
+        pair_forces(x, np.zeros((n, 2)), np.ones(n), nbr, count, box, 0.0, 0.0, 1.0, 1.0, 1.0,
+                    False, False, np.empty((n, 2)), True, np.empty((2, 2)),
+                    np.empty(N_PAIR_MEASURES), contacts, 2)
+        return rattler_free_contacts(x, np.ones(n), nbr, count, box, 0.0, contacts, 2), contacts
+
+    # a compressed periodic square lattice: 4 contacts each (2D needs D + 1 = 3), none removed
+    a = 0.95
+    lattice = np.array([(i * a + 0.5, j * a + 0.5) for i in range(8) for j in range(8)])
+    (kept_contacts, kept), contacts = contacts_of(lattice, 8 * a)
+    assert np.all(contacts == 4) and (kept_contacts, kept) == (128, 64)
+
+    # a centre touching three leaves: the leaves go first (1 contact), then the centre, left
+    # with none; one pass alone would have kept the centre with its 3 contacts
+    angles = np.array([0.0, 2.0, 4.0]) * np.pi / 3
+    star = np.vstack([[5.0, 5.0], 5.0 + 0.95 * np.c_[np.cos(angles), np.sin(angles)]])
+    (kept_contacts, kept), contacts = contacts_of(star, 10.0)
+    assert list(contacts) == [3, 1, 1, 1] and (kept_contacts, kept) == (0, 0)

@@ -33,12 +33,14 @@ def test_bagnold_regime():
 
 def test_jammed_regime():
     # above jamming (2D, phi = 0.86): a dynamic yield stress, and T proportional to gammadot
-    slow = run(dim=2, phi=0.86, rate=1e-4, strain=3.0)
+    slow = run(dim=2, phi=0.86, rate=1e-4, strain=3.0, exclude_rattlers=True)
     fast = run(dim=2, phi=0.86, rate=3e-4, strain=3.0)
     ratio = fast["S"] / slow["S"]
     assert 1.0 <= ratio < 1.5  # Bagnold would give 9, Newtonian 3
     assert fast["T"] / 3e-4 == pytest.approx(slow["T"] / 1e-4, rel=0.25)
     assert slow["Z"] > 4.0  # isostatic (2D: Z_c = 4) or above
+    # without rattlers the contact network is above isostaticity, and denser than with them
+    assert slow["Z_nr"] > max(4.0, slow["Z"])
 
 
 def test_halving_dt_changes_nothing_near_jamming():
