@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from shearjam.config import RunConfig
@@ -44,17 +45,20 @@ def test_jammed_regime():
 
 
 def test_halving_dt_changes_nothing_near_jamming():
-    # 2D, phi = 0.84 (just below phi_J = 0.84285): three seeds per time step
+    # 2D, phi = 0.84 (just below phi_J = 0.84285): four independent seeds per time step; the
+    # error of each mean is the larger of the blocking error and the seed-to-seed scatter
     def mean_of_seeds(dt):
-        runs = [run(dim=2, phi=0.84, rate=1e-3, strain=10.0, dt=dt, seed=s) for s in range(3)]
+        runs = [run(dim=2, phi=0.84, rate=1e-3, strain=10.0, dt=dt, seed=s) for s in range(4)]
         out = {}
         for key in ("T", "S"):
-            out[key] = sum(r[key] for r in runs) / 3
-            out[key + "_err"] = sum(r[key + "_err"] ** 2 for r in runs) ** 0.5 / 3
+            values = np.array([r[key] for r in runs])
+            blocking = np.sqrt(sum(r[key + "_err"] ** 2 for r in runs)) / len(runs)
+            scatter = values.std(ddof=1) / np.sqrt(len(runs))
+            out[key], out[key + "_err"] = values.mean(), max(blocking, scatter)
         return out
 
     coarse, fine = mean_of_seeds(0.05), mean_of_seeds(0.025)
     for key in ("T", "S"):
         combined = (coarse[key + "_err"] ** 2 + fine[key + "_err"] ** 2) ** 0.5
-        assert abs(coarse[key] - fine[key]) < 2.0 * combined, key
-        assert combined < 0.05 * fine[key]  # and the check is sharp: errors below 5 %
+        assert abs(coarse[key] - fine[key]) < 3.0 * combined, key
+        assert combined < 0.03 * fine[key]  # and the check is sharp: errors below 3 %

@@ -28,7 +28,7 @@ M_VIRIAL_XY = 4
 N_PAIR_MEASURES = 5
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _pair_range(x, u, diam, nbr, count, lo, hi, box, offset, rate, k, eta, expo, clamp,
                 tangential, f, measure, virial, pair_measures, contacts, dim):
     """Forces of the pairs listed for particles lo..hi-1, accumulated into f, virial,
@@ -98,7 +98,7 @@ def _pair_range(x, u, diam, nbr, count, lo, hi, box, offset, rate, k, eta, expo,
     pair_measures[M_VIRIAL_XY] += virial_xy
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def pair_forces(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp, tangential,
                 f, measure, virial, pair_measures, contacts, dim):
     """Entry point from Python: dispatches to the kernel compiled for D = dim."""
@@ -113,7 +113,7 @@ def pair_forces(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp, 
                      f, measure, virial, pair_measures, contacts, 4)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _pair_forces(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp, tangential,
                  f, measure, virial, pair_measures, contacts, dim):
     """Overwrite f[N, D] with the contact forces on every particle (one thread).
@@ -136,7 +136,7 @@ def _pair_forces(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp,
                 tangential, f, measure, virial, pair_measures, contacts, dim)
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"}, parallel=True)
 def pair_forces_threaded(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp,
                          tangential, f, measure, virial, pair_measures, contacts, fbuf, vbuf,
                          mbuf, cbuf, dim):
@@ -196,7 +196,7 @@ def pair_forces_threaded(x, u, diam, nbr, count, box, offset, rate, k, eta, expo
                     virial[a, b] += vbuf[t, a, b]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def rattler_free_contacts(x, diam, nbr, count, box, offset, contacts, dim):
     """Number of contacts left after removing rattlers (fewer than D + 1 contacts), iteratively.
 

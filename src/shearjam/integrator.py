@@ -68,7 +68,7 @@ def n_observables(dim: int) -> int:
     return OBS_P + dim * dim
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _kick(u, f, h, rate, inv_m, d):
     """Kick u in place for a time h with fixed forces f (exact, shear term included).
 
@@ -89,7 +89,7 @@ def _kick(u, f, h, rate, inv_m, d):
     return kxy
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, offset, disp, d):
     """Steps 1-3 fused in one pass: half kick, exact drift, Lees-Edwards wrap, and the
     predicted velocity upred = u + h F/m for the dashpot. Returns max |peculiar
@@ -121,14 +121,14 @@ def _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, offset, disp, d):
     return max_d2
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def offset_at(step, dt, rate, box):
     """Lees-Edwards offset after ``step`` steps; the strain is rebuilt from the integer step."""
     s = rate * dt * step * box
     return s - box * np.floor(s / box)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo, clamp,
             tangential, mass, skin, nsteps, sample_every, per_record, exclude_rattlers,
             t_max, istate, acc, records, record_steps, virial, pair_measures, contacts,
@@ -150,7 +150,7 @@ def advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo,
                     pair_measures, contacts, buffers, mid_step, 4)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo, clamp,
              tangential, mass, skin, nsteps, sample_every, per_record, exclude_rattlers,
              t_max, istate, acc, records, record_steps, virial, pair_measures, contacts,
