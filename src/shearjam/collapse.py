@@ -431,8 +431,16 @@ def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int
     rng = np.random.default_rng(seed)
     samples: dict[str, list[float]] = {n: [] for n in _add_derived(params, quantities)}
     for _ in range(n_bootstrap):
+        # every replica searches all phi_J gaps again: the best gap itself can change, and an
+        # error confined to one gap would understate the uncertainty of phi_J
         replica = [(q, c.with_noise(rng)) for q, c in curves]
-        p, value = _Objective(replica, free, fixed, interval).minimize([params])
+        p, value = {}, math.inf
+        for iv in intervals:
+            inside = "phi_J" in fixed or iv[0] < params["phi_J"] < iv[1]
+            start_iv = params if inside else {**params, "phi_J": 0.5 * (iv[0] + iv[1])}
+            p_iv, v_iv = _Objective(replica, free, fixed, iv).minimize([start_iv])
+            if v_iv < value:
+                p, value = p_iv, v_iv
         if value < 1e5:
             for k, v in _add_derived(p, quantities).items():
                 samples[k].append(v)
