@@ -43,3 +43,22 @@ def test_elastic_gas_conserves_energy():
     run_state(state, stop_after_steps=3000)
     e1 = energy()
     assert e1 == pytest.approx(e0, rel=1e-4)
+
+
+def test_neighbour_overflow_in_mid_step_is_transparent():
+    # a list too small for the next rebuild is grown in the middle of the step; the dynamics
+    # must be exactly those of a run that never overflowed
+    import copy
+
+    from shearjam import integrator as itg
+
+    cfg = RunConfig(dim=2, n=128, phi=0.84, rate=1e-3, equil_strain=0.0, strain=0.2)
+    roomy = initial_state(cfg)
+    roomy.istate[itg.I_BUILD] = -10**9  # both rebuild on their first step
+    tight = copy.deepcopy(roomy)
+    tight.nbr = np.empty((cfg.n, 1), np.int32)
+    run_state(roomy, stop_after_steps=300)
+    run_state(tight, stop_after_steps=300)
+    assert tight.nbr.shape[1] > 1
+    np.testing.assert_array_equal(tight.x, roomy.x)
+    np.testing.assert_array_equal(tight.u, roomy.u)

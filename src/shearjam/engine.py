@@ -141,19 +141,24 @@ def _ensure_scratch(state: EngineState, threads: int = 1) -> None:
     }
 
 
-def _rebuild(state: EngineState) -> None:
-    """Build the list at the current step, growing its capacity as needed."""
+def _build_growing(state: EngineState, step: int) -> None:
+    """Build the list for the positions at ``step``, enlarging its capacity until it fits."""
     cfg = state.config
-    offset = offset_at(state.step, cfg.dt, cfg.rate, state.box)
+    offset = offset_at(step, cfg.dt, cfg.rate, state.box)
     while True:
         top = build_neighbors(state.x, state.diam, state.box, offset, cfg.skin, state.nbr,
                               state.count, cfg.dim)
+        state.istate[itg.I_MAXCOUNT] = top
         if top <= state.nbr.shape[1]:
-            state.istate[itg.I_MAXCOUNT] = top
-            state.istate[itg.I_BUILD] = state.step
-            state.disp[:] = 0.0
             return
         state.nbr = np.empty((cfg.n, int(top * 1.5) + 1), np.int32)
+
+
+def _rebuild(state: EngineState) -> None:
+    """Build the list at the current step and restart the displacement bookkeeping."""
+    _build_growing(state, state.step)
+    state.istate[itg.I_BUILD] = state.step
+    state.disp[:] = 0.0
 
 
 def _temperature_bound(cfg: RunConfig) -> float:
@@ -186,11 +191,8 @@ def _step_chunk(state: EngineState, nsteps: int) -> None:
         if status == itg.STATUS_OK:
             return
         if status == itg.STATUS_OVERFLOW:
-            top = int(state.istate[itg.I_MAXCOUNT])
-            state.nbr = np.empty((cfg.n, int(top * 1.5) + 1), np.int32)
-            offset = offset_at(state.step + 1, cfg.dt, cfg.rate, state.box)
-            build_neighbors(state.x, state.diam, state.box, offset, cfg.skin, state.nbr,
-                            state.count, cfg.dim)
+            # the kernel drifted to step + 1 and reset the bookkeeping; only the list is missing
+            _build_growing(state, state.step + 1)
             mid_step = True
             continue
         step = state.step

@@ -228,13 +228,13 @@ def _advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo
                 return STATUS_HOT
             if istate[I_ACC] == per_record:
                 r = istate[I_RECORD]
-                if r >= records.shape[0]:  # past the schedule: keep the state, drop the record
-                    r = records.shape[0] - 1
-                for q in range(acc.shape[0]):
-                    every_step = q == OBS_DIS or q == OBS_S
-                    records[r, q] = acc[q] / (per_record * (sample_every if every_step else 1))
-                    acc[q] = 0.0
-                record_steps[r] = step + 1
-                istate[I_RECORD] = r + 1
+                if r < records.shape[0]:  # past the schedule the state goes on, unrecorded
+                    for q in range(acc.shape[0]):
+                        every_step = q == OBS_DIS or q == OBS_S
+                        records[r, q] = acc[q] / (per_record * (sample_every if every_step
+                                                                else 1))
+                    record_steps[r] = step + 1
+                    istate[I_RECORD] = r + 1
+                acc[:] = 0.0
                 istate[I_ACC] = 0
     return STATUS_OK
