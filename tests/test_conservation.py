@@ -56,7 +56,8 @@ def test_neighbour_overflow_in_mid_step_is_transparent():
     roomy = initial_state(cfg)
     roomy.istate[itg.I_BUILD] = -10**9  # both rebuild on their first step
     tight = copy.deepcopy(roomy)
-    tight.nbr = np.empty((cfg.n, 1), np.int32)
+    tight.nbr = np.empty((cfg.n, 1), roomy.nbr.dtype)
+    tight.image = np.empty((cfg.n, 1), roomy.image.dtype)
     run_state(roomy, stop_after_steps=300)
     run_state(tight, stop_after_steps=300)
     assert tight.nbr.shape[1] > 1

@@ -18,7 +18,8 @@ from shearjam.config import RunConfig
 from shearjam.engine import simulate
 from shearjam.errors import ConfigError
 from shearjam.forces import N_PAIR_MEASURES, pair_forces
-from shearjam.neighbors import build_neighbors
+from shearjam.geometry import shift_table
+from shearjam.neighbors import neighbor_list
 
 
 @pytest.fixture(scope="module")
@@ -182,16 +183,15 @@ def test_contact_network_matches_brute_force(run, conf):
 def test_pressure_matches_pair_forces_virial(conf):
     cfg = conf.config
     n, dim = conf.n, conf.dim
-    nbr = np.empty((n, 64), np.int32)
-    count = np.empty(n, np.int32)
-    assert build_neighbors(conf.positions, conf.diameters, conf.box, conf.offset, 0.1, nbr,
-                           count, dim) <= 64
+    nbr, image, count = neighbor_list(conf.positions, conf.diameters, conf.box, conf.offset,
+                                      0.1)
     f = np.empty((n, dim))
     virial = np.empty((dim, dim))
     contacts_per = np.empty(n, np.int64)
     pm = np.empty(N_PAIR_MEASURES)
-    pair_forces(conf.positions, conf.velocities, conf.diameters, nbr, count, conf.box,
-                conf.offset, cfg["rate"], cfg["k"], cfg["eta"], cfg["delta"], cfg["clamp"],
+    pair_forces(conf.positions, conf.velocities, conf.diameters, nbr, image, count,
+                shift_table(conf.box, conf.offset, dim), cfg["rate"], cfg["k"], cfg["eta"],
+                cfg["delta"], cfg["clamp"],
                 cfg["tangential_damping"], f, True, virial, pm, contacts_per, dim)
     p = snap.particle_pressure(conf)
     vol = snap.particle_volumes(dim, conf.diameters)

@@ -24,9 +24,10 @@ from . import integrator as itg
 from .config import RunConfig, check_real
 from .errors import BlowUpError, ConfigError, Interrupted
 from .forces import N_PAIR_MEASURES, pair_forces
+from .geometry import image_shifts, n_image_codes, wrap_positions
 from .initial import Packing, random_packing
-from .integrator import advance, offset_at
-from .neighbors import build_neighbors, neighbor_capacity
+from .integrator import advance, list_offset, offset_at
+from .neighbors import NBR_DTYPE, build_neighbors, neighbor_capacity
 from .progress import ProgressBar
 from .result import RunResult, summarize
 from .trajectory import TrajectoryWriter, truncate_after
@@ -34,7 +35,7 @@ from .trajectory import TrajectoryWriter, truncate_after
 #: seconds of wall time between checkpoints when a checkpoint directory is given
 DEFAULT_CHECKPOINT_INTERVAL = 300.0
 
-_ARRAYS = ("x", "u", "f", "upred", "disp", "diam", "nbr", "count", "istate", "acc",
+_ARRAYS = ("x", "u", "f", "upred", "disp", "diam", "nbr", "image", "count", "istate", "acc",
            "records", "record_steps")
 
 
@@ -72,13 +73,14 @@ class EngineState:
     config: RunConfig
     schedule: Schedule
     box: float
-    x: np.ndarray  # positions [N, D], in [0, L)
+    x: np.ndarray  # positions [N, D], in [0, L) at the list build, unwrapped since
     u: np.ndarray  # peculiar velocities [N, D]
     f: np.ndarray  # forces of the last step [N, D]
     upred: np.ndarray  # predicted velocities used by the dashpot [N, D]
     disp: np.ndarray  # peculiar displacement since the last list build [N, D]
     diam: np.ndarray  # diameters [N]
-    nbr: np.ndarray  # half neighbour list [N, capacity] int32
+    nbr: np.ndarray  # half neighbour list [N, capacity] uint32
+    image: np.ndarray  # image code of each listed pair [N, capacity] uint8
     count: np.ndarray  # neighbours per particle [N] int32
     istate: np.ndarray  # integer state, integrator.I_*
     acc: np.ndarray  # open record accumulator [n_observables]
@@ -95,6 +97,25 @@ class EngineState:
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {name: getattr(self, name) for name in _ARRAYS}
+
+    def offset(self) -> float:
+        """Lees-Edwards offset at the current step, in [0, L)."""
+        cfg = self.config
+        return float(offset_at(self.step, cfg.dt, cfg.rate, self.box))
+
+    def wrapped_positions(self) -> np.ndarray:
+        """A copy of the positions mapped into [0, L)^D through the Lees-Edwards boundaries."""
+        x = self.x.copy()
+        wrap_positions(x, self.box, self.offset(), self.config.dim)
+        return x
+
+    def image_shifts(self) -> np.ndarray:
+        """The image-code shift table of the current list at the current step."""
+        cfg = self.config
+        table = np.empty((n_image_codes(cfg.dim), cfg.dim))
+        image_shifts(self.box, list_offset(self.step, int(self.istate[itg.I_BUILD]), cfg.dt,
+                                           cfg.rate, self.box), table, cfg.dim)
+        return table
 
 
 def initial_state(cfg: RunConfig, packing: Packing | None = None,
@@ -114,16 +135,18 @@ def initial_state(cfg: RunConfig, packing: Packing | None = None,
         config=cfg, schedule=sched, box=packing.box, x=packing.positions,
         u=np.zeros((n, d)) if velocities is None else np.array(velocities, float),
         f=np.zeros((n, d)), upred=np.zeros((n, d)), disp=np.zeros((n, d)),
-        diam=packing.diameters, nbr=np.empty((n, capacity), np.int32),
-        count=np.zeros(n, np.int32), istate=np.zeros(itg.N_ISTATE, np.int64),
+        diam=packing.diameters, nbr=np.empty((n, capacity), NBR_DTYPE),
+        image=np.empty((n, capacity), np.uint8), count=np.zeros(n, np.int32),
+        istate=np.zeros(itg.N_ISTATE, np.int64),
         acc=np.zeros(nobs), records=np.full((sched.n_records, nobs), np.nan),
         record_steps=np.zeros(sched.n_records, np.int64), fire_iterations=packing.fire_iterations,
     )
     _rebuild(state)
     _ensure_scratch(state)
     s = state.scratch
-    pair_forces(state.x, state.u, state.diam, state.nbr, state.count, state.box, 0.0,
-                cfg.rate, cfg.k, cfg.eta, cfg.delta, cfg.clamp, cfg.tangential_damping,
+    pair_forces(state.x, state.u, state.diam, state.nbr, state.image, state.count,
+                state.image_shifts(), cfg.rate, cfg.k, cfg.eta, cfg.delta, cfg.clamp,
+                cfg.tangential_damping,
                 state.f, False, s["virial"], s["pair_measures"], s["contacts"], cfg.dim)
     return state
 
@@ -142,16 +165,20 @@ def _ensure_scratch(state: EngineState, threads: int = 1) -> None:
 
 
 def _build_growing(state: EngineState, step: int) -> None:
-    """Build the list for the positions at ``step``, enlarging its capacity until it fits."""
+    """Wrap the positions at ``step`` into the box and build the list, enlarging its
+    capacity until it fits."""
     cfg = state.config
     offset = offset_at(step, cfg.dt, cfg.rate, state.box)
+    wrap_positions(state.x, state.box, offset, cfg.dim)
     while True:
         top = build_neighbors(state.x, state.diam, state.box, offset, cfg.skin, state.nbr,
-                              state.count, cfg.dim)
+                              state.image, state.count, cfg.dim)
         state.istate[itg.I_MAXCOUNT] = top
         if top <= state.nbr.shape[1]:
             return
-        state.nbr = np.empty((cfg.n, int(top * 1.5) + 1), np.int32)
+        capacity = int(top * 1.5) + 1
+        state.nbr = np.empty((cfg.n, capacity), NBR_DTYPE)
+        state.image = np.empty((cfg.n, capacity), np.uint8)
 
 
 def _rebuild(state: EngineState) -> None:
@@ -182,8 +209,8 @@ def _step_chunk(state: EngineState, nsteps: int) -> None:
     while state.step < target:
         status = advance(
             state.x, state.u, state.f, state.upred, state.disp, state.diam, state.nbr,
-            state.count, state.box, cfg.dt, cfg.rate, cfg.k, cfg.eta, cfg.delta, cfg.clamp,
-            cfg.tangential_damping, cfg.mass, cfg.skin, target - state.step,
+            state.image, state.count, state.box, cfg.dt, cfg.rate, cfg.k, cfg.eta, cfg.delta,
+            cfg.clamp, cfg.tangential_damping, cfg.mass, cfg.skin, target - state.step,
             state.schedule.sample_every, state.schedule.per_record, cfg.exclude_rattlers,
             _temperature_bound(cfg), state.istate, state.acc, state.records,
             state.record_steps, s["virial"], s["pair_measures"], s["contacts"], s["buffers"],
@@ -260,9 +287,8 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
             t0 = time.perf_counter()
             _step_chunk(state, nsteps)
             if trajectory is not None and state.step % trajectory_every == 0:
-                cfg = state.config
-                trajectory.append(state.x, state.u, state.diam, state.box,
-                                  offset_at(state.step, cfg.dt, cfg.rate, state.box), state.step)
+                trajectory.append(state.wrapped_positions(), state.u, state.diam, state.box,
+                                  state.offset(), state.step)
             dt_wall = time.perf_counter() - t0
             if not first_chunk:
                 state.wall_s += dt_wall

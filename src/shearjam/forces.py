@@ -1,6 +1,7 @@
 """Spring-dashpot normal contact forces, dimension-generic (MODEL.md, "Contact force").
 
-For a pair with r_ij = r_i - r_j (minimum image), n = r_ij / r, overlap delta = (d_i+d_j)/2 - r:
+For a pair with r_ij = r_i - r_j + shifts[image code] (the minimum image chosen at the list
+build, ``geometry.image_shifts``), n = r_ij / r, overlap delta = (d_i+d_j)/2 - r:
 
     F_ij = [k delta^Delta - eta (g_ij . n)] n,   g_ij = u_i - u_j + gammadot * dy_ij * e_x,
 
@@ -17,7 +18,8 @@ import numba
 import numpy as np
 from numba import njit
 
-from .geometry import separation
+from ._stack import stack_vector
+from .sllod import drift, kick_into
 
 #: Layout of the measurement vector filled by ``pair_forces(..., measure=True)``.
 M_DISSIPATION = 0
@@ -29,23 +31,54 @@ N_PAIR_MEASURES = 5
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _pair_range(x, u, diam, nbr, count, lo, hi, box, offset, rate, k, eta, expo, clamp,
-                tangential, f, measure, virial, pair_measures, contacts, dim):
+def _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo, clamp,
+                tangential, f, measure, virial, pair_measures, contacts, integrate, motion,
+                dim):
     """Forces of the pairs listed for particles lo..hi-1, accumulated into f, virial,
-    pair_measures and contacts (which the caller zeroes). The loop body is written out in
-    full: splitting it into a per-pair function made the kernel 1.5-3x slower."""
-    dr = np.empty(dim)
-    fij = np.empty(dim)
+    pair_measures and contacts (which the caller zeroes). Returns (kxy, max_d2).
+
+    ``tangential``, ``measure`` and ``integrate`` are literal: each combination is its own
+    specialisation, since run-time branches in the loop cost a third of its speed. The loop
+    body is written out in full (a per-pair function made it 1.5-3x slower); the small
+    vectors live on the stack so that they stay in registers.
+
+    With ``integrate`` (one slice over all particles only), the rest of the step and the
+    first half of the next are fused in: the half list holds j > i only, so once particle i
+    is done its force is complete and x[i], u[i] are read no more in this pass. Particle i
+    then gets its second half kick (kxy sums u_x u_y after it), the next step's half kick,
+    drift and predicted velocity (written into ``u``, the dashpot velocities), and f[i] is
+    zeroed for the next pass; ``motion`` = (velocities u, disp, h, dt, 1/m, L/2) and
+    max_d2 = max |disp|^2 (``sllod``, ``integrator._kick_drift``).
+    """
+    numba.literally(tangential)
+    numba.literally(measure)
+    numba.literally(integrate)
+    vel, disp, h, dt, inv_m, half_box = motion
+    kxy = 0.0
+    max_d2 = 0.0
+    dr = stack_vector(dim)
+    fij = stack_vector(dim)
+    xi = stack_vector(dim)
+    ui = stack_vector(dim)
+    fi = stack_vector(dim)
     linear = expo == 1.0
     hertz = expo == 1.5
     dissipation = 0.0
     virial_xy = 0.0
     for i in range(lo, hi):
         di = diam[i]
+        for a in range(dim):
+            xi[a] = x[i, a]
+            ui[a] = u[i, a]
+            fi[a] = 0.0
         for m in range(count[i]):
             j = nbr[i, m]
+            code = image[i, m]
             sig = 0.5 * (di + diam[j])
-            r2 = separation(x, i, j, box, offset, dr, dim)
+            r2 = 0.0
+            for a in range(dim):
+                dr[a] = xi[a] - x[j, a] + shifts[code, a]
+                r2 += dr[a] * dr[a]
             if r2 >= sig * sig:
                 continue
             r = np.sqrt(r2)
@@ -58,9 +91,9 @@ def _pair_range(x, u, diam, nbr, count, lo, hi, box, offset, rate, k, eta, expo,
             else:
                 f_el = k * overlap**expo
             # normal relative velocity (g.n); the shear flow adds gammadot * dy along x
-            gn = (u[i, 0] - u[j, 0] + rate * dr[1]) * dr[0]
-            for a in range(1, dim):
-                gn += (u[i, a] - u[j, a]) * dr[a]
+            gn = rate * dr[1] * dr[0]
+            for a in range(dim):
+                gn += (ui[a] - u[j, a]) * dr[a]
             gn *= inv_r
             fn = f_el - eta * gn
             if clamp and fn < 0.0:
@@ -72,14 +105,14 @@ def _pair_range(x, u, diam, nbr, count, lo, hi, box, offset, rate, k, eta, expo,
             if tangential:
                 # -eta times the tangential part g - (g.n) n of the relative velocity
                 for a in range(dim):
-                    ga = u[i, a] - u[j, a]
+                    ga = ui[a] - u[j, a]
                     if a == 0:
                         ga += rate * dr[1]
                     gt = ga - gn * dr[a] * inv_r
                     fij[a] -= eta * gt
                     lost += eta * gt * gt
             for a in range(dim):
-                f[i, a] += fij[a]
+                fi[a] += fij[a]
                 f[j, a] -= fij[a]
             dissipation += lost
             virial_xy += dr[0] * fij[1]
@@ -94,27 +127,37 @@ def _pair_range(x, u, diam, nbr, count, lo, hi, box, offset, rate, k, eta, expo,
                     pair_measures[M_MAX_OVERLAP] = ratio
                 contacts[i] += 1
                 contacts[j] += 1
+        for a in range(dim):
+            f[i, a] += fi[a]
+        if integrate:
+            kxy += kick_into(vel, vel, f, i, h, rate, inv_m, dim)
+            kick_into(vel, vel, f, i, h, rate, inv_m, dim)
+            kick_into(vel, u, f, i, h, rate, inv_m, dim)
+            max_d2 = max(max_d2, drift(x, vel, disp, i, dt, rate, half_box, dim))
+            for a in range(dim):
+                f[i, a] = 0.0
     pair_measures[M_DISSIPATION] += dissipation
     pair_measures[M_VIRIAL_XY] += virial_xy
+    return kxy, max_d2
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def pair_forces(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp, tangential,
+def pair_forces(x, u, diam, nbr, image, count, shifts, rate, k, eta, expo, clamp, tangential,
                 f, measure, virial, pair_measures, contacts, dim):
     """Entry point from Python: dispatches to the kernel compiled for D = dim."""
     if dim == 2:
-        _pair_forces(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp, tangential,
+        _pair_forces(x, u, diam, nbr, image, count, shifts, rate, k, eta, expo, clamp, tangential,
                      f, measure, virial, pair_measures, contacts, 2)
     elif dim == 3:
-        _pair_forces(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp, tangential,
+        _pair_forces(x, u, diam, nbr, image, count, shifts, rate, k, eta, expo, clamp, tangential,
                      f, measure, virial, pair_measures, contacts, 3)
     else:
-        _pair_forces(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp, tangential,
+        _pair_forces(x, u, diam, nbr, image, count, shifts, rate, k, eta, expo, clamp, tangential,
                      f, measure, virial, pair_measures, contacts, 4)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _pair_forces(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp, tangential,
+def _pair_forces(x, u, diam, nbr, image, count, shifts, rate, k, eta, expo, clamp, tangential,
                  f, measure, virial, pair_measures, contacts, dim):
     """Overwrite f[N, D] with the contact forces on every particle (one thread).
 
@@ -132,12 +175,51 @@ def _pair_forces(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp,
     if measure:
         virial[:, :] = 0.0
         contacts[:] = 0
-    _pair_range(x, u, diam, nbr, count, 0, x.shape[0], box, offset, rate, k, eta, expo, clamp,
+    _pair_slice(x, u, diam, nbr, image, count, 0, x.shape[0], shifts, rate, k, eta, expo, clamp,
                 tangential, f, measure, virial, pair_measures, contacts, dim)
 
 
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _pair_slice(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo, clamp,
+                tangential, f, measure, virial, pair_measures, contacts, dim):
+    """``_pair_range`` without integration, its run-time flags turned into literal ones."""
+    none = (f, f, 0.0, 0.0, 0.0, 0.0)
+    if tangential:
+        if measure:
+            _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo,
+                        clamp, True, f, True, virial, pair_measures, contacts, 0, none, dim)
+        else:
+            _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo,
+                        clamp, True, f, False, virial, pair_measures, contacts, 0, none, dim)
+    elif measure:
+        _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo, clamp,
+                    False, f, True, virial, pair_measures, contacts, 0, none, dim)
+    else:
+        _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo, clamp,
+                    False, f, False, virial, pair_measures, contacts, 0, none, dim)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def forces_and_motion(x, upred, u, disp, diam, nbr, image, count, shifts, rate, k, eta, expo,
+                      clamp, tangential, f, h, dt, inv_m, half_box, dim):
+    """One force pass with the step's end and the next step's start fused in (one thread,
+    no measurement): see ``_pair_range``. f must be zero on entry (the previous fused pass
+    leaves it so) and pair_measures is overwritten. Returns (kxy, max_d2)."""
+    pair_measures = np.zeros(N_PAIR_MEASURES)
+    motion = (u, disp, h, dt, inv_m, half_box)
+    if tangential:
+        res = _pair_range(x, upred, diam, nbr, image, count, 0, x.shape[0], shifts, rate, k,
+                          eta, expo, clamp, True, f, False, f, pair_measures, count, 1, motion,
+                          dim)
+    else:
+        res = _pair_range(x, upred, diam, nbr, image, count, 0, x.shape[0], shifts, rate, k,
+                          eta, expo, clamp, False, f, False, f, pair_measures, count, 1, motion,
+                          dim)
+    return res, pair_measures[M_DISSIPATION], pair_measures[M_VIRIAL_XY]
+
+
 @njit(cache=True, error_model="numpy", fastmath={"contract"}, parallel=True)
-def pair_forces_threaded(x, u, diam, nbr, count, box, offset, rate, k, eta, expo, clamp,
+def pair_forces_threaded(x, u, diam, nbr, image, count, shifts, rate, k, eta, expo, clamp,
                          tangential, f, measure, virial, pair_measures, contacts, fbuf, vbuf,
                          mbuf, cbuf, dim):
     """``_pair_forces`` split over fbuf.shape[0] slices of the half list, one per thread.
@@ -167,9 +249,19 @@ def pair_forces_threaded(x, u, diam, nbr, count, box, offset, rate, k, eta, expo
         if measure:
             vbuf[t, :, :] = 0.0
             cbuf[t, :] = 0
-        _pair_range(x, u, diam, nbr, count, bounds[t], bounds[t + 1], box, offset, rate, k,
-                    eta, expo, clamp, tangential, fbuf[t], measure, vbuf[t], mbuf[t], cbuf[t],
-                    dim)
+        # literal D again: the parallel region does not pass the literal on
+        if dim == 2:
+            _pair_slice(x, u, diam, nbr, image, count, bounds[t], bounds[t + 1], shifts, rate,
+                        k, eta, expo, clamp, tangential, fbuf[t], measure, vbuf[t], mbuf[t],
+                        cbuf[t], 2)
+        elif dim == 3:
+            _pair_slice(x, u, diam, nbr, image, count, bounds[t], bounds[t + 1], shifts, rate,
+                        k, eta, expo, clamp, tangential, fbuf[t], measure, vbuf[t], mbuf[t],
+                        cbuf[t], 3)
+        else:
+            _pair_slice(x, u, diam, nbr, image, count, bounds[t], bounds[t + 1], shifts, rate,
+                        k, eta, expo, clamp, tangential, fbuf[t], measure, vbuf[t], mbuf[t],
+                        cbuf[t], 4)
     for i in numba.prange(n):
         for a in range(dim):
             acc = 0.0
@@ -197,7 +289,7 @@ def pair_forces_threaded(x, u, diam, nbr, count, box, offset, rate, k, eta, expo
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def rattler_free_contacts(x, diam, nbr, count, box, offset, contacts, dim):
+def rattler_free_contacts(x, diam, nbr, image, count, shifts, contacts, dim):
     """Number of contacts left after removing rattlers (fewer than D + 1 contacts), iteratively.
 
     Returns (contacts among non-rattlers, number of non-rattlers). ``contacts`` is the per
@@ -207,7 +299,6 @@ def rattler_free_contacts(x, diam, nbr, count, box, offset, contacts, dim):
     d = dim
     live = contacts.copy()
     rattler = np.zeros(n, np.bool_)
-    dr = np.empty(d)
     changed = True
     while changed:
         changed = False
@@ -226,7 +317,11 @@ def rattler_free_contacts(x, diam, nbr, count, box, offset, contacts, dim):
                 if rattler[j]:
                     continue
                 sig = 0.5 * (diam[i] + diam[j])
-                if separation(x, i, j, box, offset, dr, d) < sig * sig:
+                r2 = 0.0
+                for a in range(d):
+                    da = x[i, a] - x[j, a] + shifts[image[i, m], a]
+                    r2 += da * da
+                if r2 < sig * sig:
                     live[i] += 1
                     live[j] += 1
     total = 0

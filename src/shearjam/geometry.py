@@ -1,8 +1,16 @@
 """Lees-Edwards geometry of a cubic periodic box, dimension-generic.
 
-Conventions (MODEL.md): flow along axis 0 (x), gradient along axis 1 (y). Positions lie in
-[0, L)^D. The image above the box (y + L) is shifted by +offset along x, the one below by
--offset, with offset = (gammadot L t) mod L. Arrays: positions x[N, D], float64.
+Conventions (MODEL.md): flow along axis 0 (x), gradient along axis 1 (y). The image above the
+box (y + L) is shifted by +offset along x, the one below by -offset, with offset = gammadot L t.
+Arrays: positions x[N, D], float64.
+
+Two ways to get a minimum-image separation:
+- ``separation`` searches the images, for positions in [0, L) and offset in [0, L) (list
+  builds, tests, analysis);
+- image codes: the list build records which image of j each pair uses, and between builds
+  the positions are not wrapped, so r_i - r_j + shifts[code] stays that image's separation
+  (no branches in the force loop). ``image_shifts`` gives the table for the offset at the
+  current step, counted continuously from the build (not modulo L).
 """
 
 from __future__ import annotations
@@ -77,3 +85,51 @@ def wrap_positions(x, box, offset, dim):
                 if xa >= box:
                     xa = 0.0
                 x[i, a] = xa
+
+
+#: image codes: code = (n_x + 2) + 5 (n_y + 1) + 15 sum_{a>=2} (n_a + 1) 3^(a-2), the image of
+#: j being r_j - (n_x L + n_y offset, n_y L, n_2 L, ...); n_x in -2..2 (the offset can push
+#: x across a second box length), the others in -1..1.
+N_X_IMAGES = 5
+
+
+@njit(cache=True)
+def n_image_codes(dim):
+    """Number of image codes in D = dim."""
+    return N_X_IMAGES * 3 ** (dim - 1)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def image_code(x, i, j, dr, box, offset, dim):
+    """Code of the image behind dr = separation(x, i, j, box, offset, ...)."""
+    ny = int(np.rint((dr[1] - (x[i, 1] - x[j, 1])) / box))
+    nx = int(np.rint((dr[0] - (x[i, 0] - x[j, 0]) - ny * offset) / box))
+    code = nx + 2 + N_X_IMAGES * (ny + 1)
+    mult = 3 * N_X_IMAGES
+    for a in range(2, dim):
+        code += (int(np.rint((dr[a] - (x[i, a] - x[j, a])) / box)) + 1) * mult
+        mult *= 3
+    return code
+
+
+@njit(cache=True, error_model="numpy")
+def image_shifts(box, offset, shifts, dim):
+    """Fill shifts[n_image_codes(D), D]: the vector each image code adds to r_i - r_j at
+    Lees-Edwards offset ``offset`` [length]."""
+    for code in range(shifts.shape[0]):
+        nx = code % N_X_IMAGES - 2
+        rest = code // N_X_IMAGES
+        ny = rest % 3 - 1
+        rest //= 3
+        shifts[code, 0] = nx * box + ny * offset
+        shifts[code, 1] = ny * box
+        for a in range(2, dim):
+            shifts[code, a] = (rest % 3 - 1) * box
+            rest //= 3
+
+
+def shift_table(box: float, offset: float, dim: int) -> np.ndarray:
+    """``image_shifts`` as a new array [n_image_codes(D), D] (for use from Python)."""
+    table = np.empty((n_image_codes(dim), dim))
+    image_shifts(box, offset, table, dim)
+    return table

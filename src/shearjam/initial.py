@@ -15,8 +15,8 @@ from numba import njit
 
 from .config import RunConfig
 from .forces import N_PAIR_MEASURES, _pair_forces
-from .geometry import wrap_positions
-from .neighbors import _build_neighbors, neighbor_capacity
+from .geometry import image_shifts, n_image_codes, wrap_positions
+from .neighbors import NBR_DTYPE, _build_neighbors, neighbor_capacity
 
 
 @dataclass
@@ -36,18 +36,21 @@ def particle_diameters(cfg: RunConfig) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
-def fire_minimize(x, diam, box, skin, nbr, count, k, expo, mass, max_iter, ftol, max_step,
+def fire_minimize(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol, max_step,
                   dim):
     """Entry point from Python: dispatches to the FIRE loop compiled for D = dim."""
     if dim == 2:
-        return _fire(x, diam, box, skin, nbr, count, k, expo, mass, max_iter, ftol, max_step, 2)
+        return _fire(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol,
+                     max_step, 2)
     if dim == 3:
-        return _fire(x, diam, box, skin, nbr, count, k, expo, mass, max_iter, ftol, max_step, 3)
-    return _fire(x, diam, box, skin, nbr, count, k, expo, mass, max_iter, ftol, max_step, 4)
+        return _fire(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol,
+                     max_step, 3)
+    return _fire(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol,
+                 max_step, 4)
 
 
 @njit(cache=True, error_model="numpy")
-def _fire(x, diam, box, skin, nbr, count, k, expo, mass, max_iter, ftol, max_step, dim):
+def _fire(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol, max_step, dim):
     """Returns (iterations, max |F|, status): status 0 converged/finished, 1 list overflow."""
     numba.literally(dim)
     n = x.shape[0]
@@ -59,10 +62,13 @@ def _fire(x, diam, box, skin, nbr, count, k, expo, mass, max_iter, ftol, max_ste
     virial = np.zeros((d, d))
     meas = np.zeros(N_PAIR_MEASURES)
     contacts = np.zeros(n, np.int64)
-    if _build_neighbors(x, diam, box, 0.0, skin, nbr, count, d) > nbr.shape[1]:
+    shifts = np.empty((n_image_codes(d), d))
+    image_shifts(box, 0.0, shifts, d)
+    wrap_positions(x, box, 0.0, d)
+    if _build_neighbors(x, diam, box, 0.0, skin, nbr, image, count, d) > nbr.shape[1]:
         return 0, np.inf, 1
-    _pair_forces(x, zero_u, diam, nbr, count, box, 0.0, 0.0, k, 0.0, expo, False, False,
-                f, False, virial, meas, contacts, d)
+    _pair_forces(x, zero_u, diam, nbr, image, count, shifts, 0.0, k, 0.0, expo, False, False,
+                 f, False, virial, meas, contacts, d)
     dt, dt_max, alpha, alpha0 = 0.05, 0.5, 0.1, 0.1
     n_positive = 0
     fmax = np.inf
@@ -76,6 +82,7 @@ def _fire(x, diam, box, skin, nbr, count, k, expo, mass, max_iter, ftol, max_ste
                 fmax2 = s
         fmax = np.sqrt(fmax2)
         if fmax < ftol:
+            wrap_positions(x, box, 0.0, d)
             return it, fmax, 0
         power = 0.0
         vnorm2 = 0.0
@@ -116,13 +123,15 @@ def _fire(x, diam, box, skin, nbr, count, k, expo, mass, max_iter, ftol, max_ste
                 d2 += disp[i, a] * disp[i, a]
             if d2 > max_d2:
                 max_d2 = d2
-        wrap_positions(x, box, 0.0, d)
         if 2.0 * np.sqrt(max_d2) >= skin:
+            # positions stay unwrapped between builds: the pairs keep their image codes
+            wrap_positions(x, box, 0.0, d)
             disp[:, :] = 0.0
-            if _build_neighbors(x, diam, box, 0.0, skin, nbr, count, d) > nbr.shape[1]:
+            if _build_neighbors(x, diam, box, 0.0, skin, nbr, image, count, d) > nbr.shape[1]:
                 return it, fmax, 1
-        _pair_forces(x, zero_u, diam, nbr, count, box, 0.0, 0.0, k, 0.0, expo, False, False,
-                    f, False, virial, meas, contacts, d)
+        _pair_forces(x, zero_u, diam, nbr, image, count, shifts, 0.0, k, 0.0, expo, False,
+                     False, f, False, virial, meas, contacts, d)
+    wrap_positions(x, box, 0.0, d)
     return max_iter, fmax, 0
 
 
@@ -134,10 +143,11 @@ def random_packing(cfg: RunConfig, max_iter: int = 20000, ftol: float = 1e-7) ->
     x = rng.uniform(0.0, box, size=(cfg.n, cfg.dim))
     capacity = neighbor_capacity(cfg.dim, cfg.number_density, float(diam.max()), cfg.skin)
     while True:
-        nbr = np.empty((cfg.n, capacity), np.int32)
+        nbr = np.empty((cfg.n, capacity), NBR_DTYPE)
+        image = np.empty((cfg.n, capacity), np.uint8)
         count = np.empty(cfg.n, np.int32)
         iters, fmax, status = fire_minimize(
-            x, diam, box, cfg.skin, nbr, count, cfg.k, cfg.delta, cfg.mass, max_iter,
+            x, diam, box, cfg.skin, nbr, image, count, cfg.k, cfg.delta, cfg.mass, max_iter,
             ftol * cfg.k, 0.1 * float(diam.min()), cfg.dim)
         if status == 0:
             return Packing(x, diam, box, int(iters), float(fmax))

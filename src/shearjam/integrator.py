@@ -5,7 +5,9 @@
 One step (velocity Verlet, each sub-step solved exactly for fixed forces):
   1. half kick  u <- u + h F/m  with  u_x -= gammadot (u_y h + F_y h^2 / 2m),  h = dt/2;
   2. drift      y += dt u_y,  x += dt (u_x + gammadot (y - L/2)) + gammadot dt^2 u_y / 2;
-  3. wrap through the Lees-Edwards boundaries, rebuild the neighbour list when needed;
+  3. when the neighbour list may have gone stale: wrap through the Lees-Edwards boundaries and
+     rebuild it. Between builds positions are not wrapped: each pair keeps the image chosen at
+     the build (geometry's image codes), with the offset counted on continuously;
   4. forces, with the dashpot evaluated at the predicted velocity u(t+dt) ~ u + h F(t)/m
      (second order in dt, unlike the half-step velocity);
   5. half kick with the new forces.
@@ -30,11 +32,13 @@ from .forces import (
     M_MAX_OVERLAP,
     M_VIRIAL_XY,
     _pair_forces,
+    forces_and_motion,
     pair_forces_threaded,
 )
 from .forces import rattler_free_contacts as _rattler_free
-from .geometry import wrap_positions
+from .geometry import image_shifts, n_image_codes, wrap_positions
 from .neighbors import _build_neighbors, needs_rebuild
+from .sllod import drift, kick_into
 
 # measurement vector: scalars, then the pressure tensor P[a, b] at OBS_P + a * D + b
 OBS_T = 0  # granular temperature, sum m u^2 / (D N)
@@ -74,50 +78,23 @@ def _kick(u, f, h, rate, inv_m, d):
 
     Returns sum_i u_x u_y after the kick (per unit mass), the kinetic part of P_xy V / m.
     """
-    n = u.shape[0]
     kxy = 0.0
-    for i in range(n):
-        fy = f[i, 1] * inv_m
-        uy = u[i, 1]
-        ux = u[i, 0] + h * f[i, 0] * inv_m - rate * (uy * h + 0.5 * fy * h * h)
-        uy += h * fy
-        u[i, 0] = ux
-        u[i, 1] = uy
-        kxy += ux * uy
-        for a in range(2, d):
-            u[i, a] += h * f[i, a] * inv_m
+    for i in range(u.shape[0]):
+        kxy += kick_into(u, u, f, i, h, rate, inv_m, d)
     return kxy
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, offset, disp, d):
-    """Steps 1-3 fused in one pass: half kick, exact drift, Lees-Edwards wrap, and the
-    predicted velocity upred = u + h F/m for the dashpot. Returns max |peculiar
-    displacement|^2 since the last list build."""
-    n = x.shape[0]
+def _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, disp, d):
+    """Steps 1-2 in one pass: half kick, exact drift, and the predicted velocity
+    upred = u + h F/m for the dashpot. Returns max |peculiar displacement|^2 since the last
+    list build."""
     half_box = 0.5 * box
     max_d2 = 0.0
-    for i in range(n):
-        fy = f[i, 1] * inv_m
-        ux = u[i, 0] + h * f[i, 0] * inv_m - rate * (u[i, 1] * h + 0.5 * fy * h * h)
-        uy = u[i, 1] + h * fy
-        u[i, 0] = ux
-        u[i, 1] = uy
-        upred[i, 0] = ux + h * f[i, 0] * inv_m - rate * (uy * h + 0.5 * fy * h * h)
-        upred[i, 1] = uy + h * fy
-        for a in range(2, d):
-            u[i, a] += h * f[i, a] * inv_m
-            upred[i, a] = u[i, a] + h * f[i, a] * inv_m
-        x[i, 0] += dt * (ux + rate * (x[i, 1] - half_box)) + 0.5 * rate * dt * dt * uy
-        d2 = 0.0
-        for a in range(d):
-            if a > 0:
-                x[i, a] += dt * u[i, a]
-            disp[i, a] += dt * u[i, a]
-            d2 += disp[i, a] * disp[i, a]
-        if d2 > max_d2:
-            max_d2 = d2
-    wrap_positions(x, box, offset, d)
+    for i in range(x.shape[0]):
+        kick_into(u, u, f, i, h, rate, inv_m, d)
+        kick_into(u, upred, f, i, h, rate, inv_m, d)
+        max_d2 = max(max_d2, drift(x, u, disp, i, dt, rate, half_box, d))
     return max_d2
 
 
@@ -129,29 +106,36 @@ def offset_at(step, dt, rate, box):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo, clamp,
+def list_offset(step, build_step, dt, rate, box):
+    """Offset seen by the image codes of a list built at ``build_step``: the offset at the
+    build, then counted on without the modulo (positions are unwrapped since the build)."""
+    return offset_at(build_step, dt, rate, box) + rate * dt * box * (step - build_step)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def advance(x, u, f, upred, disp, diam, nbr, image, count, box, dt, rate, k, eta, expo, clamp,
             tangential, mass, skin, nsteps, sample_every, per_record, exclude_rattlers,
             t_max, istate, acc, records, record_steps, virial, pair_measures, contacts,
             buffers, mid_step, dim):
     """Entry point from Python: dispatches to the loop compiled for D = dim (see _advance)."""
     if dim == 2:
-        return _advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo,
+        return _advance(x, u, f, upred, disp, diam, nbr, image, count, box, dt, rate, k, eta, expo,
                         clamp, tangential, mass, skin, nsteps, sample_every, per_record,
                         exclude_rattlers, t_max, istate, acc, records, record_steps, virial,
                         pair_measures, contacts, buffers, mid_step, 2)
     if dim == 3:
-        return _advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo,
+        return _advance(x, u, f, upred, disp, diam, nbr, image, count, box, dt, rate, k, eta, expo,
                         clamp, tangential, mass, skin, nsteps, sample_every, per_record,
                         exclude_rattlers, t_max, istate, acc, records, record_steps, virial,
                         pair_measures, contacts, buffers, mid_step, 3)
-    return _advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo,
+    return _advance(x, u, f, upred, disp, diam, nbr, image, count, box, dt, rate, k, eta, expo,
                     clamp, tangential, mass, skin, nsteps, sample_every, per_record,
                     exclude_rattlers, t_max, istate, acc, records, record_steps, virial,
                     pair_measures, contacts, buffers, mid_step, 4)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo, clamp,
+def _advance(x, u, f, upred, disp, diam, nbr, image, count, box, dt, rate, k, eta, expo, clamp,
              tangential, mass, skin, nsteps, sample_every, per_record, exclude_rattlers,
              t_max, istate, acc, records, record_steps, virial, pair_measures, contacts,
              buffers, mid_step, dim):
@@ -170,52 +154,75 @@ def _advance(x, u, f, upred, disp, diam, nbr, count, box, dt, rate, k, eta, expo
     h = 0.5 * dt
     dmax = diam.max()
     volume = box**d
+    shifts = np.empty((n_image_codes(d), d))
+    kinetic = np.empty((d, d))
+    fbuf, vbuf, mbuf, cbuf = buffers
+    threaded = fbuf.shape[0] > 1
+    drifted = False  # the last force pass already did this step's kick and drift
+    max_d2 = 0.0
     done = 0
     while done < nsteps:
         step = istate[I_STEP]
-        offset = offset_at(step + 1, dt, rate, box)
         if not mid_step:
-            max_d2 = _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, offset, disp, d)
+            if not drifted:
+                max_d2 = _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, disp, d)
             since = (step + 1 - istate[I_BUILD]) * dt
             if needs_rebuild(max_d2, rate, since, dmax, skin):
+                offset = offset_at(step + 1, dt, rate, box)
+                wrap_positions(x, box, offset, d)
                 disp[:, :] = 0.0
                 istate[I_BUILD] = step + 1
-                istate[I_MAXCOUNT] = _build_neighbors(x, diam, box, offset, skin, nbr, count, d)
+                istate[I_MAXCOUNT] = _build_neighbors(x, diam, box, offset, skin, nbr, image,
+                                                      count, d)
                 if istate[I_MAXCOUNT] > nbr.shape[1]:
                     return STATUS_OVERFLOW
         mid_step = False
+        image_shifts(box, list_offset(step + 1, istate[I_BUILD], dt, rate, box), shifts, d)
         measure = (step + 1) % sample_every == 0
-        fbuf, vbuf, mbuf, cbuf = buffers
-        if fbuf.shape[0] > 1:
-            pair_forces_threaded(x, upred, diam, nbr, count, box, offset, rate, k, eta, expo,
-                                 clamp, tangential, f, measure, virial, pair_measures,
-                                 contacts, fbuf, vbuf, mbuf, cbuf, d)
+        # fuse the rest of this step and the start of the next into the force pass, except
+        # where the state must be whole after it: measurements and the end of the call
+        fuse = not threaded and not measure and done + 1 < nsteps
+        if fuse:
+            if not drifted:
+                f[:, :] = 0.0
+            (kxy, max_d2), dissipation, virial_xy = forces_and_motion(
+                x, upred, u, disp, diam, nbr, image, count, shifts, rate, k, eta, expo, clamp,
+                tangential, f, h, dt, inv_m, 0.5 * box, d)
+            pair_measures[M_DISSIPATION] = dissipation
+            pair_measures[M_VIRIAL_XY] = virial_xy
         else:
-            _pair_forces(x, upred, diam, nbr, count, box, offset, rate, k, eta, expo, clamp,
-                         tangential, f, measure, virial, pair_measures, contacts, d)
-        kxy = _kick(u, f, h, rate, inv_m, d)
+            if threaded:
+                pair_forces_threaded(x, upred, diam, nbr, image, count, shifts, rate, k, eta,
+                                     expo, clamp, tangential, f, measure, virial,
+                                     pair_measures, contacts, fbuf, vbuf, mbuf, cbuf, d)
+            else:
+                _pair_forces(x, upred, diam, nbr, image, count, shifts, rate, k, eta, expo,
+                             clamp, tangential, f, measure, virial, pair_measures, contacts, d)
+            kxy = _kick(u, f, h, rate, inv_m, d)
+        drifted = fuse
         istate[I_STEP] = step + 1
         done += 1
         acc[OBS_DIS] += pair_measures[M_DISSIPATION]
         acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
         if measure:
+            kinetic[:, :] = 0.0
+            for i in range(n):
+                for a in range(d):
+                    ua = u[i, a]
+                    for b in range(d):
+                        kinetic[a, b] += ua * u[i, b]
             kin = 0.0
             for a in range(d):
+                kin += mass * kinetic[a, a]
                 for b in range(d):
-                    kab = 0.0
-                    for i in range(n):
-                        kab += u[i, a] * u[i, b]
-                    kab *= mass
-                    if a == b:
-                        kin += kab
-                    acc[OBS_P + a * d + b] += (kab + virial[a, b]) / volume
+                    acc[OBS_P + a * d + b] += (mass * kinetic[a, b] + virial[a, b]) / volume
             temp = kin / (d * n)
             acc[OBS_T] += temp
             acc[OBS_Z] += 2.0 * pair_measures[M_CONTACTS] / n
             acc[OBS_EPOT] += pair_measures[M_EPOT] / n
             acc[OBS_MAX_OVERLAP] += pair_measures[M_MAX_OVERLAP]
             if exclude_rattlers:
-                c, kept = _rattler_free(x, diam, nbr, count, box, offset, contacts, d)
+                c, kept = _rattler_free(x, diam, nbr, image, count, shifts, contacts, d)
                 acc[OBS_ZNR] += 2.0 * c / kept if kept > 0 else 0.0
             else:
                 acc[OBS_ZNR] = np.nan

@@ -7,7 +7,9 @@ The list holds each pair once (j > i) whose minimum-image distance is below
 
 because the relative displacement of a pair is the difference of peculiar displacements plus
 the affine shear part gammadot * dy * t, and |dy| <= d_max + skin for any pair that could have
-come into contact (see ``needs_rebuild``). Arrays: nbr[N, capacity] int32, count[N] int32.
+come into contact (see ``needs_rebuild``). Arrays: nbr[N, capacity] uint32 (unsigned, so
+the kernels need no negative-index checks), image[N, capacity] uint8 (the image code of each
+pair, ``geometry.image_code``), count[N] int32.
 """
 
 from __future__ import annotations
@@ -16,7 +18,10 @@ import numba
 import numpy as np
 from numba import njit
 
-from .geometry import separation
+from .geometry import image_code, separation
+
+#: dtype of the neighbour indices
+NBR_DTYPE = np.uint32
 
 
 @njit(cache=True, error_model="numpy")
@@ -26,26 +31,27 @@ def needs_rebuild(max_disp2, rate, time_since_build, dmax, skin):
 
 
 @njit(cache=True, error_model="numpy")
-def _store(nbr, count, i, j):
+def _store(x, nbr, image, count, i, j, dr, box, offset, d):
     c = count[i]
     if c < nbr.shape[1]:
         nbr[i, c] = j
+        image[i, c] = image_code(x, i, j, dr, box, offset, d)
     count[i] = c + 1
 
 
 @njit(cache=True, error_model="numpy")
-def _build_brute(x, diam, box, offset, skin, nbr, count, d):
+def _build_brute(x, diam, box, offset, skin, nbr, image, count, d):
     n = x.shape[0]
     dr = np.empty(d)
     for i in range(n):
         for j in range(i + 1, n):
             cut = 0.5 * (diam[i] + diam[j]) + skin
             if separation(x, i, j, box, offset, dr, d) < cut * cut:
-                _store(nbr, count, i, j)
+                _store(x, nbr, image, count, i, j, dr, box, offset, d)
 
 
 @njit(cache=True, error_model="numpy")
-def _build_cells(x, diam, box, offset, skin, nbr, count, ncell, d):
+def _build_cells(x, diam, box, offset, skin, nbr, image, count, ncell, d):
     n = x.shape[0]
     width = box / ncell
     total = ncell**d
@@ -116,22 +122,24 @@ def _build_cells(x, diam, box, offset, skin, nbr, count, ncell, d):
                         continue
                     cut = 0.5 * (diam[i] + diam[j]) + skin
                     if separation(x, i, j, box, offset, dr, d) < cut * cut:
-                        _store(nbr, count, i, j)
+                        _store(x, nbr, image, count, i, j, dr, box, offset, d)
 
 
 @njit(cache=True, error_model="numpy")
-def build_neighbors(x, diam, box, offset, skin, nbr, count, dim):
+def build_neighbors(x, diam, box, offset, skin, nbr, image, count, dim):
     """Entry point from Python: dispatches to the builder compiled for D = dim."""
     if dim == 2:
-        return _build_neighbors(x, diam, box, offset, skin, nbr, count, 2)
+        return _build_neighbors(x, diam, box, offset, skin, nbr, image, count, 2)
     if dim == 3:
-        return _build_neighbors(x, diam, box, offset, skin, nbr, count, 3)
-    return _build_neighbors(x, diam, box, offset, skin, nbr, count, 4)
+        return _build_neighbors(x, diam, box, offset, skin, nbr, image, count, 3)
+    return _build_neighbors(x, diam, box, offset, skin, nbr, image, count, 4)
 
 
 @njit(cache=True, error_model="numpy")
-def _build_neighbors(x, diam, box, offset, skin, nbr, count, dim):
-    """Fill nbr/count with the half list; returns the largest per-particle count.
+def _build_neighbors(x, diam, box, offset, skin, nbr, image, count, dim):
+    """Fill nbr/image/count with the half list; returns the largest per-particle count.
+
+    Positions must lie in [0, L) and offset in [0, L) (``geometry.wrap_positions``).
 
     A return value above nbr.shape[1] means the capacity overflowed: enlarge and call again.
     """
@@ -140,9 +148,9 @@ def _build_neighbors(x, diam, box, offset, skin, nbr, count, dim):
     rlist = diam.max() + skin
     ncell = int(box // rlist)
     if ncell >= 3:
-        _build_cells(x, diam, box, offset, skin, nbr, count, ncell, dim)
+        _build_cells(x, diam, box, offset, skin, nbr, image, count, ncell, dim)
     else:
-        _build_brute(x, diam, box, offset, skin, nbr, count, dim)
+        _build_brute(x, diam, box, offset, skin, nbr, image, count, dim)
     return count.max()
 
 
@@ -153,3 +161,19 @@ def neighbor_capacity(dim: int, number_density: float, dmax: float, skin: float)
     r = dmax + skin
     ball = math.pi ** (dim / 2) / math.gamma(dim / 2 + 1) * r**dim
     return int(max(16, 2.0 * number_density * ball))
+
+
+def neighbor_list(x: np.ndarray, diam: np.ndarray, box: float, offset: float, skin: float,
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The half list (nbr, image, count) of wrapped positions x[N, D], with a capacity that
+    fits (for use from Python; the engine keeps and regrows its own arrays)."""
+    n, dim = x.shape
+    capacity = max(8, neighbor_capacity(dim, n / box**dim, float(diam.max()), skin))
+    count = np.empty(n, np.int32)
+    while True:
+        nbr = np.empty((n, capacity), NBR_DTYPE)
+        image = np.empty((n, capacity), np.uint8)
+        most = int(build_neighbors(x, diam, box, offset, skin, nbr, image, count, dim))
+        if most <= capacity:
+            return nbr, image, count
+        capacity = most + 8

@@ -94,7 +94,7 @@ def summarize(state: EngineState, wall_total: float, threads: int = 1) -> RunRes
         "version": __version__,
         "config": cfg.to_dict(),
     })
-    return RunResult(summary=summary, timeseries=ts, final_positions=state.x.copy(),
+    return RunResult(summary=summary, timeseries=ts, final_positions=state.wrapped_positions(),
                      final_velocities=state.u.copy(), diameters=state.diam.copy(),
                      box=state.box, final_offset=float(itg.offset_at(steps, cfg.dt, cfg.rate,
                                                                      state.box)))

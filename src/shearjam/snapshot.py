@@ -262,19 +262,12 @@ def _force_parameters(conf: Configuration) -> dict[str, Any]:
 
 def contact_forces(conf: Configuration) -> Contacts:
     """All contacts and their spring-dashpot forces with the run's parameters (MODEL.md)."""
-    from .neighbors import build_neighbors, neighbor_capacity
+    from .neighbors import neighbor_list
 
     par = _force_parameters(conf)
-    x, diam, box, dim = conf.positions, conf.diameters, conf.box, conf.dim
-    skin = 0.05 * float(diam.min())
-    cap = neighbor_capacity(dim, conf.n / box**dim, float(diam.max()), skin)
-    count = np.empty(conf.n, np.int32)
-    while True:
-        nbr = np.empty((conf.n, cap), np.int32)
-        most = int(build_neighbors(x, diam, box, conf.offset, skin, nbr, count, dim))
-        if most <= cap:
-            break
-        cap = most + 8
+    x, diam, box = conf.positions, conf.diameters, conf.box
+    nbr, _, count = neighbor_list(x, diam, box, conf.offset, 0.05 * float(diam.min()))
+    cap = nbr.shape[1]
     i = np.repeat(np.arange(conf.n), count)
     j = nbr[np.arange(cap)[None, :] < count[:, None]].astype(np.int64)
     dr = minimum_image(x, i, j, box, conf.offset)

@@ -1,0 +1,43 @@
+"""The exact SLLOD sub-steps of one particle (MODEL.md), shared by every integrating kernel.
+
+    kick  (time h, fixed force F):  u_y += h F_y/m,
+                                    u_x += h F_x/m - gammadot (u_y h + F_y h^2 / 2m)
+    drift (time dt):                y += dt u_y,
+                                    x += dt (u_x + gammadot (y - L/2)) + gammadot dt^2 u_y / 2
+
+Both are exact for fixed forces. The separate passes of the integrator and the pass fused
+into the force loop call these same functions, so that their results agree bit for bit (a
+run must not depend on where its chunks end). Arrays: x, u, f, disp [N, D].
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def kick_into(src, dst, f, i, h, rate, inv_m, d):
+    """dst[i] = src[i] kicked for a time h by f[i] (src may be dst); returns u_x u_y after."""
+    fy = f[i, 1] * inv_m
+    uy = src[i, 1]
+    ux = src[i, 0] + h * f[i, 0] * inv_m - rate * (uy * h + 0.5 * fy * h * h)
+    uy += h * fy
+    dst[i, 0] = ux
+    dst[i, 1] = uy
+    for a in range(2, d):
+        dst[i, a] = src[i, a] + h * f[i, a] * inv_m
+    return ux * uy
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def drift(x, u, disp, i, dt, rate, half_box, d):
+    """Drift particle i for a time dt at peculiar velocity u[i]; add the peculiar
+    displacement to disp[i] and return |disp[i]|^2."""
+    x[i, 0] += dt * (u[i, 0] + rate * (x[i, 1] - half_box)) + 0.5 * rate * dt * dt * u[i, 1]
+    d2 = 0.0
+    for a in range(d):
+        if a > 0:
+            x[i, a] += dt * u[i, a]
+        disp[i, a] += dt * u[i, a]
+        d2 += disp[i, a] * disp[i, a]
+    return d2
