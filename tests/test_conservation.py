@@ -54,12 +54,12 @@ def test_neighbour_overflow_in_mid_step_is_transparent():
 
     cfg = RunConfig(dim=2, n=128, phi=0.84, rate=1e-3, equil_strain=0.0, strain=0.2)
     roomy = initial_state(cfg)
-    roomy.istate[itg.I_BUILD] = -10**9  # both rebuild on their first step
+    roomy.istate[itg.I_BUILD] = roomy.istate[itg.I_NEAR_BUILD] = -10**9  # rebuild at once
     tight = copy.deepcopy(roomy)
-    tight.nbr = np.empty((cfg.n, 1), roomy.nbr.dtype)
-    tight.image = np.empty((cfg.n, 1), roomy.image.dtype)
+    tight.outer_nbr = np.empty((cfg.n, 1), roomy.nbr.dtype)
+    tight.outer_image = np.empty((cfg.n, 1), roomy.image.dtype)
     run_state(roomy, stop_after_steps=300)
     run_state(tight, stop_after_steps=300)
-    assert tight.nbr.shape[1] > 1
+    assert tight.outer_nbr.shape[1] > 1
     np.testing.assert_array_equal(tight.x, roomy.x)
     np.testing.assert_array_equal(tight.u, roomy.u)

@@ -65,6 +65,13 @@ def load(directory: str | Path | None, config: RunConfig) -> EngineState | None:
     except (OSError, ValueError, KeyError) as exc:
         raise ShearjamError(f"checkpoint {path} is unreadable ({exc}); remove it to start over")\
             from exc
+    from .engine import _ARRAYS
+
+    if set(arrays) != set(_ARRAYS):
+        raise ShearjamError(
+            f"checkpoint {path} was written by shearjam {meta.get('version', '?')}, whose "
+            f"engine state differs from this version's ({__version__}); it cannot be resumed: "
+            "remove it to start the run over")
     saved = RunConfig.from_dict(meta["config"])
     if saved != config:
         raise ShearjamError(

@@ -105,7 +105,10 @@ class RunConfig:
         exclude_rattlers: also report the rattler-free coordination number Z_nr.
         max_records: cap on the number of stored time-series records (measurements are
             averaged in consecutive groups so that at most this many records are kept).
-        skin: neighbour-list skin [length]; an engine setting that does not change physics.
+        skin: skin of the Verlet list built from the cell list [length].
+        near_skin: skin of the short list the force loop reads, rebuilt cheaply from the
+            Verlet list [length], at most ``skin``. Skins are engine settings: they change
+            speed, not physics.
     """
 
     dim: int = 2
@@ -128,6 +131,7 @@ class RunConfig:
     exclude_rattlers: bool = False
     max_records: int = 20000
     skin: float = 0.1
+    near_skin: float = 0.02
     _validated: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -146,6 +150,8 @@ class RunConfig:
         for name in ("clamp", "tangential_damping", "exclude_rattlers"):
             set_(self, name, _check_bool(name, getattr(self, name)))
         set_(self, "skin", check_real("skin", self.skin, 0.0, 2.0, lo_open=True))
+        set_(self, "near_skin", check_real("near_skin", self.near_skin, 0.0, self.skin,
+                                           lo_open=True))
         self._check_mixture()
         dt_max = max_time_step(self.k, self.mass, self.eta, self.delta)
         set_(self, "dt", check_real("dt", self.dt, 0.0, dt_max, lo_open=True))

@@ -27,7 +27,7 @@ from .forces import N_PAIR_MEASURES, pair_forces
 from .geometry import image_shifts, n_image_codes, wrap_positions
 from .initial import Packing, random_packing
 from .integrator import advance, list_offset, offset_at
-from .neighbors import NBR_DTYPE, build_neighbors, neighbor_capacity
+from .neighbors import NBR_DTYPE, build_near, build_neighbors, neighbor_capacity
 from .progress import ProgressBar
 from .result import RunResult, summarize
 from .trajectory import TrajectoryWriter, truncate_after
@@ -35,8 +35,8 @@ from .trajectory import TrajectoryWriter, truncate_after
 #: seconds of wall time between checkpoints when a checkpoint directory is given
 DEFAULT_CHECKPOINT_INTERVAL = 300.0
 
-_ARRAYS = ("x", "u", "f", "upred", "disp", "diam", "nbr", "image", "count", "istate", "acc",
-           "records", "record_steps")
+_ARRAYS = ("x", "u", "f", "upred", "disp", "diam", "outer_nbr", "outer_image", "outer_count",
+           "nbr", "image", "count", "istate", "fstate", "acc", "records", "record_steps")
 
 
 @dataclass
@@ -77,12 +77,16 @@ class EngineState:
     u: np.ndarray  # peculiar velocities [N, D]
     f: np.ndarray  # forces of the last step [N, D]
     upred: np.ndarray  # predicted velocities used by the dashpot [N, D]
-    disp: np.ndarray  # peculiar displacement since the last list build [N, D]
+    disp: np.ndarray  # peculiar displacement since the short-list build [N, D]
     diam: np.ndarray  # diameters [N]
-    nbr: np.ndarray  # half neighbour list [N, capacity] uint32
-    image: np.ndarray  # image code of each listed pair [N, capacity] uint8
-    count: np.ndarray  # neighbours per particle [N] int32
+    outer_nbr: np.ndarray  # Verlet list (half) [N, capacity] uint32
+    outer_image: np.ndarray  # image code of each pair of it [N, capacity] uint8
+    outer_count: np.ndarray  # its pairs per particle [N] int32
+    nbr: np.ndarray  # short list the forces use, same layout and capacity
+    image: np.ndarray
+    count: np.ndarray
     istate: np.ndarray  # integer state, integrator.I_*
+    fstate: np.ndarray  # float state, integrator.F_*
     acc: np.ndarray  # open record accumulator [n_observables]
     records: np.ndarray  # [n_records, n_observables]
     record_steps: np.ndarray  # step at the end of each record [n_records]
@@ -109,11 +113,12 @@ class EngineState:
         wrap_positions(x, self.box, self.offset(), self.config.dim)
         return x
 
-    def image_shifts(self) -> np.ndarray:
-        """The image-code shift table of the current list at the current step."""
+    def image_shifts(self, step: int | None = None) -> np.ndarray:
+        """The image-code shift table of the current lists at ``step`` (default: now)."""
         cfg = self.config
+        step = self.step if step is None else step
         table = np.empty((n_image_codes(cfg.dim), cfg.dim))
-        image_shifts(self.box, list_offset(self.step, int(self.istate[itg.I_BUILD]), cfg.dt,
+        image_shifts(self.box, list_offset(step, int(self.istate[itg.I_BUILD]), cfg.dt,
                                            cfg.rate, self.box), table, cfg.dim)
         return table
 
@@ -135,13 +140,15 @@ def initial_state(cfg: RunConfig, packing: Packing | None = None,
         config=cfg, schedule=sched, box=packing.box, x=packing.positions,
         u=np.zeros((n, d)) if velocities is None else np.array(velocities, float),
         f=np.zeros((n, d)), upred=np.zeros((n, d)), disp=np.zeros((n, d)),
-        diam=packing.diameters, nbr=np.empty((n, capacity), NBR_DTYPE),
-        image=np.empty((n, capacity), np.uint8), count=np.zeros(n, np.int32),
-        istate=np.zeros(itg.N_ISTATE, np.int64),
+        diam=packing.diameters, outer_nbr=np.empty((n, capacity), NBR_DTYPE),
+        outer_image=np.empty((n, capacity), np.uint8), outer_count=np.zeros(n, np.int32),
+        nbr=np.empty((n, capacity), NBR_DTYPE), image=np.empty((n, capacity), np.uint8),
+        count=np.zeros(n, np.int32), istate=np.zeros(itg.N_ISTATE, np.int64),
+        fstate=np.zeros(itg.N_FSTATE),
         acc=np.zeros(nobs), records=np.full((sched.n_records, nobs), np.nan),
         record_steps=np.zeros(sched.n_records, np.int64), fire_iterations=packing.fire_iterations,
     )
-    _rebuild(state)
+    _build_growing(state, state.step)
     _ensure_scratch(state)
     s = state.scratch
     pair_forces(state.x, state.u, state.diam, state.nbr, state.image, state.count,
@@ -165,27 +172,29 @@ def _ensure_scratch(state: EngineState, threads: int = 1) -> None:
 
 
 def _build_growing(state: EngineState, step: int) -> None:
-    """Wrap the positions at ``step`` into the box and build the list, enlarging its
-    capacity until it fits."""
+    """Wrap the positions at ``step`` into the box, build the Verlet list (enlarging its
+    capacity until it fits) and the short list from it, and restart their bookkeeping."""
     cfg = state.config
     offset = offset_at(step, cfg.dt, cfg.rate, state.box)
     wrap_positions(state.x, state.box, offset, cfg.dim)
     while True:
-        top = build_neighbors(state.x, state.diam, state.box, offset, cfg.skin, state.nbr,
-                              state.image, state.count, cfg.dim)
+        top = build_neighbors(state.x, state.diam, state.box, offset, cfg.skin, state.outer_nbr,
+                              state.outer_image, state.outer_count, cfg.dim)
         state.istate[itg.I_MAXCOUNT] = top
-        if top <= state.nbr.shape[1]:
-            return
-        capacity = int(top * 1.5) + 1
-        state.nbr = np.empty((cfg.n, capacity), NBR_DTYPE)
-        state.image = np.empty((cfg.n, capacity), np.uint8)
-
-
-def _rebuild(state: EngineState) -> None:
-    """Build the list at the current step and restart the displacement bookkeeping."""
-    _build_growing(state, state.step)
-    state.istate[itg.I_BUILD] = state.step
+        if top <= state.outer_nbr.shape[1]:
+            break
+        shape = (cfg.n, int(top * 1.5) + 1)
+        state.outer_nbr = np.empty(shape, NBR_DTYPE)
+        state.outer_image = np.empty(shape, np.uint8)
+    if state.nbr.shape != state.outer_nbr.shape:
+        state.nbr = np.empty_like(state.outer_nbr)
+        state.image = np.empty_like(state.outer_image)
+    state.istate[itg.I_BUILD] = state.istate[itg.I_NEAR_BUILD] = step
+    state.fstate[itg.F_MOVED] = 0.0
     state.disp[:] = 0.0
+    build_near(state.x, state.diam, state.outer_nbr, state.outer_image, state.outer_count,
+               state.image_shifts(step), cfg.near_skin, state.nbr, state.image, state.count,
+               cfg.dim)
 
 
 def _temperature_bound(cfg: RunConfig) -> float:
@@ -208,11 +217,13 @@ def _step_chunk(state: EngineState, nsteps: int) -> None:
     target = state.step + nsteps
     while state.step < target:
         status = advance(
-            state.x, state.u, state.f, state.upred, state.disp, state.diam, state.nbr,
-            state.image, state.count, state.box, cfg.dt, cfg.rate, cfg.k, cfg.eta, cfg.delta,
-            cfg.clamp, cfg.tangential_damping, cfg.mass, cfg.skin, target - state.step,
-            state.schedule.sample_every, state.schedule.per_record, cfg.exclude_rattlers,
-            _temperature_bound(cfg), state.istate, state.acc, state.records,
+            state.x, state.u, state.f, state.upred, state.disp, state.diam,
+            (state.outer_nbr, state.outer_image, state.outer_count, state.nbr, state.image,
+             state.count), state.box, cfg.dt, cfg.rate, cfg.k, cfg.eta, cfg.delta,
+            cfg.clamp, cfg.tangential_damping, cfg.mass, (cfg.skin, cfg.near_skin),
+            target - state.step, state.schedule.sample_every, state.schedule.per_record,
+            cfg.exclude_rattlers, _temperature_bound(cfg), state.istate, state.fstate,
+            state.acc, state.records,
             state.record_steps, s["virial"], s["pair_measures"], s["contacts"], s["buffers"],
             mid_step, cfg.dim)
         if status == itg.STATUS_OK:

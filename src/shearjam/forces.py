@@ -19,7 +19,6 @@ import numpy as np
 from numba import njit
 
 from ._stack import stack_vector
-from .sllod import drift, kick_into
 
 #: Layout of the measurement vector filled by ``pair_forces(..., measure=True)``.
 M_DISSIPATION = 0
@@ -32,30 +31,17 @@ N_PAIR_MEASURES = 5
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo, clamp,
-                tangential, f, measure, virial, pair_measures, contacts, integrate, motion,
-                dim):
+                tangential, f, measure, virial, pair_measures, contacts, dim):
     """Forces of the pairs listed for particles lo..hi-1, accumulated into f, virial,
-    pair_measures and contacts (which the caller zeroes). Returns (kxy, max_d2).
+    pair_measures and contacts (which the caller zeroes).
 
-    ``tangential``, ``measure`` and ``integrate`` are literal: each combination is its own
-    specialisation, since run-time branches in the loop cost a third of its speed. The loop
-    body is written out in full (a per-pair function made it 1.5-3x slower); the small
-    vectors live on the stack so that they stay in registers.
-
-    With ``integrate`` (one slice over all particles only), the rest of the step and the
-    first half of the next are fused in: the half list holds j > i only, so once particle i
-    is done its force is complete and x[i], u[i] are read no more in this pass. Particle i
-    then gets its second half kick (kxy sums u_x u_y after it), the next step's half kick,
-    drift and predicted velocity (written into ``u``, the dashpot velocities), and f[i] is
-    zeroed for the next pass; ``motion`` = (velocities u, disp, h, dt, 1/m, L/2) and
-    max_d2 = max |disp|^2 (``sllod``, ``integrator._kick_drift``).
+    ``tangential`` and ``measure`` are literal: each combination is its own specialisation,
+    since run-time branches in the loop cost it a third of its speed. The loop body is
+    written out in full (a per-pair function made it 1.5-3x slower); the small vectors live
+    on the stack so that they stay in registers.
     """
     numba.literally(tangential)
     numba.literally(measure)
-    numba.literally(integrate)
-    vel, disp, h, dt, inv_m, half_box = motion
-    kxy = 0.0
-    max_d2 = 0.0
     dr = stack_vector(dim)
     fij = stack_vector(dim)
     xi = stack_vector(dim)
@@ -129,16 +115,8 @@ def _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, exp
                 contacts[j] += 1
         for a in range(dim):
             f[i, a] += fi[a]
-        if integrate:
-            kxy += kick_into(vel, vel, f, i, h, rate, inv_m, dim)
-            kick_into(vel, vel, f, i, h, rate, inv_m, dim)
-            kick_into(vel, u, f, i, h, rate, inv_m, dim)
-            max_d2 = max(max_d2, drift(x, vel, disp, i, dt, rate, half_box, dim))
-            for a in range(dim):
-                f[i, a] = 0.0
     pair_measures[M_DISSIPATION] += dissipation
     pair_measures[M_VIRIAL_XY] += virial_xy
-    return kxy, max_d2
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
@@ -182,40 +160,21 @@ def _pair_forces(x, u, diam, nbr, image, count, shifts, rate, k, eta, expo, clam
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _pair_slice(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo, clamp,
                 tangential, f, measure, virial, pair_measures, contacts, dim):
-    """``_pair_range`` without integration, its run-time flags turned into literal ones."""
-    none = (f, f, 0.0, 0.0, 0.0, 0.0)
+    """``_pair_range`` with its run-time flags turned into literal ones."""
+    numba.literally(dim)
     if tangential:
         if measure:
             _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo,
-                        clamp, True, f, True, virial, pair_measures, contacts, 0, none, dim)
+                        clamp, True, f, True, virial, pair_measures, contacts, dim)
         else:
             _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo,
-                        clamp, True, f, False, virial, pair_measures, contacts, 0, none, dim)
+                        clamp, True, f, False, virial, pair_measures, contacts, dim)
     elif measure:
         _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo, clamp,
-                    False, f, True, virial, pair_measures, contacts, 0, none, dim)
+                    False, f, True, virial, pair_measures, contacts, dim)
     else:
         _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo, clamp,
-                    False, f, False, virial, pair_measures, contacts, 0, none, dim)
-
-
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
-def forces_and_motion(x, upred, u, disp, diam, nbr, image, count, shifts, rate, k, eta, expo,
-                      clamp, tangential, f, h, dt, inv_m, half_box, dim):
-    """One force pass with the step's end and the next step's start fused in (one thread,
-    no measurement): see ``_pair_range``. f must be zero on entry (the previous fused pass
-    leaves it so) and pair_measures is overwritten. Returns (kxy, max_d2)."""
-    pair_measures = np.zeros(N_PAIR_MEASURES)
-    motion = (u, disp, h, dt, inv_m, half_box)
-    if tangential:
-        res = _pair_range(x, upred, diam, nbr, image, count, 0, x.shape[0], shifts, rate, k,
-                          eta, expo, clamp, True, f, False, f, pair_measures, count, 1, motion,
-                          dim)
-    else:
-        res = _pair_range(x, upred, diam, nbr, image, count, 0, x.shape[0], shifts, rate, k,
-                          eta, expo, clamp, False, f, False, f, pair_measures, count, 1, motion,
-                          dim)
-    return res, pair_measures[M_DISSIPATION], pair_measures[M_VIRIAL_XY]
+                    False, f, False, virial, pair_measures, contacts, dim)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"}, parallel=True)

@@ -32,12 +32,11 @@ from .forces import (
     M_MAX_OVERLAP,
     M_VIRIAL_XY,
     _pair_forces,
-    forces_and_motion,
     pair_forces_threaded,
 )
 from .forces import rattler_free_contacts as _rattler_free
 from .geometry import image_shifts, n_image_codes, wrap_positions
-from .neighbors import _build_neighbors, needs_rebuild
+from .neighbors import _build_neighbors, build_near, needs_rebuild
 from .sllod import drift, kick_into
 
 # measurement vector: scalars, then the pressure tensor P[a, b] at OBS_P + a * D + b
@@ -52,11 +51,16 @@ OBS_P = 7
 
 # integer state: istate[...]
 I_STEP = 0  # steps done since the start of shear
-I_BUILD = 1  # step at which the neighbour list was built
+I_BUILD = 1  # step at which the Verlet list was built (the image codes count from it)
 I_RECORD = 2  # number of finished records
 I_ACC = 3  # measurements in the open record
-I_MAXCOUNT = 4  # largest neighbour count at the last build
-N_ISTATE = 5
+I_MAXCOUNT = 4  # largest neighbour count at the last Verlet build
+I_NEAR_BUILD = 5  # step at which the short list was built
+N_ISTATE = 6
+
+# float state: fstate[...]
+F_MOVED = 0  # bound on the peculiar displacement from the Verlet build to the short list build
+N_FSTATE = 1
 
 STATUS_OK = 0
 STATUS_OVERFLOW = 1  # neighbour capacity too small: grow nbr and resume mid-step
@@ -113,43 +117,47 @@ def list_offset(step, build_step, dt, rate, box):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def advance(x, u, f, upred, disp, diam, nbr, image, count, box, dt, rate, k, eta, expo, clamp,
-            tangential, mass, skin, nsteps, sample_every, per_record, exclude_rattlers,
-            t_max, istate, acc, records, record_steps, virial, pair_measures, contacts,
+def advance(x, u, f, upred, disp, diam, lists, box, dt, rate, k, eta, expo, clamp,
+            tangential, mass, skins, nsteps, sample_every, per_record, exclude_rattlers,
+            t_max, istate, fstate, acc, records, record_steps, virial, pair_measures, contacts,
             buffers, mid_step, dim):
     """Entry point from Python: dispatches to the loop compiled for D = dim (see _advance)."""
     if dim == 2:
-        return _advance(x, u, f, upred, disp, diam, nbr, image, count, box, dt, rate, k, eta, expo,
-                        clamp, tangential, mass, skin, nsteps, sample_every, per_record,
-                        exclude_rattlers, t_max, istate, acc, records, record_steps, virial,
+        return _advance(x, u, f, upred, disp, diam, lists, box, dt, rate, k, eta, expo,
+                        clamp, tangential, mass, skins, nsteps, sample_every, per_record,
+                        exclude_rattlers, t_max, istate, fstate, acc, records, record_steps, virial,
                         pair_measures, contacts, buffers, mid_step, 2)
     if dim == 3:
-        return _advance(x, u, f, upred, disp, diam, nbr, image, count, box, dt, rate, k, eta, expo,
-                        clamp, tangential, mass, skin, nsteps, sample_every, per_record,
-                        exclude_rattlers, t_max, istate, acc, records, record_steps, virial,
+        return _advance(x, u, f, upred, disp, diam, lists, box, dt, rate, k, eta, expo,
+                        clamp, tangential, mass, skins, nsteps, sample_every, per_record,
+                        exclude_rattlers, t_max, istate, fstate, acc, records, record_steps, virial,
                         pair_measures, contacts, buffers, mid_step, 3)
-    return _advance(x, u, f, upred, disp, diam, nbr, image, count, box, dt, rate, k, eta, expo,
-                    clamp, tangential, mass, skin, nsteps, sample_every, per_record,
-                    exclude_rattlers, t_max, istate, acc, records, record_steps, virial,
+    return _advance(x, u, f, upred, disp, diam, lists, box, dt, rate, k, eta, expo,
+                    clamp, tangential, mass, skins, nsteps, sample_every, per_record,
+                    exclude_rattlers, t_max, istate, fstate, acc, records, record_steps, virial,
                     pair_measures, contacts, buffers, mid_step, 4)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _advance(x, u, f, upred, disp, diam, nbr, image, count, box, dt, rate, k, eta, expo, clamp,
-             tangential, mass, skin, nsteps, sample_every, per_record, exclude_rattlers,
-             t_max, istate, acc, records, record_steps, virial, pair_measures, contacts,
+def _advance(x, u, f, upred, disp, diam, lists, box, dt, rate, k, eta, expo, clamp,
+             tangential, mass, skins, nsteps, sample_every, per_record, exclude_rattlers,
+             t_max, istate, fstate, acc, records, record_steps, virial, pair_measures, contacts,
              buffers, mid_step, dim):
     """Advance by up to ``nsteps`` steps in place. Returns a STATUS_* code.
 
     ``buffers`` = (fbuf, vbuf, mbuf, cbuf), per-thread scratch of ``pair_forces_threaded``;
     with fbuf.shape[0] == 1 the single-threaded kernel runs.
-    On STATUS_OVERFLOW the step is half done (drifted, list rebuilt into a too small array):
-    grow ``nbr``, rebuild, and call again with ``mid_step=True``. Blow-up codes leave the
-    state at the failing step (istate[I_STEP]).
+    ``lists`` = (outer_nbr, outer_image, outer_count, nbr, image, count): the Verlet list and
+    the short list the forces use (``neighbors``); ``skins`` = (skin, near_skin).
+    On STATUS_OVERFLOW the step is half done (drifted, Verlet list rebuilt into a too small
+    array): grow it, build both lists, and call again with ``mid_step=True``. Blow-up codes
+    leave the state at the failing step (istate[I_STEP]).
     """
     numba.literally(dim)
     n = x.shape[0]
     d = dim
+    outer_nbr, outer_image, outer_count, nbr, image, count = lists
+    skin, near_skin = skins
     inv_m = 1.0 / mass
     h = 0.5 * dt
     dmax = diam.max()
@@ -158,48 +166,43 @@ def _advance(x, u, f, upred, disp, diam, nbr, image, count, box, dt, rate, k, et
     kinetic = np.empty((d, d))
     fbuf, vbuf, mbuf, cbuf = buffers
     threaded = fbuf.shape[0] > 1
-    drifted = False  # the last force pass already did this step's kick and drift
-    max_d2 = 0.0
     done = 0
     while done < nsteps:
         step = istate[I_STEP]
         if not mid_step:
-            if not drifted:
-                max_d2 = _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, disp, d)
-            since = (step + 1 - istate[I_BUILD]) * dt
-            if needs_rebuild(max_d2, rate, since, dmax, skin):
-                offset = offset_at(step + 1, dt, rate, box)
-                wrap_positions(x, box, offset, d)
+            moved = np.sqrt(_kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, disp, d))
+            if needs_rebuild(moved, rate, (step + 1 - istate[I_NEAR_BUILD]) * dt, dmax,
+                             near_skin, 0.0):
+                moved += fstate[F_MOVED]
+                if needs_rebuild(moved, rate, (step + 1 - istate[I_BUILD]) * dt, dmax, skin,
+                                 near_skin):
+                    offset = offset_at(step + 1, dt, rate, box)
+                    wrap_positions(x, box, offset, d)
+                    istate[I_BUILD] = step + 1
+                    moved = 0.0
+                    istate[I_MAXCOUNT] = _build_neighbors(x, diam, box, offset, skin,
+                                                          outer_nbr, outer_image, outer_count,
+                                                          d)
+                fstate[F_MOVED] = moved
                 disp[:, :] = 0.0
-                istate[I_BUILD] = step + 1
-                istate[I_MAXCOUNT] = _build_neighbors(x, diam, box, offset, skin, nbr, image,
-                                                      count, d)
-                if istate[I_MAXCOUNT] > nbr.shape[1]:
+                istate[I_NEAR_BUILD] = step + 1
+                if istate[I_MAXCOUNT] > outer_nbr.shape[1]:
                     return STATUS_OVERFLOW
+                image_shifts(box, list_offset(step + 1, istate[I_BUILD], dt, rate, box),
+                             shifts, d)
+                build_near(x, diam, outer_nbr, outer_image, outer_count, shifts, near_skin, nbr,
+                           image, count, d)
         mid_step = False
         image_shifts(box, list_offset(step + 1, istate[I_BUILD], dt, rate, box), shifts, d)
         measure = (step + 1) % sample_every == 0
-        # fuse the rest of this step and the start of the next into the force pass, except
-        # where the state must be whole after it: measurements and the end of the call
-        fuse = not threaded and not measure and done + 1 < nsteps
-        if fuse:
-            if not drifted:
-                f[:, :] = 0.0
-            (kxy, max_d2), dissipation, virial_xy = forces_and_motion(
-                x, upred, u, disp, diam, nbr, image, count, shifts, rate, k, eta, expo, clamp,
-                tangential, f, h, dt, inv_m, 0.5 * box, d)
-            pair_measures[M_DISSIPATION] = dissipation
-            pair_measures[M_VIRIAL_XY] = virial_xy
+        if threaded:
+            pair_forces_threaded(x, upred, diam, nbr, image, count, shifts, rate, k, eta, expo,
+                                 clamp, tangential, f, measure, virial, pair_measures,
+                                 contacts, fbuf, vbuf, mbuf, cbuf, d)
         else:
-            if threaded:
-                pair_forces_threaded(x, upred, diam, nbr, image, count, shifts, rate, k, eta,
-                                     expo, clamp, tangential, f, measure, virial,
-                                     pair_measures, contacts, fbuf, vbuf, mbuf, cbuf, d)
-            else:
-                _pair_forces(x, upred, diam, nbr, image, count, shifts, rate, k, eta, expo,
-                             clamp, tangential, f, measure, virial, pair_measures, contacts, d)
-            kxy = _kick(u, f, h, rate, inv_m, d)
-        drifted = fuse
+            _pair_forces(x, upred, diam, nbr, image, count, shifts, rate, k, eta, expo, clamp,
+                         tangential, f, measure, virial, pair_measures, contacts, d)
+        kxy = _kick(u, f, h, rate, inv_m, d)
         istate[I_STEP] = step + 1
         done += 1
         acc[OBS_DIS] += pair_measures[M_DISSIPATION]

@@ -7,7 +7,17 @@ The list holds each pair once (j > i) whose minimum-image distance is below
 
 because the relative displacement of a pair is the difference of peculiar displacements plus
 the affine shear part gammadot * dy * t, and |dy| <= d_max + skin for any pair that could have
-come into contact (see ``needs_rebuild``). Arrays: nbr[N, capacity] uint32 (unsigned, so
+come into contact (see ``needs_rebuild``).
+
+The engine keeps two lists: the Verlet list (skin ``skin``, from the cell list, rebuilt
+rarely) and a short list with a small ``near_skin`` built from it (``build_near``: one pass
+over the listed pairs), which is what the force loop reads. Fewer listed non-contacts make
+the force loop faster (its contact test is a branch that mispredicts on them). The short
+list is valid by the criterion above with its own skin and displacements since its build; it
+can be rebuilt from the Verlet list while that still holds every pair closer than
+(d_i + d_j)/2 + near_skin, i.e. while the criterion holds with skin - near_skin on the right
+(the displacement since the Verlet build is bounded by the sum of the largest ones of each
+short-list period). Arrays: nbr[N, capacity] uint32 (unsigned, so
 the kernels need no negative-index checks), image[N, capacity] uint8 (the image code of each
 pair, ``geometry.image_code``), count[N] int32.
 """
@@ -25,9 +35,33 @@ NBR_DTYPE = np.uint32
 
 
 @njit(cache=True, error_model="numpy")
-def needs_rebuild(max_disp2, rate, time_since_build, dmax, skin):
-    """True when the list may have missed a pair (criterion in the module docstring)."""
-    return 2.0 * np.sqrt(max_disp2) + rate * time_since_build * (dmax + skin) >= skin
+def needs_rebuild(max_disp, rate, time_since_build, dmax, skin, margin):
+    """True when a list of this skin may have missed a pair closer than (d_i + d_j)/2 +
+    margin (criterion in the module docstring, margin 0 for contacts)."""
+    return 2.0 * max_disp + rate * time_since_build * (dmax + skin) >= skin - margin
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def build_near(x, diam, outer_nbr, outer_image, outer_count, shifts, skin, nbr, image, count,
+               dim):
+    """The short list: the pairs of the Verlet list (outer_*) now closer than
+    (d_i + d_j)/2 + skin, with their image codes. x is unwrapped since the Verlet list was
+    built and shifts is the image table at this step; nbr/image need the outer capacity."""
+    for i in range(x.shape[0]):
+        c = 0
+        for m in range(outer_count[i]):
+            j = outer_nbr[i, m]
+            code = outer_image[i, m]
+            cut = 0.5 * (diam[i] + diam[j]) + skin
+            r2 = 0.0
+            for a in range(dim):
+                da = x[i, a] - x[j, a] + shifts[code, a]
+                r2 += da * da
+            if r2 < cut * cut:
+                nbr[i, c] = j
+                image[i, c] = code
+                c += 1
+        count[i] = c
 
 
 @njit(cache=True, error_model="numpy")

@@ -1,13 +1,11 @@
-"""The exact SLLOD sub-steps of one particle (MODEL.md), shared by every integrating kernel.
+"""The exact SLLOD sub-steps of one particle (MODEL.md), shared by the integrator's passes.
 
     kick  (time h, fixed force F):  u_y += h F_y/m,
                                     u_x += h F_x/m - gammadot (u_y h + F_y h^2 / 2m)
     drift (time dt):                y += dt u_y,
                                     x += dt (u_x + gammadot (y - L/2)) + gammadot dt^2 u_y / 2
 
-Both are exact for fixed forces. The separate passes of the integrator and the pass fused
-into the force loop call these same functions, so that their results agree bit for bit (a
-run must not depend on where its chunks end). Arrays: x, u, f, disp [N, D].
+Both are exact for fixed forces. Arrays: x, u, f, disp [N, D].
 """
 
 from __future__ import annotations
