@@ -1,7 +1,7 @@
 """Engine speed: ns per particle-step and wall time per unit strain in the sheared steady state.
 
     python benchmarks/bench_engine.py [--n 4000] [--rate 1e-5] [--steps 4000] [--dims 2 3 4]
-                                      [--threads 1 2]
+                                      [--threads 1 2] [--skin 0.1] [--near-skin 0.02]
 
 N particles near phi_J at the given rate, for each thread count (the speed-up is relative to
 the first). Compilation and the initial FIRE relaxation are excluded; a short warm-up of
@@ -25,9 +25,10 @@ from shearjam.engine import _ensure_scratch, initial_state, run_state
 NEAR_JAMMING = {2: 0.8428, 3: 0.6443, 4: 0.4615}
 
 
-def measure(dim: int, n: int, rate: float, steps: int, threads: list[int]) -> list[dict]:
+def measure(dim: int, n: int, rate: float, steps: int, threads: list[int],
+            engine: dict) -> list[dict]:
     cfg = RunConfig(dim=dim, n=n, phi=NEAR_JAMMING[dim], rate=rate, equil_strain=0.0,
-                    strain=rate * cfg_dt() * 10 * steps)
+                    strain=rate * cfg_dt() * 10 * steps, **engine)
     t0 = time.perf_counter()
     start = initial_state(cfg)
     setup = time.perf_counter() - t0
@@ -69,9 +70,14 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=4000)
     ap.add_argument("--dims", type=int, nargs="+", default=[2, 3, 4])
     ap.add_argument("--threads", type=int, nargs="+", default=[1])
+    ap.add_argument("--skin", type=float, default=RunConfig().skin, help="Verlet-list skin")
+    ap.add_argument("--near-skin", type=float, default=RunConfig().near_skin,
+                    help="skin of the short list the force loop reads")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    rows = [r for d in args.dims for r in measure(d, args.n, args.rate, args.steps, args.threads)]
+    engine = {"skin": args.skin, "near_skin": args.near_skin}
+    rows = [r for d in args.dims
+            for r in measure(d, args.n, args.rate, args.steps, args.threads, engine)]
     if args.json:
         print(json.dumps({"machine": platform.processor() or platform.machine(), "rows": rows}))
         return

@@ -51,6 +51,13 @@ def _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, exp
     hertz = expo == 1.5
     dissipation = 0.0
     virial_xy = 0.0
+    # measurements accumulate in registers, not through memory: virial_ab at a * D + b
+    vir = stack_vector(16)
+    for q in range(dim * dim):
+        vir[q] = 0.0
+    n_contacts = 0.0
+    epot = 0.0
+    max_ratio = 0.0
     for i in range(lo, hi):
         di = diam[i]
         for a in range(dim):
@@ -105,18 +112,23 @@ def _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, exp
             if measure:
                 for a in range(dim):
                     for b in range(dim):
-                        virial[a, b] += dr[a] * fij[b]
-                pair_measures[M_CONTACTS] += 1.0
-                pair_measures[M_EPOT] += f_el * overlap / (expo + 1.0)
-                ratio = overlap / sig
-                if ratio > pair_measures[M_MAX_OVERLAP]:
-                    pair_measures[M_MAX_OVERLAP] = ratio
+                        vir[a * dim + b] += dr[a] * fij[b]
+                n_contacts += 1.0
+                epot += f_el * overlap
+                max_ratio = max(max_ratio, overlap / sig)
                 contacts[i] += 1
                 contacts[j] += 1
         for a in range(dim):
             f[i, a] += fi[a]
     pair_measures[M_DISSIPATION] += dissipation
     pair_measures[M_VIRIAL_XY] += virial_xy
+    if measure:
+        for a in range(dim):
+            for b in range(dim):
+                virial[a, b] += vir[a * dim + b]
+        pair_measures[M_CONTACTS] += n_contacts
+        pair_measures[M_EPOT] += epot / (expo + 1.0)
+        pair_measures[M_MAX_OVERLAP] = max(pair_measures[M_MAX_OVERLAP], max_ratio)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})

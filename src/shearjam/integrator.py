@@ -25,6 +25,7 @@ import numba
 import numpy as np
 from numba import njit
 
+from ._stack import stack_vector
 from .forces import (
     M_CONTACTS,
     M_DISSIPATION,
@@ -77,15 +78,44 @@ def n_observables(dim: int) -> int:
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _kick(u, f, h, rate, inv_m, d):
+def _kick(u, f, h, rate, inv_m, kinetic, measure, d):
     """Kick u in place for a time h with fixed forces f (exact, shear term included).
 
     Returns sum_i u_x u_y after the kick (per unit mass), the kinetic part of P_xy V / m.
+    With ``measure`` (literal) also sets kinetic[D, D] = sum_i u_a u_b after the kick.
     """
+    numba.literally(measure)
     kxy = 0.0
+    sums = stack_vector(16)  # kinetic[a, b] at a * D + b, in registers
+    for q in range(d * d):
+        sums[q] = 0.0
     for i in range(u.shape[0]):
         kxy += kick_into(u, u, f, i, h, rate, inv_m, d)
+        if measure:
+            for a in range(d):
+                for b in range(d):
+                    sums[a * d + b] += u[i, a] * u[i, b]
+    if measure:
+        for a in range(d):
+            for b in range(d):
+                kinetic[a, b] = sums[a * d + b]
     return kxy
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _kick_kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, disp, d):
+    """The last half kick of a step and steps 1-2 of the next in one pass (same force f).
+    Returns (kxy of the finished step as in ``_kick``, max_d2 as in ``_kick_drift``); the
+    same per-particle functions make it agree bit for bit with the two separate passes."""
+    half_box = 0.5 * box
+    kxy = 0.0
+    max_d2 = 0.0
+    for i in range(x.shape[0]):
+        kxy += kick_into(u, u, f, i, h, rate, inv_m, d)
+        kick_into(u, u, f, i, h, rate, inv_m, d)
+        kick_into(u, upred, f, i, h, rate, inv_m, d)
+        max_d2 = max(max_d2, drift(x, u, disp, i, dt, rate, half_box, d))
+    return kxy, max_d2
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
@@ -166,11 +196,19 @@ def _advance(x, u, f, upred, disp, diam, lists, box, dt, rate, k, eta, expo, cla
     kinetic = np.empty((d, d))
     fbuf, vbuf, mbuf, cbuf = buffers
     threaded = fbuf.shape[0] > 1
+    pending = False  # the last step still lacks its second half kick (done with the next)
     done = 0
     while done < nsteps:
         step = istate[I_STEP]
         if not mid_step:
-            moved = np.sqrt(_kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, disp, d))
+            if pending:
+                kxy, max_d2 = _kick_kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, disp, d)
+                acc[OBS_DIS] += pair_measures[M_DISSIPATION]
+                acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
+                pending = False
+            else:
+                max_d2 = _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, disp, d)
+            moved = np.sqrt(max_d2)
             if needs_rebuild(moved, rate, (step + 1 - istate[I_NEAR_BUILD]) * dt, dmax,
                              near_skin, 0.0):
                 moved += fstate[F_MOVED]
@@ -202,18 +240,18 @@ def _advance(x, u, f, upred, disp, diam, lists, box, dt, rate, k, eta, expo, cla
         else:
             _pair_forces(x, upred, diam, nbr, image, count, shifts, rate, k, eta, expo, clamp,
                          tangential, f, measure, virial, pair_measures, contacts, d)
-        kxy = _kick(u, f, h, rate, inv_m, d)
         istate[I_STEP] = step + 1
         done += 1
+        if not measure and done < nsteps:
+            pending = True  # the state is whole at measurements and at the end of the call
+            continue
+        if measure:
+            kxy = _kick(u, f, h, rate, inv_m, kinetic, True, d)
+        else:
+            kxy = _kick(u, f, h, rate, inv_m, kinetic, False, d)
         acc[OBS_DIS] += pair_measures[M_DISSIPATION]
         acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
         if measure:
-            kinetic[:, :] = 0.0
-            for i in range(n):
-                for a in range(d):
-                    ua = u[i, a]
-                    for b in range(d):
-                        kinetic[a, b] += ua * u[i, b]
             kin = 0.0
             for a in range(d):
                 kin += mass * kinetic[a, a]
