@@ -135,12 +135,31 @@ def _fire(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol, 
     return max_iter, fmax, 0
 
 
+def slab_order(x: np.ndarray, box: float, width: float) -> np.ndarray:
+    """Particle order by slabs of ``width`` along y, then along z, w (D > 2), then x.
+
+    Numbered in this order, particles that touch sit close in memory, so the force loop
+    reads from cache. Simple shear moves particles along x, not across the y slabs, so the
+    order stays good for a whole run (it decays only as fast as particles diffuse in y).
+    """
+    nslab = max(1, int(box // width))
+    cells = np.minimum((x / box * nslab).astype(np.int64), nslab - 1)
+    axes = [0] + list(range(x.shape[1] - 1, 1, -1)) + [1]  # np.lexsort: last key is primary
+    return np.lexsort([x[:, 0]] + [cells[:, a] for a in axes[1:]])
+
+
 def random_packing(cfg: RunConfig, max_iter: int = 20000, ftol: float = 1e-7) -> Packing:
-    """Uniformly random positions relaxed by FIRE (force tolerance ftol in units of k sigma0)."""
+    """Uniformly random positions relaxed by FIRE (force tolerance ftol in units of k sigma0).
+
+    The species are drawn at random places: the positions are i.i.d. uniform, and then
+    numbered in ``slab_order`` (diameters permuted with them).
+    """
     rng = np.random.default_rng(np.random.SeedSequence(cfg.seed))
-    diam = particle_diameters(cfg)
     box = cfg.box_length
     x = rng.uniform(0.0, box, size=(cfg.n, cfg.dim))
+    order = slab_order(x, box, max(cfg.diameters) + cfg.skin)
+    x = np.ascontiguousarray(x[order])
+    diam = particle_diameters(cfg)[order]
     capacity = neighbor_capacity(cfg.dim, cfg.number_density, float(diam.max()), cfg.skin)
     while True:
         nbr = np.empty((cfg.n, capacity), NBR_DTYPE)
