@@ -56,7 +56,7 @@ def _time(state, cfg: RunConfig, steps: int, setup: float) -> dict:
     ns = 1e9 * best / n
     return {"dim": cfg.dim, "n": n, "phi": cfg.phi, "rate": rate, "ns_per_particle_step": ns,
             "wall_s_per_unit_strain": best / (rate * cfg.dt),
-            "neighbours_per_particle": float(state.count.mean()), "setup_s": setup}
+            "neighbours_per_particle": state.pairs()[0].size / n, "setup_s": setup}
 
 
 def cfg_dt() -> float:

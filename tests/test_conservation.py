@@ -56,8 +56,9 @@ def test_neighbour_overflow_in_mid_step_is_transparent():
     roomy = initial_state(cfg)
     roomy.istate[itg.I_BUILD] = roomy.istate[itg.I_NEAR_BUILD] = -10**9  # rebuild at once
     tight = copy.deepcopy(roomy)
-    tight.outer_nbr = np.empty((cfg.n, 1), roomy.nbr.dtype)
-    tight.outer_image = np.empty((cfg.n, 1), roomy.image.dtype)
+    tight.outer_nbr = np.empty((cfg.n, 1), roomy.outer_nbr.dtype)
+    tight.outer_image = np.empty((cfg.n, 1), roomy.outer_image.dtype)
+    tight.pair_i, tight.pair_j = np.empty(1, np.uint32), np.empty(1, np.uint32)  # too small
     run_state(roomy, stop_after_steps=300)
     run_state(tight, stop_after_steps=300)
     assert tight.outer_nbr.shape[1] > 1

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from shearjam.forces import N_PAIR_MEASURES, pair_forces
 from shearjam.geometry import separation, shift_table, wrap_positions
-from shearjam.neighbors import neighbor_list
+from shearjam.neighbors import neighbor_list, neighbor_pairs
 
 
 def images(dim: int, box: float, offset: float):
@@ -123,13 +123,13 @@ def test_pair_forces_match_model(args, rate, delta, clamp, tangential):
     x = rng.uniform(0, box, (n, dim))
     u = rng.normal(0, 0.05, (n, dim))
     diam = rng.choice([0.7, 0.8, 0.9, 1.0], n) * 1.5  # dense enough for many contacts
-    nbr, image, count = neighbor_list(x, diam, box, offset, 0.1)
+    pairs = neighbor_pairs(x, diam, box, offset, 0.1)
     f = np.empty((n, dim))
     virial = np.empty((dim, dim))
     meas = np.empty(N_PAIR_MEASURES)
     contacts = np.empty(n, np.int64)
-    pair_forces(x, u, diam, nbr, image, count, shift_table(box, offset, dim), rate, k, eta,
-                delta, clamp, tangential, f, True, virial, meas, contacts, dim)
+    pair_forces(x, u, diam, *pairs, shift_table(box, offset, dim), rate, k, eta, delta, clamp,
+                tangential, f, True, virial, meas, contacts, dim)
 
     f_ref = np.zeros((n, dim))
     w_ref = np.zeros((dim, dim))
@@ -182,8 +182,8 @@ def test_threaded_forces_equal_serial(slices):
         virial = np.empty((d, d))
         meas = np.empty(N_PAIR_MEASURES)
         contacts = np.empty(n, np.int64)
-        args = (st.x, u, st.diam, st.nbr, st.image, st.count, st.image_shifts(), cfg.rate,
-                1.0, 1.0, 1.0, False, False, f, True, virial, meas, contacts)
+        args = (st.x, u, st.diam, *st.pairs(), st.image_shifts(), cfg.rate, 1.0, 1.0, 1.0,
+                False, False, f, True, virial, meas, contacts)
         if threaded:
             bufs = (np.empty((slices, n, d)), np.empty((slices, d, d)),
                     np.empty((slices, N_PAIR_MEASURES)), np.empty((slices, n), np.int64))
@@ -200,14 +200,13 @@ def test_rattlers_are_removed_iteratively():
 
     def contacts_of(x, box):
         n = len(x)
-        nbr, image, count = neighbor_list(x, np.ones(n), box, 0.0, 0.1)
+        pairs = neighbor_pairs(x, np.ones(n), box, 0.0, 0.1)
         shifts = shift_table(box, 0.0, 2)
         contacts = np.zeros(n, np.int64)
-        pair_forces(x, np.zeros((n, 2)), np.ones(n), nbr, image, count, shifts, 0.0, 1.0, 1.0,
-                    1.0, False, False, np.empty((n, 2)), True, np.empty((2, 2)),
-                    np.empty(N_PAIR_MEASURES), contacts, 2)
-        return (rattler_free_contacts(x, np.ones(n), nbr, image, count, shifts, contacts, 2),
-                contacts)
+        pair_forces(x, np.zeros((n, 2)), np.ones(n), *pairs, shifts, 0.0, 1.0, 1.0, 1.0, False,
+                    False, np.empty((n, 2)), True, np.empty((2, 2)), np.empty(N_PAIR_MEASURES),
+                    contacts, 2)
+        return rattler_free_contacts(x, np.ones(n), *pairs, shifts, contacts, 2), contacts
 
     # a compressed periodic square lattice: 4 contacts each (2D needs D + 1 = 3), none removed
     a = 0.95

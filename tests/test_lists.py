@@ -16,7 +16,7 @@ from shearjam.engine import initial_state, run_state
 from shearjam.errors import ShearjamError
 from shearjam.forces import M_CONTACTS
 from shearjam.geometry import separation, shift_table, wrap_positions
-from shearjam.neighbors import build_near, neighbor_list
+from shearjam.neighbors import build_near, neighbor_list, neighbor_pairs
 
 configs = st.tuples(
     st.integers(2, 4),                    # dim
@@ -27,11 +27,10 @@ configs = st.tuples(
 )
 
 
-def coded_separations(x, nbr, image, count, shifts):
+def coded_separations(x, pair_i, pair_j, pair_image, shifts):
     """r_i - r_j + shifts[code] of every listed pair, as {(i, j): vector}."""
-    return {(i, int(j)): x[i] - x[j] + shifts[code]
-            for i in range(len(x)) for j, code in zip(nbr[i, :count[i]], image[i, :count[i]],
-                                                      strict=True)}
+    return {(int(i), int(j)): x[i] - x[j] + shifts[code]
+            for i, j, code in zip(pair_i, pair_j, pair_image, strict=True)}
 
 
 @settings(max_examples=40, deadline=None)
@@ -46,12 +45,12 @@ def test_image_codes_follow_unwrapped_motion(args):
     n = 40
     x = rng.uniform(0, box, (n, dim))
     diam = rng.choice([0.7, 0.8, 0.9, 1.0], n)
-    nbr, image, count = neighbor_list(x, diam, box, offset0, 0.2)
+    pairs = neighbor_pairs(x, diam, box, offset0, 0.2)
     # move without wrapping (some particles leave the box) and shear on past L
     moved = x + rng.normal(0, 0.02, x.shape)
     moved[:, 0] += 0.3 * box * rng.uniform(-1, 1, n)  # streaming drift in x
     offset = offset0 + extra * box
-    coded = coded_separations(moved, nbr, image, count, shift_table(box, offset, dim))
+    coded = coded_separations(moved, *pairs, shift_table(box, offset, dim))
     wrapped = moved.copy()
     wrap_positions(wrapped, box, offset % box, dim)
     dr = np.empty(dim)
@@ -75,11 +74,10 @@ def test_short_list_is_every_pair_within_near_skin(args):
     outer, outer_image, outer_count = neighbor_list(x, diam, box, offset, 0.3)
     moved = x + rng.uniform(-0.04, 0.04, x.shape)  # within (0.3 - 0.1) / 2 of the build
     shifts = shift_table(box, offset, dim)
-    nbr, image, count = np.empty_like(outer), np.empty_like(outer_image), np.empty_like(
-        outer_count)
-    build_near(moved, diam, outer, outer_image, outer_count, shifts, 0.1, nbr, image, count,
-               dim)
-    listed = set(coded_separations(moved, nbr, image, count, shifts))
+    room = int(outer_count.sum())
+    pairs = np.empty(room, outer.dtype), np.empty(room, outer.dtype), np.empty(room, np.uint8)
+    kept = build_near(moved, diam, outer, outer_image, outer_count, shifts, 0.1, *pairs, dim)
+    listed = set(coded_separations(moved, *(a[:kept] for a in pairs), shifts))
     wrapped = moved.copy()
     wrap_positions(wrapped, box, offset, dim)
     dr = np.empty(dim)

@@ -19,7 +19,7 @@ from shearjam.engine import simulate
 from shearjam.errors import ConfigError
 from shearjam.forces import N_PAIR_MEASURES, pair_forces
 from shearjam.geometry import shift_table
-from shearjam.neighbors import neighbor_list
+from shearjam.neighbors import neighbor_pairs
 
 
 @pytest.fixture(scope="module")
@@ -183,13 +183,12 @@ def test_contact_network_matches_brute_force(run, conf):
 def test_pressure_matches_pair_forces_virial(conf):
     cfg = conf.config
     n, dim = conf.n, conf.dim
-    nbr, image, count = neighbor_list(conf.positions, conf.diameters, conf.box, conf.offset,
-                                      0.1)
+    pairs = neighbor_pairs(conf.positions, conf.diameters, conf.box, conf.offset, 0.1)
     f = np.empty((n, dim))
     virial = np.empty((dim, dim))
     contacts_per = np.empty(n, np.int64)
     pm = np.empty(N_PAIR_MEASURES)
-    pair_forces(conf.positions, conf.velocities, conf.diameters, nbr, image, count,
+    pair_forces(conf.positions, conf.velocities, conf.diameters, *pairs,
                 shift_table(conf.box, conf.offset, dim), cfg["rate"], cfg["k"], cfg["eta"],
                 cfg["delta"], cfg["clamp"],
                 cfg["tangential_damping"], f, True, virial, pm, contacts_per, dim)

@@ -13,6 +13,19 @@ def run(**kw):
     return simulate(RunConfig(n=256, equil_strain=1.0, **kw)).summary
 
 
+def mean_of_seeds(point: dict, seeds: int, keys: tuple[str, ...]) -> dict:
+    """Means over independent seeds; the error of each is the larger of the combined blocking
+    error and the seed-to-seed scatter."""
+    runs = [run(**point, seed=s) for s in range(seeds)]
+    out = {}
+    for key in keys:
+        values = np.array([r[key] for r in runs])
+        blocking = np.sqrt(sum(r[key + "_err"] ** 2 for r in runs)) / len(runs)
+        scatter = values.std(ddof=1) / np.sqrt(len(runs))
+        out[key], out[key + "_err"] = values.mean(), max(blocking, scatter)
+    return out
+
+
 @pytest.mark.parametrize("dim, phi, strain", [(2, 0.82, 10.0), (3, 0.62, 10.0), (4, 0.44, 5.0)])
 def test_energy_balance(dim, phi, strain):
     # in steady state the work of the shear, gammadot S V, is all dissipated by the dashpots
@@ -23,13 +36,15 @@ def test_energy_balance(dim, phi, strain):
 
 
 def test_bagnold_regime():
-    # below jamming (2D, phi = 0.78): S and T scale as gammadot^2
-    slow = run(dim=2, phi=0.78, rate=1e-4, strain=5.0)
-    fast = run(dim=2, phi=0.78, rate=3e-4, strain=5.0)
+    # below jamming (2D, phi = 0.78): S and T scale as gammadot^2. Four seeds per rate: a
+    # strain-5 run's blocking error underestimates its seed-to-seed scatter here
+    slow = mean_of_seeds(dict(dim=2, phi=0.78, rate=1e-4, strain=5.0), 4, ("S", "T"))
+    fast = mean_of_seeds(dict(dim=2, phi=0.78, rate=3e-4, strain=5.0), 4, ("S", "T"))
     for key in ("S", "T"):
         a, ea = slow[key] / 1e-4**2, slow[key + "_err"] / 1e-4**2
         b, eb = fast[key] / 3e-4**2, fast[key + "_err"] / 3e-4**2
         assert abs(a - b) < 2.5 * (ea**2 + eb**2) ** 0.5, key
+        assert (ea**2 + eb**2) ** 0.5 < 0.1 * b  # sharp enough to tell gammadot^2 from ^1.8
 
 
 def test_jammed_regime():
@@ -45,19 +60,10 @@ def test_jammed_regime():
 
 
 def test_halving_dt_changes_nothing_near_jamming():
-    # 2D, phi = 0.84 (just below phi_J = 0.84285): four independent seeds per time step; the
-    # error of each mean is the larger of the blocking error and the seed-to-seed scatter
-    def mean_of_seeds(dt):
-        runs = [run(dim=2, phi=0.84, rate=1e-3, strain=10.0, dt=dt, seed=s) for s in range(4)]
-        out = {}
-        for key in ("T", "S"):
-            values = np.array([r[key] for r in runs])
-            blocking = np.sqrt(sum(r[key + "_err"] ** 2 for r in runs)) / len(runs)
-            scatter = values.std(ddof=1) / np.sqrt(len(runs))
-            out[key], out[key + "_err"] = values.mean(), max(blocking, scatter)
-        return out
-
-    coarse, fine = mean_of_seeds(0.05), mean_of_seeds(0.025)
+    # 2D, phi = 0.84 (just below phi_J = 0.84285): four independent seeds per time step
+    point = dict(dim=2, phi=0.84, rate=1e-3, strain=10.0)
+    coarse = mean_of_seeds(point | {"dt": 0.05}, 4, ("T", "S"))
+    fine = mean_of_seeds(point | {"dt": 0.025}, 4, ("T", "S"))
     for key in ("T", "S"):
         combined = (coarse[key + "_err"] ** 2 + fine[key + "_err"] ** 2) ** 0.5
         assert abs(coarse[key] - fine[key]) < 3.0 * combined, key

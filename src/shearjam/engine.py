@@ -36,7 +36,8 @@ from .trajectory import TrajectoryWriter, truncate_after
 DEFAULT_CHECKPOINT_INTERVAL = 300.0
 
 _ARRAYS = ("x", "u", "f", "upred", "disp", "diam", "outer_nbr", "outer_image", "outer_count",
-           "nbr", "image", "count", "istate", "fstate", "acc", "records", "record_steps")
+           "pair_i", "pair_j", "pair_image", "istate", "fstate", "acc", "records",
+           "record_steps")
 
 
 @dataclass
@@ -82,9 +83,9 @@ class EngineState:
     outer_nbr: np.ndarray  # Verlet list (half) [N, capacity] uint32
     outer_image: np.ndarray  # image code of each pair of it [N, capacity] uint8
     outer_count: np.ndarray  # its pairs per particle [N] int32
-    nbr: np.ndarray  # short list the forces use, same layout and capacity
-    image: np.ndarray
-    count: np.ndarray
+    pair_i: np.ndarray  # short list the forces use, flat: first of each pair [room] uint32
+    pair_j: np.ndarray  # second of each pair (> pair_i) [room] uint32
+    pair_image: np.ndarray  # image codes [room] uint8; istate[I_NPAIRS] of them current
     istate: np.ndarray  # integer state, integrator.I_*
     fstate: np.ndarray  # float state, integrator.F_*
     acc: np.ndarray  # open record accumulator [n_observables]
@@ -101,6 +102,11 @@ class EngineState:
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {name: getattr(self, name) for name in _ARRAYS}
+
+    def pairs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The current short list: (pair_i, pair_j, pair_image) views."""
+        n = int(self.istate[itg.I_NPAIRS])
+        return self.pair_i[:n], self.pair_j[:n], self.pair_image[:n]
 
     def offset(self) -> float:
         """Lees-Edwards offset at the current step, in [0, L)."""
@@ -142,8 +148,8 @@ def initial_state(cfg: RunConfig, packing: Packing | None = None,
         f=np.zeros((n, d)), upred=np.zeros((n, d)), disp=np.zeros((n, d)),
         diam=packing.diameters, outer_nbr=np.empty((n, capacity), NBR_DTYPE),
         outer_image=np.empty((n, capacity), np.uint8), outer_count=np.zeros(n, np.int32),
-        nbr=np.empty((n, capacity), NBR_DTYPE), image=np.empty((n, capacity), np.uint8),
-        count=np.zeros(n, np.int32), istate=np.zeros(itg.N_ISTATE, np.int64),
+        pair_i=np.empty(0, NBR_DTYPE), pair_j=np.empty(0, NBR_DTYPE),
+        pair_image=np.empty(0, np.uint8), istate=np.zeros(itg.N_ISTATE, np.int64),
         fstate=np.zeros(itg.N_FSTATE),
         acc=np.zeros(nobs), records=np.full((sched.n_records, nobs), np.nan),
         record_steps=np.zeros(sched.n_records, np.int64), fire_iterations=packing.fire_iterations,
@@ -151,10 +157,9 @@ def initial_state(cfg: RunConfig, packing: Packing | None = None,
     _build_growing(state, state.step)
     _ensure_scratch(state)
     s = state.scratch
-    pair_forces(state.x, state.u, state.diam, state.nbr, state.image, state.count,
-                state.image_shifts(), cfg.rate, cfg.k, cfg.eta, cfg.delta, cfg.clamp,
-                cfg.tangential_damping,
-                state.f, False, s["virial"], s["pair_measures"], s["contacts"], cfg.dim)
+    pair_forces(state.x, state.u, state.diam, *state.pairs(), state.image_shifts(), cfg.rate,
+                cfg.k, cfg.eta, cfg.delta, cfg.clamp, cfg.tangential_damping, state.f, False,
+                s["virial"], s["pair_measures"], s["contacts"], cfg.dim)
     return state
 
 
@@ -186,15 +191,19 @@ def _build_growing(state: EngineState, step: int) -> None:
         shape = (cfg.n, int(top * 1.5) + 1)
         state.outer_nbr = np.empty(shape, NBR_DTYPE)
         state.outer_image = np.empty(shape, np.uint8)
-    if state.nbr.shape != state.outer_nbr.shape:
-        state.nbr = np.empty_like(state.outer_nbr)
-        state.image = np.empty_like(state.outer_image)
+    total = int(state.outer_count.sum())
+    if state.pair_i.size < total:  # room for every Verlet pair, and for some growth
+        room = int(total * 1.25) + 64
+        state.pair_i = np.empty(room, NBR_DTYPE)
+        state.pair_j = np.empty(room, NBR_DTYPE)
+        state.pair_image = np.empty(room, np.uint8)
     state.istate[itg.I_BUILD] = state.istate[itg.I_NEAR_BUILD] = step
     state.fstate[itg.F_MOVED] = 0.0
     state.disp[:] = 0.0
-    build_near(state.x, state.diam, state.outer_nbr, state.outer_image, state.outer_count,
-               state.image_shifts(step), cfg.near_skin, state.nbr, state.image, state.count,
-               cfg.dim)
+    state.istate[itg.I_NPAIRS] = build_near(
+        state.x, state.diam, state.outer_nbr, state.outer_image, state.outer_count,
+        state.image_shifts(step), cfg.near_skin, state.pair_i, state.pair_j, state.pair_image,
+        cfg.dim)
 
 
 def _temperature_bound(cfg: RunConfig) -> float:
@@ -218,8 +227,8 @@ def _step_chunk(state: EngineState, nsteps: int) -> None:
     while state.step < target:
         status = advance(
             state.x, state.u, state.f, state.upred, state.disp, state.diam,
-            (state.outer_nbr, state.outer_image, state.outer_count, state.nbr, state.image,
-             state.count), state.box, cfg.dt, cfg.rate, cfg.k, cfg.eta, cfg.delta,
+            (state.outer_nbr, state.outer_image, state.outer_count, state.pair_i, state.pair_j,
+             state.pair_image), state.box, cfg.dt, cfg.rate, cfg.k, cfg.eta, cfg.delta,
             cfg.clamp, cfg.tangential_damping, cfg.mass, (cfg.skin, cfg.near_skin),
             target - state.step, state.schedule.sample_every, state.schedule.per_record,
             cfg.exclude_rattlers, _temperature_bound(cfg), state.istate, state.fstate,

@@ -1,7 +1,9 @@
 """Spring-dashpot normal contact forces, dimension-generic (MODEL.md, "Contact force").
 
-For a pair with r_ij = r_i - r_j + shifts[image code] (the minimum image chosen at the list
-build, ``geometry.image_shifts``), n = r_ij / r, overlap delta = (d_i+d_j)/2 - r:
+The kernels read a flat list of pairs: pair_i, pair_j [P] uint32 (i < j) and pair_image [P]
+uint8 (``neighbors.build_near``). For a pair, r_ij = r_i - r_j + shifts[image code] (the
+minimum image chosen at the list build, ``geometry.image_shifts``), n = r_ij / r, overlap
+delta = (d_i+d_j)/2 - r:
 
     F_ij = [k delta^Delta - eta (g_ij . n)] n,   g_ij = u_i - u_j + gammadot * dy_ij * e_x,
 
@@ -30,23 +32,22 @@ N_PAIR_MEASURES = 5
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo, clamp,
-                tangential, f, measure, virial, pair_measures, contacts, dim):
-    """Forces of the pairs listed for particles lo..hi-1, accumulated into f, virial,
-    pair_measures and contacts (which the caller zeroes).
+def _pair_range(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate, k, eta, expo,
+                clamp, tangential, f, measure, virial, pair_measures, contacts, dim):
+    """Forces of the pairs lo..hi-1 of the list, accumulated into f, virial, pair_measures
+    and contacts (which the caller zeroes).
 
     ``tangential`` and ``measure`` are literal: each combination is its own specialisation,
     since run-time branches in the loop cost it a third of its speed. The loop body is
     written out in full (a per-pair function made it 1.5-3x slower); the small vectors live
-    on the stack so that they stay in registers.
+    on the stack so that they stay in registers. One flat loop over pairs: a loop per
+    particle over its 2-3 pairs mispredicted its exit about once per particle (2D: 15 vs
+    11.6 ns per particle).
     """
     numba.literally(tangential)
     numba.literally(measure)
     dr = stack_vector(dim)
     fij = stack_vector(dim)
-    xi = stack_vector(dim)
-    ui = stack_vector(dim)
-    fi = stack_vector(dim)
     linear = expo == 1.0
     hertz = expo == 1.5
     dissipation = 0.0
@@ -58,68 +59,61 @@ def _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, exp
     n_contacts = 0.0
     epot = 0.0
     max_ratio = 0.0
-    for i in range(lo, hi):
-        di = diam[i]
+    for p in range(lo, hi):
+        i = pair_i[p]
+        j = pair_j[p]
+        code = pair_image[p]
+        sig = 0.5 * (diam[i] + diam[j])
+        r2 = 0.0
         for a in range(dim):
-            xi[a] = x[i, a]
-            ui[a] = u[i, a]
-            fi[a] = 0.0
-        for m in range(count[i]):
-            j = nbr[i, m]
-            code = image[i, m]
-            sig = 0.5 * (di + diam[j])
-            r2 = 0.0
-            for a in range(dim):
-                dr[a] = xi[a] - x[j, a] + shifts[code, a]
-                r2 += dr[a] * dr[a]
-            if r2 >= sig * sig:
-                continue
-            r = np.sqrt(r2)
-            inv_r = 1.0 / r
-            overlap = sig - r
-            if linear:
-                f_el = k * overlap
-            elif hertz:
-                f_el = k * overlap * np.sqrt(overlap)
-            else:
-                f_el = k * overlap**expo
-            # normal relative velocity (g.n); the shear flow adds gammadot * dy along x
-            gn = rate * dr[1] * dr[0]
-            for a in range(dim):
-                gn += (ui[a] - u[j, a]) * dr[a]
-            gn *= inv_r
-            fn = f_el - eta * gn
-            if clamp and fn < 0.0:
-                fn = 0.0
-            scale = fn * inv_r
-            for a in range(dim):
-                fij[a] = scale * dr[a]
-            lost = (f_el - fn) * gn
-            if tangential:
-                # -eta times the tangential part g - (g.n) n of the relative velocity
-                for a in range(dim):
-                    ga = ui[a] - u[j, a]
-                    if a == 0:
-                        ga += rate * dr[1]
-                    gt = ga - gn * dr[a] * inv_r
-                    fij[a] -= eta * gt
-                    lost += eta * gt * gt
-            for a in range(dim):
-                fi[a] += fij[a]
-                f[j, a] -= fij[a]
-            dissipation += lost
-            virial_xy += dr[0] * fij[1]
-            if measure:
-                for a in range(dim):
-                    for b in range(dim):
-                        vir[a * dim + b] += dr[a] * fij[b]
-                n_contacts += 1.0
-                epot += f_el * overlap
-                max_ratio = max(max_ratio, overlap / sig)
-                contacts[i] += 1
-                contacts[j] += 1
+            dr[a] = x[i, a] - x[j, a] + shifts[code, a]
+            r2 += dr[a] * dr[a]
+        if r2 >= sig * sig:
+            continue
+        r = np.sqrt(r2)
+        inv_r = 1.0 / r
+        overlap = sig - r
+        if linear:
+            f_el = k * overlap
+        elif hertz:
+            f_el = k * overlap * np.sqrt(overlap)
+        else:
+            f_el = k * overlap**expo
+        # normal relative velocity (g.n); the shear flow adds gammadot * dy along x
+        gn = rate * dr[1] * dr[0]
         for a in range(dim):
-            f[i, a] += fi[a]
+            gn += (u[i, a] - u[j, a]) * dr[a]
+        gn *= inv_r
+        fn = f_el - eta * gn
+        if clamp and fn < 0.0:
+            fn = 0.0
+        scale = fn * inv_r
+        for a in range(dim):
+            fij[a] = scale * dr[a]
+        lost = (f_el - fn) * gn
+        if tangential:
+            # -eta times the tangential part g - (g.n) n of the relative velocity
+            for a in range(dim):
+                ga = u[i, a] - u[j, a]
+                if a == 0:
+                    ga += rate * dr[1]
+                gt = ga - gn * dr[a] * inv_r
+                fij[a] -= eta * gt
+                lost += eta * gt * gt
+        for a in range(dim):
+            f[i, a] += fij[a]
+            f[j, a] -= fij[a]
+        dissipation += lost
+        virial_xy += dr[0] * fij[1]
+        if measure:
+            for a in range(dim):
+                for b in range(dim):
+                    vir[a * dim + b] += dr[a] * fij[b]
+            n_contacts += 1.0
+            epot += f_el * overlap
+            max_ratio = max(max_ratio, overlap / sig)
+            contacts[i] += 1
+            contacts[j] += 1
     pair_measures[M_DISSIPATION] += dissipation
     pair_measures[M_VIRIAL_XY] += virial_xy
     if measure:
@@ -132,22 +126,27 @@ def _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, exp
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def pair_forces(x, u, diam, nbr, image, count, shifts, rate, k, eta, expo, clamp, tangential,
+def pair_forces(x, u, diam, pair_i, pair_j, pair_image,
+                shifts, rate, k, eta, expo, clamp, tangential,
                 f, measure, virial, pair_measures, contacts, dim):
     """Entry point from Python: dispatches to the kernel compiled for D = dim."""
     if dim == 2:
-        _pair_forces(x, u, diam, nbr, image, count, shifts, rate, k, eta, expo, clamp, tangential,
+        _pair_forces(x, u, diam, pair_i, pair_j, pair_image,
+                     shifts, rate, k, eta, expo, clamp, tangential,
                      f, measure, virial, pair_measures, contacts, 2)
     elif dim == 3:
-        _pair_forces(x, u, diam, nbr, image, count, shifts, rate, k, eta, expo, clamp, tangential,
+        _pair_forces(x, u, diam, pair_i, pair_j, pair_image,
+                     shifts, rate, k, eta, expo, clamp, tangential,
                      f, measure, virial, pair_measures, contacts, 3)
     else:
-        _pair_forces(x, u, diam, nbr, image, count, shifts, rate, k, eta, expo, clamp, tangential,
+        _pair_forces(x, u, diam, pair_i, pair_j, pair_image,
+                     shifts, rate, k, eta, expo, clamp, tangential,
                      f, measure, virial, pair_measures, contacts, 4)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _pair_forces(x, u, diam, nbr, image, count, shifts, rate, k, eta, expo, clamp, tangential,
+def _pair_forces(x, u, diam, pair_i, pair_j, pair_image,
+                 shifts, rate, k, eta, expo, clamp, tangential,
                  f, measure, virial, pair_measures, contacts, dim):
     """Overwrite f[N, D] with the contact forces on every particle (one thread).
 
@@ -165,55 +164,48 @@ def _pair_forces(x, u, diam, nbr, image, count, shifts, rate, k, eta, expo, clam
     if measure:
         virial[:, :] = 0.0
         contacts[:] = 0
-    _pair_slice(x, u, diam, nbr, image, count, 0, x.shape[0], shifts, rate, k, eta, expo, clamp,
+    _pair_slice(x, u, diam, pair_i, pair_j, pair_image,
+                0, pair_i.shape[0], shifts, rate, k, eta, expo, clamp,
                 tangential, f, measure, virial, pair_measures, contacts, dim)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _pair_slice(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo, clamp,
+def _pair_slice(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate, k, eta, expo, clamp,
                 tangential, f, measure, virial, pair_measures, contacts, dim):
     """``_pair_range`` with its run-time flags turned into literal ones."""
     numba.literally(dim)
     if tangential:
         if measure:
-            _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo,
+            _pair_range(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate, k, eta, expo,
                         clamp, True, f, True, virial, pair_measures, contacts, dim)
         else:
-            _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo,
+            _pair_range(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate, k, eta, expo,
                         clamp, True, f, False, virial, pair_measures, contacts, dim)
     elif measure:
-        _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo, clamp,
+        _pair_range(x, u, diam, pair_i, pair_j, pair_image,
+                    lo, hi, shifts, rate, k, eta, expo, clamp,
                     False, f, True, virial, pair_measures, contacts, dim)
     else:
-        _pair_range(x, u, diam, nbr, image, count, lo, hi, shifts, rate, k, eta, expo, clamp,
+        _pair_range(x, u, diam, pair_i, pair_j, pair_image,
+                    lo, hi, shifts, rate, k, eta, expo, clamp,
                     False, f, False, virial, pair_measures, contacts, dim)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"}, parallel=True)
-def pair_forces_threaded(x, u, diam, nbr, image, count, shifts, rate, k, eta, expo, clamp,
+def pair_forces_threaded(x, u, diam, pair_i, pair_j, pair_image, shifts, rate, k, eta, expo, clamp,
                          tangential, f, measure, virial, pair_measures, contacts, fbuf, vbuf,
                          mbuf, cbuf, dim):
     """``_pair_forces`` split over fbuf.shape[0] slices of the half list, one per thread.
 
-    Each slice (an equal share of the listed pairs) accumulates into its own buffers
+    Each slice (an equal share of the pairs) accumulates into its own buffers
     fbuf[T, N, D], vbuf[T, D, D], mbuf[T, N_PAIR_MEASURES], cbuf[T, N], which are then summed
     in a fixed order: results depend on the number of slices, not on thread scheduling.
     """
     n = x.shape[0]
     slices = fbuf.shape[0]
     bounds = np.zeros(slices + 1, np.int64)
-    total = 0
-    for i in range(n):
-        total += count[i]
-    done = 0
-    t = 1
-    for i in range(n):
-        done += count[i]
-        while t < slices and done * slices >= t * total:
-            bounds[t] = i + 1
-            t += 1
-    for rest in range(t, slices + 1):
-        bounds[rest] = n
+    for t in range(slices + 1):
+        bounds[t] = (pair_i.shape[0] * t) // slices
     for t in numba.prange(slices):
         fbuf[t, :, :] = 0.0
         mbuf[t, :] = 0.0
@@ -222,15 +214,18 @@ def pair_forces_threaded(x, u, diam, nbr, image, count, shifts, rate, k, eta, ex
             cbuf[t, :] = 0
         # literal D again: the parallel region does not pass the literal on
         if dim == 2:
-            _pair_slice(x, u, diam, nbr, image, count, bounds[t], bounds[t + 1], shifts, rate,
+            _pair_slice(x, u, diam, pair_i, pair_j, pair_image,
+                        bounds[t], bounds[t + 1], shifts, rate,
                         k, eta, expo, clamp, tangential, fbuf[t], measure, vbuf[t], mbuf[t],
                         cbuf[t], 2)
         elif dim == 3:
-            _pair_slice(x, u, diam, nbr, image, count, bounds[t], bounds[t + 1], shifts, rate,
+            _pair_slice(x, u, diam, pair_i, pair_j, pair_image,
+                        bounds[t], bounds[t + 1], shifts, rate,
                         k, eta, expo, clamp, tangential, fbuf[t], measure, vbuf[t], mbuf[t],
                         cbuf[t], 3)
         else:
-            _pair_slice(x, u, diam, nbr, image, count, bounds[t], bounds[t + 1], shifts, rate,
+            _pair_slice(x, u, diam, pair_i, pair_j, pair_image,
+                        bounds[t], bounds[t + 1], shifts, rate,
                         k, eta, expo, clamp, tangential, fbuf[t], measure, vbuf[t], mbuf[t],
                         cbuf[t], 4)
     for i in numba.prange(n):
@@ -260,7 +255,7 @@ def pair_forces_threaded(x, u, diam, nbr, image, count, shifts, rate, k, eta, ex
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def rattler_free_contacts(x, diam, nbr, image, count, shifts, contacts, dim):
+def rattler_free_contacts(x, diam, pair_i, pair_j, pair_image, shifts, contacts, dim):
     """Number of contacts left after removing rattlers (fewer than D + 1 contacts), iteratively.
 
     Returns (contacts among non-rattlers, number of non-rattlers). ``contacts`` is the per
@@ -280,21 +275,19 @@ def rattler_free_contacts(x, diam, nbr, image, count, shifts, contacts, dim):
         if not changed:
             break
         live[:] = 0
-        for i in range(n):
-            if rattler[i]:
+        for p in range(pair_i.shape[0]):
+            i = pair_i[p]
+            j = pair_j[p]
+            if rattler[i] or rattler[j]:
                 continue
-            for m in range(count[i]):
-                j = nbr[i, m]
-                if rattler[j]:
-                    continue
-                sig = 0.5 * (diam[i] + diam[j])
-                r2 = 0.0
-                for a in range(d):
-                    da = x[i, a] - x[j, a] + shifts[image[i, m], a]
-                    r2 += da * da
-                if r2 < sig * sig:
-                    live[i] += 1
-                    live[j] += 1
+            sig = 0.5 * (diam[i] + diam[j])
+            r2 = 0.0
+            for a in range(d):
+                da = x[i, a] - x[j, a] + shifts[pair_image[p], a]
+                r2 += da * da
+            if r2 < sig * sig:
+                live[i] += 1
+                live[j] += 1
     total = 0
     kept = 0
     for i in range(n):

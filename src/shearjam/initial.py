@@ -16,7 +16,7 @@ from numba import njit
 from .config import RunConfig
 from .forces import N_PAIR_MEASURES, _pair_forces
 from .geometry import image_shifts, n_image_codes, wrap_positions
-from .neighbors import NBR_DTYPE, _build_neighbors, neighbor_capacity
+from .neighbors import NBR_DTYPE, _build_neighbors, build_near, neighbor_capacity
 
 
 @dataclass
@@ -65,10 +65,14 @@ def _fire(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol, 
     shifts = np.empty((n_image_codes(d), d))
     image_shifts(box, 0.0, shifts, d)
     wrap_positions(x, box, 0.0, d)
+    pair_i = np.empty(nbr.size, NBR_DTYPE)
+    pair_j = np.empty(nbr.size, NBR_DTYPE)
+    pair_image = np.empty(nbr.size, np.uint8)
     if _build_neighbors(x, diam, box, 0.0, skin, nbr, image, count, d) > nbr.shape[1]:
         return 0, np.inf, 1
-    _pair_forces(x, zero_u, diam, nbr, image, count, shifts, 0.0, k, 0.0, expo, False, False,
-                 f, False, virial, meas, contacts, d)
+    npairs = build_near(x, diam, nbr, image, count, shifts, skin, pair_i, pair_j, pair_image, d)
+    _pair_forces(x, zero_u, diam, pair_i[:npairs], pair_j[:npairs], pair_image[:npairs], shifts,
+                 0.0, k, 0.0, expo, False, False, f, False, virial, meas, contacts, d)
     dt, dt_max, alpha, alpha0 = 0.05, 0.5, 0.1, 0.1
     n_positive = 0
     fmax = np.inf
@@ -129,8 +133,11 @@ def _fire(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol, 
             disp[:, :] = 0.0
             if _build_neighbors(x, diam, box, 0.0, skin, nbr, image, count, d) > nbr.shape[1]:
                 return it, fmax, 1
-        _pair_forces(x, zero_u, diam, nbr, image, count, shifts, 0.0, k, 0.0, expo, False,
-                     False, f, False, virial, meas, contacts, d)
+            npairs = build_near(x, diam, nbr, image, count, shifts, skin, pair_i, pair_j,
+                                pair_image, d)
+        _pair_forces(x, zero_u, diam, pair_i[:npairs], pair_j[:npairs], pair_image[:npairs],
+                     shifts, 0.0, k, 0.0, expo, False, False, f, False, virial, meas, contacts,
+                     d)
     wrap_positions(x, box, 0.0, d)
     return max_iter, fmax, 0
 

@@ -57,7 +57,8 @@ I_RECORD = 2  # number of finished records
 I_ACC = 3  # measurements in the open record
 I_MAXCOUNT = 4  # largest neighbour count at the last Verlet build
 I_NEAR_BUILD = 5  # step at which the short list was built
-N_ISTATE = 6
+I_NPAIRS = 6  # pairs in the short list
+N_ISTATE = 7
 
 # float state: fstate[...]
 F_MOVED = 0  # bound on the peculiar displacement from the Verlet build to the short list build
@@ -177,16 +178,17 @@ def _advance(x, u, f, upred, disp, diam, lists, box, dt, rate, k, eta, expo, cla
 
     ``buffers`` = (fbuf, vbuf, mbuf, cbuf), per-thread scratch of ``pair_forces_threaded``;
     with fbuf.shape[0] == 1 the single-threaded kernel runs.
-    ``lists`` = (outer_nbr, outer_image, outer_count, nbr, image, count): the Verlet list and
-    the short list the forces use (``neighbors``); ``skins`` = (skin, near_skin).
-    On STATUS_OVERFLOW the step is half done (drifted, Verlet list rebuilt into a too small
-    array): grow it, build both lists, and call again with ``mid_step=True``. Blow-up codes
+    ``lists`` = (outer_nbr, outer_image, outer_count, pair_i, pair_j, pair_image): the
+    Verlet list and the room for the flat short list the forces use, of which the first
+    istate[I_NPAIRS] are current (``neighbors``); ``skins`` = (skin, near_skin).
+    On STATUS_OVERFLOW the step is half done (drifted, Verlet list rebuilt into too small
+    arrays): grow them, build both lists, and call again with ``mid_step=True``. Blow-up codes
     leave the state at the failing step (istate[I_STEP]).
     """
     numba.literally(dim)
     n = x.shape[0]
     d = dim
-    outer_nbr, outer_image, outer_count, nbr, image, count = lists
+    outer_nbr, outer_image, outer_count, all_i, all_j, all_image = lists
     skin, near_skin = skins
     inv_m = 1.0 / mass
     h = 0.5 * dt
@@ -224,22 +226,26 @@ def _advance(x, u, f, upred, disp, diam, lists, box, dt, rate, k, eta, expo, cla
                 fstate[F_MOVED] = moved
                 disp[:, :] = 0.0
                 istate[I_NEAR_BUILD] = step + 1
-                if istate[I_MAXCOUNT] > outer_nbr.shape[1]:
+                if (istate[I_MAXCOUNT] > outer_nbr.shape[1]
+                        or outer_count.sum() > all_i.shape[0]):
                     return STATUS_OVERFLOW
                 image_shifts(box, list_offset(step + 1, istate[I_BUILD], dt, rate, box),
                              shifts, d)
-                build_near(x, diam, outer_nbr, outer_image, outer_count, shifts, near_skin, nbr,
-                           image, count, d)
+                istate[I_NPAIRS] = build_near(x, diam, outer_nbr, outer_image, outer_count,
+                                              shifts, near_skin, all_i, all_j, all_image, d)
         mid_step = False
         image_shifts(box, list_offset(step + 1, istate[I_BUILD], dt, rate, box), shifts, d)
+        npairs = istate[I_NPAIRS]
+        pair_i, pair_j, pair_image = all_i[:npairs], all_j[:npairs], all_image[:npairs]
         measure = (step + 1) % sample_every == 0
         if threaded:
-            pair_forces_threaded(x, upred, diam, nbr, image, count, shifts, rate, k, eta, expo,
-                                 clamp, tangential, f, measure, virial, pair_measures,
-                                 contacts, fbuf, vbuf, mbuf, cbuf, d)
+            pair_forces_threaded(x, upred, diam, pair_i, pair_j, pair_image, shifts, rate, k,
+                                 eta, expo, clamp, tangential, f, measure, virial,
+                                 pair_measures, contacts, fbuf, vbuf, mbuf, cbuf, d)
         else:
-            _pair_forces(x, upred, diam, nbr, image, count, shifts, rate, k, eta, expo, clamp,
-                         tangential, f, measure, virial, pair_measures, contacts, d)
+            _pair_forces(x, upred, diam, pair_i, pair_j, pair_image, shifts, rate, k, eta,
+                         expo, clamp, tangential, f, measure, virial, pair_measures, contacts,
+                         d)
         istate[I_STEP] = step + 1
         done += 1
         if not measure and done < nsteps:
@@ -263,7 +269,7 @@ def _advance(x, u, f, upred, disp, diam, lists, box, dt, rate, k, eta, expo, cla
             acc[OBS_EPOT] += pair_measures[M_EPOT] / n
             acc[OBS_MAX_OVERLAP] += pair_measures[M_MAX_OVERLAP]
             if exclude_rattlers:
-                c, kept = _rattler_free(x, diam, nbr, image, count, shifts, contacts, d)
+                c, kept = _rattler_free(x, diam, pair_i, pair_j, pair_image, shifts, contacts, d)
                 acc[OBS_ZNR] += 2.0 * c / kept if kept > 0 else 0.0
             else:
                 acc[OBS_ZNR] = np.nan

@@ -42,13 +42,14 @@ def needs_rebuild(max_disp, rate, time_since_build, dmax, skin, margin):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def build_near(x, diam, outer_nbr, outer_image, outer_count, shifts, skin, nbr, image, count,
-               dim):
+def build_near(x, diam, outer_nbr, outer_image, outer_count, shifts, skin, pair_i, pair_j,
+               pair_image, dim):
     """The short list: the pairs of the Verlet list (outer_*) now closer than
-    (d_i + d_j)/2 + skin, with their image codes. x is unwrapped since the Verlet list was
-    built and shifts is the image table at this step; nbr/image need the outer capacity."""
+    (d_i + d_j)/2 + skin, flat (pair_i < pair_j [P] uint32, pair_image [P] uint8) in the
+    order of i. x is unwrapped since the Verlet list was built and shifts is the image table
+    at this step; the arrays need room for every pair of the Verlet list. Returns P."""
+    p = 0
     for i in range(x.shape[0]):
-        c = 0
         for m in range(outer_count[i]):
             j = outer_nbr[i, m]
             code = outer_image[i, m]
@@ -58,10 +59,11 @@ def build_near(x, diam, outer_nbr, outer_image, outer_count, shifts, skin, nbr, 
                 da = x[i, a] - x[j, a] + shifts[code, a]
                 r2 += da * da
             if r2 < cut * cut:
-                nbr[i, c] = j
-                image[i, c] = code
-                c += 1
-        count[i] = c
+                pair_i[p] = i
+                pair_j[p] = j
+                pair_image[p] = code
+                p += 1
+    return p
 
 
 @njit(cache=True, error_model="numpy")
@@ -211,3 +213,19 @@ def neighbor_list(x: np.ndarray, diam: np.ndarray, box: float, offset: float, sk
         if most <= capacity:
             return nbr, image, count
         capacity = most + 8
+
+
+def neighbor_pairs(x: np.ndarray, diam: np.ndarray, box: float, offset: float, skin: float,
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The flat pair list (pair_i, pair_j, pair_image) the force kernels read, for wrapped
+    positions x[N, D] and pairs closer than (d_i + d_j)/2 + skin (for use from Python)."""
+    from .geometry import shift_table
+
+    nbr, image, count = neighbor_list(x, diam, box, offset, skin)
+    total = int(count.sum())
+    pair_i = np.empty(total, NBR_DTYPE)
+    pair_j = np.empty(total, NBR_DTYPE)
+    pair_image = np.empty(total, np.uint8)
+    kept = build_near(x, diam, nbr, image, count, shift_table(box, offset, x.shape[1]), skin,
+                      pair_i, pair_j, pair_image, x.shape[1])
+    return pair_i[:kept], pair_j[:kept], pair_image[:kept]
