@@ -130,8 +130,8 @@ class RunConfig:
     tangential_damping: bool = False
     exclude_rattlers: bool = False
     max_records: int = 20000
-    skin: float = 0.1
-    near_skin: float = 0.02
+    skin: float = 0.2
+    near_skin: float = 0.01
     _validated: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
