@@ -35,7 +35,7 @@ from .trajectory import TrajectoryWriter, truncate_after
 #: seconds of wall time between checkpoints when a checkpoint directory is given
 DEFAULT_CHECKPOINT_INTERVAL = 300.0
 
-_ARRAYS = ("x", "u", "f", "upred", "disp", "diam", "outer_nbr", "outer_image", "outer_count",
+_ARRAYS = ("x", "u", "f", "upred", "x_ref", "diam", "outer_nbr", "outer_image", "outer_count",
            "pair_i", "pair_j", "pair_image", "istate", "fstate", "acc", "records",
            "record_steps")
 
@@ -78,7 +78,7 @@ class EngineState:
     u: np.ndarray  # peculiar velocities [N, D]
     f: np.ndarray  # forces of the last step [N, D]
     upred: np.ndarray  # predicted velocities used by the dashpot [N, D]
-    disp: np.ndarray  # peculiar displacement since the short-list build [N, D]
+    x_ref: np.ndarray  # positions at the short-list build [N, D]
     diam: np.ndarray  # diameters [N]
     outer_nbr: np.ndarray  # Verlet list (half) [N, capacity] uint32
     outer_image: np.ndarray  # image code of each pair of it [N, capacity] uint8
@@ -145,7 +145,7 @@ def initial_state(cfg: RunConfig, packing: Packing | None = None,
     state = EngineState(
         config=cfg, schedule=sched, box=packing.box, x=packing.positions,
         u=np.zeros((n, d)) if velocities is None else np.array(velocities, float),
-        f=np.zeros((n, d)), upred=np.zeros((n, d)), disp=np.zeros((n, d)),
+        f=np.zeros((n, d)), upred=np.zeros((n, d)), x_ref=np.zeros((n, d)),
         diam=packing.diameters, outer_nbr=np.empty((n, capacity), NBR_DTYPE),
         outer_image=np.empty((n, capacity), np.uint8), outer_count=np.zeros(n, np.int32),
         pair_i=np.empty(0, NBR_DTYPE), pair_j=np.empty(0, NBR_DTYPE),
@@ -199,7 +199,7 @@ def _build_growing(state: EngineState, step: int) -> None:
         state.pair_image = np.empty(room, np.uint8)
     state.istate[itg.I_BUILD] = state.istate[itg.I_NEAR_BUILD] = step
     state.fstate[itg.F_MOVED] = 0.0
-    state.disp[:] = 0.0
+    state.x_ref[:] = state.x
     state.istate[itg.I_NPAIRS] = build_near(
         state.x, state.diam, state.outer_nbr, state.outer_image, state.outer_count,
         state.image_shifts(step), cfg.near_skin, state.pair_i, state.pair_j, state.pair_image,
@@ -226,7 +226,7 @@ def _step_chunk(state: EngineState, nsteps: int) -> None:
     target = state.step + nsteps
     while state.step < target:
         status = advance(
-            state.x, state.u, state.f, state.upred, state.disp, state.diam,
+            state.x, state.u, state.f, state.upred, state.x_ref, state.diam,
             (state.outer_nbr, state.outer_image, state.outer_count, state.pair_i, state.pair_j,
              state.pair_image), state.box, cfg.dt, cfg.rate, cfg.k, cfg.eta, cfg.delta,
             cfg.clamp, cfg.tangential_damping, cfg.mass, (cfg.skin, cfg.near_skin),

@@ -61,7 +61,7 @@ I_NPAIRS = 6  # pairs in the short list
 N_ISTATE = 7
 
 # float state: fstate[...]
-F_MOVED = 0  # bound on the peculiar displacement from the Verlet build to the short list build
+F_MOVED = 0  # bound on the displacement (sllod.drift) from the Verlet to the short-list build
 N_FSTATE = 1
 
 STATUS_OK = 0
@@ -104,7 +104,7 @@ def _kick(u, f, h, rate, inv_m, kinetic, measure, d):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _kick_kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, disp, d):
+def _kick_kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, x_ref, sheared, d):
     """The last half kick of a step and steps 1-2 of the next in one pass (same force f).
     Returns (kxy of the finished step as in ``_kick``, max_d2 as in ``_kick_drift``); the
     same per-particle functions make it agree bit for bit with the two separate passes."""
@@ -115,21 +115,21 @@ def _kick_kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, disp, d):
         kxy += kick_into(u, u, f, i, h, rate, inv_m, d)
         kick_into(u, u, f, i, h, rate, inv_m, d)
         kick_into(u, upred, f, i, h, rate, inv_m, d)
-        max_d2 = max(max_d2, drift(x, u, disp, i, dt, rate, half_box, d))
+        max_d2 = max(max_d2, drift(x, u, x_ref, i, dt, rate, half_box, sheared, d))
     return kxy, max_d2
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, disp, d):
+def _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, x_ref, sheared, d):
     """Steps 1-2 in one pass: half kick, exact drift, and the predicted velocity
-    upred = u + h F/m for the dashpot. Returns max |peculiar displacement|^2 since the last
-    list build."""
+    upred = u + h F/m for the dashpot. Returns max |s_i|^2 (``sllod.drift``) for the list
+    criterion; ``sheared`` = gammadot t since the short-list build, at the end of the drift."""
     half_box = 0.5 * box
     max_d2 = 0.0
     for i in range(x.shape[0]):
         kick_into(u, u, f, i, h, rate, inv_m, d)
         kick_into(u, upred, f, i, h, rate, inv_m, d)
-        max_d2 = max(max_d2, drift(x, u, disp, i, dt, rate, half_box, d))
+        max_d2 = max(max_d2, drift(x, u, x_ref, i, dt, rate, half_box, sheared, d))
     return max_d2
 
 
@@ -148,29 +148,29 @@ def list_offset(step, build_step, dt, rate, box):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def advance(x, u, f, upred, disp, diam, lists, box, dt, rate, k, eta, expo, clamp,
+def advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, clamp,
             tangential, mass, skins, nsteps, sample_every, per_record, exclude_rattlers,
             t_max, istate, fstate, acc, records, record_steps, virial, pair_measures, contacts,
             buffers, mid_step, dim):
     """Entry point from Python: dispatches to the loop compiled for D = dim (see _advance)."""
     if dim == 2:
-        return _advance(x, u, f, upred, disp, diam, lists, box, dt, rate, k, eta, expo,
+        return _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo,
                         clamp, tangential, mass, skins, nsteps, sample_every, per_record,
                         exclude_rattlers, t_max, istate, fstate, acc, records, record_steps, virial,
                         pair_measures, contacts, buffers, mid_step, 2)
     if dim == 3:
-        return _advance(x, u, f, upred, disp, diam, lists, box, dt, rate, k, eta, expo,
+        return _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo,
                         clamp, tangential, mass, skins, nsteps, sample_every, per_record,
                         exclude_rattlers, t_max, istate, fstate, acc, records, record_steps, virial,
                         pair_measures, contacts, buffers, mid_step, 3)
-    return _advance(x, u, f, upred, disp, diam, lists, box, dt, rate, k, eta, expo,
+    return _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo,
                     clamp, tangential, mass, skins, nsteps, sample_every, per_record,
                     exclude_rattlers, t_max, istate, fstate, acc, records, record_steps, virial,
                     pair_measures, contacts, buffers, mid_step, 4)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _advance(x, u, f, upred, disp, diam, lists, box, dt, rate, k, eta, expo, clamp,
+def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, clamp,
              tangential, mass, skins, nsteps, sample_every, per_record, exclude_rattlers,
              t_max, istate, fstate, acc, records, record_steps, virial, pair_measures, contacts,
              buffers, mid_step, dim):
@@ -203,13 +203,16 @@ def _advance(x, u, f, upred, disp, diam, lists, box, dt, rate, k, eta, expo, cla
     while done < nsteps:
         step = istate[I_STEP]
         if not mid_step:
+            sheared = rate * (step + 1 - istate[I_NEAR_BUILD]) * dt
             if pending:
-                kxy, max_d2 = _kick_kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, disp, d)
+                kxy, max_d2 = _kick_kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, x_ref,
+                                               sheared, d)
                 acc[OBS_DIS] += pair_measures[M_DISSIPATION]
                 acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
                 pending = False
             else:
-                max_d2 = _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, disp, d)
+                max_d2 = _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, x_ref, sheared,
+                                     d)
             moved = np.sqrt(max_d2)
             if needs_rebuild(moved, rate, (step + 1 - istate[I_NEAR_BUILD]) * dt, dmax,
                              near_skin, 0.0):
@@ -224,7 +227,7 @@ def _advance(x, u, f, upred, disp, diam, lists, box, dt, rate, k, eta, expo, cla
                                                           outer_nbr, outer_image, outer_count,
                                                           d)
                 fstate[F_MOVED] = moved
-                disp[:, :] = 0.0
+                x_ref[:, :] = x
                 istate[I_NEAR_BUILD] = step + 1
                 if (istate[I_MAXCOUNT] > outer_nbr.shape[1]
                         or outer_count.sum() > all_i.shape[0]):

@@ -3,11 +3,14 @@
 The list holds each pair once (j > i) whose minimum-image distance is below
 (d_i + d_j)/2 + skin. It stays valid while
 
-    2 max_i |peculiar displacement_i| + gammadot * t_since_build * (d_max + skin) < skin,
+    2 max_i |s_i| + gammadot * t_since_build * (d_max + skin) < skin,
 
-because the relative displacement of a pair is the difference of peculiar displacements plus
-the affine shear part gammadot * dy * t, and |dy| <= d_max + skin for any pair that could have
-come into contact (see ``needs_rebuild``).
+with s_i = r_i(t) - r_i(t_b) - gammadot t (y_i(t_b) - L/2) e_x the displacement of i since
+the build at t_b less the streaming at its height then (positions unwrapped since t_b). The
+separation of a pair changes by s_i - s_j + gammadot t y_ij(t_b) e_x, exactly (for a pair
+across the y boundary the image's offset grows by gammadot L t as well), and
+|y_ij(t_b)| <= d_max + skin for any pair that could have come into contact (see
+``needs_rebuild``).
 
 The engine keeps two lists: the Verlet list (skin ``skin``, from the cell list, rebuilt
 rarely) and a short list with a small ``near_skin`` built from it (``build_near``: one pass

@@ -5,7 +5,7 @@
     drift (time dt):                y += dt u_y,
                                     x += dt (u_x + gammadot (y - L/2)) + gammadot dt^2 u_y / 2
 
-Both are exact for fixed forces. Arrays: x, u, f, disp [N, D].
+Both are exact for fixed forces. Arrays: x, u, f, x_ref [N, D].
 """
 
 from __future__ import annotations
@@ -28,14 +28,16 @@ def kick_into(src, dst, f, i, h, rate, inv_m, d):
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
-def drift(x, u, disp, i, dt, rate, half_box, d):
-    """Drift particle i for a time dt at peculiar velocity u[i]; add the peculiar
-    displacement to disp[i] and return |disp[i]|^2."""
+def drift(x, u, x_ref, i, dt, rate, half_box, sheared, d):
+    """Drift particle i for a time dt at peculiar velocity u[i]; return |s_i|^2 for the list
+    criterion, s_i = x_i - x_ref_i - gammadot t (y_ref_i - L/2) e_x: its displacement since
+    the list build (positions x_ref) less the streaming at its height then. ``sheared`` =
+    gammadot t, t the time since that build at the end of this drift."""
     x[i, 0] += dt * (u[i, 0] + rate * (x[i, 1] - half_box)) + 0.5 * rate * dt * dt * u[i, 1]
-    d2 = 0.0
-    for a in range(d):
-        if a > 0:
-            x[i, a] += dt * u[i, a]
-        disp[i, a] += dt * u[i, a]
-        d2 += disp[i, a] * disp[i, a]
+    s0 = x[i, 0] - x_ref[i, 0] - sheared * (x_ref[i, 1] - half_box)
+    d2 = s0 * s0
+    for a in range(1, d):
+        x[i, a] += dt * u[i, a]
+        sa = x[i, a] - x_ref[i, a]
+        d2 += sa * sa
     return d2
