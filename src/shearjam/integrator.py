@@ -5,12 +5,14 @@
 One step (velocity Verlet, each sub-step solved exactly for fixed forces):
   1. half kick  u <- u + h F/m  with  u_x -= gammadot (u_y h + F_y h^2 / 2m),  h = dt/2;
   2. drift      y += dt u_y,  x += dt (u_x + gammadot (y - L/2)) + gammadot dt^2 u_y / 2;
-  3. when the neighbour list may have gone stale: wrap through the Lees-Edwards boundaries and
-     rebuild it. Between builds positions are not wrapped: each pair keeps the image chosen at
-     the build (geometry's image codes), with the offset counted on continuously;
+  3. when the short neighbour list may have gone stale, rebuild it from the Verlet list, and
+     when that may have too, wrap through the Lees-Edwards boundaries and rebuild both
+     (``neighbors``). Between Verlet builds positions are not wrapped: each pair keeps the
+     image chosen at the build (geometry's image codes), with the offset counted on;
   4. forces, with the dashpot evaluated at the predicted velocity u(t+dt) ~ u + h F(t)/m
      (second order in dt, unlike the half-step velocity);
-  5. half kick with the new forces.
+  5. half kick with the new forces; on steps without a measurement it is done in the same
+     pass as steps 1-2 of the next step (``_kick_kick_drift``, same arithmetic).
 
 The dissipation rate and the shear stress enter the energy budget, so they are integrated at
 every step (records hold their exact time averages, and <gammadot S V> = <Dis> holds up to the
@@ -65,7 +67,7 @@ F_MOVED = 0  # bound on the displacement (sllod.drift) from the Verlet to the sh
 N_FSTATE = 1
 
 STATUS_OK = 0
-STATUS_OVERFLOW = 1  # neighbour capacity too small: grow nbr and resume mid-step
+STATUS_OVERFLOW = 1  # list arrays too small: grow them and resume mid-step
 STATUS_NONFINITE = 2
 STATUS_OVERLAP = 3
 STATUS_HOT = 4

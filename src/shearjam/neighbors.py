@@ -20,9 +20,12 @@ list is valid by the criterion above with its own skin and displacements since i
 can be rebuilt from the Verlet list while that still holds every pair closer than
 (d_i + d_j)/2 + near_skin, i.e. while the criterion holds with skin - near_skin on the right
 (the displacement since the Verlet build is bounded by the sum of the largest ones of each
-short-list period). Arrays: nbr[N, capacity] uint32 (unsigned, so
-the kernels need no negative-index checks), image[N, capacity] uint8 (the image code of each
-pair, ``geometry.image_code``), count[N] int32.
+short-list period).
+
+Arrays: the Verlet list is nbr[N, capacity] uint32 (unsigned, so the kernels need no
+negative-index checks), image[N, capacity] uint8 (the image code of each pair,
+``geometry.image_code``) and count[N] int32; the short list is flat: pair_i < pair_j [P]
+uint32 and pair_image [P] uint8.
 """
 
 from __future__ import annotations
