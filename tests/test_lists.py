@@ -143,3 +143,36 @@ def test_checkpoint_of_another_engine_state_is_refused(tmp_path):
     np.savez(path, **arrays)
     with pytest.raises(ShearjamError, match="cannot be resumed"):
         checkpoint.load(tmp_path, cfg)
+
+
+@pytest.mark.parametrize("dim, phi", [(2, 0.84), (3, 0.64)])
+def test_threaded_run_follows_the_serial_one(dim, phi):
+    """With 2 threads the force sums run in another order: the run must track the serial one
+    to rounding over a few hundred steps, and repeat itself bit for bit."""
+    import copy
+
+    import numba
+
+    from shearjam.engine import _ensure_scratch
+
+    cfg = RunConfig(dim=dim, n=256, phi=phi, rate=1e-3, equil_strain=0.0, strain=0.05,
+                    sample_every=10)
+    start = initial_state(cfg)
+    serial = copy.deepcopy(start)
+    run_state(serial, stop_after_steps=400)
+    threaded = []
+    before = numba.get_num_threads()
+    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+    try:
+        for _ in range(2):
+            state = copy.deepcopy(start)
+            _ensure_scratch(state, 2)
+            run_state(state, stop_after_steps=400)
+            threaded.append(state)
+    finally:
+        numba.set_num_threads(before)
+    np.testing.assert_array_equal(threaded[0].x, threaded[1].x)
+    np.testing.assert_allclose(threaded[0].x, serial.x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(threaded[0].u, serial.u, rtol=1e-6, atol=1e-12)
+    recs = int(serial.istate[itg.I_RECORD])
+    np.testing.assert_allclose(threaded[0].records[:recs], serial.records[:recs], rtol=1e-6)
