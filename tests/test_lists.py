@@ -27,6 +27,16 @@ configs = st.tuples(
 )
 
 
+def random_spheres(args, n):
+    """A hypothesis case: (dim, box, build offset, extra offset, rng, x [n, D] in the box,
+    diameters [n]), with a box of at least 3."""
+    dim, box, frac, extra, seed = args
+    rng = np.random.default_rng(seed)
+    box = max(box, 3.0)
+    x = rng.uniform(0, box, (n, dim))
+    return dim, box, frac * box, extra * box, rng, x, rng.choice([0.7, 0.8, 0.9, 1.0], n)
+
+
 def coded_separations(x, pair_i, pair_j, pair_image, shifts):
     """r_i - r_j + shifts[code] of every listed pair, as {(i, j): vector}."""
     return {(int(i), int(j)): x[i] - x[j] + shifts[code]
@@ -38,18 +48,13 @@ def coded_separations(x, pair_i, pair_j, pair_image, shifts):
 def test_image_codes_follow_unwrapped_motion(args):
     """After a build, unwrapped positions plus the shift table at the continued offset give
     the minimum-image separation of the wrapped positions at the wrapped offset."""
-    dim, box, frac, extra, seed = args
-    rng = np.random.default_rng(seed)
-    box = max(box, 3.0)
-    offset0 = frac * box
     n = 40
-    x = rng.uniform(0, box, (n, dim))
-    diam = rng.choice([0.7, 0.8, 0.9, 1.0], n)
+    dim, box, offset0, extra, rng, x, diam = random_spheres(args, n)
     pairs = neighbor_pairs(x, diam, box, offset0, 0.2)
     # move without wrapping (some particles leave the box) and shear on past L
     moved = x + rng.normal(0, 0.02, x.shape)
     moved[:, 0] += 0.3 * box * rng.uniform(-1, 1, n)  # streaming drift in x
-    offset = offset0 + extra * box
+    offset = offset0 + extra
     coded = coded_separations(moved, *pairs, shift_table(box, offset, dim))
     wrapped = moved.copy()
     wrap_positions(wrapped, box, offset % box, dim)
@@ -64,13 +69,8 @@ def test_image_codes_follow_unwrapped_motion(args):
 @settings(max_examples=30, deadline=None)
 @given(configs)
 def test_short_list_is_every_pair_within_near_skin(args):
-    dim, box, frac, _, seed = args
-    rng = np.random.default_rng(seed)
-    box = max(box, 3.0)
-    offset = frac * box
     n = 50
-    x = rng.uniform(0, box, (n, dim))
-    diam = rng.choice([0.7, 0.8, 0.9, 1.0], n)
+    dim, box, offset, _, rng, x, diam = random_spheres(args, n)
     outer, outer_image, outer_count = neighbor_list(x, diam, box, offset, 0.3)
     moved = x + rng.uniform(-0.04, 0.04, x.shape)  # within (0.3 - 0.1) / 2 of the build
     shifts = shift_table(box, offset, dim)

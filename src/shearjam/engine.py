@@ -24,10 +24,10 @@ from . import integrator as itg
 from .config import RunConfig, check_real
 from .errors import BlowUpError, ConfigError, Interrupted
 from .forces import N_PAIR_MEASURES, pair_forces
-from .geometry import image_shifts, n_image_codes, wrap_positions
+from .geometry import n_image_codes, shift_table, wrap_positions
 from .initial import Packing, random_packing
 from .integrator import advance, list_offset, offset_at
-from .neighbors import NBR_DTYPE, build_near, build_neighbors, neighbor_capacity
+from .neighbors import NBR_DTYPE, neighbor_capacity
 from .progress import ProgressBar
 from .result import RunResult, summarize
 from .trajectory import TrajectoryWriter, truncate_after
@@ -103,6 +103,11 @@ class EngineState:
     def arrays(self) -> dict[str, np.ndarray]:
         return {name: getattr(self, name) for name in _ARRAYS}
 
+    def lists(self) -> tuple[np.ndarray, ...]:
+        """The Verlet list and the room for the short list, as the kernels take them."""
+        return (self.outer_nbr, self.outer_image, self.outer_count, self.pair_i, self.pair_j,
+                self.pair_image)
+
     def pairs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The current short list: (pair_i, pair_j, pair_image) views."""
         n = int(self.istate[itg.I_NPAIRS])
@@ -119,14 +124,11 @@ class EngineState:
         wrap_positions(x, self.box, self.offset(), self.config.dim)
         return x
 
-    def image_shifts(self, step: int | None = None) -> np.ndarray:
-        """The image-code shift table of the current lists at ``step`` (default: now)."""
+    def image_shifts(self) -> np.ndarray:
+        """The image-code shift table of the current lists at the current step."""
         cfg = self.config
-        step = self.step if step is None else step
-        table = np.empty((n_image_codes(cfg.dim), cfg.dim))
-        image_shifts(self.box, list_offset(step, int(self.istate[itg.I_BUILD]), cfg.dt,
-                                           cfg.rate, self.box), table, cfg.dim)
-        return table
+        return shift_table(self.box, list_offset(self.step, int(self.istate[itg.I_BUILD]),
+                                                 cfg.dt, cfg.rate, self.box), cfg.dim)
 
 
 def initial_state(cfg: RunConfig, packing: Packing | None = None,
@@ -177,33 +179,25 @@ def _ensure_scratch(state: EngineState, threads: int = 1) -> None:
 
 
 def _build_growing(state: EngineState, step: int) -> None:
-    """Wrap the positions at ``step`` into the box, build the Verlet list (enlarging its
-    capacity until it fits) and the short list from it, and restart their bookkeeping."""
+    """Wrap the positions at ``step`` into the box and build both lists
+    (``integrator.rebuild_lists``), enlarging their arrays until they fit."""
     cfg = state.config
-    offset = offset_at(step, cfg.dt, cfg.rate, state.box)
-    wrap_positions(state.x, state.box, offset, cfg.dim)
-    while True:
-        top = build_neighbors(state.x, state.diam, state.box, offset, cfg.skin, state.outer_nbr,
-                              state.outer_image, state.outer_count, cfg.dim)
-        state.istate[itg.I_MAXCOUNT] = top
-        if top <= state.outer_nbr.shape[1]:
-            break
-        shape = (cfg.n, int(top * 1.5) + 1)
-        state.outer_nbr = np.empty(shape, NBR_DTYPE)
-        state.outer_image = np.empty(shape, np.uint8)
-    total = int(state.outer_count.sum())
-    if state.pair_i.size < total:  # room for every Verlet pair, and for some growth
-        room = int(total * 1.25) + 64
-        state.pair_i = np.empty(room, NBR_DTYPE)
-        state.pair_j = np.empty(room, NBR_DTYPE)
-        state.pair_image = np.empty(room, np.uint8)
-    state.istate[itg.I_BUILD] = state.istate[itg.I_NEAR_BUILD] = step
-    state.fstate[itg.F_MOVED] = 0.0
-    state.x_ref[:] = state.x
-    state.istate[itg.I_NPAIRS] = build_near(
-        state.x, state.diam, state.outer_nbr, state.outer_image, state.outer_count,
-        state.image_shifts(step), cfg.near_skin, state.pair_i, state.pair_j, state.pair_image,
-        cfg.dim)
+    shifts = np.empty((n_image_codes(cfg.dim), cfg.dim))
+    while not itg.rebuild_lists(state.x, state.x_ref, state.diam, state.lists(), state.box,
+                                step, cfg.dt, cfg.rate, (cfg.skin, cfg.near_skin), True,
+                                state.istate, state.fstate, shifts, cfg.dim):
+        # the counts of an overflowing build are complete, only the pairs past capacity lost
+        top = int(state.istate[itg.I_MAXCOUNT])
+        if top > state.outer_nbr.shape[1]:
+            shape = (cfg.n, int(top * 1.5) + 1)
+            state.outer_nbr = np.empty(shape, NBR_DTYPE)
+            state.outer_image = np.empty(shape, np.uint8)
+        total = int(state.outer_count.sum())
+        if total > state.pair_i.size:
+            room = int(total * 1.25) + 64  # every Verlet pair, and growth
+            state.pair_i = np.empty(room, NBR_DTYPE)
+            state.pair_j = np.empty(room, NBR_DTYPE)
+            state.pair_image = np.empty(room, np.uint8)
 
 
 def _temperature_bound(cfg: RunConfig) -> float:
@@ -227,8 +221,7 @@ def _step_chunk(state: EngineState, nsteps: int) -> None:
     while state.step < target:
         status = advance(
             state.x, state.u, state.f, state.upred, state.x_ref, state.diam,
-            (state.outer_nbr, state.outer_image, state.outer_count, state.pair_i, state.pair_j,
-             state.pair_image), state.box, cfg.dt, cfg.rate, cfg.k, cfg.eta, cfg.delta,
+            state.lists(), state.box, cfg.dt, cfg.rate, cfg.k, cfg.eta, cfg.delta,
             cfg.clamp, cfg.tangential_damping, cfg.mass, (cfg.skin, cfg.near_skin),
             target - state.step, state.schedule.sample_every, state.schedule.per_record,
             cfg.exclude_rattlers, _temperature_bound(cfg), state.istate, state.fstate,

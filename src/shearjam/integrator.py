@@ -105,34 +105,38 @@ def _kick(u, f, h, rate, inv_m, kinetic, measure, d):
     return kxy
 
 
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def _start_step(x, u, f, upred, i, h, dt, rate, inv_m, half_box, x_ref, sheared, d):
+    """Steps 1-2 for particle i: half kick, the predicted velocity upred = u + h F/m for the
+    dashpot, exact drift. Returns |s_i|^2 (``sllod.drift``) for the list criterion."""
+    kick_into(u, u, f, i, h, rate, inv_m, d)
+    kick_into(u, upred, f, i, h, rate, inv_m, d)
+    return drift(x, u, x_ref, i, dt, rate, half_box, sheared, d)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, x_ref, sheared, d):
+    """Steps 1-2 in one pass (``_start_step``). Returns max |s_i|^2; ``sheared`` = gammadot t
+    since the short-list build, at the end of the drift."""
+    max_d2 = 0.0
+    for i in range(x.shape[0]):
+        max_d2 = max(max_d2, _start_step(x, u, f, upred, i, h, dt, rate, inv_m, 0.5 * box,
+                                         x_ref, sheared, d))
+    return max_d2
+
+
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _kick_kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, x_ref, sheared, d):
     """The last half kick of a step and steps 1-2 of the next in one pass (same force f).
     Returns (kxy of the finished step as in ``_kick``, max_d2 as in ``_kick_drift``); the
     same per-particle functions make it agree bit for bit with the two separate passes."""
-    half_box = 0.5 * box
     kxy = 0.0
     max_d2 = 0.0
     for i in range(x.shape[0]):
         kxy += kick_into(u, u, f, i, h, rate, inv_m, d)
-        kick_into(u, u, f, i, h, rate, inv_m, d)
-        kick_into(u, upred, f, i, h, rate, inv_m, d)
-        max_d2 = max(max_d2, drift(x, u, x_ref, i, dt, rate, half_box, sheared, d))
+        max_d2 = max(max_d2, _start_step(x, u, f, upred, i, h, dt, rate, inv_m, 0.5 * box,
+                                         x_ref, sheared, d))
     return kxy, max_d2
-
-
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, x_ref, sheared, d):
-    """Steps 1-2 in one pass: half kick, exact drift, and the predicted velocity
-    upred = u + h F/m for the dashpot. Returns max |s_i|^2 (``sllod.drift``) for the list
-    criterion; ``sheared`` = gammadot t since the short-list build, at the end of the drift."""
-    half_box = 0.5 * box
-    max_d2 = 0.0
-    for i in range(x.shape[0]):
-        kick_into(u, u, f, i, h, rate, inv_m, d)
-        kick_into(u, upred, f, i, h, rate, inv_m, d)
-        max_d2 = max(max_d2, drift(x, u, x_ref, i, dt, rate, half_box, sheared, d))
-    return max_d2
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
@@ -147,6 +151,50 @@ def list_offset(step, build_step, dt, rate, box):
     """Offset seen by the image codes of a list built at ``build_step``: the offset at the
     build, then counted on without the modulo (positions are unwrapped since the build)."""
     return offset_at(build_step, dt, rate, box) + rate * dt * box * (step - build_step)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet, istate, fstate,
+                  shifts, dim):
+    """Entry point from Python: dispatches to ``_rebuild_lists`` compiled for D = dim."""
+    if dim == 2:
+        return _rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet,
+                              istate, fstate, shifts, 2)
+    if dim == 3:
+        return _rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet,
+                              istate, fstate, shifts, 3)
+    return _rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet, istate,
+                          fstate, shifts, 4)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet, istate, fstate,
+                   shifts, dim):
+    """Build the short list for the positions at ``step``; with ``verlet``, first wrap the
+    positions into the box and build the Verlet list. Restarts the bookkeeping of the lists
+    (x_ref, istate, fstate) and leaves the image table of ``step`` in shifts.
+
+    Returns False when the Verlet arrays, or the room for the short list, are too small;
+    then grow them and call again with ``verlet`` (``lists``, ``skins`` as in _advance).
+    """
+    numba.literally(dim)
+    outer_nbr, outer_image, outer_count, all_i, all_j, all_image = lists
+    skin, near_skin = skins
+    if verlet:
+        offset = offset_at(step, dt, rate, box)
+        wrap_positions(x, box, offset, dim)
+        istate[I_BUILD] = step
+        istate[I_MAXCOUNT] = _build_neighbors(x, diam, box, offset, skin, outer_nbr,
+                                              outer_image, outer_count, dim)
+        fstate[F_MOVED] = 0.0
+        if istate[I_MAXCOUNT] > outer_nbr.shape[1] or outer_count.sum() > all_i.shape[0]:
+            return False
+    x_ref[:, :] = x
+    istate[I_NEAR_BUILD] = step
+    image_shifts(box, list_offset(step, istate[I_BUILD], dt, rate, box), shifts, dim)
+    istate[I_NPAIRS] = build_near(x, diam, outer_nbr, outer_image, outer_count, shifts,
+                                  near_skin, all_i, all_j, all_image, dim)
+    return True
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
@@ -184,13 +232,14 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
     Verlet list and the room for the flat short list the forces use, of which the first
     istate[I_NPAIRS] are current (``neighbors``); ``skins`` = (skin, near_skin).
     On STATUS_OVERFLOW the step is half done (drifted, Verlet list rebuilt into too small
-    arrays): grow them, build both lists, and call again with ``mid_step=True``. Blow-up codes
+    arrays): grow them, ``rebuild_lists`` at the next step, and call again with
+    ``mid_step=True``. Blow-up codes
     leave the state at the failing step (istate[I_STEP]).
     """
     numba.literally(dim)
     n = x.shape[0]
     d = dim
-    outer_nbr, outer_image, outer_count, all_i, all_j, all_image = lists
+    all_i, all_j, all_image = lists[3:]
     skin, near_skin = skins
     inv_m = 1.0 / mass
     h = 0.5 * dt
@@ -204,8 +253,10 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
     done = 0
     while done < nsteps:
         step = istate[I_STEP]
+        rebuilt = False
         if not mid_step:
-            sheared = rate * (step + 1 - istate[I_NEAR_BUILD]) * dt
+            since_near = (step + 1 - istate[I_NEAR_BUILD]) * dt
+            sheared = rate * since_near
             if pending:
                 kxy, max_d2 = _kick_kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, x_ref,
                                                sheared, d)
@@ -216,30 +267,21 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
                 max_d2 = _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, x_ref, sheared,
                                      d)
             moved = np.sqrt(max_d2)
-            if needs_rebuild(moved, rate, (step + 1 - istate[I_NEAR_BUILD]) * dt, dmax,
-                             near_skin, 0.0):
+            if needs_rebuild(moved, rate, since_near, dmax, near_skin, 0.0):
+                # the Verlet list too, once the displacement since its build may reach
+                # skin - near_skin (bounded by the sum of the short-list periods' maxima)
                 moved += fstate[F_MOVED]
-                if needs_rebuild(moved, rate, (step + 1 - istate[I_BUILD]) * dt, dmax, skin,
-                                 near_skin):
-                    offset = offset_at(step + 1, dt, rate, box)
-                    wrap_positions(x, box, offset, d)
-                    istate[I_BUILD] = step + 1
-                    moved = 0.0
-                    istate[I_MAXCOUNT] = _build_neighbors(x, diam, box, offset, skin,
-                                                          outer_nbr, outer_image, outer_count,
-                                                          d)
                 fstate[F_MOVED] = moved
-                x_ref[:, :] = x
-                istate[I_NEAR_BUILD] = step + 1
-                if (istate[I_MAXCOUNT] > outer_nbr.shape[1]
-                        or outer_count.sum() > all_i.shape[0]):
+                verlet = needs_rebuild(moved, rate, (step + 1 - istate[I_BUILD]) * dt, dmax,
+                                       skin, near_skin)
+                if not _rebuild_lists(x, x_ref, diam, lists, box, step + 1, dt, rate, skins,
+                                      verlet, istate, fstate, shifts, d):
                     return STATUS_OVERFLOW
-                image_shifts(box, list_offset(step + 1, istate[I_BUILD], dt, rate, box),
-                             shifts, d)
-                istate[I_NPAIRS] = build_near(x, diam, outer_nbr, outer_image, outer_count,
-                                              shifts, near_skin, all_i, all_j, all_image, d)
+                rebuilt = True
+        if not rebuilt:  # (a rebuild leaves this step's image table in shifts)
+            image_shifts(box, list_offset(step + 1, istate[I_BUILD], dt, rate, box), shifts,
+                         d)
         mid_step = False
-        image_shifts(box, list_offset(step + 1, istate[I_BUILD], dt, rate, box), shifts, d)
         npairs = istate[I_NPAIRS]
         pair_i, pair_j, pair_image = all_i[:npairs], all_j[:npairs], all_image[:npairs]
         measure = (step + 1) % sample_every == 0

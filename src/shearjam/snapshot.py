@@ -262,14 +262,12 @@ def _force_parameters(conf: Configuration) -> dict[str, Any]:
 
 def contact_forces(conf: Configuration) -> Contacts:
     """All contacts and their spring-dashpot forces with the run's parameters (MODEL.md)."""
-    from .neighbors import neighbor_list
+    from .neighbors import neighbor_pairs
 
     par = _force_parameters(conf)
     x, diam, box = conf.positions, conf.diameters, conf.box
-    nbr, _, count = neighbor_list(x, diam, box, conf.offset, 0.05 * float(diam.min()))
-    cap = nbr.shape[1]
-    i = np.repeat(np.arange(conf.n), count)
-    j = nbr[np.arange(cap)[None, :] < count[:, None]].astype(np.int64)
+    pair_i, pair_j, _ = neighbor_pairs(x, diam, box, conf.offset, 0.05 * float(diam.min()))
+    i, j = pair_i.astype(np.int64), pair_j.astype(np.int64)
     dr = minimum_image(x, i, j, box, conf.offset)
     r = np.sqrt(np.einsum("ma,ma->m", dr, dr))
     sig = 0.5 * (diam[i] + diam[j])
