@@ -49,6 +49,13 @@ def test_rate_zero_cannot_be_simulated():
         simulate(RunConfig(rate=0.0))
 
 
+@pytest.mark.parametrize("rate", [2.2250738585e-313, 1e-300, 1e-15])
+def test_too_many_steps_is_a_config_error(rate):
+    # a subnormal rate once overflowed the integer step count instead (found by hypothesis)
+    with pytest.raises(ConfigError, match="allowed maximum is 1e13"):
+        RunConfig(rate=rate)
+
+
 @pytest.mark.parametrize("dim", [2, 3, 4])
 def test_box_gives_the_volume_fraction(dim):
     cfg = RunConfig(dim=dim, n=400, phi=0.5)

@@ -165,10 +165,12 @@ class RunConfig:
                 f"L = {self.box_length:.3g} must be at least 2 (d_max + skin) = "
                 f"{2 * (max(self.diameters) + self.skin):.3g}; use a larger n"
             )
-        if self.rate > 0.0 and self.total_steps > 10**13:
+        # in floating point: a tiny rate gives an infinite step count, not an integer
+        steps = (self.equil_strain + self.strain) / (self.rate * self.dt) if self.rate else 0.0
+        if steps > 1e13:
             raise ConfigError(
                 f"strain {self.equil_strain + self.strain} at rate {self.rate} with dt {self.dt} "
-                f"needs {self.total_steps:.3g} steps; the allowed maximum is 1e13"
+                f"needs {steps:.3g} steps; the allowed maximum is 1e13"
             )
         need = estimate_memory_bytes(self)
         avail = available_memory_bytes()
