@@ -13,8 +13,8 @@ import os
 from pathlib import Path
 
 #: modules of this package that define numba kernels
-KERNEL_MODULES = ("_stack", "sllod", "geometry", "neighbors", "forces", "integrator", "initial",
-                  "collapse")
+KERNEL_MODULES = ("_intrinsics", "sllod", "geometry", "neighbors", "forces", "integrator",
+                  "initial", "collapse")
 
 
 def kernel_hash() -> str:

@@ -20,7 +20,7 @@ import numba
 import numpy as np
 from numba import njit
 
-from ._stack import stack_vector
+from ._intrinsics import stack_vector
 
 #: Layout of the measurement vector filled by ``pair_forces(..., measure=True)``.
 M_DISSIPATION = 0
@@ -32,24 +32,32 @@ N_PAIR_MEASURES = 5
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _pair_range(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate, k, eta, expo,
-                clamp, tangential, f, measure, virial, pair_measures, contacts, dim):
-    """Forces of the pairs lo..hi-1 of the list, accumulated into f, virial, pair_measures
-    and contacts (which the caller zeroes).
+def _pair_range(x, u, diam, pair_i, pair_j, pair_image, shifts, rate, k, eta, expo, clamp,
+                tangential, f, measure, virial, pair_measures, contacts, dim):
+    """Forces of the listed pairs, accumulated into f, virial, pair_measures and contacts
+    (which the caller zeroes).
 
     ``tangential`` and ``measure`` are literal: each combination is its own specialisation,
     since run-time branches in the loop cost it a third of its speed. The loop body is
     written out in full (a per-pair function made it 1.5-3x slower); the small vectors live
     on the stack so that they stay in registers. One flat loop over pairs: a loop per
     particle over its 2-3 pairs mispredicted its exit about once per particle (2D: 15 vs
-    11.6 ns per particle).
+    11.6 ns per particle). The loop runs from 0 (with a start offset the index could be
+    negative and every load would be checked: +1.3 ns per particle in 2D), over flat views
+    of the [N, D] arrays (row offsets i * D with D literal, no multiplies by a stride),
+    with the clamp as a max and one branch for the force law (8-10 % of the loop each).
     """
     numba.literally(tangential)
     numba.literally(measure)
+    xs = x.reshape(x.size)
+    us = u.reshape(u.size)
+    fs = f.reshape(f.size)
+    table = shifts.reshape(shifts.size)
     dr = stack_vector(dim)
     fij = stack_vector(dim)
     linear = expo == 1.0
     hertz = expo == 1.5
+    floor = 0.0 if clamp else -np.inf  # the normal force is max(F_n, floor)
     dissipation = 0.0
     virial_xy = 0.0
     # measurements accumulate in registers, not through memory: virial_ab at a * D + b
@@ -59,34 +67,31 @@ def _pair_range(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate, k,
     n_contacts = 0.0
     epot = 0.0
     max_ratio = 0.0
-    for p in range(lo, hi):
+    for p in range(pair_i.shape[0]):
         i = pair_i[p]
         j = pair_j[p]
-        code = pair_image[p]
+        ri = i * dim
+        rj = j * dim
+        rc = pair_image[p] * dim
         sig = 0.5 * (diam[i] + diam[j])
         r2 = 0.0
         for a in range(dim):
-            dr[a] = x[i, a] - x[j, a] + shifts[code, a]
+            dr[a] = xs[ri + a] - xs[rj + a] + table[rc + a]
             r2 += dr[a] * dr[a]
         if r2 >= sig * sig:
             continue
         r = np.sqrt(r2)
         inv_r = 1.0 / r
         overlap = sig - r
-        if linear:
-            f_el = k * overlap
-        elif hertz:
-            f_el = k * overlap * np.sqrt(overlap)
-        else:
-            f_el = k * overlap**expo
+        f_el = k * overlap
+        if not linear:
+            f_el = f_el * np.sqrt(overlap) if hertz else k * overlap**expo
         # normal relative velocity (g.n); the shear flow adds gammadot * dy along x
         gn = rate * dr[1] * dr[0]
         for a in range(dim):
-            gn += (u[i, a] - u[j, a]) * dr[a]
+            gn += (us[ri + a] - us[rj + a]) * dr[a]
         gn *= inv_r
-        fn = f_el - eta * gn
-        if clamp and fn < 0.0:
-            fn = 0.0
+        fn = max(f_el - eta * gn, floor)
         scale = fn * inv_r
         for a in range(dim):
             fij[a] = scale * dr[a]
@@ -94,15 +99,15 @@ def _pair_range(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate, k,
         if tangential:
             # -eta times the tangential part g - (g.n) n of the relative velocity
             for a in range(dim):
-                ga = u[i, a] - u[j, a]
+                ga = us[ri + a] - us[rj + a]
                 if a == 0:
                     ga += rate * dr[1]
                 gt = ga - gn * dr[a] * inv_r
                 fij[a] -= eta * gt
                 lost += eta * gt * gt
         for a in range(dim):
-            f[i, a] += fij[a]
-            f[j, a] -= fij[a]
+            fs[ri + a] += fij[a]
+            fs[rj + a] -= fij[a]
         dissipation += lost
         virial_xy += dr[0] * fij[1]
         if measure:
@@ -172,23 +177,23 @@ def _pair_forces(x, u, diam, pair_i, pair_j, pair_image,
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _pair_slice(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate, k, eta, expo, clamp,
                 tangential, f, measure, virial, pair_measures, contacts, dim):
-    """``_pair_range`` with its run-time flags turned into literal ones."""
+    """``_pair_range`` over the pairs lo..hi-1, with its run-time flags turned into literal
+    ones."""
     numba.literally(dim)
+    pi, pj, pc = pair_i[lo:hi], pair_j[lo:hi], pair_image[lo:hi]
     if tangential:
         if measure:
-            _pair_range(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate, k, eta, expo,
-                        clamp, True, f, True, virial, pair_measures, contacts, dim)
+            _pair_range(x, u, diam, pi, pj, pc, shifts, rate, k, eta, expo, clamp, True, f,
+                        True, virial, pair_measures, contacts, dim)
         else:
-            _pair_range(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate, k, eta, expo,
-                        clamp, True, f, False, virial, pair_measures, contacts, dim)
+            _pair_range(x, u, diam, pi, pj, pc, shifts, rate, k, eta, expo, clamp, True, f,
+                        False, virial, pair_measures, contacts, dim)
     elif measure:
-        _pair_range(x, u, diam, pair_i, pair_j, pair_image,
-                    lo, hi, shifts, rate, k, eta, expo, clamp,
-                    False, f, True, virial, pair_measures, contacts, dim)
+        _pair_range(x, u, diam, pi, pj, pc, shifts, rate, k, eta, expo, clamp, False, f,
+                    True, virial, pair_measures, contacts, dim)
     else:
-        _pair_range(x, u, diam, pair_i, pair_j, pair_image,
-                    lo, hi, shifts, rate, k, eta, expo, clamp,
-                    False, f, False, virial, pair_measures, contacts, dim)
+        _pair_range(x, u, diam, pi, pj, pc, shifts, rate, k, eta, expo, clamp, False, f,
+                    False, virial, pair_measures, contacts, dim)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"}, parallel=True)

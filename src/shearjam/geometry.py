@@ -18,46 +18,70 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+#: image codes: code = (n_x + 2) + 5 (n_y + 1) + 15 sum_{a>=2} (n_a + 1) 3^(a-2), the image of
+#: j being r_j - (n_x L + n_y offset, n_y L, n_2 L, ...); n_x in -2..2 (the offset can push
+#: x across a second box length), the others in -1..1.
+N_X_IMAGES = 5
+
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _periodic(da, box):
-    """Nearest periodic image of a difference in (-2L, 2L)."""
+    """(da + n L, n): the nearest periodic image of a difference in (-2L, 2L)."""
+    n = 0
     if da > 0.5 * box:
         da -= box
+        n = -1
         if da > 0.5 * box:
             da -= box
+            n = -2
     elif da < -0.5 * box:
         da += box
+        n = 1
         if da < -0.5 * box:
             da += box
-    return da
+            n = 2
+    return da, n
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def separation_image(x, i, j, box, offset, dr, dim):
+    """Minimum-image vector r_i - r_j into dr[D]; returns (|r|^2, the image code).
+
+    dy is mapped first: crossing the y boundary shifts x by the Lees-Edwards offset, then x and
+    the other axes are mapped periodically. Valid for positions in [0, L) and offset in [0, L).
+    ``dim`` (= D) is passed separately so that the kernels are compiled for each D. The code
+    (layout of N_X_IMAGES above) comes from the branches taken, with no division.
+    """
+    dx = x[i, 0] - x[j, 0]
+    dy = x[i, 1] - x[j, 1]
+    ny = 0
+    if dy > 0.5 * box:
+        dy -= box
+        dx -= offset
+        ny = -1
+    elif dy < -0.5 * box:
+        dy += box
+        dx += offset
+        ny = 1
+    dx, nx = _periodic(dx, box)
+    dr[0] = dx
+    dr[1] = dy
+    r2 = dx * dx + dy * dy
+    code = nx + 2 + N_X_IMAGES * (ny + 1)
+    mult = 3 * N_X_IMAGES
+    for a in range(2, dim):
+        da, na = _periodic(x[i, a] - x[j, a], box)
+        dr[a] = da
+        r2 += da * da
+        code += (na + 1) * mult
+        mult *= 3
+    return r2, code
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def separation(x, i, j, box, offset, dr, dim):
-    """Minimum-image vector r_i - r_j into dr[D]; returns |r|^2.
-
-    dy is mapped first: crossing the y boundary shifts x by the Lees-Edwards offset, then x and
-    the other axes are mapped periodically. Valid for positions in [0, L) and offset in [0, L).
-    ``dim`` (= D) is passed separately so that the kernels are compiled for each D.
-    """
-    dx = x[i, 0] - x[j, 0]
-    dy = x[i, 1] - x[j, 1]
-    if dy > 0.5 * box:
-        dy -= box
-        dx -= offset
-    elif dy < -0.5 * box:
-        dy += box
-        dx += offset
-    dx = _periodic(dx, box)
-    dr[0] = dx
-    dr[1] = dy
-    r2 = dx * dx + dy * dy
-    for a in range(2, dim):
-        da = _periodic(x[i, a] - x[j, a], box)
-        dr[a] = da
-        r2 += da * da
-    return r2
+    """Minimum-image vector r_i - r_j into dr[D]; returns |r|^2 (``separation_image``)."""
+    return separation_image(x, i, j, box, offset, dr, dim)[0]
 
 
 @njit(cache=True, error_model="numpy")
@@ -87,29 +111,10 @@ def wrap_positions(x, box, offset, dim):
                 x[i, a] = xa
 
 
-#: image codes: code = (n_x + 2) + 5 (n_y + 1) + 15 sum_{a>=2} (n_a + 1) 3^(a-2), the image of
-#: j being r_j - (n_x L + n_y offset, n_y L, n_2 L, ...); n_x in -2..2 (the offset can push
-#: x across a second box length), the others in -1..1.
-N_X_IMAGES = 5
-
-
 @njit(cache=True)
 def n_image_codes(dim):
     """Number of image codes in D = dim."""
     return N_X_IMAGES * 3 ** (dim - 1)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def image_code(x, i, j, dr, box, offset, dim):
-    """Code of the image behind dr = separation(x, i, j, box, offset, ...)."""
-    ny = int(np.rint((dr[1] - (x[i, 1] - x[j, 1])) / box))
-    nx = int(np.rint((dr[0] - (x[i, 0] - x[j, 0]) - ny * offset) / box))
-    code = nx + 2 + N_X_IMAGES * (ny + 1)
-    mult = 3 * N_X_IMAGES
-    for a in range(2, dim):
-        code += (int(np.rint((dr[a] - (x[i, a] - x[j, a])) / box)) + 1) * mult
-        mult *= 3
-    return code
 
 
 @njit(cache=True, error_model="numpy")

@@ -27,7 +27,7 @@ import numba
 import numpy as np
 from numba import njit
 
-from ._stack import stack_vector
+from ._intrinsics import fma, stack_vector
 from .forces import (
     M_CONTACTS,
     M_DISSIPATION,
@@ -40,7 +40,7 @@ from .forces import (
 from .forces import rattler_free_contacts as _rattler_free
 from .geometry import image_shifts, n_image_codes, wrap_positions
 from .neighbors import _build_neighbors, build_near, needs_rebuild
-from .sllod import drift, kick_into
+from .sllod import displacement_x, drift_factors, drift_x, kick, kick_factors
 
 # measurement vector: scalars, then the pressure tensor P[a, b] at OBS_P + a * D + b
 OBS_T = 0  # granular temperature, sum m u^2 / (D N)
@@ -80,20 +80,29 @@ def n_observables(dim: int) -> int:
     return OBS_P + dim * dim
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _kick(u, f, h, rate, inv_m, kinetic, measure, d):
-    """Kick u in place for a time h with fixed forces f (exact, shear term included).
+@njit(cache=True, error_model="numpy")
+def _kick(u, f, kick_f, kinetic, measure, d):
+    """Kick u in place for a time h with fixed forces f (exact, shear term included;
+    ``kick_f`` = ``sllod.kick_factors`` of h). The passes below are compiled without
+    contraction and written with explicit fma, so that the same kick rounds the same in each
+    (``_intrinsics``).
 
     Returns sum_i u_x u_y after the kick (per unit mass), the kinetic part of P_xy V / m.
     With ``measure`` (literal) also sets kinetic[D, D] = sum_i u_a u_b after the kick.
     """
     numba.literally(measure)
+    h_m = kick_f[0]
     kxy = 0.0
     sums = stack_vector(16)  # kinetic[a, b] at a * D + b, in registers
     for q in range(d * d):
         sums[q] = 0.0
     for i in range(u.shape[0]):
-        kxy += kick_into(u, u, f, i, h, rate, inv_m, d)
+        ux, uy = kick(u[i, 0], u[i, 1], f[i, 0], f[i, 1], kick_f)
+        u[i, 0] = ux
+        u[i, 1] = uy
+        kxy = fma(ux, uy, kxy)
+        for a in range(2, d):
+            u[i, a] = fma(h_m, f[i, a], u[i, a])
         if measure:
             for a in range(d):
                 for b in range(d):
@@ -105,37 +114,67 @@ def _kick(u, f, h, rate, inv_m, kinetic, measure, d):
     return kxy
 
 
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
-def _start_step(x, u, f, upred, i, h, dt, rate, inv_m, half_box, x_ref, sheared, d):
-    """Steps 1-2 for particle i: half kick, the predicted velocity upred = u + h F/m for the
-    dashpot, exact drift. Returns |s_i|^2 (``sllod.drift``) for the list criterion."""
-    kick_into(u, u, f, i, h, rate, inv_m, d)
-    kick_into(u, upred, f, i, h, rate, inv_m, d)
-    return drift(x, u, x_ref, i, dt, rate, half_box, sheared, d)
+@njit(cache=True, inline="always", error_model="numpy")
+def _start_step(x, u, f, upred, i, ux, uy, fx, fy, kicks, kick_f, drift_f, x_ref, sheared, d):
+    """Steps 1-2 for particle i, from (ux, uy) = its u_x, u_y and (fx, fy) = f_x, f_y:
+    half kick, the predicted velocity upred = u + h F/m for the dashpot, exact drift. The
+    other components of u get ``kicks`` half kicks (2 when the last one of the previous step
+    is done here, as the x and y ones were by the caller). Returns |s_i|^2 for the list
+    criterion (``sllod.displacement_x``)."""
+    h_m = kick_f[0]
+    ux, uy = kick(ux, uy, fx, fy, kick_f)
+    u[i, 0] = ux
+    u[i, 1] = uy
+    px, py = kick(ux, uy, fx, fy, kick_f)
+    upred[i, 0] = px
+    upred[i, 1] = py
+    y = x[i, 1]
+    x0 = drift_x(x[i, 0], y, ux, uy, drift_f)
+    y = fma(drift_f[0], uy, y)
+    x[i, 0] = x0
+    x[i, 1] = y
+    s0 = displacement_x(x0, x_ref[i, 0], x_ref[i, 1], sheared, drift_f[3])
+    s1 = y - x_ref[i, 1]
+    d2 = fma(s1, s1, s0 * s0)
+    for a in range(2, d):
+        fa = f[i, a]
+        ua = u[i, a]
+        for _ in range(kicks):
+            ua = fma(h_m, fa, ua)
+        u[i, a] = ua
+        upred[i, a] = fma(h_m, fa, ua)
+        xa = fma(drift_f[0], ua, x[i, a])
+        x[i, a] = xa
+        sa = xa - x_ref[i, a]
+        d2 = fma(sa, sa, d2)
+    return d2
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, x_ref, sheared, d):
-    """Steps 1-2 in one pass (``_start_step``). Returns max |s_i|^2; ``sheared`` = gammadot t
-    since the short-list build, at the end of the drift."""
+@njit(cache=True, error_model="numpy")
+def _kick_drift(x, u, f, upred, kick_f, drift_f, x_ref, sheared, d):
+    """Steps 1-2 in one pass (``_start_step``; factors of ``sllod``). Returns max |s_i|^2;
+    ``sheared`` = gammadot t since the short-list build, at the end of the drift."""
     max_d2 = 0.0
     for i in range(x.shape[0]):
-        max_d2 = max(max_d2, _start_step(x, u, f, upred, i, h, dt, rate, inv_m, 0.5 * box,
-                                         x_ref, sheared, d))
+        max_d2 = max(max_d2, _start_step(x, u, f, upred, i, u[i, 0], u[i, 1], f[i, 0],
+                                         f[i, 1], 1, kick_f, drift_f, x_ref, sheared, d))
     return max_d2
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _kick_kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, x_ref, sheared, d):
+@njit(cache=True, error_model="numpy")
+def _kick_kick_drift(x, u, f, upred, kick_f, drift_f, x_ref, sheared, d):
     """The last half kick of a step and steps 1-2 of the next in one pass (same force f).
     Returns (kxy of the finished step as in ``_kick``, max_d2 as in ``_kick_drift``); the
-    same per-particle functions make it agree bit for bit with the two separate passes."""
+    same arithmetic makes it agree bit for bit with the two separate passes."""
     kxy = 0.0
     max_d2 = 0.0
     for i in range(x.shape[0]):
-        kxy += kick_into(u, u, f, i, h, rate, inv_m, d)
-        max_d2 = max(max_d2, _start_step(x, u, f, upred, i, h, dt, rate, inv_m, 0.5 * box,
-                                         x_ref, sheared, d))
+        fx = f[i, 0]
+        fy = f[i, 1]
+        ux, uy = kick(u[i, 0], u[i, 1], fx, fy, kick_f)
+        kxy = fma(ux, uy, kxy)
+        max_d2 = max(max_d2, _start_step(x, u, f, upred, i, ux, uy, fx, fy, 2, kick_f,
+                                         drift_f, x_ref, sheared, d))
     return kxy, max_d2
 
 
@@ -241,8 +280,8 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
     d = dim
     all_i, all_j, all_image = lists[3:]
     skin, near_skin = skins
-    inv_m = 1.0 / mass
-    h = 0.5 * dt
+    kick_f = kick_factors(0.5 * dt, rate, 1.0 / mass)
+    drift_f = drift_factors(dt, rate, box)
     dmax = diam.max()
     volume = box**d
     shifts = np.empty((n_image_codes(d), d))
@@ -258,14 +297,13 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
             since_near = (step + 1 - istate[I_NEAR_BUILD]) * dt
             sheared = rate * since_near
             if pending:
-                kxy, max_d2 = _kick_kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, x_ref,
-                                               sheared, d)
+                kxy, max_d2 = _kick_kick_drift(x, u, f, upred, kick_f, drift_f, x_ref, sheared,
+                                               d)
                 acc[OBS_DIS] += pair_measures[M_DISSIPATION]
                 acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
                 pending = False
             else:
-                max_d2 = _kick_drift(x, u, f, upred, h, dt, rate, inv_m, box, x_ref, sheared,
-                                     d)
+                max_d2 = _kick_drift(x, u, f, upred, kick_f, drift_f, x_ref, sheared, d)
             moved = np.sqrt(max_d2)
             if needs_rebuild(moved, rate, since_near, dmax, near_skin, 0.0):
                 # the Verlet list too, once the displacement since its build may reach
@@ -299,9 +337,9 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
             pending = True  # the state is whole at measurements and at the end of the call
             continue
         if measure:
-            kxy = _kick(u, f, h, rate, inv_m, kinetic, True, d)
+            kxy = _kick(u, f, kick_f, kinetic, True, d)
         else:
-            kxy = _kick(u, f, h, rate, inv_m, kinetic, False, d)
+            kxy = _kick(u, f, kick_f, kinetic, False, d)
         acc[OBS_DIS] += pair_measures[M_DISSIPATION]
         acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
         if measure:

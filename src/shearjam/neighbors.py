@@ -24,7 +24,7 @@ short-list period).
 
 Arrays: the Verlet list is nbr[N, capacity] uint32 (unsigned, so the kernels need no
 negative-index checks), image[N, capacity] uint8 (the image code of each pair,
-``geometry.image_code``) and count[N] int32; the short list is flat: pair_i < pair_j [P]
+``geometry.separation_image``) and count[N] int32; the short list is flat: pair_i < pair_j [P]
 uint32 and pair_image [P] uint8.
 """
 
@@ -34,7 +34,8 @@ import numba
 import numpy as np
 from numba import njit
 
-from .geometry import image_code, separation
+from ._intrinsics import stack_vector
+from .geometry import separation_image
 
 #: dtype of the neighbour indices
 NBR_DTYPE = np.uint32
@@ -51,63 +52,109 @@ def needs_rebuild(max_disp, rate, time_since_build, dmax, skin, margin):
 def build_near(x, diam, outer_nbr, outer_image, outer_count, shifts, skin, pair_i, pair_j,
                pair_image, dim):
     """The short list: the pairs of the Verlet list (outer_*) now closer than
-    (d_i + d_j)/2 + skin, flat (pair_i < pair_j [P] uint32, pair_image [P] uint8) in the
-    order of i. x is unwrapped since the Verlet list was built and shifts is the image table
-    at this step; the arrays need room for every pair of the Verlet list. Returns P."""
-    p = 0
+    (d_i + d_j)/2 + skin, flat (pair_i < pair_j [P] uint32, pair_image [P] uint8): first
+    the pairs in contact now, then the others. x is unwrapped since the Verlet list was built
+    and shifts is the image table at this step; the arrays need room for every pair of the
+    Verlet list. Returns P.
+
+    Contacts last many steps, so with them first the force loop's contact test mostly goes
+    the same way as for the pair before (3D: 10 % fewer cycles). Each listed pair is written
+    at the next free slot from the front and from the back, and kept by advancing one of the
+    two ends: no branch on the distance tests, which go either way unpredictably.
+    """
+    xs = x.reshape(x.size)
+    table = shifts.reshape(shifts.size)
+    front = 0
+    back = pair_i.shape[0] - 1
     for i in range(x.shape[0]):
+        ri = i * dim
         for m in range(outer_count[i]):
             j = outer_nbr[i, m]
             code = outer_image[i, m]
-            cut = 0.5 * (diam[i] + diam[j]) + skin
+            rj = j * dim
+            rc = code * dim
+            sig = 0.5 * (diam[i] + diam[j])
+            cut = sig + skin
             r2 = 0.0
             for a in range(dim):
-                da = x[i, a] - x[j, a] + shifts[code, a]
+                da = xs[ri + a] - xs[rj + a] + table[rc + a]
                 r2 += da * da
-            if r2 < cut * cut:
-                pair_i[p] = i
-                pair_j[p] = j
-                pair_image[p] = code
-                p += 1
-    return p
+            pair_i[front] = i
+            pair_j[front] = j
+            pair_image[front] = code
+            pair_i[back] = i
+            pair_j[back] = j
+            pair_image[back] = code
+            touching = r2 < sig * sig
+            front += touching
+            back -= (r2 < cut * cut) and not touching
+    # the near pairs fill the back from the end down: move them up behind the contacts
+    near = pair_i.shape[0] - 1 - back
+    for q in range(near):
+        pair_i[front + q] = pair_i[back + 1 + q]
+        pair_j[front + q] = pair_j[back + 1 + q]
+        pair_image[front + q] = pair_image[back + 1 + q]
+    return front + near
 
 
 @njit(cache=True, error_model="numpy")
-def _store(x, nbr, image, count, i, j, dr, box, offset, d):
+def _store(nbr, image, count, i, j, code):
     c = count[i]
     if c < nbr.shape[1]:
         nbr[i, c] = j
-        image[i, c] = image_code(x, i, j, dr, box, offset, d)
+        image[i, c] = code
     count[i] = c + 1
 
 
 @njit(cache=True, error_model="numpy")
 def _build_brute(x, diam, box, offset, skin, nbr, image, count, d):
     n = x.shape[0]
-    dr = np.empty(d)
+    dr = stack_vector(d)
     for i in range(n):
         for j in range(i + 1, n):
             cut = 0.5 * (diam[i] + diam[j]) + skin
-            if separation(x, i, j, box, offset, dr, d) < cut * cut:
-                _store(x, nbr, image, count, i, j, dr, box, offset, d)
+            r2, code = separation_image(x, i, j, box, offset, dr, d)
+            if r2 < cut * cut:
+                _store(nbr, image, count, i, j, code)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _wrap_cell(c, ncell):
+    """Cell index c in -1..ncell mapped periodically into 0..ncell-1."""
+    if c < 0:
+        return c + ncell
+    if c >= ncell:
+        return c - ncell
+    return c
 
 
 @njit(cache=True, error_model="numpy")
 def _build_cells(x, diam, box, offset, skin, nbr, image, count, ncell, d):
+    """Cell-list search over a half stencil: each pair of neighbouring cells is visited
+    from one side only, so no candidate is rejected for its index (j > i within the own
+    cell only). The cells of a row across the y boundary are taken around x_i -+ offset.
+
+    Offsets (o_x, o_y, o_z, ...) of a cell are ordered by o_y, then o_z, ..., then o_x; the
+    stencil is the own cell and the offsets whose first non-zero component is +1. A pair of
+    particles in rows r and r + 1 is found from the particle in row r only, through the
+    boundary as well (from the top row, row 0 is the image above, shifted by +offset).
+    Integer divisions are kept out of the particle loop (the stencil is a table, cells wrap
+    by comparison).
+    """
     n = x.shape[0]
-    width = box / ncell
-    total = ncell**d
+    inv_width = ncell / box
+    home = np.empty((n, d), np.int64)
     cell_of = np.empty(n, np.int64)
     for i in range(n):
         c = 0
         mult = 1
         for a in range(d):
-            ca = int(x[i, a] / width)
-            if ca >= ncell:
-                ca = ncell - 1
+            ca = min(int(x[i, a] * inv_width), ncell - 1)
+            home[i, a] = ca
             c += ca * mult
             mult *= ncell
         cell_of[i] = c
+    total = ncell**d
     start = np.zeros(total + 1, np.int64)
     for i in range(n):
         start[cell_of[i] + 1] += 1
@@ -119,52 +166,56 @@ def _build_cells(x, diam, box, offset, skin, nbr, image, count, ncell, d):
         members[fill[cell_of[i]]] = i
         fill[cell_of[i]] += 1
 
-    dr = np.empty(d)
-    home = np.empty(d, np.int64)
+    # rows of the stencil over the axes 1..D-1: steps[row, a] in -1..1, and the first x
+    # offset taken in that row (-1: all three; 0: the own cell, then +1; 1: only +1)
     ncombo = 3 ** (d - 1)
+    steps = np.zeros((ncombo, d), np.int64)
+    first_x = np.zeros(ncombo, np.int64)
+    rows = 0
+    for combo in range(ncombo):
+        rest = combo
+        lead = 0
+        for a in range(1, d):
+            steps[rows, a] = rest % 3 - 1
+            rest //= 3
+        for a in range(1, d):
+            if steps[rows, a] != 0:
+                lead = steps[rows, a]
+                break
+        if lead >= 0:
+            first_x[rows] = -1 if lead > 0 else 0
+            rows += 1
+    dr = stack_vector(d)
     for i in range(n):
-        for a in range(d):
-            ca = int(x[i, a] / width)
-            home[a] = ncell - 1 if ca >= ncell else ca
-        for combo in range(ncombo):
-            rest = combo
+        for row in range(rows):
             base = 0
             mult = ncell
-            crossed = 0
             for a in range(1, d):
-                ca = home[a] + rest % 3 - 1
-                rest //= 3
-                if ca < 0:
-                    ca += ncell
-                    if a == 1:
-                        crossed = -1
-                elif ca >= ncell:
-                    ca -= ncell
-                    if a == 1:
-                        crossed = 1
-                base += ca * mult
+                base += _wrap_cell(home[i, a] + steps[row, a], ncell) * mult
                 mult *= ncell
             # A row across the y boundary is seen through the shifted image: its particles
             # near i sit around x_i + offset (row below) or x_i - offset (row above).
-            xc = x[i, 0]
-            if crossed == -1:
-                xc += offset
-            elif crossed == 1:
-                xc -= offset
-            xc -= box * np.floor(xc / box)
-            cx = int(xc / width)
-            if cx >= ncell:
-                cx = ncell - 1
-            for ox in range(-1, 2):
-                cxx = (cx + ox + ncell) % ncell
-                cell = base + cxx
+            y_row = home[i, 1] + steps[row, 1]
+            cx = home[i, 0]
+            if y_row < 0 or y_row >= ncell:
+                xc = x[i, 0] + (offset if y_row < 0 else -offset)
+                xc -= box * np.floor(xc / box)
+                cx = min(int(xc * inv_width), ncell - 1)
+            for ox in range(first_x[row], 2):
+                cell = base + _wrap_cell(cx + ox, ncell)
+                own = ox == 0 and first_x[row] == 0
                 for p in range(start[cell], start[cell + 1]):
                     j = members[p]
-                    if j <= i:
+                    if own and j <= i:
                         continue
                     cut = 0.5 * (diam[i] + diam[j]) + skin
-                    if separation(x, i, j, box, offset, dr, d) < cut * cut:
-                        _store(x, nbr, image, count, i, j, dr, box, offset, d)
+                    r2, code = separation_image(x, i, j, box, offset, dr, d)
+                    if r2 < cut * cut:
+                        if i < j:
+                            _store(nbr, image, count, i, j, code)
+                        else:  # the list keeps i < j: the code of the image of i seen from j
+                            _store(nbr, image, count, j, i,
+                                   separation_image(x, j, i, box, offset, dr, d)[1])
 
 
 @njit(cache=True, error_model="numpy")

@@ -5,39 +5,52 @@
     drift (time dt):                y += dt u_y,
                                     x += dt (u_x + gammadot (y - L/2)) + gammadot dt^2 u_y / 2
 
-Both are exact for fixed forces. Arrays: x, u, f, x_ref [N, D].
+Both are exact for fixed forces. The functions work on the values of one particle (the x and
+y components in registers: the passes load and store each array once per particle), with the
+constant factors computed once per pass (``kick_factors``, ``drift_factors``), and are
+written as explicit fused multiply-adds (``_intrinsics.fma``): a kick is four of them, and
+rounds the same wherever it is used.
 """
 
 from __future__ import annotations
 
 from numba import njit
 
-
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
-def kick_into(src, dst, f, i, h, rate, inv_m, d):
-    """dst[i] = src[i] kicked for a time h by f[i] (src may be dst); returns u_x u_y after."""
-    fy = f[i, 1] * inv_m
-    uy = src[i, 1]
-    ux = src[i, 0] + h * f[i, 0] * inv_m - rate * (uy * h + 0.5 * fy * h * h)
-    uy += h * fy
-    dst[i, 0] = ux
-    dst[i, 1] = uy
-    for a in range(2, d):
-        dst[i, a] = src[i, a] + h * f[i, a] * inv_m
-    return ux * uy
+from ._intrinsics import fma
 
 
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
-def drift(x, u, x_ref, i, dt, rate, half_box, sheared, d):
-    """Drift particle i for a time dt at peculiar velocity u[i]; return |s_i|^2 for the list
-    criterion, s_i = x_i - x_ref_i - gammadot t (y_ref_i - L/2) e_x: its displacement since
-    the list build (positions x_ref) less the streaming at its height then. ``sheared`` =
-    gammadot t, t the time since that build at the end of this drift."""
-    x[i, 0] += dt * (u[i, 0] + rate * (x[i, 1] - half_box)) + 0.5 * rate * dt * dt * u[i, 1]
-    s0 = x[i, 0] - x_ref[i, 0] - sheared * (x_ref[i, 1] - half_box)
-    d2 = s0 * s0
-    for a in range(1, d):
-        x[i, a] += dt * u[i, a]
-        sa = x[i, a] - x_ref[i, a]
-        d2 += sa * sa
-    return d2
+@njit(cache=True, inline="always", error_model="numpy")
+def kick_factors(h, rate, inv_m):
+    """(h/m, -gammadot h, -gammadot h^2 / 2m) for ``kick``: units time/mass, 1, time^2/mass."""
+    return h * inv_m, -rate * h, -0.5 * rate * h * h * inv_m
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def kick(ux, uy, fx, fy, factors):
+    """(u_x, u_y) after a kick of time h by the force (f_x, f_y); the other components
+    are fma(h/m, f_a, u_a), h/m = ``factors[0]``."""
+    h_m, rate_h, shear_f = factors
+    return fma(shear_f, fy, fma(rate_h, uy, fma(h_m, fx, ux))), fma(h_m, fy, uy)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def drift_factors(dt, rate, box):
+    """(dt, gammadot dt, gammadot dt^2 / 2, L/2) for ``drift_x``."""
+    return dt, rate * dt, 0.5 * rate * dt * dt, 0.5 * box
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def drift_x(x0, y, ux, uy, factors):
+    """The streamwise coordinate after a drift of time dt from (x0, y) at peculiar velocity
+    (u_x, u_y); the other coordinates are fma(dt, u_a, x_a)."""
+    dt, rate_dt, shear_dt, half_box = factors
+    return fma(shear_dt, uy, fma(rate_dt, y - half_box, fma(dt, ux, x0)))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def displacement_x(x0, x_ref0, y_ref, sheared, half_box):
+    """Streamwise part of s_i = x_i - x_ref_i - gammadot t (y_ref_i - L/2) e_x, the
+    displacement since the list build (positions x_ref) less the streaming at its height
+    then; ``sheared`` = gammadot t, t the time since that build. The other components are
+    x_a - x_ref_a."""
+    return fma(-sheared, y_ref - half_box, x0 - x_ref0)
