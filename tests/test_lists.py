@@ -87,6 +87,32 @@ def test_short_list_is_every_pair_within_near_skin(args):
     assert listed == expected
 
 
+@settings(max_examples=30, deadline=None)
+@given(st.integers(2, 4), st.floats(4.0, 9.0), st.floats(0.0, 0.999999),
+       st.integers(0, 2**32 - 1))
+def test_verlet_list_is_every_pair_within_skin_once(dim, box, frac, seed):
+    """The half-stencil cell search (3 to 7 cells a side) lists every pair closer than
+    (d_i + d_j)/2 + skin exactly once, as i < j, with the image code of its minimum image."""
+    rng = np.random.default_rng(seed)
+    n = 150
+    x = rng.uniform(0, box, (n, dim))
+    diam = rng.choice([0.7, 0.8, 0.9, 1.0], n)
+    offset = frac * box
+    nbr, image, count = neighbor_list(x, diam, box, offset, 0.25)
+    listed = [(i, int(nbr[i, m]), int(image[i, m])) for i in range(n) for m in range(count[i])]
+    assert all(i < j for i, j, _ in listed)
+    assert len({(i, j) for i, j, _ in listed}) == len(listed)
+    shifts = shift_table(box, offset, dim)
+    dr = np.empty(dim)
+    expected = {}
+    for i, j in itertools.combinations(range(n), 2):
+        if separation(x, i, j, box, offset, dr, dim) < (0.5 * (diam[i] + diam[j]) + 0.25) ** 2:
+            expected[(i, j)] = dr.copy()
+    assert {(i, j) for i, j, _ in listed} == set(expected)
+    for i, j, code in listed:
+        np.testing.assert_allclose(x[i] - x[j] + shifts[code], expected[(i, j)], atol=1e-12)
+
+
 def brute_contacts(state) -> int:
     x = state.wrapped_positions()
     box, offset, dim = state.box, state.offset(), state.config.dim
