@@ -1,12 +1,15 @@
 """Engine speed: ns per particle-step and wall time per unit strain in the sheared steady state.
 
     python benchmarks/bench_engine.py [--n 4000] [--rate 1e-5] [--steps 4000] [--dims 2 3 4]
-                                      [--threads 1 2] [--skin 0.1] [--near-skin 0.02]
+                                      [--threads 1 2] [--pre-strain 0.02] [--skin 0.2]
+                                      [--near-skin 0.01]
 
 N particles near phi_J at the given rate, for each thread count (the speed-up is relative to
-the first). Compilation and the initial FIRE relaxation are excluded; a short warm-up of
-shear precedes the timed steps; the best of three timed blocks is reported (the machine may be
-shared).
+the first). Compilation and the initial FIRE relaxation are excluded. The packing is first
+sheared by ``--pre-strain`` (the default 0.02 leaves the start-up transient, in which the
+particles leave the energy minimum and the lists are rebuilt more often; from there to a
+strain of 0.5 the speed stays within the machine's noise); the best of three timed blocks
+is reported (the machine may be shared).
 """
 
 from __future__ import annotations
@@ -26,13 +29,14 @@ NEAR_JAMMING = {2: 0.8428, 3: 0.6443, 4: 0.4615}
 
 
 def measure(dim: int, n: int, rate: float, steps: int, threads: list[int],
-            engine: dict) -> list[dict]:
+            engine: dict, pre_strain: float) -> list[dict]:
+    pre_steps = max(200, round(pre_strain / (rate * cfg_dt())))
     cfg = RunConfig(dim=dim, n=n, phi=NEAR_JAMMING[dim], rate=rate, equil_strain=0.0,
-                    strain=rate * cfg_dt() * 10 * steps, **engine)
+                    strain=rate * cfg_dt() * (pre_steps + 10 * steps), **engine)
     t0 = time.perf_counter()
     start = initial_state(cfg)
     setup = time.perf_counter() - t0
-    run_state(start, stop_after_steps=max(200, steps // 10))  # leave the FIRE minimum
+    run_state(start, stop_after_steps=pre_steps)  # leave the FIRE minimum
     rows = []
     for k in threads:
         numba.set_num_threads(k)
@@ -70,6 +74,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=4000)
     ap.add_argument("--dims", type=int, nargs="+", default=[2, 3, 4])
     ap.add_argument("--threads", type=int, nargs="+", default=[1])
+    ap.add_argument("--pre-strain", type=float, default=0.02,
+                    help="strain sheared before the timing starts")
     ap.add_argument("--skin", type=float, default=RunConfig().skin, help="Verlet-list skin")
     ap.add_argument("--near-skin", type=float, default=RunConfig().near_skin,
                     help="skin of the short list the force loop reads")
@@ -77,7 +83,8 @@ def main() -> None:
     args = ap.parse_args()
     engine = {"skin": args.skin, "near_skin": args.near_skin}
     rows = [r for d in args.dims
-            for r in measure(d, args.n, args.rate, args.steps, args.threads, engine)]
+            for r in measure(d, args.n, args.rate, args.steps, args.threads, engine,
+                             args.pre_strain)]
     if args.json:
         print(json.dumps({"machine": platform.processor() or platform.machine(), "rows": rows}))
         return

@@ -196,22 +196,50 @@ def _pair_slice(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate, k,
                     False, virial, pair_measures, contacts, dim)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"}, parallel=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def pair_forces_threaded(x, u, diam, pair_i, pair_j, pair_image, shifts, rate, k, eta, expo, clamp,
                          tangential, f, measure, virial, pair_measures, contacts, fbuf, vbuf,
                          mbuf, cbuf, dim):
-    """``_pair_forces`` split over fbuf.shape[0] slices of the half list, one per thread.
+    """``_pair_forces`` split over fbuf.shape[0] slices of the half list, one per thread:
+    ``thread_forces``, then ``sum_thread_forces`` into f."""
+    thread_forces(x, u, diam, pair_i, pair_j, pair_image, shifts, rate, k, eta, expo, clamp,
+                  tangential, measure, virial, pair_measures, contacts, fbuf, vbuf, mbuf, cbuf,
+                  dim)
+    sum_thread_forces(fbuf, f)
 
-    Each slice (an equal share of the pairs) accumulates into its own buffers
-    fbuf[T, N, D], vbuf[T, D, D], mbuf[T, N_PAIR_MEASURES], cbuf[T, N], which are then summed
-    in a fixed order: results depend on the number of slices, not on thread scheduling.
+
+@njit(cache=True, inline="always", error_model="numpy")
+def summed_force(fbuf, i, a):
+    """sum_t fbuf[t, i, a], in the order of t (the same sum wherever it is taken)."""
+    acc = fbuf[0, i, a]
+    for t in range(1, fbuf.shape[0]):
+        acc += fbuf[t, i, a]
+    return acc
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def sum_thread_forces(fbuf, f):
+    """f[N, D] = the per-thread forces fbuf[T, N, D] summed (``summed_force``)."""
+    for i in numba.prange(f.shape[0]):
+        for a in range(f.shape[1]):
+            f[i, a] = summed_force(fbuf, i, a)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"}, parallel=True)
+def thread_forces(x, u, diam, pair_i, pair_j, pair_image, shifts, rate, k, eta, expo, clamp,
+                  tangential, measure, virial, pair_measures, contacts, fbuf, vbuf, mbuf, cbuf,
+                  dim):
+    """The forces of fbuf.shape[0] equal slices of the half list, one per thread, each into
+    its own buffers fbuf[T, N, D], vbuf[T, D, D], mbuf[T, N_PAIR_MEASURES], cbuf[T, N]; the
+    measurements are then summed into pair_measures, virial and contacts in a fixed order,
+    the forces are left in fbuf (``sum_thread_forces``, or summed by the next kick pass).
+    Results depend on the number of slices, not on thread scheduling.
     """
     n = x.shape[0]
     slices = fbuf.shape[0]
-    bounds = np.zeros(slices + 1, np.int64)
-    for t in range(slices + 1):
-        bounds[t] = (pair_i.shape[0] * t) // slices
     for t in numba.prange(slices):
+        lo = (pair_i.shape[0] * t) // slices
+        hi = (pair_i.shape[0] * (t + 1)) // slices
         fbuf[t, :, :] = 0.0
         mbuf[t, :] = 0.0
         if measure:
@@ -219,27 +247,19 @@ def pair_forces_threaded(x, u, diam, pair_i, pair_j, pair_image, shifts, rate, k
             cbuf[t, :] = 0
         # literal D again: the parallel region does not pass the literal on
         if dim == 2:
-            _pair_slice(x, u, diam, pair_i, pair_j, pair_image,
-                        bounds[t], bounds[t + 1], shifts, rate,
+            _pair_slice(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate,
                         k, eta, expo, clamp, tangential, fbuf[t], measure, vbuf[t], mbuf[t],
                         cbuf[t], 2)
         elif dim == 3:
-            _pair_slice(x, u, diam, pair_i, pair_j, pair_image,
-                        bounds[t], bounds[t + 1], shifts, rate,
+            _pair_slice(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate,
                         k, eta, expo, clamp, tangential, fbuf[t], measure, vbuf[t], mbuf[t],
                         cbuf[t], 3)
         else:
-            _pair_slice(x, u, diam, pair_i, pair_j, pair_image,
-                        bounds[t], bounds[t + 1], shifts, rate,
+            _pair_slice(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate,
                         k, eta, expo, clamp, tangential, fbuf[t], measure, vbuf[t], mbuf[t],
                         cbuf[t], 4)
-    for i in numba.prange(n):
-        for a in range(dim):
-            acc = 0.0
-            for t in range(slices):
-                acc += fbuf[t, i, a]
-            f[i, a] = acc
-        if measure:
+    if measure:
+        for i in numba.prange(n):
             c = 0
             for t in range(slices):
                 c += cbuf[t, i]

@@ -35,7 +35,9 @@ from .forces import (
     M_MAX_OVERLAP,
     M_VIRIAL_XY,
     _pair_forces,
-    pair_forces_threaded,
+    sum_thread_forces,
+    summed_force,
+    thread_forces,
 )
 from .forces import rattler_free_contacts as _rattler_free
 from .geometry import image_shifts, n_image_codes, wrap_positions
@@ -81,32 +83,38 @@ def n_observables(dim: int) -> int:
 
 
 @njit(cache=True, error_model="numpy")
-def _kick(u, f, kick_f, kinetic, measure, d):
+def _kick(u, f, kick_f, kinetic, measure, blocks, d):
     """Kick u in place for a time h with fixed forces f (exact, shear term included;
     ``kick_f`` = ``sllod.kick_factors`` of h). The passes below are compiled without
     contraction and written with explicit fma, so that the same kick rounds the same in each
     (``_intrinsics``).
 
-    Returns sum_i u_x u_y after the kick (per unit mass), the kinetic part of P_xy V / m.
-    With ``measure`` (literal) also sets kinetic[D, D] = sum_i u_a u_b after the kick.
+    Returns sum_i u_x u_y after the kick (per unit mass), the kinetic part of P_xy V / m,
+    summed over ``blocks`` equal ranges of particles and then over the ranges (as the
+    threaded pass sums it). With ``measure`` (literal) also sets kinetic[D, D] =
+    sum_i u_a u_b after the kick.
     """
     numba.literally(measure)
     h_m = kick_f[0]
+    n = u.shape[0]
     kxy = 0.0
     sums = stack_vector(16)  # kinetic[a, b] at a * D + b, in registers
     for q in range(d * d):
         sums[q] = 0.0
-    for i in range(u.shape[0]):
-        ux, uy = kick(u[i, 0], u[i, 1], f[i, 0], f[i, 1], kick_f)
-        u[i, 0] = ux
-        u[i, 1] = uy
-        kxy = fma(ux, uy, kxy)
-        for a in range(2, d):
-            u[i, a] = fma(h_m, f[i, a], u[i, a])
-        if measure:
-            for a in range(d):
-                for b in range(d):
-                    sums[a * d + b] += u[i, a] * u[i, b]
+    for block in range(blocks):
+        part = 0.0
+        for i in range(n * block // blocks, n * (block + 1) // blocks):
+            ux, uy = kick(u[i, 0], u[i, 1], f[i, 0], f[i, 1], kick_f)
+            u[i, 0] = ux
+            u[i, 1] = uy
+            part = fma(ux, uy, part)
+            for a in range(2, d):
+                u[i, a] = fma(h_m, f[i, a], u[i, a])
+            if measure:
+                for a in range(d):
+                    for b in range(d):
+                        sums[a * d + b] += u[i, a] * u[i, b]
+        kxy += part
     if measure:
         for a in range(d):
             for b in range(d):
@@ -176,6 +184,36 @@ def _kick_kick_drift(x, u, f, upred, kick_f, drift_f, x_ref, sheared, d):
         max_d2 = max(max_d2, _start_step(x, u, f, upred, i, ux, uy, fx, fy, 2, kick_f,
                                          drift_f, x_ref, sheared, d))
     return kxy, max_d2
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _kick_kick_drift_threaded(x, u, f, fbuf, upred, kick_f, drift_f, x_ref, sheared, d):
+    """``_kick_kick_drift`` over fbuf.shape[0] ranges of particles in parallel, with the
+    forces still in the per-thread buffers fbuf[T, N, D] (``forces.thread_forces``): each
+    particle's force is summed (``forces.summed_force``) and stored in f on the way. kxy is
+    summed per range, then over the ranges, as in ``_kick`` with as many blocks."""
+    blocks = fbuf.shape[0]
+    n = x.shape[0]
+    parts = np.zeros(blocks)
+    maxima = np.zeros(blocks)
+    for block in numba.prange(blocks):
+        part = 0.0
+        max_d2 = 0.0
+        for i in range(n * block // blocks, n * (block + 1) // blocks):
+            for a in range(d):
+                f[i, a] = summed_force(fbuf, i, a)
+            fx = f[i, 0]
+            fy = f[i, 1]
+            ux, uy = kick(u[i, 0], u[i, 1], fx, fy, kick_f)
+            part = fma(ux, uy, part)
+            max_d2 = max(max_d2, _start_step(x, u, f, upred, i, ux, uy, fx, fy, 2, kick_f,
+                                             drift_f, x_ref, sheared, d))
+        parts[block] = part
+        maxima[block] = max_d2
+    kxy = 0.0
+    for block in range(blocks):
+        kxy += parts[block]
+    return kxy, maxima.max()
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
@@ -265,8 +303,10 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
              buffers, mid_step, dim):
     """Advance by up to ``nsteps`` steps in place. Returns a STATUS_* code.
 
-    ``buffers`` = (fbuf, vbuf, mbuf, cbuf), per-thread scratch of ``pair_forces_threaded``;
-    with fbuf.shape[0] == 1 the single-threaded kernel runs.
+    ``buffers`` = (fbuf, vbuf, mbuf, cbuf), per-thread scratch of ``forces.thread_forces``;
+    with fbuf.shape[0] == 1 the single-threaded kernels run. With T > 1 threads the forces of
+    a step whose second half kick is deferred stay in fbuf and are summed by the next pass
+    (``_kick_kick_drift_threaded``), which runs over T ranges of particles in parallel.
     ``lists`` = (outer_nbr, outer_image, outer_count, pair_i, pair_j, pair_image): the
     Verlet list and the room for the flat short list the forces use, of which the first
     istate[I_NPAIRS] are current (``neighbors``); ``skins`` = (skin, near_skin).
@@ -289,6 +329,7 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
     fbuf, vbuf, mbuf, cbuf = buffers
     threaded = fbuf.shape[0] > 1
     pending = False  # the last step still lacks its second half kick (done with the next)
+    in_buffers = False  # its forces are still in the per-thread buffers (threaded only)
     done = 0
     while done < nsteps:
         step = istate[I_STEP]
@@ -297,8 +338,13 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
             since_near = (step + 1 - istate[I_NEAR_BUILD]) * dt
             sheared = rate * since_near
             if pending:
-                kxy, max_d2 = _kick_kick_drift(x, u, f, upred, kick_f, drift_f, x_ref, sheared,
-                                               d)
+                if in_buffers:
+                    kxy, max_d2 = _kick_kick_drift_threaded(x, u, f, fbuf, upred, kick_f,
+                                                            drift_f, x_ref, sheared, d)
+                    in_buffers = False
+                else:
+                    kxy, max_d2 = _kick_kick_drift(x, u, f, upred, kick_f, drift_f, x_ref,
+                                                   sheared, d)
                 acc[OBS_DIS] += pair_measures[M_DISSIPATION]
                 acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
                 pending = False
@@ -323,23 +369,28 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
         npairs = istate[I_NPAIRS]
         pair_i, pair_j, pair_image = all_i[:npairs], all_j[:npairs], all_image[:npairs]
         measure = (step + 1) % sample_every == 0
+        deferred = not measure and done + 1 < nsteps  # the second half kick goes with the next
         if threaded:
-            pair_forces_threaded(x, upred, diam, pair_i, pair_j, pair_image, shifts, rate, k,
-                                 eta, expo, clamp, tangential, f, measure, virial,
-                                 pair_measures, contacts, fbuf, vbuf, mbuf, cbuf, d)
+            thread_forces(x, upred, diam, pair_i, pair_j, pair_image, shifts, rate, k, eta,
+                          expo, clamp, tangential, measure, virial, pair_measures, contacts,
+                          fbuf, vbuf, mbuf, cbuf, d)
+            if deferred:  # summed by the next step's threaded pass
+                in_buffers = True
+            else:
+                sum_thread_forces(fbuf, f)
         else:
             _pair_forces(x, upred, diam, pair_i, pair_j, pair_image, shifts, rate, k, eta,
                          expo, clamp, tangential, f, measure, virial, pair_measures, contacts,
                          d)
         istate[I_STEP] = step + 1
         done += 1
-        if not measure and done < nsteps:
+        if deferred:
             pending = True  # the state is whole at measurements and at the end of the call
             continue
         if measure:
-            kxy = _kick(u, f, kick_f, kinetic, True, d)
+            kxy = _kick(u, f, kick_f, kinetic, True, fbuf.shape[0], d)
         else:
-            kxy = _kick(u, f, kick_f, kinetic, False, d)
+            kxy = _kick(u, f, kick_f, kinetic, False, fbuf.shape[0], d)
         acc[OBS_DIS] += pair_measures[M_DISSIPATION]
         acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
         if measure:
