@@ -174,7 +174,8 @@ def test_checkpoint_of_another_engine_state_is_refused(tmp_path):
 @pytest.mark.parametrize("dim, phi", [(2, 0.84), (3, 0.64)])
 def test_threaded_run_follows_the_serial_one(dim, phi):
     """With 2 threads the force sums run in another order: the run must track the serial one
-    to rounding over a few hundred steps, and repeat itself bit for bit."""
+    to rounding over a few hundred steps, and repeat itself bit for bit however it is cut
+    into calls (the forces of deferred steps stay in the per-thread buffers)."""
     import copy
 
     import numba
@@ -190,14 +191,16 @@ def test_threaded_run_follows_the_serial_one(dim, phi):
     before = numba.get_num_threads()
     numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
     try:
-        for _ in range(2):
+        for chunks in ((400,), (1, 13, 7, 300, 79)):
             state = copy.deepcopy(start)
             _ensure_scratch(state, 2)
-            run_state(state, stop_after_steps=400)
+            for steps in chunks:
+                run_state(state, stop_after_steps=steps)
             threaded.append(state)
     finally:
         numba.set_num_threads(before)
-    np.testing.assert_array_equal(threaded[0].x, threaded[1].x)
+    for name in ("x", "u", "f", "records"):
+        np.testing.assert_array_equal(getattr(threaded[0], name), getattr(threaded[1], name))
     np.testing.assert_allclose(threaded[0].x, serial.x, rtol=0, atol=1e-9)
     np.testing.assert_allclose(threaded[0].u, serial.u, rtol=1e-6, atol=1e-12)
     recs = int(serial.istate[itg.I_RECORD])
