@@ -15,7 +15,8 @@ across the y boundary the image's offset grows by gammadot L t as well), and
 The engine keeps two lists: the Verlet list (skin ``skin``, from the cell list, rebuilt
 rarely) and a short list with a small ``near_skin`` built from it (``build_near``: one pass
 over the listed pairs), which is what the force loop reads. Fewer listed non-contacts make
-the force loop faster (its contact test is a branch that mispredicts on them). The short
+the force loop faster (its contact test is a branch that mispredicts on them), and so does
+listing the pairs in contact at the build first. The short
 list is valid by the criterion above with its own skin and displacements since its build; it
 can be rebuilt from the Verlet list while that still holds every pair closer than
 (d_i + d_j)/2 + near_skin, i.e. while the criterion holds with skin - near_skin on the right
@@ -25,7 +26,7 @@ short-list period).
 Arrays: the Verlet list is nbr[N, capacity] uint32 (unsigned, so the kernels need no
 negative-index checks), image[N, capacity] uint8 (the image code of each pair,
 ``geometry.separation_image``) and count[N] int32; the short list is flat: pair_i < pair_j [P]
-uint32 and pair_image [P] uint8.
+uint32 and pair_image [P] uint8, the contacts first.
 """
 
 from __future__ import annotations

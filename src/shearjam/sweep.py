@@ -40,7 +40,7 @@ from .store import Store, _jsonable
 #: phi_J, rate 1e-5); override by editing this dict,
 #: or pass ``ns_per_particle_step=`` to ``run_campaign``/``plan_campaign``. A store with
 #: finished points gives measured values (``measured_speed``), which a dry run prefers.
-NS_PER_PARTICLE_STEP: dict[int, float] = {2: 20.0, 3: 34.0, 4: 57.0}
+NS_PER_PARTICLE_STEP: dict[int, float] = {2: 15.0, 3: 27.0, 4: 46.0}
 
 #: Seconds the workers get to write a checkpoint after an interrupt before they are killed.
 INTERRUPT_GRACE_S = 30.0
