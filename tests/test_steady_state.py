@@ -35,6 +35,17 @@ def test_energy_balance(dim, phi, strain):
     assert s["omega"] == pytest.approx(1e-3 * s["S"] / (s["number_density"] * s["T"]))
 
 
+@pytest.mark.parametrize("dim, phi", [(2, 0.84), (3, 0.64)])
+def test_energy_balance_with_tangential_damping(dim, phi):
+    """A dashpot on the full relative velocity makes the pressure tensor asymmetric: the
+    power of the shear is -gammadot V P_yx (here 20-25 % above gammadot S V, S = -P_xy), and
+    that is what the dashpots dissipate."""
+    s = run(dim=dim, phi=phi, rate=1e-3, strain=4.0, tangential_damping=True)
+    assert abs(s["energy_balance"]) < 0.02
+    volume = s["box"] ** dim
+    assert 1e-3 * s["S"] * volume < 0.9 * s["dissipation"]  # S alone would miss the budget
+
+
 def test_bagnold_regime():
     # below jamming (2D, phi = 0.78): S and T scale as gammadot^2. Four seeds per rate: a
     # strain-5 run's blocking error underestimates its seed-to-seed scatter here

@@ -35,6 +35,11 @@ def time_series(state: EngineState) -> dict[str, np.ndarray]:
     temp = rec[:, itg.OBS_T]
     volume = state.box**d
     time = steps * cfg.dt
+    # The work of the shear is -gammadot V P_yx: the x force across planes normal to y. For
+    # central forces P is symmetric and this is gammadot S V, integrated at every step. A
+    # tangential dashpot makes P asymmetric (S = -P_xy by MODEL.md no longer carries the
+    # power): then the power comes from P_yx, averaged over the measurements.
+    power = cfg.rate * volume * (-tensor[:, 1, 0] if cfg.tangential_damping else shear)
     return {
         "step": steps,
         "time": time,
@@ -47,7 +52,7 @@ def time_series(state: EngineState) -> dict[str, np.ndarray]:
         "Z_nr": rec[:, itg.OBS_ZNR],
         "omega": cfg.rate * shear / (cfg.n / volume * temp),
         "dissipation": rec[:, itg.OBS_DIS],
-        "power": cfg.rate * shear * volume,
+        "power": power,
         "epot": rec[:, itg.OBS_EPOT],
         "max_overlap": rec[:, itg.OBS_MAX_OVERLAP],
         "pressure_tensor": tensor,
