@@ -165,31 +165,45 @@ def test_pair_forces_match_model(args, rate, delta, clamp, tangential):
         assert meas[0] >= -1e-15
 
 
-@pytest.mark.parametrize("slices", [2, 3])
-def test_threaded_forces_equal_serial(slices):
+@pytest.mark.parametrize("threads", [2, 3])
+def test_threaded_forces_equal_serial(threads):
+    """The short list laid out for T threads (each thread's own pairs, then those across the
+    ranges) holds the same pairs, and the threaded kernel gives the serial forces and
+    measurements to rounding."""
     from shearjam.config import RunConfig
-    from shearjam.engine import initial_state
-    from shearjam.forces import pair_forces_threaded
+    from shearjam.engine import _ensure_scratch, initial_state
+    from shearjam.forces import thread_forces
 
     cfg = RunConfig(dim=3, n=256, phi=0.66, rate=1e-3)
     st = initial_state(cfg)
     rng = np.random.default_rng(0)
     u = rng.normal(0, 1e-3, st.u.shape)
     n, d = cfg.n, cfg.dim
+    serial_pairs = {(int(i), int(j), int(c)) for i, j, c in zip(*st.pairs(), strict=True)}
     out = []
     for threaded in (False, True):
+        if threaded:
+            _ensure_scratch(st, threads)  # rebuilds the short list in the threads' layout
+            segments = st.scratch["segments"]
+            pairs = st.pairs()
+            assert {(int(i), int(j), int(c)) for i, j, c in zip(*pairs, strict=True)} \
+                == serial_pairs
+            assert segments[0] == 0 and segments[-1] == len(pairs[0])
+            for t in range(threads):  # a thread's pairs lie in its own range of particles
+                ids = np.concatenate([a[segments[t]:segments[t + 1]] for a in pairs[:2]])
+                assert np.all((ids >= n * t // threads) & (ids < n * (t + 1) // threads))
         f = np.empty((n, d))
         virial = np.empty((d, d))
         meas = np.empty(N_PAIR_MEASURES)
         contacts = np.empty(n, np.int64)
-        args = (st.x, u, st.diam, *st.pairs(), st.image_shifts(), cfg.rate, 1.0, 1.0, 1.0,
-                False, False, f, True, virial, meas, contacts)
+        args = (st.x, u, st.diam, *st.pairs())
+        rest = (st.image_shifts(), cfg.rate, 1.0, 1.0, 1.0, False, False, f, True, virial,
+                meas, contacts)
         if threaded:
-            bufs = (np.empty((slices, n, d)), np.empty((slices, d, d)),
-                    np.empty((slices, N_PAIR_MEASURES)), np.empty((slices, n), np.int64))
-            pair_forces_threaded(*args, *bufs, d)
+            bufs = (np.empty((threads + 1, d, d)), np.empty((threads + 1, N_PAIR_MEASURES)))
+            thread_forces(*args, segments, *rest, *bufs, d)
         else:
-            pair_forces(*args, d)
+            pair_forces(*args, *rest, d)
         out.append((f, virial, meas.copy(), contacts))
     for a, b in zip(*out, strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)

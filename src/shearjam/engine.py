@@ -104,9 +104,13 @@ class EngineState:
         return {name: getattr(self, name) for name in _ARRAYS}
 
     def lists(self) -> tuple[np.ndarray, ...]:
-        """The Verlet list and the room for the short list, as the kernels take them."""
+        """The Verlet list, the room for the short list and the bounds of its parts for the
+        threads (``integrator.advance``), as the kernels take them."""
+        segments = self.scratch.get("segments")
+        if segments is None:  # one thread
+            segments = np.zeros(3, np.int64)
         return (self.outer_nbr, self.outer_image, self.outer_count, self.pair_i, self.pair_j,
-                self.pair_image)
+                self.pair_image, segments)
 
     def pairs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The current short list: (pair_i, pair_j, pair_image) views."""
@@ -166,16 +170,19 @@ def initial_state(cfg: RunConfig, packing: Packing | None = None,
 
 
 def _ensure_scratch(state: EngineState, threads: int = 1) -> None:
-    """Work arrays of the force kernels; per-thread buffers when threads > 1."""
+    """Work arrays of the force kernels, with per-thread measurement buffers; for threads > 1
+    the short list is rebuilt in the layout of ``forces.thread_forces`` (each thread's pairs,
+    then the pairs across its range)."""
     d, n = state.config.dim, state.config.n
     t = threads if threads > 1 else 1
-    nb = n if t > 1 else 1
     state.scratch = {
         "virial": np.zeros((d, d)), "pair_measures": np.zeros(N_PAIR_MEASURES),
         "contacts": np.zeros(n, np.int64),
-        "buffers": (np.zeros((t, nb, d)), np.zeros((t, d, d)), np.zeros((t, N_PAIR_MEASURES)),
-                    np.zeros((t, nb), np.int64)),
+        "buffers": (np.zeros((t + 1, d, d)), np.zeros((t + 1, N_PAIR_MEASURES))),
+        "segments": np.zeros(t + 2, np.int64),
     }
+    if t > 1:
+        _build_growing(state, state.step)
 
 
 def _build_growing(state: EngineState, step: int) -> None:

@@ -196,76 +196,47 @@ def _pair_slice(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate, k,
                     False, virial, pair_measures, contacts, dim)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
-def pair_forces_threaded(x, u, diam, pair_i, pair_j, pair_image, shifts, rate, k, eta, expo, clamp,
-                         tangential, f, measure, virial, pair_measures, contacts, fbuf, vbuf,
-                         mbuf, cbuf, dim):
-    """``_pair_forces`` split over fbuf.shape[0] slices of the half list, one per thread:
-    ``thread_forces``, then ``sum_thread_forces`` into f."""
-    thread_forces(x, u, diam, pair_i, pair_j, pair_image, shifts, rate, k, eta, expo, clamp,
-                  tangential, measure, virial, pair_measures, contacts, fbuf, vbuf, mbuf, cbuf,
-                  dim)
-    sum_thread_forces(fbuf, f)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def summed_force(fbuf, i, a):
-    """sum_t fbuf[t, i, a], in the order of t (the same sum wherever it is taken)."""
-    acc = fbuf[0, i, a]
-    for t in range(1, fbuf.shape[0]):
-        acc += fbuf[t, i, a]
-    return acc
-
-
-@njit(cache=True, error_model="numpy", parallel=True)
-def sum_thread_forces(fbuf, f):
-    """f[N, D] = the per-thread forces fbuf[T, N, D] summed (``summed_force``)."""
-    for i in numba.prange(f.shape[0]):
-        for a in range(f.shape[1]):
-            f[i, a] = summed_force(fbuf, i, a)
-
-
 @njit(cache=True, error_model="numpy", fastmath={"contract"}, parallel=True)
-def thread_forces(x, u, diam, pair_i, pair_j, pair_image, shifts, rate, k, eta, expo, clamp,
-                  tangential, measure, virial, pair_measures, contacts, fbuf, vbuf, mbuf, cbuf,
+def thread_forces(x, u, diam, pair_i, pair_j, pair_image, segments, shifts, rate, k, eta, expo,
+                  clamp, tangential, f, measure, virial, pair_measures, contacts, vbuf, mbuf,
                   dim):
-    """The forces of fbuf.shape[0] equal slices of the half list, one per thread, each into
-    its own buffers fbuf[T, N, D], vbuf[T, D, D], mbuf[T, N_PAIR_MEASURES], cbuf[T, N]; the
-    measurements are then summed into pair_measures, virial and contacts in a fixed order,
-    the forces are left in fbuf (``sum_thread_forces``, or summed by the next kick pass).
-    Results depend on the number of slices, not on thread scheduling.
+    """``_pair_forces`` on T = segments.shape[0] - 2 threads, for a short list laid out by
+    ``neighbors.build_near_owned``: thread t zeroes and fills the rows of f (and contacts) of
+    its own particles N t / T to N (t + 1) / T from the pairs among them, then one thread
+    adds the pairs across ranges. No shared buffer is written or summed. The measurements of
+    each part go to vbuf[T + 1, D, D] and mbuf[T + 1, N_PAIR_MEASURES] and are summed in a
+    fixed order: results depend on T, not on thread scheduling.
     """
     n = x.shape[0]
-    slices = fbuf.shape[0]
-    for t in numba.prange(slices):
-        lo = (pair_i.shape[0] * t) // slices
-        hi = (pair_i.shape[0] * (t + 1)) // slices
-        fbuf[t, :, :] = 0.0
+    threads = segments.shape[0] - 2
+    for t in numba.prange(threads):
+        first = n * t // threads
+        last = n * (t + 1) // threads
+        f[first:last, :] = 0.0
         mbuf[t, :] = 0.0
         if measure:
             vbuf[t, :, :] = 0.0
-            cbuf[t, :] = 0
+            contacts[first:last] = 0
         # literal D again: the parallel region does not pass the literal on
         if dim == 2:
-            _pair_slice(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate,
-                        k, eta, expo, clamp, tangential, fbuf[t], measure, vbuf[t], mbuf[t],
-                        cbuf[t], 2)
+            _pair_slice(x, u, diam, pair_i, pair_j, pair_image, segments[t], segments[t + 1],
+                        shifts, rate, k, eta, expo, clamp, tangential, f, measure, vbuf[t],
+                        mbuf[t], contacts, 2)
         elif dim == 3:
-            _pair_slice(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate,
-                        k, eta, expo, clamp, tangential, fbuf[t], measure, vbuf[t], mbuf[t],
-                        cbuf[t], 3)
+            _pair_slice(x, u, diam, pair_i, pair_j, pair_image, segments[t], segments[t + 1],
+                        shifts, rate, k, eta, expo, clamp, tangential, f, measure, vbuf[t],
+                        mbuf[t], contacts, 3)
         else:
-            _pair_slice(x, u, diam, pair_i, pair_j, pair_image, lo, hi, shifts, rate,
-                        k, eta, expo, clamp, tangential, fbuf[t], measure, vbuf[t], mbuf[t],
-                        cbuf[t], 4)
-    if measure:
-        for i in numba.prange(n):
-            c = 0
-            for t in range(slices):
-                c += cbuf[t, i]
-            contacts[i] = c
+            _pair_slice(x, u, diam, pair_i, pair_j, pair_image, segments[t], segments[t + 1],
+                        shifts, rate, k, eta, expo, clamp, tangential, f, measure, vbuf[t],
+                        mbuf[t], contacts, 4)
+    mbuf[threads, :] = 0.0
+    vbuf[threads, :, :] = 0.0
+    _pair_slice(x, u, diam, pair_i, pair_j, pair_image, segments[threads],
+                segments[threads + 1], shifts, rate, k, eta, expo, clamp, tangential, f,
+                measure, vbuf[threads], mbuf[threads], contacts, dim)
     pair_measures[:] = 0.0
-    for t in range(slices):
+    for t in range(threads + 1):
         for q in range(pair_measures.shape[0]):
             if q == M_MAX_OVERLAP:
                 pair_measures[q] = max(pair_measures[q], mbuf[t, q])
@@ -273,7 +244,7 @@ def thread_forces(x, u, diam, pair_i, pair_j, pair_image, shifts, rate, k, eta, 
                 pair_measures[q] += mbuf[t, q]
     if measure:
         virial[:, :] = 0.0
-        for t in range(slices):
+        for t in range(threads + 1):
             for a in range(dim):
                 for b in range(dim):
                     virial[a, b] += vbuf[t, a, b]

@@ -35,13 +35,11 @@ from .forces import (
     M_MAX_OVERLAP,
     M_VIRIAL_XY,
     _pair_forces,
-    sum_thread_forces,
-    summed_force,
     thread_forces,
 )
 from .forces import rattler_free_contacts as _rattler_free
 from .geometry import image_shifts, n_image_codes, wrap_positions
-from .neighbors import _build_neighbors, build_near, needs_rebuild
+from .neighbors import _build_neighbors, build_near, build_near_owned, needs_rebuild
 from .sllod import displacement_x, drift_factors, drift_x, kick, kick_factors
 
 # measurement vector: scalars, then the pressure tensor P[a, b] at OBS_P + a * D + b
@@ -187,21 +185,17 @@ def _kick_kick_drift(x, u, f, upred, kick_f, drift_f, x_ref, sheared, d):
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _kick_kick_drift_threaded(x, u, f, fbuf, upred, kick_f, drift_f, x_ref, sheared, d):
-    """``_kick_kick_drift`` over fbuf.shape[0] ranges of particles in parallel, with the
-    forces still in the per-thread buffers fbuf[T, N, D] (``forces.thread_forces``): each
-    particle's force is summed (``forces.summed_force``) and stored in f on the way. kxy is
-    summed per range, then over the ranges, as in ``_kick`` with as many blocks."""
-    blocks = fbuf.shape[0]
+def _kick_kick_drift_threaded(x, u, f, upred, kick_f, drift_f, x_ref, sheared, threads, d):
+    """``_kick_kick_drift`` over ``threads`` ranges of particles in parallel (those of
+    ``forces.thread_forces``). kxy is summed per range, then over the ranges, as in
+    ``_kick`` with as many blocks."""
     n = x.shape[0]
-    parts = np.zeros(blocks)
-    maxima = np.zeros(blocks)
-    for block in numba.prange(blocks):
+    parts = np.zeros(threads)
+    maxima = np.zeros(threads)
+    for block in numba.prange(threads):
         part = 0.0
         max_d2 = 0.0
-        for i in range(n * block // blocks, n * (block + 1) // blocks):
-            for a in range(d):
-                f[i, a] = summed_force(fbuf, i, a)
+        for i in range(n * block // threads, n * (block + 1) // threads):
             fx = f[i, 0]
             fy = f[i, 1]
             ux, uy = kick(u[i, 0], u[i, 1], fx, fy, kick_f)
@@ -211,7 +205,7 @@ def _kick_kick_drift_threaded(x, u, f, fbuf, upred, kick_f, drift_f, x_ref, shea
         parts[block] = part
         maxima[block] = max_d2
     kxy = 0.0
-    for block in range(blocks):
+    for block in range(threads):
         kxy += parts[block]
     return kxy, maxima.max()
 
@@ -255,7 +249,7 @@ def _rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet, is
     then grow them and call again with ``verlet`` (``lists``, ``skins`` as in _advance).
     """
     numba.literally(dim)
-    outer_nbr, outer_image, outer_count, all_i, all_j, all_image = lists
+    outer_nbr, outer_image, outer_count, all_i, all_j, all_image, segments = lists
     skin, near_skin = skins
     if verlet:
         offset = offset_at(step, dt, rate, box)
@@ -269,8 +263,13 @@ def _rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet, is
     x_ref[:, :] = x
     istate[I_NEAR_BUILD] = step
     image_shifts(box, list_offset(step, istate[I_BUILD], dt, rate, box), shifts, dim)
-    istate[I_NPAIRS] = build_near(x, diam, outer_nbr, outer_image, outer_count, shifts,
-                                  near_skin, all_i, all_j, all_image, dim)
+    if segments.shape[0] > 3:  # laid out for the threads of ``forces.thread_forces``
+        istate[I_NPAIRS] = build_near_owned(x, diam, outer_nbr, outer_image, outer_count,
+                                            shifts, near_skin, all_i, all_j, all_image,
+                                            segments, dim)
+    else:
+        istate[I_NPAIRS] = build_near(x, diam, outer_nbr, outer_image, outer_count, shifts,
+                                      near_skin, all_i, all_j, all_image, dim)
     return True
 
 
@@ -303,13 +302,14 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
              buffers, mid_step, dim):
     """Advance by up to ``nsteps`` steps in place. Returns a STATUS_* code.
 
-    ``buffers`` = (fbuf, vbuf, mbuf, cbuf), per-thread scratch of ``forces.thread_forces``;
-    with fbuf.shape[0] == 1 the single-threaded kernels run. With T > 1 threads the forces of
-    a step whose second half kick is deferred stay in fbuf and are summed by the next pass
-    (``_kick_kick_drift_threaded``), which runs over T ranges of particles in parallel.
-    ``lists`` = (outer_nbr, outer_image, outer_count, pair_i, pair_j, pair_image): the
-    Verlet list and the room for the flat short list the forces use, of which the first
-    istate[I_NPAIRS] are current (``neighbors``); ``skins`` = (skin, near_skin).
+    ``buffers`` = (vbuf, mbuf), per-thread scratch of ``forces.thread_forces``. The
+    threads are T = lists[6].shape[0] - 2 (the segments of a short list laid out by
+    ``neighbors.build_near_owned``); with T = 1 the single-threaded kernels run, with T > 1
+    the forces and the kick passes run over T ranges of particles in parallel.
+    ``lists`` = (outer_nbr, outer_image, outer_count, pair_i, pair_j, pair_image, segments):
+    the Verlet list and the room for the flat short list the forces use, of which the first
+    istate[I_NPAIRS] are current (``neighbors``), and the bounds of its parts for T threads,
+    segments[T + 2] (T = 1: [0, P, P]); ``skins`` = (skin, near_skin).
     On STATUS_OVERFLOW the step is half done (drifted, Verlet list rebuilt into too small
     arrays): grow them, ``rebuild_lists`` at the next step, and call again with
     ``mid_step=True``. Blow-up codes
@@ -318,7 +318,7 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
     numba.literally(dim)
     n = x.shape[0]
     d = dim
-    all_i, all_j, all_image = lists[3:]
+    all_i, all_j, all_image = lists[3:6]
     skin, near_skin = skins
     kick_f = kick_factors(0.5 * dt, rate, 1.0 / mass)
     drift_f = drift_factors(dt, rate, box)
@@ -326,10 +326,10 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
     volume = box**d
     shifts = np.empty((n_image_codes(d), d))
     kinetic = np.empty((d, d))
-    fbuf, vbuf, mbuf, cbuf = buffers
-    threaded = fbuf.shape[0] > 1
+    vbuf, mbuf = buffers
+    segments = lists[6]
+    threads = segments.shape[0] - 2
     pending = False  # the last step still lacks its second half kick (done with the next)
-    in_buffers = False  # its forces are still in the per-thread buffers (threaded only)
     done = 0
     while done < nsteps:
         step = istate[I_STEP]
@@ -338,10 +338,9 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
             since_near = (step + 1 - istate[I_NEAR_BUILD]) * dt
             sheared = rate * since_near
             if pending:
-                if in_buffers:
-                    kxy, max_d2 = _kick_kick_drift_threaded(x, u, f, fbuf, upred, kick_f,
-                                                            drift_f, x_ref, sheared, d)
-                    in_buffers = False
+                if threads > 1:
+                    kxy, max_d2 = _kick_kick_drift_threaded(x, u, f, upred, kick_f, drift_f,
+                                                            x_ref, sheared, threads, d)
                 else:
                     kxy, max_d2 = _kick_kick_drift(x, u, f, upred, kick_f, drift_f, x_ref,
                                                    sheared, d)
@@ -370,14 +369,10 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
         pair_i, pair_j, pair_image = all_i[:npairs], all_j[:npairs], all_image[:npairs]
         measure = (step + 1) % sample_every == 0
         deferred = not measure and done + 1 < nsteps  # the second half kick goes with the next
-        if threaded:
-            thread_forces(x, upred, diam, pair_i, pair_j, pair_image, shifts, rate, k, eta,
-                          expo, clamp, tangential, measure, virial, pair_measures, contacts,
-                          fbuf, vbuf, mbuf, cbuf, d)
-            if deferred:  # summed by the next step's threaded pass
-                in_buffers = True
-            else:
-                sum_thread_forces(fbuf, f)
+        if threads > 1:
+            thread_forces(x, upred, diam, pair_i, pair_j, pair_image, segments, shifts, rate,
+                          k, eta, expo, clamp, tangential, f, measure, virial, pair_measures,
+                          contacts, vbuf, mbuf, d)
         else:
             _pair_forces(x, upred, diam, pair_i, pair_j, pair_image, shifts, rate, k, eta,
                          expo, clamp, tangential, f, measure, virial, pair_measures, contacts,
@@ -388,9 +383,9 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
             pending = True  # the state is whole at measurements and at the end of the call
             continue
         if measure:
-            kxy = _kick(u, f, kick_f, kinetic, True, fbuf.shape[0], d)
+            kxy = _kick(u, f, kick_f, kinetic, True, threads, d)
         else:
-            kxy = _kick(u, f, kick_f, kinetic, False, fbuf.shape[0], d)
+            kxy = _kick(u, f, kick_f, kinetic, False, threads, d)
         acc[OBS_DIS] += pair_measures[M_DISSIPATION]
         acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
         if measure:

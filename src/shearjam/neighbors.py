@@ -98,6 +98,68 @@ def build_near(x, diam, outer_nbr, outer_image, outer_count, shifts, skin, pair_
     return front + near
 
 
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def build_near_owned(x, diam, outer_nbr, outer_image, outer_count, shifts, skin, pair_i, pair_j,
+                     pair_image, segments, dim):
+    """``build_near`` for T = segments.shape[0] - 2 threads, each owning the particles
+    N t / T to N (t + 1) / T: first the pairs of each thread's own particles (from
+    segments[t] to segments[t + 1]), then the pairs across ranges (segments[T] to
+    segments[T + 1] = P); contacts first in each. A thread can then add the forces of its
+    pairs straight into f. Slab numbering keeps the pairs across ranges few (the boundaries
+    of the ranges and the y boundary). Returns P."""
+    n = x.shape[0]
+    threads = segments.shape[0] - 2
+    owner = np.empty(n, np.int64)
+    for t in range(threads):
+        for i in range(n * t // threads, n * (t + 1) // threads):
+            owner[i] = t
+    xs = x.reshape(x.size)
+    table = shifts.reshape(shifts.size)
+    # class of each Verlet pair: 2 * segment + (0 in contact, 1 near), -1 dropped
+    klass = np.empty(outer_count.sum(), np.int64)
+    counts = np.zeros(2 * (threads + 1), np.int64)
+    q = 0
+    for i in range(n):
+        ri = i * dim
+        for m in range(outer_count[i]):
+            j = outer_nbr[i, m]
+            rj = j * dim
+            rc = outer_image[i, m] * dim
+            sig = 0.5 * (diam[i] + diam[j])
+            cut = sig + skin
+            r2 = 0.0
+            for a in range(dim):
+                da = xs[ri + a] - xs[rj + a] + table[rc + a]
+                r2 += da * da
+            c = -1
+            if r2 < cut * cut:
+                segment = owner[i] if owner[i] == owner[j] else threads
+                c = 2 * segment + (0 if r2 < sig * sig else 1)
+                counts[c] += 1
+            klass[q] = c
+            q += 1
+    start = np.empty(counts.shape[0], np.int64)
+    total = 0
+    for c in range(counts.shape[0]):
+        start[c] = total
+        total += counts[c]
+    for segment in range(threads + 1):
+        segments[segment] = start[2 * segment]
+    segments[threads + 1] = total
+    q = 0
+    for i in range(n):
+        for m in range(outer_count[i]):
+            c = klass[q]
+            q += 1
+            if c >= 0:
+                p = start[c]
+                start[c] = p + 1
+                pair_i[p] = i
+                pair_j[p] = outer_nbr[i, m]
+                pair_image[p] = outer_image[i, m]
+    return total
+
+
 @njit(cache=True, error_model="numpy")
 def _store(nbr, image, count, i, j, code):
     c = count[i]
