@@ -186,24 +186,18 @@ def _kick_kick_drift(x, u, f, upred, kick_f, drift_f, x_ref, sheared, d):
 
 @njit(cache=True, error_model="numpy", parallel=True)
 def _kick_kick_drift_threaded(x, u, f, upred, kick_f, drift_f, x_ref, sheared, threads, d):
-    """``_kick_kick_drift`` over ``threads`` ranges of particles in parallel (those of
-    ``forces.thread_forces``). kxy is summed per range, then over the ranges, as in
-    ``_kick`` with as many blocks."""
+    """``_kick_kick_drift`` on each of ``threads`` ranges of particles in parallel (those of
+    ``forces.thread_forces``; each range as array views, so that its loop runs from 0). kxy
+    is summed per range, then over the ranges, as in ``_kick`` with as many blocks."""
     n = x.shape[0]
     parts = np.zeros(threads)
     maxima = np.zeros(threads)
     for block in numba.prange(threads):
-        part = 0.0
-        max_d2 = 0.0
-        for i in range(n * block // threads, n * (block + 1) // threads):
-            fx = f[i, 0]
-            fy = f[i, 1]
-            ux, uy = kick(u[i, 0], u[i, 1], fx, fy, kick_f)
-            part = fma(ux, uy, part)
-            max_d2 = max(max_d2, _start_step(x, u, f, upred, i, ux, uy, fx, fy, 2, kick_f,
-                                             drift_f, x_ref, sheared, d))
-        parts[block] = part
-        maxima[block] = max_d2
+        first = n * block // threads
+        last = n * (block + 1) // threads
+        parts[block], maxima[block] = _kick_kick_drift(
+            x[first:last], u[first:last], f[first:last], upred[first:last], kick_f, drift_f,
+            x_ref[first:last], sheared, d)
     kxy = 0.0
     for block in range(threads):
         kxy += parts[block]

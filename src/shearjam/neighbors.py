@@ -49,6 +49,20 @@ def needs_rebuild(max_disp, rate, time_since_build, dmax, skin, margin):
     return 2.0 * max_disp + rate * time_since_build * (dmax + skin) >= skin - margin
 
 
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def _listed_r2(xs, table, i, j, code, dim):
+    """|r_i - r_j + shifts[code]|^2 of a listed pair, from flat views of x and the shift
+    table (``build_near``)."""
+    ri = i * dim
+    rj = j * dim
+    rc = code * dim
+    r2 = 0.0
+    for a in range(dim):
+        da = xs[ri + a] - xs[rj + a] + table[rc + a]
+        r2 += da * da
+    return r2
+
+
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def build_near(x, diam, outer_nbr, outer_image, outer_count, shifts, skin, pair_i, pair_j,
                pair_image, dim):
@@ -68,18 +82,12 @@ def build_near(x, diam, outer_nbr, outer_image, outer_count, shifts, skin, pair_
     front = 0
     back = pair_i.shape[0] - 1
     for i in range(x.shape[0]):
-        ri = i * dim
         for m in range(outer_count[i]):
             j = outer_nbr[i, m]
             code = outer_image[i, m]
-            rj = j * dim
-            rc = code * dim
             sig = 0.5 * (diam[i] + diam[j])
             cut = sig + skin
-            r2 = 0.0
-            for a in range(dim):
-                da = xs[ri + a] - xs[rj + a] + table[rc + a]
-                r2 += da * da
+            r2 = _listed_r2(xs, table, i, j, code, dim)
             pair_i[front] = i
             pair_j[front] = j
             pair_image[front] = code
@@ -120,17 +128,11 @@ def build_near_owned(x, diam, outer_nbr, outer_image, outer_count, shifts, skin,
     counts = np.zeros(2 * (threads + 1), np.int64)
     q = 0
     for i in range(n):
-        ri = i * dim
         for m in range(outer_count[i]):
             j = outer_nbr[i, m]
-            rj = j * dim
-            rc = outer_image[i, m] * dim
             sig = 0.5 * (diam[i] + diam[j])
             cut = sig + skin
-            r2 = 0.0
-            for a in range(dim):
-                da = xs[ri + a] - xs[rj + a] + table[rc + a]
-                r2 += da * da
+            r2 = _listed_r2(xs, table, i, j, outer_image[i, m], dim)
             c = -1
             if r2 < cut * cut:
                 segment = owner[i] if owner[i] == owner[j] else threads
