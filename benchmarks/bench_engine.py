@@ -23,7 +23,7 @@ import time
 import numba
 
 from shearjam.config import RunConfig
-from shearjam.engine import _ensure_scratch, initial_state, run_state
+from shearjam.md.engine import _ensure_scratch, initial_state, run_state
 
 NEAR_JAMMING = {2: 0.8428, 3: 0.6443, 4: 0.4615}
 

@@ -14,7 +14,7 @@ import argparse
 import numpy as np
 
 from shearjam.config import RunConfig
-from shearjam.engine import simulate
+from shearjam.md.engine import simulate
 
 
 def main() -> None:

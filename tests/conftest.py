@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from shearjam.config import RunConfig
-from shearjam.engine import EngineState, Schedule, _step_chunk, initial_state
-from shearjam.initial import Packing
+from shearjam.md.engine import EngineState, Schedule, _step_chunk, initial_state
+from shearjam.md.initial import Packing
 
 DIMS = (2, 3, 4)
 

@@ -8,10 +8,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from shearjam.analysis import analyze_table, default_out_dir, load_table
+from shearjam.analysis.fits import analyze_table, default_out_dir, load_table
+from shearjam.analysis.theory import synthetic_table
 from shearjam.cli import main
 from shearjam.errors import ConfigError
-from shearjam.theory import synthetic_table
 
 
 @pytest.fixture(scope="module")
@@ -134,8 +134,8 @@ def test_plot_command(store, capsys):
 def test_sparse_grid_without_overlap_still_reports(tmp_path):
     # three far-apart phi at three rates (like examples/small.toml): curves need not overlap,
     # so some qualities are undefined; the report must say so instead of failing
-    from shearjam.analysis import analyze_table
-    from shearjam.theory import synthetic_table
+    from shearjam.analysis.fits import analyze_table
+    from shearjam.analysis.theory import synthetic_table
 
     df = synthetic_table(dim=2, phis=[0.80, 0.84, 0.88], rates=[1e-3, 3e-3, 1e-2], seed=1)
     result = analyze_table(df, tmp_path, n_bootstrap=3, figures=False)

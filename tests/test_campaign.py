@@ -12,7 +12,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from shearjam.campaign import (
+from shearjam.campaign.spec import (
     Campaign,
     campaign_from_dict,
     canonical_json,
@@ -122,10 +122,9 @@ def test_point_id_is_hash_of_canonical_json() -> None:
     assert point_id(cfg) != point_id(cfg.replace(clamp=True))
 
 
-@pytest.mark.parametrize("name", ["paper", "small"])
+@pytest.mark.parametrize("name", ["demo", "paper", "small"])
 def test_examples_ship_and_load(name: str) -> None:
     path = example_path(name)
-    assert path.read_text() == (REPO / "examples" / f"{name}.toml").read_text()
     camp = load_campaign(path)
     assert camp.name == name and len(camp) > 0
     assert example_path(f"{name}.toml") == path

@@ -10,15 +10,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from shearjam.collapse import (
+from shearjam.analysis.collapse import (
     InsufficientDataError,
     collapse_quality,
     fit_collapse,
     fit_omega_envelope,
     fit_viscosity,
 )
+from shearjam.analysis.theory import synthetic_table
 from shearjam.errors import ConfigError
-from shearjam.theory import synthetic_table
 
 PHI_TRUE = 0.8430  # not the paper's 0.84285: the fit has to move phi_J
 TRUE = {"phi_J": PHI_TRUE, "alpha": 2.5, "x_phi": 3.0, "y_phi": 1.0, "z_phi": 0.5,

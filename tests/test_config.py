@@ -43,7 +43,7 @@ def test_unknown_key_is_rejected():
 
 
 def test_rate_zero_cannot_be_simulated():
-    from shearjam.engine import simulate
+    from shearjam.md.engine import simulate
 
     with pytest.raises(ConfigError, match="rate"):
         simulate(RunConfig(rate=0.0))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from shearjam.config import RunConfig
-from shearjam.engine import initial_state, run_state
+from shearjam.md.engine import initial_state, run_state
 
 
 def test_total_peculiar_momentum_stays_zero(dim):
@@ -24,7 +24,7 @@ def test_elastic_gas_conserves_energy():
     # eta = 0 and no shear: kinetic + elastic energy is conserved up to O(dt^2) (velocity Verlet)
     cfg = RunConfig(dim=2, n=64, phi=0.5, rate=0.0, eta=0.0, dt=0.01, sample_every=1,
                     equil_strain=0.0, strain=1.0)
-    from shearjam.engine import Schedule
+    from shearjam.md.engine import Schedule
 
     state = initial_state(cfg, schedule=Schedule(1, 1, 0, 4000))
     rng = np.random.default_rng(1)
@@ -32,7 +32,7 @@ def test_elastic_gas_conserves_energy():
     state.u -= state.u.mean(axis=0)
 
     def energy() -> float:
-        from shearjam import integrator as itg
+        from shearjam.md import integrator as itg
 
         run_state(state, stop_after_steps=1)
         r = int(state.istate[itg.I_RECORD]) - 1
@@ -50,7 +50,7 @@ def test_neighbour_overflow_in_mid_step_is_transparent():
     # must be exactly those of a run that never overflowed
     import copy
 
-    from shearjam import integrator as itg
+    from shearjam.md import integrator as itg
 
     cfg = RunConfig(dim=2, n=128, phi=0.84, rate=1e-3, equil_strain=0.0, strain=0.2)
     roomy = initial_state(cfg)

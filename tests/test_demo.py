@@ -6,8 +6,8 @@ import json
 
 import matplotlib.image as mpimg
 
+from shearjam.campaign.demo import demo_campaign
 from shearjam.cli import main
-from shearjam.demo import demo_campaign
 
 
 def test_demo_quick_end_to_end(tmp_path, capsys):

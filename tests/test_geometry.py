@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from shearjam.forces import N_PAIR_MEASURES, pair_forces
-from shearjam.geometry import separation, shift_table, wrap_positions
-from shearjam.neighbors import neighbor_list, neighbor_pairs
+from shearjam.md.forces import N_PAIR_MEASURES, pair_forces
+from shearjam.md.geometry import separation, shift_table, wrap_positions
+from shearjam.md.neighbors import neighbor_list, neighbor_pairs
 
 
 def images(dim: int, box: float, offset: float):
@@ -171,8 +171,8 @@ def test_threaded_forces_equal_serial(threads):
     ranges) holds the same pairs, and the threaded kernel gives the serial forces and
     measurements to rounding."""
     from shearjam.config import RunConfig
-    from shearjam.engine import _ensure_scratch, initial_state
-    from shearjam.forces import thread_forces
+    from shearjam.md.engine import _ensure_scratch, initial_state
+    from shearjam.md.forces import thread_forces
 
     cfg = RunConfig(dim=3, n=256, phi=0.66, rate=1e-3)
     st = initial_state(cfg)
@@ -210,7 +210,7 @@ def test_threaded_forces_equal_serial(threads):
 
 
 def test_rattlers_are_removed_iteratively():
-    from shearjam.forces import rattler_free_contacts
+    from shearjam.md.forces import rattler_free_contacts
 
     def contacts_of(x, box):
         n = len(x)

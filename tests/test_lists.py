@@ -9,14 +9,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from shearjam import checkpoint
-from shearjam import integrator as itg
 from shearjam.config import RunConfig
-from shearjam.engine import initial_state, run_state
 from shearjam.errors import ShearjamError
-from shearjam.forces import M_CONTACTS
-from shearjam.geometry import separation, shift_table, wrap_positions
-from shearjam.neighbors import build_near, neighbor_list, neighbor_pairs
+from shearjam.md import checkpoint
+from shearjam.md import integrator as itg
+from shearjam.md.engine import initial_state, run_state
+from shearjam.md.forces import M_CONTACTS
+from shearjam.md.geometry import separation, shift_table, wrap_positions
+from shearjam.md.neighbors import build_near, neighbor_list, neighbor_pairs
 
 configs = st.tuples(
     st.integers(2, 4),                    # dim
@@ -180,7 +180,7 @@ def test_threaded_run_follows_the_serial_one(dim, phi):
 
     import numba
 
-    from shearjam.engine import _ensure_scratch
+    from shearjam.md.engine import _ensure_scratch
 
     cfg = RunConfig(dim=dim, n=256, phi=phi, rate=1e-3, equil_strain=0.0, strain=0.05,
                     sample_every=10)

@@ -7,10 +7,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from shearjam import plots
-from shearjam.collapse import fit_omega_envelope, fit_viscosity
+from shearjam.analysis import plots
+from shearjam.analysis.collapse import fit_omega_envelope, fit_viscosity
+from shearjam.analysis.theory import exponents, scale, synthetic_table
 from shearjam.errors import ConfigError
-from shearjam.theory import exponents, scale, synthetic_table
 
 PNG = ("png",)
 

@@ -12,10 +12,10 @@ import time
 import numpy as np
 import pytest
 
-from shearjam import checkpoint
 from shearjam.config import RunConfig
-from shearjam.engine import initial_state, run_state, simulate
 from shearjam.errors import BlowUpError, ConfigError, ShearjamError
+from shearjam.md import checkpoint
+from shearjam.md.engine import initial_state, run_state, simulate
 
 OBSERVABLES = ("T", "S", "P", "Z", "omega", "energy_balance", "T_err", "S_err", "steps")
 CFG = RunConfig(dim=2, n=128, phi=0.84, rate=2e-3, equil_strain=0.5, strain=2.0)

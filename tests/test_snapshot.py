@@ -12,14 +12,14 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection, PatchCollection
 from matplotlib.figure import Figure
 
-from shearjam import snapshot as snap
+from shearjam.analysis import snapshot as snap
 from shearjam.cli import main
 from shearjam.config import RunConfig
-from shearjam.engine import simulate
 from shearjam.errors import ConfigError
-from shearjam.forces import N_PAIR_MEASURES, pair_forces
-from shearjam.geometry import shift_table
-from shearjam.neighbors import neighbor_pairs
+from shearjam.md.engine import simulate
+from shearjam.md.forces import N_PAIR_MEASURES, pair_forces
+from shearjam.md.geometry import shift_table
+from shearjam.md.neighbors import neighbor_pairs
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from shearjam.config import RunConfig
-from shearjam.engine import simulate
+from shearjam.md.engine import simulate
 
 
 def run(**kw):

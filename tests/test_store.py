@@ -13,11 +13,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from shearjam import store as store_mod
-from shearjam.campaign import campaign_from_dict, point_id
+from shearjam.campaign import store as store_mod
+from shearjam.campaign.spec import campaign_from_dict, point_id
+from shearjam.campaign.store import Store
 from shearjam.config import RunConfig
 from shearjam.errors import StoreError
-from shearjam.store import Store
 
 
 class FakeResult:
@@ -166,7 +166,7 @@ def test_lock_refuses_second_user(tmp_path: Path) -> None:
             Store(path).open()
         # another process is refused too
         code = textwrap.dedent(f"""
-            from shearjam.store import Store
+            from shearjam.campaign.store import Store
             from shearjam.errors import StoreError
             try:
                 Store({str(path)!r}).open()

@@ -18,13 +18,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from shearjam import sweep as sweep_mod
-from shearjam.campaign import Campaign, campaign_from_dict, dumps_toml, point_id
+from shearjam.campaign import sweep as sweep_mod
+from shearjam.campaign.spec import Campaign, campaign_from_dict, dumps_toml, point_id
+from shearjam.campaign.store import Store
+from shearjam.campaign.sweep import point_cost_s, run_campaign
 from shearjam.cli import main
 from shearjam.config import RunConfig
 from shearjam.errors import BlowUpError, Interrupted, StoreError
-from shearjam.store import Store
-from shearjam.sweep import point_cost_s, run_campaign
 
 TESTS = Path(__file__).resolve().parent
 
@@ -228,7 +228,7 @@ SCRIPT = """
 import sys
 sys.path.insert(0, {tests!r})
 from test_sweep import FakeEngine, small_campaign
-from shearjam.sweep import run_campaign
+from shearjam.campaign.sweep import run_campaign
 
 if __name__ == "__main__":
     run_campaign(small_campaign(12), {store!r}, workers=2, progress=False,

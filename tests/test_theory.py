@@ -10,8 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from shearjam.errors import ConfigError
-from shearjam.theory import (
+from shearjam.analysis.theory import (
     PAPER_AMPLITUDES,
     PHI_J,
     Amplitudes,
@@ -25,6 +24,7 @@ from shearjam.theory import (
     scaling_limits,
     synthetic_table,
 )
+from shearjam.errors import ConfigError
 
 NAMES = ("x_phi", "x_gamma", "y_phi", "y_gamma", "z_phi", "z_gamma")
 

@@ -1,9 +1,9 @@
 """shearjam: sheared frictionless granular matter near jamming, and its scaling analysis."""
 
-from . import _numba_cache
-from ._version import __version__
-from .config import RunConfig
-from .errors import BlowUpError, ConfigError, ShearjamError
+from shearjam import _numba_cache
+from shearjam._version import __version__
+from shearjam.config import RunConfig
+from shearjam.errors import BlowUpError, ConfigError, ShearjamError
 
 _numba_cache.configure()
 

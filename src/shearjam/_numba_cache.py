@@ -12,16 +12,25 @@ import hashlib
 import os
 from pathlib import Path
 
-#: modules of this package that define numba kernels
-KERNEL_MODULES = ("_intrinsics", "sllod", "geometry", "neighbors", "forces", "integrator",
-                  "initial", "collapse")
+#: where this package defines numba kernels: every module of these packages, and these modules
+KERNEL_PACKAGES = ("md",)
+KERNEL_MODULES = ("analysis/collapse.py",)
+
+
+def kernel_sources() -> list[Path]:
+    """The source files whose kernels share the cache (sorted, so the hash is stable)."""
+    here = Path(__file__).parent
+    files = [p for pkg in KERNEL_PACKAGES for p in (here / pkg).rglob("*.py")]
+    files += [here / name for name in KERNEL_MODULES]
+    return sorted(files)
 
 
 def kernel_hash() -> str:
     digest = hashlib.sha256()
     here = Path(__file__).parent
-    for name in KERNEL_MODULES:
-        digest.update((here / f"{name}.py").read_bytes())
+    for path in kernel_sources():
+        digest.update(str(path.relative_to(here)).encode())
+        digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
 
 

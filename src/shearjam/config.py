@@ -12,7 +12,7 @@ import os
 from dataclasses import dataclass, field
 from typing import Any
 
-from .errors import ConfigError
+from shearjam.errors import ConfigError
 
 DEFAULT_DIAMETERS = (0.7, 0.8, 0.9, 1.0)
 DEFAULT_FRACTIONS = (0.25, 0.25, 0.25, 0.25)

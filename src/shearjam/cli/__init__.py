@@ -6,8 +6,8 @@ import argparse
 import importlib
 import sys
 
-from .._version import __version__
-from ..errors import ShearjamError
+from shearjam._version import __version__
+from shearjam.errors import ShearjamError
 
 #: Sub-command modules; each defines ``register(subparsers)`` that sets ``func(args) -> int``.
 COMMANDS = ("run", "sweep", "analyze", "plot", "exponents", "demo", "snapshot")

@@ -38,8 +38,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def handler(args: argparse.Namespace) -> int:
-    from ..analysis import analyze_table, default_out_dir, load_table
-    from ..errors import ConfigError
+    from shearjam.analysis.fits import analyze_table, default_out_dir, load_table
+    from shearjam.errors import ConfigError
 
     if args.bootstrap < 0:
         raise ConfigError(f"--bootstrap must be >= 0, got {args.bootstrap}")

@@ -29,7 +29,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def handler(args: argparse.Namespace) -> int:
-    from ..theory import derived_exponents, exponents
+    from shearjam.analysis.theory import derived_exponents, exponents
 
     exps = exponents(args.delta)
     values = exps.as_dict()

@@ -21,7 +21,7 @@ def _which(text: str) -> list[str]:
 
 
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    from ..plots import PLOTS
+    from shearjam.analysis.plots import PLOTS
 
     parser = subparsers.add_parser(
         "plot", help=HELP, description=HELP, epilog=EPILOG,
@@ -39,8 +39,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def handler(args: argparse.Namespace) -> int:
-    from ..analysis import load_table
-    from ..plots import plot_all
+    from shearjam.analysis.fits import load_table
+    from shearjam.analysis.plots import plot_all
 
     table = args.table
     out = args.out if args.out is not None else (

@@ -6,8 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..config import RunConfig
-from ..errors import ConfigError, Interrupted
+from shearjam.config import RunConfig
+from shearjam.errors import ConfigError, Interrupted
 
 #: exit status of a run stopped by SIGINT/SIGTERM after writing its checkpoint
 EXIT_INTERRUPTED = 3
@@ -85,8 +85,8 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
 
 
 def handle(args: argparse.Namespace) -> int:
-    from .. import checkpoint
-    from ..engine import simulate
+    from shearjam.md import checkpoint
+    from shearjam.md.engine import simulate
 
     if args.resume is not None:
         out = args.resume

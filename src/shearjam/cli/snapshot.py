@@ -19,7 +19,7 @@ exit status: 0 done, 2 bad input.
 
 
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    from ..snapshot import COLOR_CHOICES
+    from shearjam.analysis.snapshot import COLOR_CHOICES
 
     parser = subparsers.add_parser(
         "snapshot", help=HELP, description=HELP, epilog=EPILOG,
@@ -55,8 +55,8 @@ def default_output(target: Path) -> Path:
 
 
 def handler(args: argparse.Namespace) -> int:
-    from ..errors import ConfigError
-    from ..snapshot import COLOR_CHOICES, load_configuration, save_snapshot
+    from shearjam.analysis.snapshot import COLOR_CHOICES, load_configuration, save_snapshot
+    from shearjam.errors import ConfigError
 
     if args.color not in COLOR_CHOICES:
         raise ConfigError(f"--color must be one of {', '.join(COLOR_CHOICES)}; "

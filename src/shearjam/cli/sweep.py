@@ -7,7 +7,7 @@ import os
 import sys
 from pathlib import Path
 
-from ..errors import ConfigError, Interrupted
+from shearjam.errors import ConfigError, Interrupted
 
 HELP = "run every point of a campaign TOML into a store (locally or on a Dask cluster)"
 
@@ -28,7 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("campaign", metavar="CAMPAIGN.toml",
-                        help="campaign file (see shearjam.campaign for the format)")
+                        help="campaign file (see shearjam.campaign.spec for the format)")
     parser.add_argument("--store", metavar="DIR", type=Path, default=None,
                         help="result store directory (default: ./<name>.store)")
     parser.add_argument("--workers", metavar="K", type=int, default=None,
@@ -48,7 +48,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def _resolve_campaign(arg: str) -> Path:
-    from ..campaign import example_path
+    from shearjam.campaign.spec import example_path
 
     path = Path(arg)
     if path.exists() or path.suffix == ".toml" or "/" in arg:
@@ -69,9 +69,9 @@ def _emit(text: str) -> None:
 
 
 def handler(args: argparse.Namespace) -> int:
-    from ..campaign import load_campaign
-    from ..store import Store
-    from ..sweep import run_campaign
+    from shearjam.campaign.spec import load_campaign
+    from shearjam.campaign.store import Store
+    from shearjam.campaign.sweep import run_campaign
 
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {args.workers}")

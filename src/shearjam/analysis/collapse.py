@@ -1,0 +1,776 @@
+"""Fits of phi_J and the critical exponents from a summary table, with uncertainties.
+
+* ``fit_collapse``: data collapse of T, S or omega (or several jointly) for one dimension. The
+  collapse is done in log space, Y = log Q - a log|Phi| against X = log rate - alpha log|Phi|;
+  amplitudes only shift the curves and do not enter. Its quality is the Houdayer-Hartmann
+  measure (J. Houdayer & A. K. Hartmann, PRB 70, 014418 (2004)): every point is compared with a
+  weighted straight line through the bracketing points of all other curves of its branch, and
+  chi^2 terms (Y - Ybar)^2 / (dY^2 + dYbar^2) are summed over both branches. Errors come from a
+  parametric bootstrap (log Q + N(0, dlog Q), refitted).
+* ``fit_viscosity``: the Bagnold coefficient S/rate^2 below phi_J against B |phi_J - phi|^-beta
+  (free beta, and beta fixed at the theory's 4) and the alternative C / (phi_c - phi), Fig. 2.
+* ``fit_omega_envelope``: omega ~ A (phi - phi_J)^z_phi in the jammed phase as rate -> 0, Fig. 3.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numba import njit
+from scipy.optimize import least_squares, minimize
+from scipy.stats import chi2 as chi2_dist
+
+from shearjam.analysis.theory import PHI_J, QUANTITIES, derived_exponents, exponents, table_delta
+from shearjam.errors import ConfigError
+from shearjam.jsonable import to_jsonable
+
+#: Name of the |Phi| exponent of each quantity, and of its rate exponent.
+PHI_EXPONENT = {q: spec[0] for q, spec in QUANTITIES.items()}
+RATE_EXPONENT = {q: spec[1] for q, spec in QUANTITIES.items()}
+
+
+class InsufficientDataError(ConfigError):
+    """The table holds too little data for the requested fit."""
+
+
+def _check_int(name: str, value: Any, lo: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < lo:
+        raise ConfigError(f"{name} must be an integer >= {lo}, got {value!r}")
+    return int(value)
+
+
+def _check_positive(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.number) \
+            or not (math.isfinite(value) and value > 0):
+        raise ConfigError(f"{name} must be a real number > 0, got {value!r}")
+    return float(value)
+
+
+def _select(df: pd.DataFrame, dim: int, columns: Iterable[str]) -> pd.DataFrame:
+    """Rows of dimension dim with finite phi, rate > 0 and the given columns present."""
+    need = {"dim", "phi", "rate", *columns}
+    missing = sorted(need - set(df.columns))
+    if missing:
+        raise ConfigError(f"the table lacks column(s) {', '.join(missing)}")
+    dims = sorted(int(d) for d in pd.unique(df["dim"]))
+    if dim not in dims:
+        raise InsufficientDataError(f"dim = {dim} is not in the table (dims: {dims})")
+    sub = df[(df["dim"] == dim) & np.isfinite(df["phi"]) & (df["rate"] > 0)]
+    return sub
+
+
+def _log_errors(values: np.ndarray, errors: np.ndarray, floor: float) -> np.ndarray:
+    """Relative errors (= errors of the natural log), missing ones set to floor, at least floor."""
+    rel = np.where(np.isfinite(errors) & (errors > 0), errors / values, floor)
+    return np.maximum(rel, floor)
+
+
+def _theory(dim: int, delta: float) -> dict[str, float]:
+    """Theory values of every fitted or derived collapse/viscosity/omega parameter."""
+    e = exponents(delta)
+    out: dict[str, float] = {**e.as_dict(), "beta": -derived_exponents(e)["bagnold_viscosity"]}
+    if dim in PHI_J:
+        out["phi_J"] = PHI_J[dim]
+    return out
+
+
+
+
+# --- the Houdayer-Hartmann collapse quality ----------------------------------------------------
+
+@njit(cache=True, error_model="numpy")
+def _hh_kernel(X: np.ndarray, Y: np.ndarray, dY: np.ndarray, start: np.ndarray,
+               length: np.ndarray, branch: np.ndarray, curve: np.ndarray) -> tuple[float, int]:
+    """Houdayer-Hartmann chi^2 sum and number of overlapping points.
+
+    X, Y, dY: (P,) scaled points, sorted by X within each curve; curve m holds points
+    start[m] .. start[m] + length[m] - 1 and lies on branch[m] (+1, -1; 0: left out).
+    """
+    chi2 = 0.0
+    n = 0
+    for p in range(X.shape[0]):
+        b = branch[curve[p]]
+        if b == 0:
+            continue
+        x = X[p]
+        s0 = s1 = s2 = sy = sxy = 0.0
+        for m in range(start.shape[0]):
+            a, size = start[m], length[m]
+            if m == curve[p] or branch[m] != b or size < 2 or x < X[a] or x > X[a + size - 1]:
+                continue
+            lo, hi = 0, size - 1  # bracket: X[a + lo] <= x <= X[a + lo + 1]
+            while hi - lo > 1:
+                mid = (lo + hi) // 2
+                if X[a + mid] <= x:
+                    lo = mid
+                else:
+                    hi = mid
+            for j in range(a + lo, a + lo + 2):
+                w = 1.0 / dY[j] ** 2
+                dx = X[j] - x
+                s0 += w
+                s1 += w * dx
+                s2 += w * dx * dx
+                sy += w * Y[j]
+                sxy += w * dx * Y[j]
+        if s0 == 0.0:
+            continue
+        det = s0 * s2 - s1 * s1
+        if det > 1e-10 * s0 * s2:
+            y_bar, var = (s2 * sy - s1 * sxy) / det, s2 / det
+        else:  # all neighbours at one X: their weighted mean
+            y_bar, var = sy / s0, 1.0 / s0
+        chi2 += (Y[p] - y_bar) ** 2 / (dY[p] ** 2 + var)
+        n += 1
+    return chi2, n
+
+
+@dataclass(frozen=True)
+class _Curves:
+    """One quantity's data of one dimension in log space; points sorted by curve (phi), rate.
+
+    Shapes: M curves, P points.
+    """
+
+    curve_phi: np.ndarray   # (M,) phi of each curve
+    curve: np.ndarray       # (P,) curve index of each point
+    start: np.ndarray       # (M,) first point of each curve
+    length: np.ndarray      # (M,) points per curve
+    log_rate: np.ndarray    # (P,)
+    log_y: np.ndarray       # (P,)
+    dlog_y: np.ndarray      # (P,) error of log_y
+
+    @classmethod
+    def from_table(cls, df: pd.DataFrame, quantity: str, dim: int,
+                   rel_err_floor: float) -> _Curves:
+        sub = _select(df, dim, [quantity])
+        y = sub[quantity].to_numpy(float)
+        err = sub[f"{quantity}_err"].to_numpy(float) if f"{quantity}_err" in sub else \
+            np.full(len(sub), np.nan)
+        keep = np.isfinite(y) & (y > 0)
+        sub, y, err = sub[keep], y[keep], err[keep]
+        if len(sub) == 0:
+            raise InsufficientDataError(f"no usable (finite, > 0) {quantity} for dim = {dim}")
+        order = np.lexsort((sub["rate"].to_numpy(float), sub["phi"].to_numpy(float)))
+        curve_phi, curve = np.unique(sub["phi"].to_numpy(float)[order], return_inverse=True)
+        length = np.bincount(curve, minlength=len(curve_phi))
+        start = np.concatenate([[0], np.cumsum(length)[:-1]])
+        return cls(curve_phi, curve.astype(np.int64), start.astype(np.int64),
+                   length.astype(np.int64), np.log(sub["rate"].to_numpy(float)[order]),
+                   np.log(y[order]), _log_errors(y[order], err[order], rel_err_floor))
+
+    @property
+    def n_points(self) -> int:
+        return len(self.curve)
+
+    def with_noise(self, rng: np.random.Generator) -> _Curves:
+        """A parametric bootstrap replica: log y + N(0, dlog y)."""
+        noise = self.dlog_y * rng.standard_normal(self.n_points)
+        return replace(self, log_y=self.log_y + noise)
+
+    def chi2(self, phi_j: float, a: float, alpha: float) -> tuple[float, int]:
+        """(sum of HH chi^2 terms, number of points that overlap another curve of their branch)
+        for the collapse log y - a log|Phi| against log rate - alpha log|Phi|."""
+        Phi = self.curve_phi - phi_j
+        log_phi = np.log(np.abs(np.where(Phi == 0, 1.0, Phi)))[self.curve]
+        branch = np.sign(Phi).astype(np.int64)  # a curve at Phi = 0 cannot be scaled: left out
+        return _hh_kernel(self.log_rate - alpha * log_phi, self.log_y - a * log_phi,
+                          self.dlog_y, self.start, self.length, branch, self.curve)
+
+
+@dataclass(frozen=True)
+class CollapseQuality:
+    """Houdayer-Hartmann chi^2 of a collapse, its number of overlapping points and chi2/n."""
+
+    chi2: float
+    n_overlap: int
+    n_points: int
+
+    @property
+    def per_point(self) -> float:
+        """chi2 / n_overlap (HH's S: about 1 for a collapse within the errors)."""
+        return self.chi2 / self.n_overlap if self.n_overlap else math.inf
+
+    def to_dict(self) -> dict[str, Any]:
+        return to_jsonable({**asdict(self), "quality": self.per_point})
+
+
+def _as_quantities(quantity: str | Sequence[str]) -> tuple[str, ...]:
+    qs = (quantity,) if isinstance(quantity, str) else tuple(quantity)
+    bad = [q for q in qs if q not in QUANTITIES]
+    if not qs or bad or len(set(qs)) != len(qs):
+        raise ConfigError(
+            f"quantity must be one or several distinct of {', '.join(QUANTITIES)}; got {quantity!r}"
+        )
+    return qs
+
+
+def _joint_chi2(curves: Sequence[tuple[str, _Curves]], params: Mapping[str, float]
+                ) -> CollapseQuality:
+    chi2, n = 0.0, 0
+    for q, c in curves:
+        c2, k = c.chi2(params["phi_J"], params[PHI_EXPONENT[q]], params["alpha"])
+        chi2, n = chi2 + c2, n + k
+    return CollapseQuality(chi2, n, sum(c.n_points for _, c in curves))
+
+
+def _load_curves(df: pd.DataFrame, quantities: Sequence[str], dim: int,
+                 rel_err_floor: float) -> list[tuple[str, _Curves]]:
+    return [(q, _Curves.from_table(df, q, dim, rel_err_floor)) for q in quantities]
+
+
+def collapse_quality(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int = 2,
+                     params: Mapping[str, float] | None = None,
+                     rel_err_floor: float = 1e-3) -> CollapseQuality:
+    """Collapse quality of one dimension's data at given parameters (default: the theory's).
+
+    params: any of phi_J, alpha and the |Phi| exponents x_phi (T), y_phi (S), z_phi (omega).
+    """
+    quantities = _as_quantities(quantity)
+    theory = _theory(dim, table_delta(_select(df, dim, [])))
+    full = {**theory, **(params or {})}
+    if "phi_J" not in full:
+        raise ConfigError(f"no phi_J known for dim = {dim}; pass params={{'phi_J': ...}}")
+    return _joint_chi2(_load_curves(df, quantities, dim, rel_err_floor), full)
+
+
+# --- fitting the collapse ----------------------------------------------------------------------
+
+@dataclass
+class CollapseFit:
+    """Result of ``fit_collapse``.
+
+    params/errors: fitted values and bootstrap standard deviations of phi_J, alpha, the |Phi|
+    exponent(s) and the derived rate exponent(s) (e.g. y_gamma = y_phi / alpha); fixed: the
+    parameters held fixed; theory: the paper's values; quality: chi2/dof of the HH measure
+    (dof = overlapping points - free parameters); quality_theory: the same at the theory's
+    parameters (paper phi_J and exponents).
+    """
+
+    dim: int
+    quantities: tuple[str, ...]
+    params: dict[str, float]
+    errors: dict[str, float]
+    fixed: dict[str, float]
+    theory: dict[str, float]
+    quality: float
+    chi2: float
+    dof: int
+    n_points: int
+    n_overlap: int
+    quality_theory: float
+    n_bootstrap: int
+    phi_j_interval: tuple[float, float]
+    bootstrap: dict[str, list[float]] = field(default_factory=dict, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict (bootstrap samples left out)."""
+        d = asdict(self)
+        d.pop("bootstrap")
+        return to_jsonable(d)
+
+
+def _phi_j_intervals(curve_phis: np.ndarray, phi_j0: float, scan: int) -> list[tuple[float, float]]:
+    """Gaps between neighbouring curve phis (plus one outer gap on each side), the one holding
+    phi_j0 and up to ``scan`` on either side of it."""
+    phis = np.unique(curve_phis)
+    width = max(float(np.ptp(phis)), 1e-3) / 2
+    edges = np.concatenate([[phis[0] - width], phis, [phis[-1] + width]])
+    k = int(np.clip(np.searchsorted(edges, phi_j0) - 1, 0, len(edges) - 2))
+    lo, hi = max(0, k - scan), min(len(edges) - 2, k + scan)
+    return [(float(edges[i]), float(edges[i + 1])) for i in range(lo, hi + 1)]
+
+
+_STEP = {"phi_J": 0.15, "alpha": 0.25}  # initial simplex steps (phi_J: fraction of its interval)
+_BOUNDS = {"alpha": (0.05, 20.0)}
+_EXPONENT_BOUNDS = (-20.0, 20.0)
+_PHI_MARGIN = 0.01  # phi_J stays this fraction of its interval away from the data phis
+
+
+class _Objective:
+    """HH chi^2 per overlapping point as a function of the free parameters, in a phi_J interval.
+
+    phi_J is mapped to u in [margin, 1 - margin] of the interval; other parameters as they are.
+    """
+
+    def __init__(self, curves: Sequence[tuple[str, _Curves]], free: Sequence[str],
+                 fixed: Mapping[str, float], interval: tuple[float, float]):
+        self.curves, self.free, self.fixed = curves, list(free), dict(fixed)
+        self.interval = interval
+        self.n_total = sum(c.n_points for _, c in curves)
+
+    def to_params(self, v: np.ndarray) -> dict[str, float]:
+        p = dict(self.fixed)
+        for name, value in zip(self.free, v, strict=True):
+            p[name] = float(value)
+        if "phi_J" in self.free:
+            lo, hi = self.interval
+            p["phi_J"] = lo + (hi - lo) * p["phi_J"]
+        return p
+
+    def to_vector(self, params: Mapping[str, float]) -> np.ndarray:
+        lo, hi = self.interval
+        v = [params[n] if n != "phi_J" else (params[n] - lo) / (hi - lo) for n in self.free]
+        return np.clip(np.array(v, dtype=float), *np.array(self.bounds()).T)
+
+    def bounds(self) -> list[tuple[float, float]]:
+        out = []
+        for n in self.free:
+            if n == "phi_J":
+                out.append((_PHI_MARGIN, 1 - _PHI_MARGIN))
+            else:
+                out.append(_BOUNDS.get(n, _EXPONENT_BOUNDS))
+        return out
+
+    def __call__(self, v: np.ndarray) -> float:
+        q = _joint_chi2(self.curves, self.to_params(v))
+        # Too little overlap means the curves were pushed apart, not collapsed.
+        if q.n_overlap < max(3, self.n_total // 3):
+            return 1e6 * (1 + self.n_total - q.n_overlap)
+        return q.per_point
+
+    def minimize(self, starts: Iterable[Mapping[str, float]]) -> tuple[dict[str, float], float]:
+        """Nelder-Mead from each start; the best (params, objective)."""
+        best: tuple[dict[str, float], float] = ({}, math.inf)
+        if not self.free:
+            return dict(self.fixed), self(np.array([]))
+        for start in starts:
+            v0 = self.to_vector(start)
+            simplex = [v0]
+            for i, n in enumerate(self.free):
+                step = np.zeros_like(v0)
+                step[i] = _STEP.get(n, 0.25) * (1 if v0[i] < 0.5 or n != "phi_J" else -1)
+                simplex.append(v0 + step)
+            res = minimize(self, v0, method="Nelder-Mead", bounds=self.bounds(),
+                           options={"initial_simplex": np.array(simplex), "xatol": 1e-4,
+                                    "fatol": 1e-6, "maxiter": 4000})
+            if res.fun < best[1]:
+                best = (self.to_params(res.x), float(res.fun))
+        return best
+
+
+def _interval_starts(start: Mapping[str, float], interval: tuple[float, float]
+                     ) -> list[dict[str, float]]:
+    """Starts inside a phi_J interval: the given one if it lies there, and two more."""
+    lo, hi = interval
+    inside = lo < start["phi_J"] < hi
+    us = (0.2, 0.8) if inside else (0.5, 0.2, 0.8)
+    return ([dict(start)] if inside else []) + [{**start, "phi_J": lo + u * (hi - lo)} for u in us]
+
+
+def _parse_fix(fix: Mapping[str, float] | Iterable[str] | None, start: Mapping[str, float],
+               names: Sequence[str]) -> dict[str, float]:
+    if fix is None:
+        return {}
+    fixed = dict(fix) if isinstance(fix, Mapping) else {n: start[n] for n in fix}
+    unknown = sorted(set(fixed) - set(names))
+    if unknown:
+        raise ConfigError(f"fix names unknown parameter(s) {unknown}; allowed: {list(names)}")
+    return {k: float(v) for k, v in fixed.items()}
+
+
+def _add_derived(params: dict[str, float], quantities: Sequence[str]) -> dict[str, float]:
+    out = dict(params)
+    for q in quantities:
+        out[RATE_EXPONENT[q]] = params[PHI_EXPONENT[q]] / params["alpha"]
+    return out
+
+
+def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int = 2,
+                 initial: Mapping[str, float] | None = None,
+                 fix: Mapping[str, float] | Iterable[str] | None = None,
+                 n_bootstrap: int = 100, seed: int = 0, scan: int = 2,
+                 rel_err_floor: float = 1e-3) -> CollapseFit:
+    """Fit phi_J, alpha and the |Phi| exponent(s) by collapsing one dimension's curves.
+
+    quantity: 'T', 'S', 'omega', or a sequence of them for a joint fit sharing phi_J and alpha
+    (each keeps its own |Phi| exponent). initial: start values (default: the theory's and the
+    paper's phi_J; data midpoint if the dimension has none). fix: parameters held fixed, a
+    dict of values or names (fixed at their initial values). scan: phi_J is searched in the
+    gap between data phis holding its start value and ``scan`` gaps on either side (it cannot
+    sit on a data phi). n_bootstrap: parametric bootstrap replicas for the errors (0: none).
+    rel_err_floor: smallest relative error of a point (also used where errors are missing).
+    """
+    quantities = _as_quantities(quantity)
+    n_bootstrap = _check_int("n_bootstrap", n_bootstrap, 0)
+    scan = _check_int("scan", scan, 0)
+    rel_err_floor = _check_positive("rel_err_floor", rel_err_floor)
+    curves = _load_curves(df, quantities, dim, rel_err_floor)
+    theory = _theory(dim, table_delta(_select(df, dim, [])))
+    names = ["phi_J", "alpha", *(PHI_EXPONENT[q] for q in quantities)]
+    all_phi = np.concatenate([c.curve_phi for _, c in curves])
+    start = {n: theory[n] for n in names if n in theory}
+    start.setdefault("phi_J", float(np.median(all_phi)))
+    if initial:
+        unknown = sorted(set(initial) - set(names))
+        if unknown:
+            raise ConfigError(f"initial names unknown parameter(s) {unknown}; allowed: {names}")
+        start.update({k: float(v) for k, v in initial.items()})
+    fixed = _parse_fix(fix, start, names)
+    free = [n for n in names if n not in fixed]
+    _check_enough(curves, len(free))
+
+    intervals = ([(fixed["phi_J"], fixed["phi_J"])] if "phi_J" in fixed
+                 else _phi_j_intervals(all_phi, start["phi_J"], scan))
+    best: tuple[dict[str, float], float, tuple[float, float]] = ({}, math.inf, intervals[0])
+    for interval in intervals:
+        obj = _Objective(curves, free, fixed, interval)
+        starts = [start] if "phi_J" in fixed else _interval_starts(start, interval)
+        params, value = obj.minimize(starts)
+        if value < best[1]:
+            best = (params, value, interval)
+    params, _, interval = best
+    quality = _joint_chi2(curves, params)
+    dof = max(quality.n_overlap - len(free), 1)
+
+    rng = np.random.default_rng(seed)
+    samples: dict[str, list[float]] = {n: [] for n in _add_derived(params, quantities)}
+    for _ in range(n_bootstrap):
+        # every replica searches all phi_J gaps again: the best gap itself can change, and an
+        # error confined to one gap would understate the uncertainty of phi_J
+        replica = [(q, c.with_noise(rng)) for q, c in curves]
+        p, value = {}, math.inf
+        for iv in intervals:
+            inside = "phi_J" in fixed or iv[0] < params["phi_J"] < iv[1]
+            start_iv = params if inside else {**params, "phi_J": 0.5 * (iv[0] + iv[1])}
+            p_iv, v_iv = _Objective(replica, free, fixed, iv).minimize([start_iv])
+            if v_iv < value:
+                p, value = p_iv, v_iv
+        if value < 1e5:
+            for k, v in _add_derived(p, quantities).items():
+                samples[k].append(v)
+    derived = _add_derived(params, quantities)
+    errors = {k: (float(np.std(v, ddof=1)) if len(v) > 1 and k not in fixed else math.nan)
+              for k, v in samples.items()}
+    theory_q = _joint_chi2(curves, theory) if "phi_J" in theory else None
+    return CollapseFit(
+        dim=dim, quantities=quantities, params=derived, errors=errors, fixed=fixed,
+        theory={k: theory[k] for k in derived if k in theory},
+        quality=quality.chi2 / dof, chi2=quality.chi2, dof=dof, n_points=quality.n_points,
+        n_overlap=quality.n_overlap,
+        quality_theory=(theory_q.chi2 / max(theory_q.n_overlap, 1)) if theory_q else math.nan,
+        n_bootstrap=len(next(iter(samples.values()))), phi_j_interval=interval,
+        bootstrap=samples,
+    )
+
+
+def _check_enough(curves: Sequence[tuple[str, _Curves]], n_free: int) -> None:
+    for q, c in curves:
+        usable = int((c.length >= 2).sum())
+        if usable < 3:
+            raise InsufficientDataError(
+                f"{q}: a collapse needs at least 3 volume fractions with >= 2 rates each; "
+                f"the table has {usable}"
+            )
+    n_points = sum(c.n_points for _, c in curves)
+    if n_points < n_free + 3:
+        raise InsufficientDataError(
+            f"{n_points} points are too few to fit {n_free} collapse parameters"
+        )
+
+
+# --- simple model fits: viscosity and the omega envelope ---------------------------------------
+
+def _bagnold_power(phi: np.ndarray, p: Mapping[str, float]) -> np.ndarray:
+    return p["B"] * np.abs(p["phi_J"] - phi) ** (-p["beta"])
+
+
+def _inverse(phi: np.ndarray, p: Mapping[str, float]) -> np.ndarray:
+    return p["C"] / (p["phi_c"] - phi)
+
+
+def _omega_power(phi: np.ndarray, p: Mapping[str, float]) -> np.ndarray:
+    return p["A_w"] * np.abs(phi - p["phi_J"]) ** p["z_phi"]
+
+
+#: Model name -> (function(phi, params), formula).
+MODELS: dict[str, tuple[Callable[[np.ndarray, Mapping[str, float]], np.ndarray], str]] = {
+    "power": (_bagnold_power, "B |phi_J - phi|^-beta"),
+    "power_beta4": (_bagnold_power, "B |phi_J - phi|^-beta, beta fixed"),
+    "inverse": (_inverse, "C / (phi_c - phi)"),
+    "inverse_restricted": (_inverse, "C / (phi_c - phi), only phi < phi_c"),
+    "omega_power": (_omega_power, "A_w (phi - phi_J)^z_phi"),
+}
+_AMPLITUDES = ("B", "C", "A_w")  # fitted as logarithms
+
+
+@dataclass
+class ModelFit:
+    """A weighted least-squares fit of a model to y(phi), done in log y.
+
+    errors: standard errors from the covariance, scaled by sqrt(chi2/dof) where that exceeds 1.
+    at_bound: free parameters that ended on a bound of their allowed range (the model wants to
+    go beyond it, e.g. phi_c pressed against the largest phi); aic: chi2 + 2 (free parameters).
+    """
+
+    model: str
+    formula: str
+    params: dict[str, float]
+    errors: dict[str, float]
+    fixed: dict[str, float]
+    theory: dict[str, float]
+    chi2: float
+    dof: int
+    n_points: int
+    at_bound: list[str] = field(default_factory=list)
+
+    @property
+    def chi2_per_dof(self) -> float:
+        return self.chi2 / self.dof if self.dof > 0 else math.nan
+
+    @property
+    def p_value(self) -> float:
+        """Probability of a chi2 at least this large if the model were right."""
+        return float(chi2_dist.sf(self.chi2, self.dof)) if self.dof > 0 else math.nan
+
+    @property
+    def aic(self) -> float:
+        return self.chi2 + 2 * (len(self.params) - len(self.fixed))
+
+    def predict(self, phi: np.ndarray) -> np.ndarray:
+        """The model at volume fractions phi (array)."""
+        return MODELS[self.model][0](np.asarray(phi, dtype=float), self.params)
+
+    def to_dict(self) -> dict[str, Any]:
+        return to_jsonable({**asdict(self), "chi2_per_dof": self.chi2_per_dof, "aic": self.aic,
+                          "p_value": self.p_value})
+
+
+def _fit_model(model: str, phi: np.ndarray, y: np.ndarray, dlog_y: np.ndarray,
+               start: Mapping[str, float], fixed: Mapping[str, float],
+               bounds: Mapping[str, tuple[float, float]],
+               theory: Mapping[str, float]) -> ModelFit:
+    """Least squares of (log model - log y) / dlog_y over the parameters not in fixed."""
+    fun, formula = MODELS[model]
+    free = [n for n in start if n not in fixed]
+
+    def unpack(v: np.ndarray) -> dict[str, float]:
+        p = dict(fixed)
+        for n, x in zip(free, v, strict=True):
+            p[n] = math.exp(x) if n in _AMPLITUDES else float(x)
+        return p
+
+    def residuals(v: np.ndarray) -> np.ndarray:
+        with np.errstate(all="ignore"):
+            r = (np.log(fun(phi, unpack(v))) - np.log(y)) / dlog_y
+        return np.where(np.isfinite(r), r, 1e6)
+
+    v0 = np.array([math.log(start[n]) if n in _AMPLITUDES else start[n] for n in free])
+    lo = np.array([bounds.get(n, (-np.inf, np.inf))[0] for n in free])
+    hi = np.array([bounds.get(n, (-np.inf, np.inf))[1] for n in free])
+    with np.errstate(invalid="ignore"):
+        eps = 1e-9 * np.where(np.isfinite(hi - lo), hi - lo, 1.0)
+    v0 = np.clip(v0, lo + eps, hi - eps)
+    res = least_squares(residuals, v0, bounds=(lo, hi), method="trf", x_scale="jac")
+    chi2 = float(np.sum(res.fun**2))
+    dof = len(y) - len(free)
+    try:
+        cov = np.linalg.inv(res.jac.T @ res.jac) * max(1.0, chi2 / dof if dof > 0 else 1.0)
+        sd = np.sqrt(np.clip(np.diag(cov), 0, None))
+    except np.linalg.LinAlgError:
+        sd = np.full(len(free), math.nan)
+    params = unpack(res.x)
+    errors = {n: float(params[n] * s if n in _AMPLITUDES else s)
+              for n, s in zip(free, sd, strict=True)}
+    errors.update({n: math.nan for n in fixed})
+    tol = 1e-6 * np.where(np.isfinite(hi - lo), hi - lo, 1.0)
+    at_bound = [n for n, x, a, b, t in zip(free, res.x, lo, hi, tol, strict=True)
+                if x - a <= t or b - x <= t]
+    return ModelFit(model, formula, params, errors, dict(fixed),
+                    {k: v for k, v in theory.items() if k in params}, chi2, dof, len(y), at_bound)
+
+
+def _low_rate_plateau(sub: pd.DataFrame, column: str, rtol: float, min_rates: int,
+                      rel_err_floor: float, transform: Callable[[pd.DataFrame], np.ndarray]
+                      ) -> pd.DataFrame:
+    """Per phi, the rate -> 0 value of transform(rows), whose relative error is that of column.
+
+    The value is the lowest rate's; a phi is kept when at least min_rates of its lowest rates
+    agree with it within rtol (plus two standard errors), i.e. when it is on its low-rate
+    plateau. Returns columns phi, value, err, n_rates (rates on the plateau), rate (the lowest).
+    """
+    rows = []
+    for phi, g in sub.groupby("phi"):
+        g = g.sort_values("rate")
+        value = transform(g)
+        err_col = g[f"{column}_err"].to_numpy(float) if f"{column}_err" in g else \
+            np.full(len(g), np.nan)
+        dlog = _log_errors(g[column].to_numpy(float), err_col, rel_err_floor)
+        ok = np.isfinite(value) & (value > 0)
+        value, dlog, rates = value[ok], dlog[ok], g["rate"].to_numpy(float)[ok]
+        if len(value) == 0:
+            continue
+        lv = np.log(value)
+        n = 1
+        while n < len(lv) and abs(lv[n] - lv[0]) <= rtol + 2 * math.hypot(dlog[n], dlog[0]):
+            n += 1
+        if n >= min_rates:
+            rows.append({"phi": float(phi), "value": float(value[0]),
+                         "err": float(value[0] * dlog[0]), "n_rates": n,
+                         "rate": float(rates[0])})
+    return pd.DataFrame(rows, columns=["phi", "value", "err", "n_rates", "rate"])
+
+
+@dataclass
+class ViscosityFit:
+    """Result of ``fit_viscosity``: the Bagnold points and the model fits.
+
+    points: columns phi, value (= S/rate^2 as rate -> 0), err, n_rates, rate.
+    preferred: of 'power', 'power_beta4', 'inverse' (same points), the lowest AIC; delta_aic:
+    AIC - lowest AIC of each. n_beyond_phi_c: rows of the table (any rate) with
+    phi_c <= phi < phi_J for the phi_c of 'inverse_restricted', where the viscosity is finite
+    although C/(phi_c - phi) would diverge (the paper's argument of Fig. 2(b)).
+    """
+
+    dim: int
+    points: pd.DataFrame
+    models: dict[str, ModelFit]
+    preferred: str
+    delta_aic: dict[str, float]
+    n_beyond_phi_c: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return to_jsonable({
+            "dim": self.dim, "preferred": self.preferred, "delta_aic": self.delta_aic,
+            "n_beyond_phi_c": self.n_beyond_phi_c,
+            "models": {k: m.to_dict() for k, m in self.models.items()},
+            "points": self.points.to_dict(orient="list"),
+        })
+
+
+def _plateau_points(df: pd.DataFrame, dim: int, column: str, jammed: bool, phi_j: float,
+                    rate: float | None, rtol: float, min_rates: int, rel_err_floor: float,
+                    transform: Callable[[pd.DataFrame], np.ndarray]) -> pd.DataFrame:
+    sub = _select(df, dim, [column])
+    sub = sub[sub["phi"] > phi_j] if jammed else sub[sub["phi"] < phi_j]
+    if rate is not None:
+        sub = sub[np.isclose(sub["rate"], rate, rtol=1e-6)]
+        min_rates = 1
+    return _low_rate_plateau(sub, column, rtol, min_rates, rel_err_floor, transform)
+
+
+def fit_viscosity(df: pd.DataFrame, dim: int = 2, phi_j: float | None = None,
+                  rate: float | None = None, rtol: float = 0.1, min_rates: int = 2,
+                  p_min: float = 0.01, rel_err_floor: float = 1e-3) -> ViscosityFit:
+    """Fit the Bagnold coefficient mu/rate = S/rate^2 below phi_J (Fig. 2).
+
+    The points are, per phi < phi_j (default the paper's phi_J), the rate -> 0 plateau of
+    S/rate^2: the lowest rates agreeing within rtol (at least min_rates of them), or, with
+    ``rate``, the values at that one rate. Models fitted to all these points, and compared by
+    AIC: 'power' B |phi_J - phi|^-beta (B, beta, phi_J free), 'power_beta4' (beta fixed at the
+    theory's 4) and 'inverse' C / (phi_c - phi) (phi_c free, above every point). Also, as in
+    the paper's Fig. 2(b), 'inverse_restricted': C / (phi_c - phi) fitted only to the points
+    below phi_c, over the widest range of phi where its p-value is >= p_min (not in the AIC
+    comparison: it uses fewer points).
+    """
+    _check_positive("rtol", rtol)
+    min_rates = _check_int("min_rates", min_rates, 1)
+    if not 0 < _check_positive("p_min", p_min) < 1:
+        raise ConfigError(f"p_min must be in (0, 1), got {p_min!r}")
+    theory = _theory(dim, table_delta(_select(df, dim, [])))
+    if phi_j is None and "phi_J" not in theory:
+        raise ConfigError(f"no phi_J known for dim = {dim}; pass phi_j")
+    phi_sel = float(phi_j if phi_j is not None else theory["phi_J"])
+    pts = _plateau_points(df, dim, "S", False, phi_sel, rate, rtol, min_rates, rel_err_floor,
+                          lambda g: g["S"].to_numpy(float) / g["rate"].to_numpy(float) ** 2)
+    if len(pts) < 4:
+        raise InsufficientDataError(
+            f"viscosity fit for dim = {dim} needs >= 4 volume fractions below phi_J with a "
+            f"rate-independent S/rate^2; found {len(pts)}"
+        )
+    phi, y = pts["phi"].to_numpy(float), pts["value"].to_numpy(float)
+    dlog = pts["err"].to_numpy(float) / y
+    top = float(phi.max())
+    span = float(np.ptp(phi))
+    above = (top + 1e-6 * max(span, 1e-3), top + 2 * span + 0.05)
+    pj0 = phi_sel if above[0] < phi_sel < above[1] else top + 0.25 * span
+    beta_th = theory["beta"]
+    b0 = float(np.median(y * (pj0 - phi) ** beta_th))
+    c0 = float(np.median(y * (pj0 - phi)))
+    models = {
+        "power": _fit_model("power", phi, y, dlog, {"B": b0, "beta": beta_th, "phi_J": pj0},
+                            {}, {"phi_J": above, "beta": (0.0, 50.0)}, theory),
+        "power_beta4": _fit_model("power_beta4", phi, y, dlog,
+                                  {"B": b0, "beta": beta_th, "phi_J": pj0}, {"beta": beta_th},
+                                  {"phi_J": above}, theory),
+        "inverse": _fit_model("inverse", phi, y, dlog, {"C": c0, "phi_c": pj0}, {},
+                              {"phi_c": above}, {}),
+    }
+    aic = {k: m.aic for k, m in models.items()}
+    best = min(aic, key=aic.__getitem__)
+    models["inverse_restricted"] = _fit_inverse_restricted(phi, y, dlog, c0, above[1], p_min)
+    phi_c = models["inverse_restricted"].params["phi_c"]
+    rows = _select(df, dim, ["S"])
+    beyond = int(((rows["phi"] >= phi_c) & (rows["phi"] < phi_sel) & (rows["S"] > 0)).sum())
+    return ViscosityFit(dim, pts, models, best, {k: v - aic[best] for k, v in aic.items()},
+                        beyond)
+
+
+def _fit_inverse_restricted(phi: np.ndarray, y: np.ndarray, dlog: np.ndarray, c0: float,
+                            phi_max: float, p_min: float) -> ModelFit:
+    """C / (phi_c - phi) fitted to the points below phi_c only (phi sorted ascending): for k
+    lowest points, phi_c lies between the k-th and the next point. The largest k whose fit has
+    p-value >= p_min is taken (else the k of largest p-value)."""
+    fits = []
+    for k in range(len(phi), 2, -1):
+        hi = phi[k] if k < len(phi) else phi_max
+        bounds = (phi[k - 1] + 1e-6 * (hi - phi[k - 1]), hi)
+        fit = _fit_model("inverse_restricted", phi[:k], y[:k], dlog[:k],
+                         {"C": c0, "phi_c": 0.5 * (bounds[0] + bounds[1])}, {},
+                         {"phi_c": bounds}, {})
+        if fit.p_value >= p_min:
+            return fit
+        fits.append(fit)
+    return max(fits, key=lambda f: f.p_value)
+
+
+@dataclass
+class EnvelopeFit:
+    """Result of ``fit_omega_envelope``: points (phi, value = omega as rate -> 0, err, n_rates,
+    rate) and the power-law fit omega = A_w (phi - phi_J)^z_phi."""
+
+    dim: int
+    points: pd.DataFrame
+    fit: ModelFit
+
+    def to_dict(self) -> dict[str, Any]:
+        return to_jsonable({"dim": self.dim, **self.fit.to_dict(),
+                          "points": self.points.to_dict(orient="list")})
+
+
+def fit_omega_envelope(df: pd.DataFrame, dim: int = 2, phi_j: float | None = None,
+                       fit_phi_j: bool = False, rtol: float = 0.1, min_rates: int = 2,
+                       rel_err_floor: float = 1e-3) -> EnvelopeFit:
+    """Fit omega ~ A_w (phi - phi_J)^z_phi to the jammed phase's rate -> 0 omega (Fig. 3).
+
+    Points: per phi > phi_j (default the paper's phi_J), the lowest rates whose omega agree
+    within rtol (at least min_rates). phi_J is held fixed unless fit_phi_j.
+    """
+    _check_positive("rtol", rtol)
+    min_rates = _check_int("min_rates", min_rates, 1)
+    theory = _theory(dim, table_delta(_select(df, dim, [])))
+    if phi_j is None and "phi_J" not in theory:
+        raise ConfigError(f"no phi_J known for dim = {dim}; pass phi_j")
+    pj = float(phi_j if phi_j is not None else theory["phi_J"])
+    pts = _plateau_points(df, dim, "omega", True, pj, None, rtol, min_rates, rel_err_floor,
+                          lambda g: g["omega"].to_numpy(float))
+    need = 4 if fit_phi_j else 3
+    if len(pts) < need:
+        raise InsufficientDataError(
+            f"omega envelope for dim = {dim} needs >= {need} volume fractions above phi_J with "
+            f"a rate-independent omega; found {len(pts)}"
+        )
+    phi, y = pts["phi"].to_numpy(float), pts["value"].to_numpy(float)
+    dlog = pts["err"].to_numpy(float) / y
+    bottom, span = float(phi.min()), float(np.ptp(phi))
+    z0 = theory["z_phi"]
+    start = {"A_w": float(np.median(y / (phi - pj) ** z0)), "z_phi": z0, "phi_J": pj}
+    fit = _fit_model("omega_power", phi, y, dlog, start, {} if fit_phi_j else {"phi_J": pj},
+                     {"phi_J": (bottom - 2 * span - 0.05, bottom - 1e-6 * max(span, 1e-3)),
+                      "z_phi": (-5.0, 5.0)}, theory)
+    return EnvelopeFit(dim, pts, fit)

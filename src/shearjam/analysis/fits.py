@@ -1,0 +1,276 @@
+"""The whole scaling analysis of a summary table: paper-value collapse, fits, figures, reports.
+
+``analyze_table`` writes to its output folder:
+  scaled.csv   the table with the paper's scaling variables (``theory.scale``);
+  fits.json    every result, nested by analysis and dimension (skipped ones with the reason);
+  fits.csv     one row per fitted number: dim, analysis, parameter, value, error, theory,
+               quality (chi2/dof), note;
+  summary.txt  fitted phi_J and exponents against the theory, in words;
+  figures      as ``plots`` makes them (PNG and PDF).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from shearjam._version import __version__
+from shearjam.analysis import plots
+from shearjam.analysis.collapse import (
+    InsufficientDataError,
+    collapse_quality,
+    fit_collapse,
+    fit_omega_envelope,
+    fit_viscosity,
+)
+from shearjam.analysis.theory import (
+    PHI_J,
+    QUANTITIES,
+    derived_exponents,
+    exponents,
+    scale,
+    table_delta,
+)
+from shearjam.errors import ConfigError
+from shearjam.jsonable import to_jsonable
+
+SUMMARY_NAMES = ("summary.parquet", "summary.csv")
+
+
+def load_table(path: str | Path) -> pd.DataFrame:
+    """Read a summary table: a .parquet or .csv file, or a store folder holding one of
+    summary.parquet / summary.csv."""
+    p = Path(path)
+    if p.is_dir():
+        found = [p / name for name in SUMMARY_NAMES if (p / name).is_file()]
+        if not found:
+            raise ConfigError(f"{p} is a folder without {' or '.join(SUMMARY_NAMES)}")
+        p = found[0]
+    if not p.is_file():
+        raise ConfigError(f"table {p} does not exist")
+    if p.suffix in (".parquet", ".pq"):
+        return pd.read_parquet(p)
+    if p.suffix == ".csv":
+        return pd.read_csv(p)
+    raise ConfigError(f"table {p} must be .parquet or .csv (or a store folder)")
+
+
+def default_out_dir(path: str | Path) -> Path:
+    """STORE/analysis for a store folder, else an 'analysis' folder beside the table file."""
+    p = Path(path)
+    return (p if p.is_dir() else p.parent) / "analysis"
+
+
+def _check_table(df: pd.DataFrame) -> list[str]:
+    """The analysable quantities of a table; ConfigError when it cannot be analysed at all."""
+    if not isinstance(df, pd.DataFrame) or len(df) == 0:
+        raise ConfigError("the summary table is empty")
+    missing = [c for c in ("dim", "phi", "rate") if c not in df.columns]
+    if missing:
+        raise ConfigError(f"the summary table lacks column(s) {', '.join(missing)}")
+    quantities = [q for q in QUANTITIES if q in df.columns]
+    if not quantities:
+        raise ConfigError(f"the summary table has none of the columns {', '.join(QUANTITIES)}")
+    return quantities
+
+
+def _attempt(results: dict[str, Any], key: str, run: Callable[..., Any], *args: Any,
+             **kwargs: Any) -> Any:
+    """results[key] = run(*args, **kwargs).to_dict(), or {'skipped': reason} when the data are
+    too few; returns the result (None when skipped)."""
+    try:
+        out = run(*args, **kwargs)
+    except InsufficientDataError as exc:
+        results[key] = {"skipped": str(exc)}
+        return None
+    results[key] = out.to_dict()
+    return out
+
+
+def _rows(dim: int, analysis: str, values: dict[str, float], errors: dict[str, float],
+          theory: dict[str, float], quality: float, fixed: Iterable[str] = ()) -> list[dict]:
+    fixed = set(fixed)
+    return [{"dim": dim, "analysis": analysis, "parameter": k, "value": v,
+             "error": errors.get(k, math.nan), "theory": theory.get(k, math.nan),
+             "quality": quality, "note": "fixed" if k in fixed else ""}
+            for k, v in values.items()]
+
+
+def _fmt(value: float, error: float | None = None, theory: float | None = None) -> str:
+    text = f"{value:.5g}"
+    if error is not None and math.isfinite(error):
+        text += f" +- {error:.2g}"
+    if theory is not None and math.isfinite(theory):
+        text += f"   (theory {theory:.5g})"
+    return text
+
+
+def analyze_table(df: pd.DataFrame, out_dir: str | Path, n_bootstrap: int = 50, seed: int = 0,
+                  figures: bool = True, joint: bool = True,
+                  formats: Sequence[str] = plots.FORMATS) -> dict[str, Any]:
+    """Run the scaling analysis of a summary table and write its reports into out_dir.
+
+    Per dimension in the table: the collapse quality at the paper's values; collapse fits of
+    phi_J, alpha and each quantity's |Phi| exponent (and a joint T, S, omega fit when joint);
+    the Bagnold viscosity fits and the jammed omega envelope. Analyses without enough data are
+    recorded as skipped with the reason. Returns the dict written to fits.json (plus 'files').
+    """
+    quantities = _check_table(df)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    dims = sorted(int(d) for d in pd.unique(df["dim"]))
+    delta = table_delta(df)
+    exps = exponents(delta)
+    result: dict[str, Any] = {
+        "shearjam_version": __version__, "n_rows": len(df), "dims": dims, "delta": delta,
+        "n_bootstrap": n_bootstrap, "seed": seed,
+        "theory": {**exps.as_dict(), **derived_exponents(exps),
+                   "phi_J": {str(d): PHI_J[d] for d in dims if d in PHI_J}},
+        "paper_collapse": {}, "collapse": {}, "viscosity": {}, "omega_envelope": {},
+    }
+    rows: list[dict] = []
+    viscosity_fits: dict[int, Any] = {}
+    omega_fits: dict[int, Any] = {}
+    known = [d for d in dims if d in PHI_J]
+    files: list[Path] = []
+    if known:
+        scaled = scale(df[df["dim"].isin(known)])
+        scaled.to_csv(out / "scaled.csv", index=False)
+        files.append(out / "scaled.csv")
+
+    for dim in dims:
+        key = str(dim)
+        paper = result["paper_collapse"][key] = {}
+        fits = result["collapse"][key] = {}
+        for q in quantities:
+            if dim in PHI_J:
+                _attempt(paper, q, collapse_quality, df, q, dim)
+            fit = _attempt(fits, q, fit_collapse, df, q, dim, n_bootstrap=n_bootstrap, seed=seed)
+            if fit is not None:
+                rows += _rows(dim, f"collapse_{q}", fit.params, fit.errors, fit.theory,
+                              fit.quality, fit.fixed)
+        if joint and len(quantities) > 1:
+            fit = _attempt(fits, "joint", fit_collapse, df, quantities, dim,
+                           n_bootstrap=n_bootstrap, seed=seed)
+            if fit is not None:
+                rows += _rows(dim, "collapse_joint", fit.params, fit.errors, fit.theory,
+                              fit.quality, fit.fixed)
+        if dim not in PHI_J:
+            reason = f"no paper phi_J for dim = {dim}"
+            result["viscosity"][key] = result["omega_envelope"][key] = {"skipped": reason}
+            continue
+        if "S" in quantities:
+            vf = _attempt(result["viscosity"], key, fit_viscosity, df, dim)
+            if vf is not None:
+                viscosity_fits[dim] = vf
+                for name, m in vf.models.items():
+                    rows += _rows(dim, f"viscosity_{name}", m.params, m.errors, m.theory,
+                                  m.chi2_per_dof, m.fixed)
+        if "omega" in quantities:
+            ef = _attempt(result["omega_envelope"], key, fit_omega_envelope, df, dim)
+            if ef is not None:
+                omega_fits[dim] = ef
+                rows += _rows(dim, "omega_envelope", ef.fit.params, ef.fit.errors,
+                              ef.fit.theory, ef.fit.chi2_per_dof, ef.fit.fixed)
+
+    pd.DataFrame(rows, columns=["dim", "analysis", "parameter", "value", "error", "theory",
+                                "quality", "note"]).to_csv(out / "fits.csv", index=False)
+    (out / "summary.txt").write_text(_summary_text(result))
+    files += [out / "fits.csv", out / "summary.txt"]
+    if figures:
+        data = df[df["dim"].isin(known)]
+        if len(data):
+            files += plots.plot_collapse(data, out, quantities=quantities, formats=formats)
+            if "S" in quantities:
+                files += plots.plot_viscosity(data, out, fit=viscosity_fits, formats=formats)
+            if "omega" in quantities:
+                files += plots.plot_omega(data, out, fit=omega_fits, formats=formats)
+        files += plots.plot_raw(df, out, formats=formats)
+    result["files"] = [str(f) for f in [*files, out / "fits.json"]]
+    result = to_jsonable(result)
+    (out / "fits.json").write_text(json.dumps(result, indent=2, allow_nan=False))
+    return result
+
+
+def _summary_text(result: dict[str, Any]) -> str:
+    """A short report: fitted phi_J and exponents against the theory, per dimension."""
+    th = result["theory"]
+    lines = [
+        f"shearjam {result['shearjam_version']} scaling analysis: {result['n_rows']} rows, "
+        f"dims {result['dims']}, Delta = {result['delta']:g}",
+        "theory: " + ", ".join(f"{k} = {th[k]:.4g}" for k in
+                               ("x_phi", "x_gamma", "y_phi", "y_gamma", "z_phi", "z_gamma",
+                                "alpha")),
+        f"        Bagnold viscosity ~ |Phi|^{th['bagnold_viscosity']:.3g}, "
+        f"omega ~ Phi^{th['omega_jammed']:.3g} (jammed, rate -> 0)",
+        "quality = Houdayer-Hartmann chi2 per degree of freedom (about 1 for a collapse within "
+        "the errors)",
+        "",
+    ]
+    for dim in map(str, result["dims"]):
+        lines.append(f"D = {dim}")
+        for q, entry in result["paper_collapse"].get(dim, {}).items():
+            if "skipped" not in entry:
+                quality = _none_fmt(entry["quality"])
+                lines.append(f"  paper-value collapse of {q}: quality {quality} "
+                             f"({entry['n_overlap']} overlapping points)")
+        for name, fit in result["collapse"][dim].items():
+            if "skipped" in fit:
+                lines.append(f"  collapse {name}: skipped ({fit['skipped']})")
+                continue
+            lines.append(f"  collapse {name}: quality {_none_fmt(fit['quality'])} "
+                         f"(paper values: {_none_fmt(fit['quality_theory'])}), "
+                         f"{fit['n_bootstrap']} bootstrap replicas")
+            for k, v in fit["params"].items():
+                text = _fmt(v, _nan(fit["errors"].get(k)), _nan(fit["theory"].get(k)))
+                lines.append(f"    {k:8s} = {text}{' (fixed)' if k in fit['fixed'] else ''}")
+        lines += _viscosity_lines(result["viscosity"].get(dim, {}), -th["bagnold_viscosity"])
+        env = result["omega_envelope"].get(dim, {})
+        if "skipped" in env:
+            lines.append(f"  omega envelope: skipped ({env['skipped']})")
+        elif env:
+            z = _fmt(env["params"]["z_phi"], _nan(env["errors"]["z_phi"]), th["z_phi"])
+            lines.append(f"  omega envelope: z_phi = {z}, "
+                         f"chi2/dof {_none_fmt(env['chi2_per_dof'])}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _nan(value: float | None) -> float:
+    return math.nan if value is None else float(value)
+
+
+def _none_fmt(value: float | None) -> str:
+    return "n/a" if value is None or not np.isfinite(value) else f"{value:.3g}"
+
+
+def _viscosity_lines(entry: dict[str, Any], beta_theory: float) -> list[str]:
+    if not entry:
+        return []
+    if "skipped" in entry:
+        return [f"  viscosity: skipped ({entry['skipped']})"]
+    m = entry["models"]
+    power, inv, restricted = m["power"], m["inverse"], m["inverse_restricted"]
+
+    def value(model: dict[str, Any], name: str, theory: float | None = None) -> str:
+        return _fmt(model["params"][name], _nan(model["errors"][name]), theory)
+
+    return [
+        f"  viscosity (Bagnold, {power['n_points']} phis): preferred model {entry['preferred']}",
+        f"    B |phi_J - phi|^-beta: beta = {value(power, 'beta', beta_theory)}, "
+        f"phi_J = {value(power, 'phi_J')}, chi2/dof {_none_fmt(power['chi2_per_dof'])}",
+        f"    beta fixed at {beta_theory:.3g}: chi2/dof "
+        f"{_none_fmt(m['power_beta4']['chi2_per_dof'])}, "
+        f"dAIC {entry['delta_aic']['power_beta4']:.3g}",
+        f"    C/(phi_c - phi): phi_c = {value(inv, 'phi_c')}, "
+        f"chi2/dof {_none_fmt(inv['chi2_per_dof'])}, dAIC {entry['delta_aic']['inverse']:.3g}",
+        f"    C/(phi_c - phi) on phi < phi_c only ({restricted['n_points']} phis): "
+        f"phi_c = {restricted['params']['phi_c']:.5g}, p = {_none_fmt(restricted['p_value'])}; "
+        f"{entry['n_beyond_phi_c']} rows with finite viscosity at phi_c <= phi < phi_J",
+    ]

@@ -1,0 +1,419 @@
+"""Figures of the paper from a summary table: Fig. 1 (collapse), Fig. 2 (viscosity), Fig. 3
+(omega envelope) and a raw first look. Each is saved as PNG and PDF.
+
+Figures are made with the object-oriented API on an Agg canvas (no pyplot, no global backend
+switch), so they work headless and do not disturb an interactive session. ``*_figure``
+functions return the Figure; ``plot_*`` functions save them and return the written paths.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from matplotlib import colormaps
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
+
+from shearjam.analysis.collapse import (
+    EnvelopeFit,
+    InsufficientDataError,
+    ViscosityFit,
+    fit_omega_envelope,
+    fit_viscosity,
+)
+from shearjam.analysis.theory import (
+    PHI_J,
+    QUANTITIES,
+    Amplitudes,
+    Exponents,
+    derived_exponents,
+    exponents,
+    phi_j_for,
+    scale,
+    scaling_limits,
+    table_delta,
+)
+from shearjam.errors import ConfigError
+
+FORMATS = ("png", "pdf")
+_MARKERS = {2: "o", 3: "s", 4: "^"}
+_NAMES = {"T": "granular temperature $T$", "S": "shear stress $S$",
+          "omega": r"frequency $\omega$"}
+_SYMBOL = {"T": "T", "S": "S", "omega": r"\omega"}
+_LETTER = {"T": "a", "S": "b", "omega": "c"}
+_AXIS = {  # (x label, y label) of the scaled plots, in the paper's notation
+    "T": (r"$t_D\,\dot\gamma/|\Phi|^{x_\Phi/x_\gamma}$", r"$T/(A_{T,D}\,|\Phi|^{x_\Phi})$"),
+    "S": (r"$s_D\,\dot\gamma/|\Phi|^{y_\Phi/y_\gamma}$", r"$S/(A_{S,D}\,|\Phi|^{y_\Phi})$"),
+    "omega": (r"$w_D\,\dot\gamma/|\Phi|^{z_\Phi/z_\gamma}$",
+              r"$\omega/(A_{w,D}\,|\Phi|^{z_\Phi})$"),
+}
+RATE_LABEL = r"shear rate $\dot\gamma$"
+
+
+def new_figure(ncols: int = 1, width: float = 6.4,
+               height: float = 4.8) -> tuple[Figure, list[Axes]]:
+    """A Figure on an Agg canvas with ncols side-by-side Axes."""
+    fig = Figure(figsize=(width * ncols, height), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, ncols, squeeze=False)[0]
+    return fig, list(axes)
+
+
+def save_figure(fig: Figure, out_dir: str | Path, stem: str,
+                formats: Sequence[str] = FORMATS) -> list[Path]:
+    """Write fig as out_dir/stem.<format> for each format; the paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for fmt in formats:
+        path = out / f"{stem}.{fmt}"
+        fig.savefig(path, dpi=120)
+        paths.append(path)
+    return paths
+
+
+def _log_axes(ax: Axes) -> None:
+    """Log-log axes; on an axis spanning under two decades, plain labels at 1, 2, 5 x 10^k."""
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    for axis, (lo, hi) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
+        if lo > 0 and hi / lo < 100:
+            axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+            axis.set_major_formatter(FormatStrFormatter("%g"))
+            axis.set_minor_formatter(NullFormatter())
+
+
+def _legend(ax: Axes, many: bool = False) -> None:
+    if ax.get_legend_handles_labels()[0]:
+        if many:
+            ax.legend(fontsize=6, ncol=2, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                      title="(D, $\\phi$)", title_fontsize=7)
+        else:
+            ax.legend(fontsize=8)
+
+
+def _dims(df: pd.DataFrame) -> list[int]:
+    return sorted(int(d) for d in pd.unique(df["dim"]))
+
+
+def _colors(n: int, cmap: str = "viridis") -> np.ndarray:
+    return colormaps[cmap](np.linspace(0.0, 0.9, max(n, 1)))
+
+
+def _guide(ax: Axes, x0: float, x1: float, power: float, style: str, label: str) -> None:
+    """The line y = x^power (unit prefactor, as in the scaling limits) for x in [x0, x1]."""
+    if not (np.isfinite(x0) and np.isfinite(x1) and x1 > x0 > 0):
+        return
+    x = np.geomspace(x0, x1, 50)
+    ax.plot(x, x**power, style, color="k", lw=1.2, label=label)
+
+
+def _power_label(power: float) -> str:
+    if power == 0:
+        return "1"
+    if power == 1:
+        return "$x$"
+    return f"$x^{{{power:.3g}}}$"
+
+
+# --- Fig. 1: collapse --------------------------------------------------------------------------
+
+def collapse_figure(scaled: pd.DataFrame, quantity: str, exps: Exponents) -> Figure:
+    """Fig. 1: scaled quantity ('T', 'S' or 'omega') of every (D, phi) curve, log-log, with the
+    guide lines of the scaling limits: Bagnold (dotted), jammed (dashed), critical (solid).
+
+    scaled: a table from ``theory.scale``.
+    """
+    suffix = QUANTITIES[quantity][4]
+    xcol, ycol = f"x_{suffix}", f"y_{suffix}"
+    fig, (ax,) = new_figure(width=8.0, height=5.5)
+    if xcol in scaled:
+        data = scaled[scaled["branch"].isin(["+", "-"]) & (scaled[xcol] > 0) & (scaled[ycol] > 0)]
+    else:
+        data = scaled.iloc[:0]
+    groups = list(data.groupby(["dim", "phi"]))
+    colors = _colors(len(groups), "turbo")
+    for color, ((dim, phi), g) in zip(colors, groups, strict=True):
+        g = g.sort_values("rate")
+        jammed = g["branch"].iloc[0] == "+"
+        ax.plot(g[xcol], g[ycol], marker=_MARKERS.get(int(dim), "D"), ms=4, lw=0.6,
+                color=color, mfc=color if jammed else "none", label=f"({int(dim)}, {phi:.4g})")
+    if len(data):
+        lim = scaling_limits(exps)[quantity]
+        x0, x1 = float(data[xcol].min()), float(data[xcol].max())
+        _guide(ax, x0, min(x1, 1.0), lim["-"], ":", f"Bagnold {_power_label(lim['-'])}")
+        _guide(ax, x0, min(x1, 1.0), lim["+"], "--", f"jammed {_power_label(lim['+'])}")
+        _guide(ax, max(x0, 1.0), x1, lim["inf"], "-", f"critical {_power_label(lim['inf'])}")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+    xlabel, ylabel = _AXIS[quantity]
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(f"Fig. 1({_LETTER[quantity]}): scaling collapse of the {_NAMES[quantity]} "
+                 "(open: $\\phi<\\phi_J$, filled: $\\phi>\\phi_J$)", fontsize=10)
+    _legend(ax, many=True)
+    return fig
+
+
+def _known_dims(df: pd.DataFrame, phi_j: float | dict[int, float] | None) -> pd.DataFrame:
+    """Rows of the dimensions whose phi_J is known (given or the paper's); warn about others."""
+    keep = []
+    for dim in _dims(df):
+        try:
+            phi_j_for(dim, phi_j)
+            keep.append(dim)
+        except ConfigError:
+            warnings.warn(f"no phi_J for dim = {dim}: left out of the collapse plot",
+                          stacklevel=3)
+    return df[df["dim"].isin(keep)]
+
+
+def plot_collapse(df: pd.DataFrame, out_dir: str | Path,
+                  phi_j: float | dict[int, float] | None = None, exps: Exponents | None = None,
+                  amplitudes: Amplitudes | dict[int, Amplitudes] | None = None,
+                  quantities: Iterable[str] = ("T", "S", "omega"),
+                  formats: Sequence[str] = FORMATS) -> list[Path]:
+    """Fig. 1 (a) T, (b) S, (c) omega collapsed, all dimensions on one plot per quantity.
+
+    phi_j, exps, amplitudes: as in ``theory.scale`` (default: the paper's). Writes
+    collapse_<quantity>.<fmt>.
+    """
+    data = _known_dims(df, phi_j)
+    scaled = scale(data, phi_j=phi_j, exps=exps, amplitudes=amplitudes)
+    guide_exps = exps or exponents(table_delta(data))
+    paths: list[Path] = []
+    for q in quantities:
+        if q not in df.columns:
+            continue
+        paths += save_figure(collapse_figure(scaled, q, guide_exps), out_dir, f"collapse_{q}",
+                             formats)
+    return paths
+
+
+# --- Fig. 2: viscosity -------------------------------------------------------------------------
+
+def _bagnold_rows(df: pd.DataFrame, dim: int, phi_j: float) -> pd.DataFrame:
+    sub = df[(df["dim"] == dim) & (df["phi"] < phi_j) & (df["rate"] > 0) & (df["S"] > 0)].copy()
+    sub["B"] = sub["S"] / sub["rate"] ** 2
+    sub["B_err"] = sub["S_err"] / sub["rate"] ** 2 if "S_err" in sub else np.nan
+    return sub
+
+
+def _errorbar(ax: Axes, x: Any, y: Any, yerr: Any, **kw: Any) -> None:
+    yerr = None if yerr is None or not np.all(np.isfinite(yerr)) else yerr
+    ax.errorbar(x, y, yerr=yerr, ms=4, capsize=2, lw=0.8, **kw)
+
+
+def viscosity_figures(df: pd.DataFrame, dim: int = 2, fit: ViscosityFit | None = None,
+                      phi_j: float | None = None) -> tuple[Figure, Figure]:
+    """Fig. 2: (a) mu/rate = S/rate^2 against |Phi| below phi_J for every rate, with the
+    |Phi|^-beta line of the theory (beta = 4); (b) mu/rate against phi at the lowest rate with
+    the C/(phi_c - phi) fit (and the power law) when ``fit`` is given."""
+    pj = phi_j_for(dim, phi_j)
+    rows = _bagnold_rows(df, dim, pj)
+    beta = -derived_exponents(exponents(table_delta(df[df["dim"] == dim])))["bagnold_viscosity"]
+    fig_a, (ax_a,) = new_figure()
+    rates = sorted(pd.unique(rows["rate"]), reverse=True)
+    for color, rate in zip(_colors(len(rates), "plasma"), rates, strict=True):
+        g = rows[rows["rate"] == rate].sort_values("phi")
+        _errorbar(ax_a, pj - g["phi"], g["B"], g["B_err"], fmt="o-", color=color,
+                  label=rf"$\dot\gamma$ = {rate:.2g}")
+    if len(rows):
+        absphi = np.geomspace((pj - rows["phi"]).min(), (pj - rows["phi"]).max(), 60)
+        if fit is not None:
+            ref = fit.models["power_beta4"]
+            ax_a.plot(absphi, ref.predict(pj - absphi), "k-", lw=1.2,
+                      label=rf"fit $B|\phi_J-\phi|^{{-{beta:.3g}}}$, "
+                            rf"$\phi_J$ = {ref.params['phi_J']:.5g}")
+            free = fit.models["power"]
+            ax_a.plot(absphi, free.predict(pj - absphi), "k--", lw=1.0,
+                      label=rf"fit, free $\beta$ = {free.params['beta']:.3g}"
+                            rf" $\pm$ {free.errors['beta']:.2g}")
+        else:
+            far = rows.loc[(pj - rows["phi"]).idxmax()]
+            ax_a.plot(absphi, far["B"] * (absphi / (pj - far["phi"])) ** -beta, "k-",
+                      lw=1.2, label=rf"$\propto|\Phi|^{{-{beta:.3g}}}$")
+        _log_axes(ax_a)
+    ax_a.set_xlabel(r"$|\Phi| = \phi_J - \phi$" + f"  ($\\phi_J$ = {pj:.5g})")
+    ax_a.set_ylabel(r"$\mu/\dot\gamma = S/\dot\gamma^2$")
+    ax_a.set_title(f"Fig. 2(a): Bagnold viscosity below $\\phi_J$, D = {dim}", fontsize=10)
+    _legend(ax_a)
+
+    fig_b, (ax_b,) = new_figure()
+    if len(rows):
+        rate = min(rates)
+        g = rows[rows["rate"] == rate].sort_values("phi")
+        _errorbar(ax_b, g["phi"], g["B"], g["B_err"], fmt="o", color="C0",
+                  label=rf"data, $\dot\gamma$ = {rate:.2g}")
+        if fit is not None:
+            lo = float(g["phi"].min())
+            for name, style in (("inverse_restricted", "k-"), ("inverse", "k:")):
+                inv = fit.models[name]
+                phi_c = inv.params["phi_c"]
+                grid = np.linspace(lo, phi_c - 0.01 * (phi_c - lo), 200)
+                ax_b.plot(grid, inv.predict(grid), style, lw=1.2,
+                          label=rf"$C/(\phi_c-\phi)$, {inv.n_points} points: "
+                                rf"$\phi_c$ = {phi_c:.4g}, $\chi^2$/dof = {inv.chi2_per_dof:.3g}")
+            ax_b.axvline(fit.models["inverse_restricted"].params["phi_c"], color="k", ls="-.",
+                         lw=0.8)
+            pw = fit.models["power_beta4"]
+            grid = np.linspace(lo, g["phi"].max(), 200)
+            ax_b.plot(grid, pw.predict(grid), "r--", lw=1.0,
+                      label=rf"$B|\phi_J-\phi|^{{-{beta:.3g}}}$: "
+                            rf"$\chi^2$/dof = {pw.chi2_per_dof:.3g}")
+        ax_b.axvline(pj, color="grey", ls="--", lw=0.8, label=rf"$\phi_J$ = {pj:.5g}")
+        ax_b.set_yscale("log")
+    ax_b.set_xlabel(r"volume fraction $\phi$")
+    ax_b.set_ylabel(r"$\mu/\dot\gamma = S/\dot\gamma^2$")
+    ax_b.set_title(f"Fig. 2(b): viscosity against $\\phi$ vs $(\\phi_c-\\phi)^{{-1}}$, D = {dim}",
+                   fontsize=10)
+    _legend(ax_b)
+    return fig_a, fig_b
+
+
+def _fits_by_dim(df: pd.DataFrame, fit: Any, make: Callable[[int], Any]) -> dict[int, Any]:
+    """Per dimension: the given fit (one object or a dict by dim), else make(dim) when the data
+    allow it, else None."""
+    out: dict[int, Any] = {}
+    for dim in _dims(df):
+        given = fit.get(dim) if isinstance(fit, Mapping) else fit
+        if given is None or getattr(given, "dim", dim) != dim:
+            try:
+                given = make(dim)
+            except InsufficientDataError:
+                given = None
+        out[dim] = given
+    return out
+
+
+def plot_viscosity(df: pd.DataFrame, out_dir: str | Path,
+                   fit: ViscosityFit | Mapping[int, ViscosityFit] | None = None,
+                   phi_j: float | dict[int, float] | None = None,
+                   formats: Sequence[str] = FORMATS) -> list[Path]:
+    """Fig. 2 per dimension with a known phi_J: viscosity_a_D<d>, viscosity_b_D<d>.
+
+    fit: a ``ViscosityFit`` (or a dict by dimension); default: ``fit_viscosity`` where the data
+    allow it, otherwise only the data and the theory's line are drawn.
+    """
+    paths: list[Path] = []
+    data = _known_dims(df, phi_j)
+    fits = _fits_by_dim(data, fit, lambda d: fit_viscosity(data, d, phi_j=phi_j_for(d, phi_j)))
+    for dim, f in fits.items():
+        fig_a, fig_b = viscosity_figures(data, dim, f, phi_j_for(dim, phi_j))
+        paths += save_figure(fig_a, out_dir, f"viscosity_a_D{dim}", formats)
+        paths += save_figure(fig_b, out_dir, f"viscosity_b_D{dim}", formats)
+    return paths
+
+
+# --- Fig. 3: omega in the jammed phase ---------------------------------------------------------
+
+def omega_figure(df: pd.DataFrame, dim: int = 2, fit: EnvelopeFit | None = None,
+                 phi_j: float | None = None) -> Figure:
+    """Fig. 3: omega against Phi above phi_J for every rate, with the Phi^z_phi envelope
+    (the fit when given, else the theory's slope through the lowest-rate data)."""
+    pj = phi_j_for(dim, phi_j)
+    rows = df[(df["dim"] == dim) & (df["phi"] > pj) & (df["rate"] > 0) & (df["omega"] > 0)]
+    z = exponents(table_delta(df[df["dim"] == dim])).z_phi
+    fig, (ax,) = new_figure()
+    rates = sorted(pd.unique(rows["rate"]), reverse=True)
+    for color, rate in zip(_colors(len(rates), "plasma"), rates, strict=True):
+        g = rows[rows["rate"] == rate].sort_values("phi")
+        _errorbar(ax, g["phi"] - pj, g["omega"], g.get("omega_err"), fmt="o-", color=color,
+                  label=rf"$\dot\gamma$ = {rate:.2g}")
+    if len(rows):
+        Phi = np.geomspace((rows["phi"] - pj).min(), (rows["phi"] - pj).max(), 60)
+        if fit is not None:
+            ax.plot(Phi, fit.fit.predict(pj + Phi), "k-", lw=1.2,
+                    label=rf"fit $A_w\Phi^{{z_\Phi}}$, $z_\Phi$ = {fit.fit.params['z_phi']:.3g}"
+                          rf" $\pm$ {fit.fit.errors['z_phi']:.2g}")
+        low = rows[rows["rate"] == min(rates)]
+        far = low.loc[(low["phi"] - pj).idxmax()]
+        ax.plot(Phi, far["omega"] * (Phi / (far["phi"] - pj)) ** z, "k--", lw=1.0,
+                label=rf"theory $\propto\Phi^{{{z:.3g}}}$")
+        _log_axes(ax)
+    ax.set_xlabel(r"$\Phi = \phi - \phi_J$" + f"  ($\\phi_J$ = {pj:.5g})")
+    ax.set_ylabel(r"$\omega = \dot\gamma S/(nT)$")
+    ax.set_title(f"Fig. 3: $\\omega$ in the jammed phase, D = {dim}", fontsize=10)
+    _legend(ax)
+    return fig
+
+
+def plot_omega(df: pd.DataFrame, out_dir: str | Path,
+               fit: EnvelopeFit | Mapping[int, EnvelopeFit] | None = None,
+               phi_j: float | dict[int, float] | None = None,
+               formats: Sequence[str] = FORMATS) -> list[Path]:
+    """Fig. 3 per dimension with a known phi_J: omega_D<d>. fit: as in ``plot_viscosity``."""
+    paths: list[Path] = []
+    data = _known_dims(df, phi_j)
+    fits = _fits_by_dim(data, fit,
+                        lambda d: fit_omega_envelope(data, d, phi_j=phi_j_for(d, phi_j)))
+    for dim, f in fits.items():
+        paths += save_figure(omega_figure(data, dim, f, phi_j_for(dim, phi_j)), out_dir,
+                             f"omega_D{dim}", formats)
+    return paths
+
+
+# --- raw data ----------------------------------------------------------------------------------
+
+def raw_figure(df: pd.DataFrame, dim: int) -> Figure:
+    """T, S and omega against the shear rate, one curve per phi, log-log (unscaled data)."""
+    rows = df[(df["dim"] == dim) & (df["rate"] > 0)]
+    quantities = [q for q in QUANTITIES if q in rows.columns]
+    fig, axes = new_figure(ncols=max(len(quantities), 1), width=4.6, height=4.2)
+    phis = sorted(pd.unique(rows["phi"]))
+    pj = PHI_J.get(dim)
+    for ax, q in zip(axes, quantities, strict=False):
+        for color, phi in zip(_colors(len(phis)), phis, strict=True):
+            g = rows[(rows["phi"] == phi) & (rows[q] > 0)].sort_values("rate")
+            if len(g):
+                _errorbar(ax, g["rate"], g[q], g.get(f"{q}_err"), fmt="o-", color=color,
+                          label=f"$\\phi$ = {phi:.4g}")
+        if ax.has_data():
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+        ax.set_xlabel(RATE_LABEL)
+        ax.set_ylabel(f"${_SYMBOL[q]}$")
+        ax.set_title(_NAMES[q], fontsize=10)
+    _legend(axes[-1])
+    jam = f", paper $\\phi_J$ = {pj}" if pj else ""
+    fig.suptitle(f"Raw data against shear rate, D = {dim}{jam}")
+    return fig
+
+
+def plot_raw(df: pd.DataFrame, out_dir: str | Path,
+             formats: Sequence[str] = FORMATS) -> list[Path]:
+    """One raw figure per dimension: raw_D<d>."""
+    paths: list[Path] = []
+    for dim in _dims(df):
+        paths += save_figure(raw_figure(df, dim), out_dir, f"raw_D{dim}", formats)
+    return paths
+
+
+#: The figure sets by name, as ``shearjam plot --which`` knows them.
+PLOTS: dict[str, Callable[..., list[Path]]] = {
+    "collapse": plot_collapse, "viscosity": plot_viscosity, "omega": plot_omega, "raw": plot_raw,
+}
+
+
+def plot_all(df: pd.DataFrame, out_dir: str | Path, which: Iterable[str] = tuple(PLOTS),
+             **fits: Any) -> list[Path]:
+    """Make the named figure sets ('collapse', 'viscosity', 'omega', 'raw').
+
+    fits: optional viscosity= / omega= fits passed to those plots.
+    """
+    which = list(which)
+    unknown = [w for w in which if w not in PLOTS]
+    if unknown:
+        raise ConfigError(f"unknown figure set(s) {unknown}; choose from {', '.join(PLOTS)}")
+    paths: list[Path] = []
+    for name in which:
+        kwargs = {"fit": fits[name]} if fits.get(name) is not None else {}
+        paths += PLOTS[name](df, out_dir, **kwargs)
+    return paths

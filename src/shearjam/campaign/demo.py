@@ -1,0 +1,87 @@
+"""The main job: a reduced 2D campaign that ends in the scaling collapse and the fits.
+
+``run_demo(out)`` sweeps the ``demo`` campaign (``shearjam/examples/demo.toml``) into
+``out/demo.store``
+(finished points are kept, so a rerun only does what is missing), analyses the summary table
+(collapse with the paper's values, fitted phi_J and exponents, viscosity and omega fits) into
+``out/analysis`` and returns a short text that compares the fits with the theory.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from shearjam.analysis.fits import analyze_table
+from shearjam.analysis.theory import PHI_J, exponents
+from shearjam.campaign.spec import Campaign, example_path, load_campaign, loads_campaign
+from shearjam.campaign.store import Store
+from shearjam.campaign.sweep import run_campaign
+
+#: A tiny grid for a check in seconds: same shape as the demo, high rates, N = 128.
+QUICK_CAMPAIGN = """
+name = "demo-quick"
+[grid]
+dims = [2]
+phi = [0.80, 0.82, 0.86, 0.88]
+rates = [1e-3, 3e-3, 1e-2]
+[n]
+default = 128
+[strain]
+equil = 0.3
+equil_min_time = 20.0
+measure = 0.5
+min_time = 50.0
+"""
+
+
+def demo_campaign(quick: bool = False) -> Campaign:
+    return loads_campaign(QUICK_CAMPAIGN) if quick else load_campaign(example_path("demo"))
+
+
+def run_demo(out: str | Path = "demo-output", workers: int | None = None, quick: bool = False,
+             progress: bool | str = True, n_bootstrap: int = 50) -> tuple[str, dict[str, Any]]:
+    """Sweep, analyse, plot; returns (summary text, fits dict). Files go under ``out``."""
+    out = Path(out)
+    campaign = demo_campaign(quick)
+    store = Store(out / f"{campaign.name}.store")
+    report = run_campaign(campaign, store, workers=workers, progress=progress)
+    table = store.table()
+    fits = analyze_table(table, out / "analysis", n_bootstrap=n_bootstrap)
+    text = summary_text(campaign, report, fits, out)
+    (out / "analysis" / "demo_summary.txt").write_text(text)
+    return text, fits
+
+
+def _pm(value: Any, err: Any) -> str:
+    if not isinstance(value, int | float) or not math.isfinite(value):
+        return "n/a"
+    if isinstance(err, int | float) and math.isfinite(err):
+        return f"{value:.4g} +- {err:.2g}"
+    return f"{value:.4g}"
+
+
+def summary_text(campaign: Campaign, report: Any, fits: dict[str, Any], out: Path) -> str:
+    exps = exponents(1.0)
+    lines = [f"shearjam demo: campaign '{campaign.name}', {report.total} state points "
+             f"({len(report.completed)} run now, {report.already_done} already in the store, "
+             f"{len(report.failed)} failed)"]
+    joint = fits.get("collapse", {}).get("2", {}).get("joint", {})
+    if "params" in joint:
+        p, e = joint["params"], joint["errors"]
+        lines.append(f"fitted phi_J = {_pm(p.get('phi_J'), e.get('phi_J'))}   "
+                     f"(paper: {PHI_J[2]})")
+        lines.append(f"fitted x_Phi/x_gamma = {_pm(p.get('alpha'), e.get('alpha'))}   "
+                     f"(theory: {exps.alpha:g})")
+        for key, theory in (("x_phi", exps.x_phi), ("y_phi", exps.y_phi),
+                            ("z_phi", exps.z_phi)):
+            if key in p:
+                lines.append(f"fitted {key} = {_pm(p[key], e.get(key))}   (theory: {theory:g})")
+    else:
+        lines.append(f"joint collapse fit: {joint.get('skipped', 'not available')}")
+    visc = fits.get("viscosity", {}).get("2", {})
+    if "preferred" in visc:
+        lines.append(f"Bagnold viscosity: preferred model '{visc['preferred']}'")
+    lines.append(f"figures, fits.json/fits.csv and summary.txt: {out / 'analysis'}")
+    return "\n".join(lines)

@@ -1,0 +1,764 @@
+"""Run a campaign into a store: every unfinished point exactly once, longest first.
+
+Locally the points run in a ``ProcessPoolExecutor`` (one single-threaded point per worker
+process, all cores by default); with ``scheduler=`` they go to an existing Dask distributed
+cluster. Workers only compute: each returns the files its result wrote and the parent stores
+them atomically (``Store.write_point``) as they complete, so the store needs no shared
+filesystem for results (checkpoints, ``STORE/checkpoints/<id>``, do: a worker that cannot
+create that directory runs without checkpoints). Rerunning a sweep continues where it
+stopped: finished points are skipped, failed and interrupted ones are run again.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import importlib.util
+import math
+import multiprocessing
+import os
+import signal
+import socket
+import sys
+import tempfile
+import threading
+import time
+import traceback as tb
+import uuid
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from shearjam.campaign.spec import Campaign, point_id, point_label
+from shearjam.campaign.store import Store, _jsonable
+from shearjam.config import RunConfig
+from shearjam.errors import ConfigError, Interrupted, ShearjamError, StoreError
+
+#: Single-core speed used for cost estimates [ns per particle per time step], by dimension.
+#: The engine on one core of the 2-core CI machine (benchmarks/bench_engine.py, N = 4000 near
+#: phi_J, rate 1e-5); override by editing this dict,
+#: or pass ``ns_per_particle_step=`` to ``run_campaign``/``plan_campaign``. A store with
+#: finished points gives measured values (``measured_speed``), which a dry run prefers.
+NS_PER_PARTICLE_STEP: dict[int, float] = {2: 15.0, 3: 27.0, 4: 46.0}
+
+#: Seconds the workers get to write a checkpoint after an interrupt before they are killed.
+INTERRUPT_GRACE_S = 30.0
+#: Least seconds between two rebuilds of the summary table while a sweep runs.
+SUMMARY_INTERVAL_S = 10.0
+
+EngineFn = Callable[[RunConfig, "Path | None"], Any]
+
+
+def run_point(config: RunConfig, checkpoint_dir: Path | None = None) -> Any:
+    """Run one point with the real engine, single-threaded (the default engine hook)."""
+    from shearjam.md.engine import simulate
+
+    return simulate(config, threads=1, progress=False, checkpoint_dir=checkpoint_dir)
+
+
+_DEFAULT_RUN_POINT = run_point
+
+
+# -- cost -----------------------------------------------------------------------------------
+def ns_per_particle_step(dim: int, table: Mapping[int, float] | None = None) -> float:
+    """Speed for dimension ``dim`` [ns / (particle step)] from ``table`` or the defaults."""
+    for source in (table or {}, NS_PER_PARTICLE_STEP):
+        if dim in source:
+            return float(source[dim])
+    return max(NS_PER_PARTICLE_STEP.values()) * 2.0 ** (dim - max(NS_PER_PARTICLE_STEP))
+
+
+def point_cost_s(config: RunConfig, table: Mapping[int, float] | None = None) -> float:
+    """Estimated single-core seconds: n * total_steps * ns_per_particle_step(dim)."""
+    return config.n * config.total_steps * ns_per_particle_step(config.dim, table) * 1e-9
+
+
+def measured_speed(store: Store) -> dict[int, float]:
+    """Median ``ns_per_particle_step`` per dimension of the finished points of a store."""
+    try:
+        df = store.table()
+    except (StoreError, OSError):
+        return {}
+    if df.empty or "ns_per_particle_step" not in df.columns or "dim" not in df.columns:
+        return {}
+    out = {}
+    for dim, group in df.groupby("dim"):
+        values = [float(v) for v in group["ns_per_particle_step"]
+                  if isinstance(v, int | float) and math.isfinite(v) and v > 0]
+        if values:
+            values.sort()
+            out[int(dim)] = values[len(values) // 2]
+    return out
+
+
+# -- plan and report -----------------------------------------------------------------------
+@dataclass(frozen=True)
+class PlanRow:
+    """One run of a campaign as a dry run lists it."""
+
+    point_id: str
+    label: str
+    dim: int
+    phi: float
+    rate: float
+    n: int
+    seed: int
+    steps: int
+    core_hours: float
+    status: str  # "todo", "failed" (to be retried) or "done"
+
+
+@dataclass
+class SweepReport:
+    """What ``run_campaign`` did (or, for a dry run, would do)."""
+
+    campaign: str
+    store: Path
+    total: int
+    already_done: int = 0
+    completed: list[str] = field(default_factory=list)
+    failed: dict[str, str] = field(default_factory=dict)
+    interrupted: list[str] = field(default_factory=list)
+    dry_run: bool = False
+    plan: list[PlanRow] = field(default_factory=list)
+    estimated_core_hours: float = 0.0
+    speeds: dict[int, float] = field(default_factory=dict)
+    workers: int = 0
+    wall_s: float = 0.0
+
+    @property
+    def remaining(self) -> int:
+        return self.total - self.already_done - len(self.completed)
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed and not self.interrupted and self.remaining == 0
+
+    def format(self) -> str:
+        """Human summary of a finished (or interrupted) sweep."""
+        if self.dry_run:
+            return self.format_plan()
+        lines = [
+            f"campaign {self.campaign}: {self.total} points; {self.already_done} were already "
+            f"done, {len(self.completed)} finished now, {len(self.failed)} failed, "
+            f"{self.remaining} not done ({_duration(self.wall_s)} wall)"
+        ]
+        for pid, err in self.failed.items():
+            first = err.strip().splitlines()[-1] if err.strip() else "?"
+            lines.append(f"  failed {pid}: {first}  (see {self.store / 'failed' / pid}.json)")
+        if self.interrupted:
+            lines.append(f"  interrupted (checkpointed where possible): {len(self.interrupted)}")
+        lines.append(f"store: {self.store}  (summary.parquet, summary.csv)")
+        if self.remaining:
+            lines.append("rerun the same command to run the points not done")
+        return "\n".join(lines)
+
+    def format_plan(self, limit: int | None = None) -> str:
+        """The dry-run table: every run with its estimated cost."""
+        todo = [r for r in self.plan if r.status != "done"]
+        longest = max((r.core_hours for r in todo), default=0.0)
+        speeds = ", ".join(f"D={d}: {v:.3g}" for d, v in sorted(self.speeds.items()))
+        lines = [
+            f"campaign {self.campaign}: {self.total} runs, {len(todo)} to run, "
+            f"{self.already_done} already done (store {self.store})",
+            f"estimated cost: {self.estimated_core_hours:.3g} core-hours "
+            f"(speeds in ns/particle-step: {speeds}); longest run {longest:.3g} h",
+        ]
+        if self.workers and todo:
+            wall = max(self.estimated_core_hours / self.workers, longest)
+            lines.append(f"with {self.workers} workers: at least {wall:.3g} h wall")
+        lines.append("")
+        lines.append(f"{'id':<12}  {'status':<6}  {'D':>1}  {'phi':>8}  {'rate':>8}  "
+                     f"{'N':>6}  {'steps':>12}  {'core-h':>8}  label")
+        rows = self.plan if limit is None else self.plan[:limit]
+        for r in rows:
+            lines.append(f"{r.point_id:<12}  {r.status:<6}  {r.dim:>1}  {r.phi:>8.5g}  "
+                         f"{r.rate:>8.3g}  {r.n:>6}  {r.steps:>12}  {r.core_hours:>8.3g}  "
+                         f"{r.label}")
+        if limit is not None and len(self.plan) > limit:
+            lines.append(f"... and {len(self.plan) - limit} more")
+        return "\n".join(lines)
+
+
+def _duration(seconds: float) -> str:
+    if not math.isfinite(seconds) or seconds < 0:
+        return "?"
+    seconds = int(round(seconds))
+    h, rest = divmod(seconds, 3600)
+    m, s = divmod(rest, 60)
+    return f"{h}h{m:02d}m" if h else (f"{m}m{s:02d}s" if m else f"{s}s")
+
+
+@dataclass(frozen=True)
+class _Task:
+    pid: str
+    config: RunConfig
+    cost_s: float
+
+
+def plan_campaign(campaign: Campaign, store: Store | None = None,
+                  ns_table: Mapping[int, float] | None = None) -> tuple[list[PlanRow],
+                                                                      dict[int, float]]:
+    """Rows of every run (to run first, longest first; then the done ones) and the speeds."""
+    done = store.done_ids() if store is not None else set()
+    failed = set(store.failed()) if store is not None else set()
+    speeds = dict(NS_PER_PARTICLE_STEP)
+    if store is not None:
+        speeds.update(measured_speed(store))
+    if ns_table:
+        speeds.update(ns_table)
+    rows = []
+    for cfg in campaign.points():
+        pid = point_id(cfg)
+        status = "done" if pid in done else ("failed" if pid in failed else "todo")
+        rows.append(PlanRow(pid, point_label(cfg), cfg.dim, cfg.phi, cfg.rate, cfg.n, cfg.seed,
+                            cfg.total_steps, point_cost_s(cfg, speeds) / 3600.0, status))
+    order = {r.point_id: i for i, r in enumerate(rows)}
+    rows.sort(key=lambda r: (r.status == "done", -r.core_hours, order[r.point_id]))
+    dims = sorted({c.dim for c in campaign.points()})
+    return rows, {d: ns_per_particle_step(d, speeds) for d in dims}
+
+
+# -- what runs in a worker -----------------------------------------------------------------
+@dataclass
+class PointOutput:
+    """A finished point as a worker returns it: the files its result wrote, as bytes."""
+
+    point_id: str
+    summary: dict[str, Any]
+    files: dict[str, bytes]
+    info: dict[str, Any]
+
+    def save(self, directory: Path) -> list[Path]:
+        out = []
+        for rel, data in self.files.items():
+            path = Path(directory) / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(data)
+            out.append(path)
+        return out
+
+
+@dataclass
+class PointFailure:
+    """A point that raised (``interrupted``: stopped by a signal, to be run again)."""
+
+    point_id: str
+    error: str
+    traceback: str = ""
+    interrupted: bool = False
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+_START_QUEUE: Any = None
+_STOP_EVENT: Any = None
+
+
+def _init_worker(queue: Any, stop: Any, grace_s: float = INTERRUPT_GRACE_S) -> None:
+    """Pool-worker set-up: start notices, a stop flag, one thread, ignore Ctrl-C while idle
+    (the parent decides), and stop when the parent dies: SIGTERM to itself, so that the
+    engine writes a checkpoint, then exit after ``grace_s``. (A forkserver/spawn worker would
+    otherwise outlive a SIGKILLed parent, its pipes being held open by the other workers.)"""
+    global _START_QUEUE, _STOP_EVENT
+    _START_QUEUE = queue
+    _STOP_EVENT = stop
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = multiprocessing.parent_process()
+    if parent is None:
+        return
+
+    def watch() -> None:
+        from multiprocessing.connection import wait
+
+        wait([parent.sentinel])
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(grace_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="shearjam-parent-watch", daemon=True).start()
+
+
+def execute_point(config: RunConfig, checkpoint_dir: str | None = None,
+                  engine: EngineFn | None = None) -> PointOutput | PointFailure:
+    """Run one point (in a worker) and return its files, or the error; never raises."""
+    engine = engine or run_point
+    pid = point_id(config)
+    info: dict[str, Any] = {"host": socket.gethostname(), "worker_pid": os.getpid(),
+                            "started_at": time.time()}
+    if _STOP_EVENT is not None and _STOP_EVENT.is_set():
+        return PointFailure(pid, "Interrupted: the sweep is stopping", interrupted=True)
+    if _START_QUEUE is not None:
+        with contextlib.suppress(Exception):
+            _START_QUEUE.put((pid, os.getpid()))
+    ckpt: Path | None = None
+    if checkpoint_dir is not None:
+        try:
+            Path(checkpoint_dir).mkdir(parents=True, exist_ok=True)
+            ckpt = Path(checkpoint_dir)
+        except OSError:
+            ckpt = None
+    t0 = time.perf_counter()
+    try:
+        result = engine(config, ckpt)
+        files: dict[str, bytes] = {}
+        with tempfile.TemporaryDirectory(prefix=f"shearjam-{pid}-") as tmp:
+            result.save(Path(tmp))
+            for path in sorted(Path(tmp).rglob("*")):
+                if path.is_file():
+                    files[path.relative_to(tmp).as_posix()] = path.read_bytes()
+        summary = _jsonable(dict(result.summary))
+    except (Interrupted, KeyboardInterrupt) as exc:
+        info["wall_s"] = time.perf_counter() - t0
+        return PointFailure(pid, f"{type(exc).__name__}: {exc}", tb.format_exc(),
+                            interrupted=True, info=info)
+    except Exception as exc:
+        info["wall_s"] = time.perf_counter() - t0
+        return PointFailure(pid, f"{type(exc).__name__}: {exc}", tb.format_exc(), info=info)
+    info["wall_s"] = time.perf_counter() - t0
+    info["checkpointed"] = ckpt is not None
+    return PointOutput(pid, summary, files, info)
+
+
+# -- progress --------------------------------------------------------------------------------
+class _Display:
+    """One progress display for the campaign: rich on a terminal, plain lines for "log",
+    nothing otherwise."""
+
+    def __init__(self, mode: bool | str, name: str, tasks: list[_Task], done_before: int,
+                 total: int, workers: int):
+        self.name = name
+        self.total_cost = sum(t.cost_s for t in tasks) or 1.0
+        self.done_cost = 0.0
+        self.total = total
+        self.done = done_before
+        self.failed = 0
+        self.workers = max(1, workers)
+        self.pending_costs = sorted((t.cost_s for t in tasks), reverse=True)
+        self.t0 = time.monotonic()
+        self.running = 0
+        self._progress = None
+        self._task = None
+        self.log = mode == "log"
+        if mode and not self.log:
+            from rich.console import Console
+
+            console = Console(stderr=True)
+            if console.is_terminal:
+                from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+                self._progress = Progress(
+                    TextColumn("[bold]{task.description}"), BarColumn(),
+                    TextColumn("{task.fields[done]}/{task.fields[npoints]} points"),
+                    TextColumn("{task.fields[running]} running"),
+                    TextColumn("{task.fields[failed]} failed"),
+                    TimeElapsedColumn(), TextColumn("ETA {task.fields[eta]}"),
+                    console=console, refresh_per_second=2, transient=False,
+                )
+
+    def __enter__(self) -> _Display:
+        if self._progress is not None:
+            self._progress.start()
+            self._task = self._progress.add_task(
+                f"sweep {self.name}", total=self.total_cost, done=self.done, npoints=self.total,
+                running=0, failed=0, eta="?")
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._progress is not None:
+            self._refresh()
+            self._progress.stop()
+
+    def eta(self) -> str:
+        elapsed = time.monotonic() - self.t0
+        remaining = self.total_cost - self.done_cost
+        if remaining <= 0:
+            return "0s"
+        if self.done_cost > 0 and elapsed > 0:
+            return "~" + _duration(remaining * elapsed / self.done_cost)
+        longest = self.pending_costs[0] if self.pending_costs else 0.0
+        return "~" + _duration(max(remaining / self.workers, longest) - elapsed)
+
+    def _refresh(self) -> None:
+        if self._progress is not None and self._task is not None:
+            self._progress.update(self._task, completed=self.done_cost, done=self.done,
+                                  running=self.running, failed=self.failed, eta=self.eta())
+
+    def set_running(self, running: int) -> None:
+        if running != self.running:
+            self.running = running
+        self._refresh()
+
+    def finished(self, task: _Task, status: str, detail: str = "") -> None:
+        self.done_cost += task.cost_s
+        with contextlib.suppress(ValueError):
+            self.pending_costs.remove(task.cost_s)
+        if status == "done":
+            self.done += 1
+        elif status == "failed":
+            self.failed += 1
+        self._refresh()
+        if self.log:
+            print(f"[{self.done}/{self.total}] {status} {task.pid} {point_label(task.config)}"
+                  f"{': ' + detail if detail else ''} (ETA {self.eta()})",
+                  file=sys.stderr, flush=True)
+
+
+# -- the sweep -------------------------------------------------------------------------------
+class _Collector:
+    """Parent side: stores each outcome as it arrives."""
+
+    def __init__(self, store: Store, report: SweepReport, display: _Display):
+        self.store = store
+        self.report = report
+        self.display = display
+        self._last_summary = time.monotonic()
+
+    def handle(self, task: _Task, out: PointOutput | PointFailure) -> None:
+        if isinstance(out, PointOutput):
+            try:
+                self.store.write_point(task.pid, out, task.config, extra=out.info)
+            except StoreError as exc:
+                out = PointFailure(task.pid, f"storing the result failed: {exc}",
+                                   tb.format_exc(), info=out.info)
+            else:
+                self.report.completed.append(task.pid)
+                self.display.finished(task, "done")
+                now = time.monotonic()
+                if now - self._last_summary >= SUMMARY_INTERVAL_S:
+                    self.store.rebuild_summary()
+                    self._last_summary = now
+                return
+        if out.interrupted:
+            self.report.interrupted.append(task.pid)
+            self.display.finished(task, "interrupted")
+            return
+        self.store.record_failure(task.pid, task.config, out.error, out.traceback,
+                                  extra={"run_info": out.info})
+        self.report.failed[task.pid] = out.error
+        self.display.finished(task, "failed", out.error.splitlines()[0] if out.error else "")
+
+
+def default_workers() -> int:
+    """Cores this process may use (its CPU affinity where known, else os.cpu_count())."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def _mp_context() -> multiprocessing.context.BaseContext:
+    """forkserver where available (no inherited locks or threads), else spawn."""
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Any:
+    """Turn SIGTERM into KeyboardInterrupt in the main thread for the sweep's duration."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | None = None,
+                 scheduler: Any = None, dry_run: bool = False, progress: bool | str = True,
+                 *, engine: EngineFn | None = None,
+                 ns_per_particle_step: Mapping[int, float] | None = None) -> SweepReport:
+    """Run every point of ``campaign`` not yet in ``store``; return a SweepReport.
+
+    workers: local worker processes (default: all cores); ignored with ``scheduler``.
+    scheduler: a Dask scheduler address ("tcp://host:8786") or a ``distributed.Client``.
+    dry_run: only plan (``report.plan``, ``report.estimated_core_hours``); writes nothing.
+    progress: True for a rich display when stderr is a terminal, "log" for a line per
+        point on stderr, False for none.
+    engine: ``engine(config, checkpoint_dir) -> result`` with ``.summary`` and
+        ``.save(dir)``; default ``run_point`` (the real engine, single-threaded). It must be
+        picklable (a module-level function) as it is sent to the workers.
+    Raises Interrupted after Ctrl-C/SIGTERM (finished points are kept; rerun to go on) and
+    StoreError if another sweep holds the store.
+    """
+    t_start = time.monotonic()
+    if not isinstance(campaign, Campaign):
+        raise ConfigError(f"campaign must be a Campaign, got {type(campaign).__name__}")
+    st = store if isinstance(store, Store) else Store(store)
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
+    n_workers = workers or default_workers()
+    configs = campaign.points()
+    report = SweepReport(campaign=campaign.name, store=st.path, total=len(configs),
+                         workers=0 if scheduler is not None else n_workers)
+
+    if dry_run:
+        plan, speeds = plan_campaign(campaign, st if st.exists() else None,
+                                     ns_per_particle_step)
+        report.dry_run = True
+        report.plan = plan
+        report.speeds = speeds
+        report.already_done = sum(r.status == "done" for r in plan)
+        report.estimated_core_hours = sum(r.core_hours for r in plan if r.status != "done")
+        return report
+
+    engine_fn = engine if engine is not None else run_point
+    if engine_fn is _DEFAULT_RUN_POINT and importlib.util.find_spec("shearjam.md.engine") is None:
+        raise ShearjamError("the MD engine (shearjam.md.engine) is not available")
+
+    opened_here = not st.locked
+    if opened_here:
+        st.open()
+    try:
+        st.write_campaign(campaign)
+        done = st.done_ids()
+        speeds = dict(ns_per_particle_step or {})
+        tasks = [_Task(point_id(c), c, point_cost_s(c, speeds)) for c in configs]
+        report.already_done = sum(t.pid in done for t in tasks)
+        order = {t.pid: i for i, t in enumerate(tasks)}
+        todo = sorted((t for t in tasks if t.pid not in done),
+                      key=lambda t: (-t.cost_s, order[t.pid]))
+        report.estimated_core_hours = sum(t.cost_s for t in todo) / 3600.0
+        if todo:
+            client, own_client = _client(scheduler)
+            try:
+                if client is not None:
+                    n_workers = max(1, sum(client.nthreads().values()))
+                with _Display(progress, campaign.name, todo, report.already_done,
+                              report.total, n_workers if client is not None
+                              else min(n_workers, len(todo))) as display:
+                    collector = _Collector(st, report, display)
+                    try:
+                        with _sigterm_as_interrupt():
+                            if client is not None:
+                                _run_dask(client, todo, st, engine_fn, collector)
+                            else:
+                                _run_local(todo, st, engine_fn, collector,
+                                           min(n_workers, len(todo)))
+                    except KeyboardInterrupt:
+                        report.wall_s = time.monotonic() - t_start
+                        st.rebuild_summary()
+                        raise Interrupted(
+                            f"sweep of {campaign.name} interrupted: "
+                            f"{report.already_done + len(report.completed)} of {report.total} "
+                            f"points done; rerun to continue"
+                        ) from None
+            finally:
+                if own_client and client is not None:
+                    with contextlib.suppress(Exception):
+                        client.close()
+        st.rebuild_summary()
+    finally:
+        if opened_here:
+            st.close()
+    report.wall_s = time.monotonic() - t_start
+    return report
+
+
+def _client(scheduler: Any) -> tuple[Any, bool]:
+    if scheduler is None:
+        return None, False
+    if isinstance(scheduler, str):
+        try:
+            from distributed import Client
+        except ImportError as exc:
+            raise ShearjamError(f"--scheduler needs dask distributed: {exc}") from None
+        try:
+            return Client(scheduler, timeout="30s"), True
+        except (OSError, TimeoutError) as exc:
+            raise ShearjamError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
+    if hasattr(scheduler, "submit") and hasattr(scheduler, "nthreads"):
+        return scheduler, False
+    raise ConfigError(f"scheduler must be an address or a distributed.Client, "
+                      f"got {type(scheduler).__name__}")
+
+
+def _checkpoint_arg(store: Store, pid: str) -> str:
+    return str(store.checkpoint_dir(pid))
+
+
+_DIED = ("the worker process died abruptly while this point ran {how} (killed by a signal, "
+         "out of memory, or a crash); rerun to retry")
+
+
+@dataclass
+class _Local:
+    """What the local pools share: start method, start notices, stop flag, size."""
+
+    ctx: Any
+    queue: Any
+    stop: Any
+    workers: int
+
+    def new_pool(self, workers: int) -> cf.ProcessPoolExecutor:
+        return cf.ProcessPoolExecutor(max_workers=workers, mp_context=self.ctx,
+                                      initializer=_init_worker,
+                                      initargs=(self.queue, self.stop, INTERRUPT_GRACE_S))
+
+    def drain(self, started: dict[str, int]) -> None:
+        while not self.queue.empty():
+            pid, wpid = self.queue.get()
+            started[pid] = wpid
+
+
+def _run_local(todo: list[_Task], store: Store, engine: EngineFn, collector: _Collector,
+               workers: int) -> None:
+    """One shared pool; if a worker dies, the points that were running are rerun each in a
+    pool of its own (a dying worker breaks its whole pool), so only the culprit fails."""
+    ctx = _mp_context()
+    # SimpleQueue: a synchronous put, so a worker that crashes cannot lose its start notice
+    local = _Local(ctx, ctx.SimpleQueue(), ctx.Event(), workers)
+    pending = list(todo)
+    suspects: list[_Task] = []
+    try:
+        while pending:
+            pending, running = _run_pool(local, pending, store, engine, collector)
+            suspects.extend(running)
+        _run_isolated(local, suspects, store, engine, collector)
+    finally:
+        with contextlib.suppress(Exception):
+            local.queue.close()
+
+
+def _outcome(fut: cf.Future, task: _Task) -> PointOutput | PointFailure | None:
+    """The worker's answer; None when the pool broke under it."""
+    try:
+        return fut.result()
+    except cf.process.BrokenProcessPool:
+        return None
+    except Exception as exc:  # e.g. a result that cannot be pickled
+        return PointFailure(task.pid, f"{type(exc).__name__}: {exc}", tb.format_exc())
+
+
+def _run_pool(local: _Local, tasks: list[_Task], store: Store, engine: EngineFn,
+              collector: _Collector) -> tuple[list[_Task], list[_Task]]:
+    """Run tasks in one pool, in order; return (not started, running when the pool broke)."""
+    started: dict[str, int] = {}
+    handled: set[str] = set()
+    broken: list[_Task] = []
+    ex = local.new_pool(min(local.workers, len(tasks)))
+    futures: dict[cf.Future, _Task] = {}
+    try:
+        for task in tasks:
+            futures[ex.submit(execute_point, task.config, _checkpoint_arg(store, task.pid),
+                              engine)] = task
+        index = {fut: i for i, fut in enumerate(futures)}
+        not_done = set(futures)
+        while not_done:
+            done, not_done = cf.wait(not_done, timeout=0.5, return_when=cf.FIRST_COMPLETED)
+            local.drain(started)
+            for fut in sorted(done, key=index.__getitem__):
+                task = futures[fut]
+                out = _outcome(fut, task)
+                if out is None:
+                    broken.append(task)
+                    continue
+                handled.add(task.pid)
+                collector.handle(task, out)
+            collector.display.set_running(len(set(started) - handled))
+        ex.shutdown(wait=True)
+    except BaseException:
+        local.drain(started)
+        running = {wpid for pid, wpid in started.items() if pid not in handled}
+        _stop_pools(local, [(ex, list(futures))], running)
+        raise
+    local.drain(started)
+    return ([t for t in broken if t.pid not in started],
+            [t for t in broken if t.pid in started])
+
+
+def _run_isolated(local: _Local, tasks: list[_Task], store: Store, engine: EngineFn,
+                  collector: _Collector) -> None:
+    """Run each task in a one-worker pool of its own, up to ``workers`` at a time."""
+    waiting = list(tasks)
+    active: dict[cf.Future, tuple[_Task, cf.ProcessPoolExecutor]] = {}
+    try:
+        while waiting or active:
+            while waiting and len(active) < local.workers:
+                task = waiting.pop(0)
+                ex = local.new_pool(1)
+                fut = ex.submit(execute_point, task.config, _checkpoint_arg(store, task.pid),
+                                engine)
+                active[fut] = (task, ex)
+            done, _ = cf.wait(set(active), timeout=0.5, return_when=cf.FIRST_COMPLETED)
+            local.drain({})
+            for fut in done:
+                task, ex = active.pop(fut)
+                out = _outcome(fut, task)
+                ex.shutdown(wait=True)
+                if out is None:
+                    out = PointFailure(task.pid, _DIED.format(how="alone in its own process"))
+                collector.handle(task, out)
+            collector.display.set_running(len(active))
+    except BaseException:
+        _stop_pools(local, [(ex, [fut]) for fut, (_t, ex) in active.items()])
+        raise
+
+
+def _stop_pools(local: _Local, pools: list[tuple[cf.ProcessPoolExecutor, list[cf.Future]]],
+                running: set[int] | None = None) -> None:
+    """Stop the workers: no new point starts, the ones running a point (``running`` pids;
+    None: all) get SIGTERM so that the engine writes a checkpoint and returns, idle ones get
+    the executor's exit sentinel, and whatever is alive after the grace time is killed."""
+    local.stop.set()
+    procs = []
+    for ex, futures in pools:
+        for fut in futures:
+            fut.cancel()
+        procs.extend((getattr(ex, "_processes", None) or {}).values())
+        with contextlib.suppress(Exception):
+            ex.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        with contextlib.suppress(Exception):
+            if p.is_alive() and (running is None or p.pid in running):
+                p.terminate()
+    deadline = time.monotonic() + INTERRUPT_GRACE_S
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.join(timeout=max(0.0, deadline - time.monotonic()))
+    for p in procs:
+        with contextlib.suppress(Exception):
+            if p.is_alive():
+                p.kill()
+                p.join(timeout=5)
+    for ex, _futures in pools:
+        with contextlib.suppress(Exception):
+            ex.shutdown(wait=True)
+
+
+def _run_dask(client: Any, todo: list[_Task], store: Store, engine: EngineFn,
+              collector: _Collector) -> None:
+    from distributed import as_completed
+
+    futures: dict[Any, _Task] = {}
+    try:
+        for rank, task in enumerate(todo):
+            fut = client.submit(execute_point, task.config, _checkpoint_arg(store, task.pid),
+                                engine, pure=False, priority=len(todo) - rank,
+                                key=f"shearjam-{task.pid}-{uuid.uuid4().hex[:8]}")
+            futures[fut] = task
+        threads = max(1, sum(client.nthreads().values()))
+        remaining = len(futures)
+        collector.display.set_running(min(threads, remaining))
+        for fut in as_completed(list(futures)):
+            task = futures[fut]
+            try:
+                out = fut.result()
+            except Exception as exc:  # KilledWorker, cancelled, lost connection ...
+                out = PointFailure(task.pid, f"{type(exc).__name__}: {exc}", tb.format_exc())
+            collector.handle(task, out)
+            remaining -= 1
+            collector.display.set_running(min(threads, remaining))
+    except BaseException:
+        with contextlib.suppress(Exception):
+            client.cancel(list(futures))
+        raise

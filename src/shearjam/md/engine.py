@@ -1,0 +1,392 @@
+"""Run driver: configuration -> relaxed packing -> sheared steady state -> time series.
+
+``simulate(config)`` is the one entry point. The compiled kernels advance the state in chunks
+of steps; between chunks the driver updates the progress display, writes checkpoints and
+reacts to SIGINT/SIGTERM. All state lives in the arrays of ``EngineState``, so a run resumed
+from a checkpoint continues bit for bit (same thread count).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import signal
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shearjam.config import RunConfig, check_real
+from shearjam.errors import BlowUpError, ConfigError, Interrupted
+from shearjam.md import integrator as itg
+from shearjam.md.forces import N_PAIR_MEASURES, pair_forces
+from shearjam.md.geometry import n_image_codes, shift_table, wrap_positions
+from shearjam.md.initial import Packing, random_packing
+from shearjam.md.integrator import advance, list_offset, offset_at
+from shearjam.md.neighbors import NBR_DTYPE, neighbor_capacity
+from shearjam.md.result import RunResult, summarize
+from shearjam.md.trajectory import TrajectoryWriter, truncate_after
+from shearjam.progress import ProgressBar
+
+#: seconds of wall time between checkpoints when a checkpoint directory is given
+DEFAULT_CHECKPOINT_INTERVAL = 300.0
+
+_ARRAYS = ("x", "u", "f", "upred", "x_ref", "diam", "outer_nbr", "outer_image", "outer_count",
+           "pair_i", "pair_j", "pair_image", "istate", "fstate", "acc", "records",
+           "record_steps")
+
+
+@dataclass
+class Schedule:
+    """Step counts of a run: both phases are whole numbers of records."""
+
+    sample_every: int
+    per_record: int
+    equil_steps: int
+    measure_steps: int
+
+    @classmethod
+    def for_config(cls, cfg: RunConfig) -> Schedule:
+        se = cfg.sample_every
+        n_meas = math.ceil(cfg.measure_steps / se)
+        per_record = max(1, math.ceil(n_meas / cfg.max_records))
+        block = se * per_record
+        return cls(se, per_record, math.ceil(cfg.equil_steps / block) * block,
+                   math.ceil(cfg.measure_steps / block) * block)
+
+    @property
+    def total_steps(self) -> int:
+        return self.equil_steps + self.measure_steps
+
+    @property
+    def n_records(self) -> int:
+        return self.total_steps // (self.sample_every * self.per_record)
+
+
+@dataclass
+class EngineState:
+    """Everything that defines a run in progress (arrays named in ``_ARRAYS``)."""
+
+    config: RunConfig
+    schedule: Schedule
+    box: float
+    x: np.ndarray  # positions [N, D], in [0, L) at the list build, unwrapped since
+    u: np.ndarray  # peculiar velocities [N, D]
+    f: np.ndarray  # forces of the last step [N, D]
+    upred: np.ndarray  # predicted velocities used by the dashpot [N, D]
+    x_ref: np.ndarray  # positions at the short-list build [N, D]
+    diam: np.ndarray  # diameters [N]
+    outer_nbr: np.ndarray  # Verlet list (half) [N, capacity] uint32
+    outer_image: np.ndarray  # image code of each pair of it [N, capacity] uint8
+    outer_count: np.ndarray  # its pairs per particle [N] int32
+    pair_i: np.ndarray  # short list the forces use, flat: first of each pair [room] uint32
+    pair_j: np.ndarray  # second of each pair (> pair_i) [room] uint32
+    pair_image: np.ndarray  # image codes [room] uint8; istate[I_NPAIRS] of them current
+    istate: np.ndarray  # integer state, integrator.I_*
+    fstate: np.ndarray  # float state, integrator.F_*
+    acc: np.ndarray  # open record accumulator [n_observables]
+    records: np.ndarray  # [n_records, n_observables]
+    record_steps: np.ndarray  # step at the end of each record [n_records]
+    fire_iterations: int = 0
+    wall_s: float = 0.0  # timed stepping wall time so far, all sessions of the run
+    timed_steps: int = 0  # steps in wall_s (the first chunk of a session compiles: not timed)
+    scratch: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def step(self) -> int:
+        return int(self.istate[itg.I_STEP])
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {name: getattr(self, name) for name in _ARRAYS}
+
+    def lists(self) -> tuple[np.ndarray, ...]:
+        """The Verlet list, the room for the short list and the bounds of its parts for the
+        threads (``integrator.advance``), as the kernels take them."""
+        segments = self.scratch.get("segments")
+        if segments is None:  # one thread
+            segments = np.zeros(3, np.int64)
+        return (self.outer_nbr, self.outer_image, self.outer_count, self.pair_i, self.pair_j,
+                self.pair_image, segments)
+
+    def pairs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The current short list: (pair_i, pair_j, pair_image) views."""
+        n = int(self.istate[itg.I_NPAIRS])
+        return self.pair_i[:n], self.pair_j[:n], self.pair_image[:n]
+
+    def offset(self) -> float:
+        """Lees-Edwards offset at the current step, in [0, L)."""
+        cfg = self.config
+        return float(offset_at(self.step, cfg.dt, cfg.rate, self.box))
+
+    def wrapped_positions(self) -> np.ndarray:
+        """A copy of the positions mapped into [0, L)^D through the Lees-Edwards boundaries."""
+        x = self.x.copy()
+        wrap_positions(x, self.box, self.offset(), self.config.dim)
+        return x
+
+    def image_shifts(self) -> np.ndarray:
+        """The image-code shift table of the current lists at the current step."""
+        cfg = self.config
+        return shift_table(self.box, list_offset(self.step, int(self.istate[itg.I_BUILD]),
+                                                 cfg.dt, cfg.rate, self.box), cfg.dim)
+
+
+def initial_state(cfg: RunConfig, packing: Packing | None = None,
+                  velocities: np.ndarray | None = None,
+                  schedule: Schedule | None = None) -> EngineState:
+    """Relaxed random packing with u = 0, its forces and neighbour list, empty records.
+
+    ``packing``, ``velocities`` (peculiar, [N, D]) and ``schedule`` replace the defaults, e.g.
+    for a hand-made two-body collision.
+    """
+    packing = random_packing(cfg) if packing is None else packing
+    sched = Schedule.for_config(cfg) if schedule is None else schedule
+    n, d = cfg.n, cfg.dim
+    nobs = itg.n_observables(d)
+    capacity = neighbor_capacity(d, cfg.number_density, float(packing.diameters.max()), cfg.skin)
+    state = EngineState(
+        config=cfg, schedule=sched, box=packing.box, x=packing.positions,
+        u=np.zeros((n, d)) if velocities is None else np.array(velocities, float),
+        f=np.zeros((n, d)), upred=np.zeros((n, d)), x_ref=np.zeros((n, d)),
+        diam=packing.diameters, outer_nbr=np.empty((n, capacity), NBR_DTYPE),
+        outer_image=np.empty((n, capacity), np.uint8), outer_count=np.zeros(n, np.int32),
+        pair_i=np.empty(0, NBR_DTYPE), pair_j=np.empty(0, NBR_DTYPE),
+        pair_image=np.empty(0, np.uint8), istate=np.zeros(itg.N_ISTATE, np.int64),
+        fstate=np.zeros(itg.N_FSTATE),
+        acc=np.zeros(nobs), records=np.full((sched.n_records, nobs), np.nan),
+        record_steps=np.zeros(sched.n_records, np.int64), fire_iterations=packing.fire_iterations,
+    )
+    _build_growing(state, state.step)
+    _ensure_scratch(state)
+    s = state.scratch
+    pair_forces(state.x, state.u, state.diam, *state.pairs(), state.image_shifts(), cfg.rate,
+                cfg.k, cfg.eta, cfg.delta, cfg.clamp, cfg.tangential_damping, state.f, False,
+                s["virial"], s["pair_measures"], s["contacts"], cfg.dim)
+    return state
+
+
+def _ensure_scratch(state: EngineState, threads: int = 1) -> None:
+    """Work arrays of the force kernels, with per-thread measurement buffers; for threads > 1
+    the short list is rebuilt in the layout of ``forces.thread_forces`` (each thread's pairs,
+    then the pairs across its range)."""
+    d, n = state.config.dim, state.config.n
+    t = threads if threads > 1 else 1
+    state.scratch = {
+        "virial": np.zeros((d, d)), "pair_measures": np.zeros(N_PAIR_MEASURES),
+        "contacts": np.zeros(n, np.int64),
+        "buffers": (np.zeros((t + 1, d, d)), np.zeros((t + 1, N_PAIR_MEASURES))),
+        "segments": np.zeros(t + 2, np.int64),
+    }
+    if t > 1:
+        _build_growing(state, state.step)
+
+
+def _build_growing(state: EngineState, step: int) -> None:
+    """Wrap the positions at ``step`` into the box and build both lists
+    (``integrator.rebuild_lists``), enlarging their arrays until they fit."""
+    cfg = state.config
+    shifts = np.empty((n_image_codes(cfg.dim), cfg.dim))
+    while not itg.rebuild_lists(state.x, state.x_ref, state.diam, state.lists(), state.box,
+                                step, cfg.dt, cfg.rate, (cfg.skin, cfg.near_skin), True,
+                                state.istate, state.fstate, shifts, cfg.dim):
+        # the counts of an overflowing build are complete, only the pairs past capacity lost
+        top = int(state.istate[itg.I_MAXCOUNT])
+        if top > state.outer_nbr.shape[1]:
+            shape = (cfg.n, int(top * 1.5) + 1)
+            state.outer_nbr = np.empty(shape, NBR_DTYPE)
+            state.outer_image = np.empty(shape, np.uint8)
+        total = int(state.outer_count.sum())
+        if total > state.pair_i.size:
+            room = int(total * 1.25) + 64  # every Verlet pair, and growth
+            state.pair_i = np.empty(room, NBR_DTYPE)
+            state.pair_j = np.empty(room, NBR_DTYPE)
+            state.pair_image = np.empty(room, np.uint8)
+
+
+def _temperature_bound(cfg: RunConfig) -> float:
+    """T above which the run is declared blown up: kinetic energy per particle far above the
+    elastic energy k d^(Delta+1) of a complete overlap and the shear energy (rate L)^2."""
+    return 100.0 * (cfg.k * max(cfg.diameters) ** (cfg.delta + 1) / cfg.mass
+                    + (cfg.rate * cfg.box_length) ** 2)
+
+
+_BLOWUP_CAUSES = {
+    itg.STATUS_NONFINITE: "a non-finite temperature or dissipation (NaN/inf)",
+    itg.STATUS_OVERLAP: f"an overlap above {itg.MAX_OVERLAP_RATIO} of the contact distance",
+    itg.STATUS_HOT: "a runaway granular temperature",
+}
+
+
+def _step_chunk(state: EngineState, nsteps: int) -> None:
+    cfg, s = state.config, state.scratch
+    mid_step = False
+    target = state.step + nsteps
+    while state.step < target:
+        status = advance(
+            state.x, state.u, state.f, state.upred, state.x_ref, state.diam,
+            state.lists(), state.box, cfg.dt, cfg.rate, cfg.k, cfg.eta, cfg.delta,
+            cfg.clamp, cfg.tangential_damping, cfg.mass, (cfg.skin, cfg.near_skin),
+            target - state.step, state.schedule.sample_every, state.schedule.per_record,
+            cfg.exclude_rattlers, _temperature_bound(cfg), state.istate, state.fstate,
+            state.acc, state.records,
+            state.record_steps, s["virial"], s["pair_measures"], s["contacts"], s["buffers"],
+            mid_step, cfg.dim)
+        if status == itg.STATUS_OK:
+            return
+        if status == itg.STATUS_OVERFLOW:
+            # the kernel drifted to step + 1 and reset the bookkeeping; only the list is missing
+            _build_growing(state, state.step + 1)
+            mid_step = True
+            continue
+        step = state.step
+        raise BlowUpError(
+            f"the run blew up at step {step} (strain {cfg.rate * cfg.dt * step:.4g}): "
+            f"{_BLOWUP_CAUSES[status]}. Likely cause: the time step dt = {cfg.dt} is too large "
+            f"for the contact stiffness k = {cfg.k} (contact time ~ pi sqrt(m/2k)); lower dt or k"
+        )
+
+
+class _SignalTrap:
+    """Turns SIGINT/SIGTERM into a flag checked between chunks (main thread only)."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and threading.current_thread() is threading.main_thread()
+        self.caught: int | None = None
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> _SignalTrap:
+        if self.enabled:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: object) -> None:
+        self.caught = signum
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None] = False,
+              checkpoint_dir: Path | None = None,
+              checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
+              stop_after_steps: int | None = None,
+              trajectory: TrajectoryWriter | None = None, trajectory_every: int = 0,
+              checkpoint_steps: int = 0) -> None:
+    """Advance ``state`` to the end of its schedule (or by ``stop_after_steps``).
+
+    With ``trajectory``, a frame is appended every ``trajectory_every`` steps. Checkpoints go
+    to ``checkpoint_dir`` every ``checkpoint_interval`` seconds of wall time and, when
+    ``checkpoint_steps`` > 0, also at every multiple of that many steps.
+    """
+    from shearjam.md import checkpoint as ckpt
+
+    total = state.schedule.total_steps
+    goal = total if stop_after_steps is None else min(total, state.step + stop_after_steps)
+    n = state.config.n
+    chunk = max(1, min(200, goal - state.step))
+    last_ckpt = time.perf_counter()
+    callback = progress if callable(progress) else None
+    first_chunk = True
+    with ProgressBar(f"D={state.config.dim} phi={state.config.phi:g} "
+                     f"rate={state.config.rate:g}",
+                     enabled=None if progress is True else False) as bar, \
+            _SignalTrap(checkpoint_dir is not None) as trap:
+        bar.update(state.step, total, "first steps (the first run compiles the kernels)")
+        while state.step < goal:
+            nsteps = min(chunk, goal - state.step)
+            for every in (trajectory_every if trajectory is not None else 0,
+                          checkpoint_steps if checkpoint_dir is not None else 0):
+                if every > 0:  # stop exactly on the next frame / strain checkpoint
+                    nsteps = min(nsteps, every - state.step % every)
+            t0 = time.perf_counter()
+            _step_chunk(state, nsteps)
+            if trajectory is not None and state.step % trajectory_every == 0:
+                trajectory.append(state.wrapped_positions(), state.u, state.diam, state.box,
+                                  state.offset(), state.step)
+            dt_wall = time.perf_counter() - t0
+            if not first_chunk:
+                state.wall_s += dt_wall
+                state.timed_steps += nsteps
+            first_chunk = False
+            # aim at ~0.5 s per chunk: responsive progress, signals and checkpoints
+            chunk = int(min(max(1, nsteps * 0.5 / max(dt_wall, 1e-6)), 10 * nsteps + 1))
+            ns = 1e9 * dt_wall / (nsteps * n)
+            bar.update(state.step, total, f"{ns:.1f} ns/particle-step")
+            if callback is not None:
+                callback(state.step, total)
+            now = time.perf_counter()
+            if trap.caught is not None:
+                path = ckpt.write(state, checkpoint_dir) if checkpoint_dir else None
+                raise Interrupted(f"stopped by signal {trap.caught} at step {state.step}; "
+                                  f"checkpoint written to {path}", checkpoint=str(path))
+            on_strain = checkpoint_steps > 0 and state.step % checkpoint_steps == 0
+            if checkpoint_dir is not None and (on_strain or now - last_ckpt >= checkpoint_interval):
+                ckpt.write(state, checkpoint_dir)
+                last_ckpt = now
+
+
+def simulate(config: RunConfig, *, threads: int = 1,
+             progress: bool | Callable[[int, int], None] = False,
+             checkpoint_dir: str | Path | None = None,
+             checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
+             resume: bool = True, trajectory_path: str | Path | None = None,
+             trajectory_every: int = 0, checkpoint_strain: float | None = None) -> RunResult:
+    """Run one state point to the end and return its time series and steady-state averages.
+
+    threads: numba threads for the kernels that use them.
+    progress: True for a bar on a terminal, or a callback(done_steps, total_steps).
+    checkpoint_dir: where checkpoints go; with ``resume`` an existing checkpoint there for the
+        same configuration is continued, and SIGINT/SIGTERM write one and raise Interrupted.
+    checkpoint_interval, checkpoint_strain: a checkpoint every so many seconds of wall time,
+        and (if given) every time the strain passes a multiple of ``checkpoint_strain``.
+    trajectory_path, trajectory_every: a GSD file (D = 2, 3) that gets a frame every
+        ``trajectory_every`` steps; on resume, frames past the checkpoint are dropped.
+    """
+    from shearjam.md import checkpoint as ckpt
+
+    if not isinstance(config, RunConfig):
+        raise TypeError(f"config must be a RunConfig, got {type(config).__name__}")
+    config.require_shear()
+    _set_threads(threads)
+    t_start = time.perf_counter()
+    ckpt_dir = Path(checkpoint_dir) if checkpoint_dir is not None else None
+    state = ckpt.load(ckpt_dir, config) if (ckpt_dir is not None and resume) else None
+    if state is None:
+        state = initial_state(config)
+    checkpoint_steps = 0
+    if checkpoint_strain is not None:
+        strain = check_real("checkpoint_strain", checkpoint_strain, 0.0, None, lo_open=True)
+        checkpoint_steps = max(1, math.ceil(strain / (config.rate * config.dt)))
+    if trajectory_path is not None:
+        if isinstance(trajectory_every, bool) or not isinstance(trajectory_every, int) \
+                or trajectory_every < 1:
+            raise ConfigError(f"trajectory_every must be an integer >= 1, got {trajectory_every!r}")
+        truncate_after(trajectory_path, state.step)
+    _ensure_scratch(state, threads)
+    writer = (TrajectoryWriter(trajectory_path, config.dim) if trajectory_path is not None
+              else contextlib.nullcontext())
+    with writer as traj:
+        run_state(state, progress=progress, checkpoint_dir=ckpt_dir,
+                  checkpoint_interval=checkpoint_interval, trajectory=traj,
+                  trajectory_every=trajectory_every, checkpoint_steps=checkpoint_steps)
+    result = summarize(state, wall_total=time.perf_counter() - t_start, threads=threads)
+    if ckpt_dir is not None:
+        ckpt.write(state, ckpt_dir)
+    return result
+
+
+def _set_threads(threads: int) -> None:
+    import numba
+
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise ConfigError(f"threads must be an integer >= 1, got {threads!r}")
+    limit = numba.config.NUMBA_NUM_THREADS
+    if threads > limit:
+        raise ConfigError(f"threads = {threads} is above the {limit} threads numba can use here")
+    numba.set_num_threads(threads)

@@ -1,0 +1,180 @@
+"""Initial state: random positions at the requested phi, then FIRE relaxation of the overlaps.
+
+FIRE (Bitzek et al., PRL 97, 170201 (2006)) minimises the elastic energy
+sum k delta^(Delta+1) / (Delta+1) without shear or dashpot; below jamming it removes every
+overlap, above it reaches a mechanically balanced packing. Reproducible from the seed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numba import njit
+
+from shearjam.config import RunConfig
+from shearjam.md.forces import N_PAIR_MEASURES, _pair_forces
+from shearjam.md.geometry import image_shifts, n_image_codes, wrap_positions
+from shearjam.md.neighbors import NBR_DTYPE, _build_neighbors, build_near, neighbor_capacity
+
+
+@dataclass
+class Packing:
+    """Relaxed configuration: positions x[N, D] in [0, L)^D, diameters[N], box side L."""
+
+    positions: np.ndarray
+    diameters: np.ndarray
+    box: float
+    fire_iterations: int
+    max_force: float
+
+
+def particle_diameters(cfg: RunConfig) -> np.ndarray:
+    """Diameters [N] in mixture order: counts[0] of diameters[0], then the next species..."""
+    return np.repeat(np.asarray(cfg.diameters, float), cfg.counts)
+
+
+@njit(cache=True, error_model="numpy")
+def fire_minimize(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol, max_step,
+                  dim):
+    """Entry point from Python: dispatches to the FIRE loop compiled for D = dim."""
+    if dim == 2:
+        return _fire(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol,
+                     max_step, 2)
+    if dim == 3:
+        return _fire(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol,
+                     max_step, 3)
+    return _fire(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol,
+                 max_step, 4)
+
+
+@njit(cache=True, error_model="numpy")
+def _fire(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol, max_step, dim):
+    """Returns (iterations, max |F|, status): status 0 converged/finished, 1 list overflow."""
+    numba.literally(dim)
+    n = x.shape[0]
+    d = dim
+    v = np.zeros((n, d))
+    f = np.zeros((n, d))
+    zero_u = np.zeros((n, d))
+    disp = np.zeros((n, d))
+    virial = np.zeros((d, d))
+    meas = np.zeros(N_PAIR_MEASURES)
+    contacts = np.zeros(n, np.int64)
+    shifts = np.empty((n_image_codes(d), d))
+    image_shifts(box, 0.0, shifts, d)
+    wrap_positions(x, box, 0.0, d)
+    pair_i = np.empty(nbr.size, NBR_DTYPE)
+    pair_j = np.empty(nbr.size, NBR_DTYPE)
+    pair_image = np.empty(nbr.size, np.uint8)
+    if _build_neighbors(x, diam, box, 0.0, skin, nbr, image, count, d) > nbr.shape[1]:
+        return 0, np.inf, 1
+    npairs = build_near(x, diam, nbr, image, count, shifts, skin, pair_i, pair_j, pair_image, d)
+    _pair_forces(x, zero_u, diam, pair_i[:npairs], pair_j[:npairs], pair_image[:npairs], shifts,
+                 0.0, k, 0.0, expo, False, False, f, False, virial, meas, contacts, d)
+    dt, dt_max, alpha, alpha0 = 0.05, 0.5, 0.1, 0.1
+    n_positive = 0
+    fmax = np.inf
+    for it in range(max_iter):
+        fmax2 = 0.0
+        for i in range(n):
+            s = 0.0
+            for a in range(d):
+                s += f[i, a] * f[i, a]
+            if s > fmax2:
+                fmax2 = s
+        fmax = np.sqrt(fmax2)
+        if fmax < ftol:
+            wrap_positions(x, box, 0.0, d)
+            return it, fmax, 0
+        power = 0.0
+        vnorm2 = 0.0
+        fnorm2 = 0.0
+        for i in range(n):
+            for a in range(d):
+                power += f[i, a] * v[i, a]
+                vnorm2 += v[i, a] * v[i, a]
+                fnorm2 += f[i, a] * f[i, a]
+        if power > 0.0:
+            n_positive += 1
+            if n_positive > 5:
+                dt = min(dt * 1.1, dt_max)
+                alpha *= 0.99
+        else:
+            n_positive = 0
+            dt *= 0.5
+            alpha = alpha0
+            v[:, :] = 0.0
+        for i in range(n):
+            for a in range(d):
+                v[i, a] += dt * f[i, a] / mass
+        vnorm = np.sqrt(vnorm2)
+        fnorm = np.sqrt(fnorm2)
+        max_d2 = 0.0
+        for i in range(n):
+            step2 = 0.0
+            for a in range(d):
+                if fnorm > 0.0:
+                    v[i, a] = (1.0 - alpha) * v[i, a] + alpha * vnorm * f[i, a] / fnorm
+                step2 += (dt * v[i, a]) ** 2
+            scale = 1.0 if step2 <= max_step * max_step else max_step / np.sqrt(step2)
+            d2 = 0.0
+            for a in range(d):
+                dx = scale * dt * v[i, a]
+                x[i, a] += dx
+                disp[i, a] += dx
+                d2 += disp[i, a] * disp[i, a]
+            if d2 > max_d2:
+                max_d2 = d2
+        if 2.0 * np.sqrt(max_d2) >= skin:
+            # positions stay unwrapped between builds: the pairs keep their image codes
+            wrap_positions(x, box, 0.0, d)
+            disp[:, :] = 0.0
+            if _build_neighbors(x, diam, box, 0.0, skin, nbr, image, count, d) > nbr.shape[1]:
+                return it, fmax, 1
+            npairs = build_near(x, diam, nbr, image, count, shifts, skin, pair_i, pair_j,
+                                pair_image, d)
+        _pair_forces(x, zero_u, diam, pair_i[:npairs], pair_j[:npairs], pair_image[:npairs],
+                     shifts, 0.0, k, 0.0, expo, False, False, f, False, virial, meas, contacts,
+                     d)
+    wrap_positions(x, box, 0.0, d)
+    return max_iter, fmax, 0
+
+
+def slab_order(x: np.ndarray, box: float, width: float) -> np.ndarray:
+    """Particle order by slabs of ``width`` along y, then along z, w (D > 2), then x.
+
+    Numbered in this order, particles that touch sit close in memory, so the force loop
+    reads from cache. Simple shear moves particles along x, not across the y slabs, so the
+    order stays good for a whole run (it decays only as fast as particles diffuse in y).
+    """
+    nslab = max(1, int(box // width))
+    cells = np.minimum((x / box * nslab).astype(np.int64), nslab - 1)
+    axes = [0] + list(range(x.shape[1] - 1, 1, -1)) + [1]  # np.lexsort: last key is primary
+    return np.lexsort([x[:, 0]] + [cells[:, a] for a in axes[1:]])
+
+
+def random_packing(cfg: RunConfig, max_iter: int = 20000, ftol: float = 1e-7) -> Packing:
+    """Uniformly random positions relaxed by FIRE (force tolerance ftol in units of k sigma0).
+
+    The species are drawn at random places: the positions are i.i.d. uniform, and then
+    numbered in ``slab_order`` (diameters permuted with them).
+    """
+    rng = np.random.default_rng(np.random.SeedSequence(cfg.seed))
+    box = cfg.box_length
+    x = rng.uniform(0.0, box, size=(cfg.n, cfg.dim))
+    order = slab_order(x, box, max(cfg.diameters) + cfg.skin)
+    x = np.ascontiguousarray(x[order])
+    diam = particle_diameters(cfg)[order]
+    capacity = neighbor_capacity(cfg.dim, cfg.number_density, float(diam.max()), cfg.skin)
+    while True:
+        nbr = np.empty((cfg.n, capacity), NBR_DTYPE)
+        image = np.empty((cfg.n, capacity), np.uint8)
+        count = np.empty(cfg.n, np.int32)
+        iters, fmax, status = fire_minimize(
+            x, diam, box, cfg.skin, nbr, image, count, cfg.k, cfg.delta, cfg.mass, max_iter,
+            ftol * cfg.k, 0.1 * float(diam.min()), cfg.dim)
+        if status == 0:
+            return Packing(x, diam, box, int(iters), float(fmax))
+        capacity *= 2  # overflow: continue relaxing from where FIRE stopped

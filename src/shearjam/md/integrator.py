@@ -1,0 +1,419 @@
+"""SLLOD integration with peculiar velocities and Lees-Edwards boundaries (MODEL.md).
+
+    dr/dt = u + gammadot (y - L/2) e_x,      m du/dt = F - m gammadot u_y e_x
+
+One step (velocity Verlet, each sub-step solved exactly for fixed forces):
+  1. half kick  u <- u + h F/m  with  u_x -= gammadot (u_y h + F_y h^2 / 2m),  h = dt/2;
+  2. drift      y += dt u_y,  x += dt (u_x + gammadot (y - L/2)) + gammadot dt^2 u_y / 2;
+  3. when the short neighbour list may have gone stale, rebuild it from the Verlet list, and
+     when that may have too, wrap through the Lees-Edwards boundaries and rebuild both
+     (``neighbors``). Between Verlet builds positions are not wrapped: each pair keeps the
+     image chosen at the build (geometry's image codes), with the offset counted on;
+  4. forces, with the dashpot evaluated at the predicted velocity u(t+dt) ~ u + h F(t)/m
+     (second order in dt, unlike the half-step velocity);
+  5. half kick with the new forces; on steps without a measurement it is done in the same
+     pass as steps 1-2 of the next step (``_kick_kick_drift``, same arithmetic).
+
+The dissipation rate and the shear stress enter the energy budget, so they are integrated at
+every step (records hold their exact time averages, and <gammadot S V> = <Dis> holds up to the
+integration error and the drift of the energy over the record). The other observables are
+measured every ``sample_every`` steps; ``per_record`` measurements are averaged into one row
+of ``records`` (layout OBS_* below).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import njit
+
+from shearjam.md._intrinsics import fma, stack_vector
+from shearjam.md.forces import (
+    M_CONTACTS,
+    M_DISSIPATION,
+    M_EPOT,
+    M_MAX_OVERLAP,
+    M_VIRIAL_XY,
+    _pair_forces,
+    thread_forces,
+)
+from shearjam.md.forces import rattler_free_contacts as _rattler_free
+from shearjam.md.geometry import image_shifts, n_image_codes, wrap_positions
+from shearjam.md.neighbors import _build_neighbors, build_near, build_near_owned, needs_rebuild
+from shearjam.md.sllod import displacement_x, drift_factors, drift_x, kick, kick_factors
+
+# measurement vector: scalars, then the pressure tensor P[a, b] at OBS_P + a * D + b
+OBS_T = 0  # granular temperature, sum m u^2 / (D N)
+OBS_DIS = 1  # dissipation rate sum eta (g.n)^2 [energy / time], time average of every step
+OBS_Z = 2  # coordination number 2 N_contacts / N
+OBS_EPOT = 3  # elastic energy per particle
+OBS_ZNR = 4  # rattler-free coordination number (NaN unless requested)
+OBS_MAX_OVERLAP = 5  # largest overlap / contact distance
+OBS_S = 6  # shear stress -P_xy, time average of every step
+OBS_P = 7
+
+# integer state: istate[...]
+I_STEP = 0  # steps done since the start of shear
+I_BUILD = 1  # step at which the Verlet list was built (the image codes count from it)
+I_RECORD = 2  # number of finished records
+I_ACC = 3  # measurements in the open record
+I_MAXCOUNT = 4  # largest neighbour count at the last Verlet build
+I_NEAR_BUILD = 5  # step at which the short list was built
+I_NPAIRS = 6  # pairs in the short list
+N_ISTATE = 7
+
+# float state: fstate[...]
+F_MOVED = 0  # bound on the displacement (sllod.drift) from the Verlet to the short-list build
+N_FSTATE = 1
+
+STATUS_OK = 0
+STATUS_OVERFLOW = 1  # list arrays too small: grow them and resume mid-step
+STATUS_NONFINITE = 2
+STATUS_OVERLAP = 3
+STATUS_HOT = 4
+
+#: blow-up bounds checked at every measurement
+MAX_OVERLAP_RATIO = 0.5
+
+
+def n_observables(dim: int) -> int:
+    return OBS_P + dim * dim
+
+
+@njit(cache=True, error_model="numpy")
+def _kick(u, f, kick_f, kinetic, measure, blocks, d):
+    """Kick u in place for a time h with fixed forces f (exact, shear term included;
+    ``kick_f`` = ``sllod.kick_factors`` of h). The passes below are compiled without
+    contraction and written with explicit fma, so that the same kick rounds the same in each
+    (``_intrinsics``).
+
+    Returns sum_i u_x u_y after the kick (per unit mass), the kinetic part of P_xy V / m,
+    summed over ``blocks`` equal ranges of particles and then over the ranges (as the
+    threaded pass sums it). With ``measure`` (literal) also sets kinetic[D, D] =
+    sum_i u_a u_b after the kick.
+    """
+    numba.literally(measure)
+    h_m = kick_f[0]
+    n = u.shape[0]
+    kxy = 0.0
+    sums = stack_vector(16)  # kinetic[a, b] at a * D + b, in registers
+    for q in range(d * d):
+        sums[q] = 0.0
+    for block in range(blocks):
+        part = 0.0
+        for i in range(n * block // blocks, n * (block + 1) // blocks):
+            ux, uy = kick(u[i, 0], u[i, 1], f[i, 0], f[i, 1], kick_f)
+            u[i, 0] = ux
+            u[i, 1] = uy
+            part = fma(ux, uy, part)
+            for a in range(2, d):
+                u[i, a] = fma(h_m, f[i, a], u[i, a])
+            if measure:
+                for a in range(d):
+                    for b in range(d):
+                        sums[a * d + b] += u[i, a] * u[i, b]
+        kxy += part
+    if measure:
+        for a in range(d):
+            for b in range(d):
+                kinetic[a, b] = sums[a * d + b]
+    return kxy
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _start_step(x, u, f, upred, i, ux, uy, fx, fy, kicks, kick_f, drift_f, x_ref, sheared, d):
+    """Steps 1-2 for particle i, from (ux, uy) = its u_x, u_y and (fx, fy) = f_x, f_y:
+    half kick, the predicted velocity upred = u + h F/m for the dashpot, exact drift. The
+    other components of u get ``kicks`` half kicks (2 when the last one of the previous step
+    is done here, as the x and y ones were by the caller). Returns |s_i|^2 for the list
+    criterion (``sllod.displacement_x``)."""
+    h_m = kick_f[0]
+    ux, uy = kick(ux, uy, fx, fy, kick_f)
+    u[i, 0] = ux
+    u[i, 1] = uy
+    px, py = kick(ux, uy, fx, fy, kick_f)
+    upred[i, 0] = px
+    upred[i, 1] = py
+    y = x[i, 1]
+    x0 = drift_x(x[i, 0], y, ux, uy, drift_f)
+    y = fma(drift_f[0], uy, y)
+    x[i, 0] = x0
+    x[i, 1] = y
+    s0 = displacement_x(x0, x_ref[i, 0], x_ref[i, 1], sheared, drift_f[3])
+    s1 = y - x_ref[i, 1]
+    d2 = fma(s1, s1, s0 * s0)
+    for a in range(2, d):
+        fa = f[i, a]
+        ua = u[i, a]
+        for _ in range(kicks):
+            ua = fma(h_m, fa, ua)
+        u[i, a] = ua
+        upred[i, a] = fma(h_m, fa, ua)
+        xa = fma(drift_f[0], ua, x[i, a])
+        x[i, a] = xa
+        sa = xa - x_ref[i, a]
+        d2 = fma(sa, sa, d2)
+    return d2
+
+
+@njit(cache=True, error_model="numpy")
+def _kick_drift(x, u, f, upred, kick_f, drift_f, x_ref, sheared, d):
+    """Steps 1-2 in one pass (``_start_step``; factors of ``sllod``). Returns max |s_i|^2;
+    ``sheared`` = gammadot t since the short-list build, at the end of the drift."""
+    max_d2 = 0.0
+    for i in range(x.shape[0]):
+        max_d2 = max(max_d2, _start_step(x, u, f, upred, i, u[i, 0], u[i, 1], f[i, 0],
+                                         f[i, 1], 1, kick_f, drift_f, x_ref, sheared, d))
+    return max_d2
+
+
+@njit(cache=True, error_model="numpy")
+def _kick_kick_drift(x, u, f, upred, kick_f, drift_f, x_ref, sheared, d):
+    """The last half kick of a step and steps 1-2 of the next in one pass (same force f).
+    Returns (kxy of the finished step as in ``_kick``, max_d2 as in ``_kick_drift``); the
+    same arithmetic makes it agree bit for bit with the two separate passes."""
+    kxy = 0.0
+    max_d2 = 0.0
+    for i in range(x.shape[0]):
+        fx = f[i, 0]
+        fy = f[i, 1]
+        ux, uy = kick(u[i, 0], u[i, 1], fx, fy, kick_f)
+        kxy = fma(ux, uy, kxy)
+        max_d2 = max(max_d2, _start_step(x, u, f, upred, i, ux, uy, fx, fy, 2, kick_f,
+                                         drift_f, x_ref, sheared, d))
+    return kxy, max_d2
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _kick_kick_drift_threaded(x, u, f, upred, kick_f, drift_f, x_ref, sheared, threads, d):
+    """``_kick_kick_drift`` on each of ``threads`` ranges of particles in parallel (those of
+    ``forces.thread_forces``; each range as array views, so that its loop runs from 0). kxy
+    is summed per range, then over the ranges, as in ``_kick`` with as many blocks."""
+    n = x.shape[0]
+    parts = np.zeros(threads)
+    maxima = np.zeros(threads)
+    for block in numba.prange(threads):
+        first = n * block // threads
+        last = n * (block + 1) // threads
+        parts[block], maxima[block] = _kick_kick_drift(
+            x[first:last], u[first:last], f[first:last], upred[first:last], kick_f, drift_f,
+            x_ref[first:last], sheared, d)
+    kxy = 0.0
+    for block in range(threads):
+        kxy += parts[block]
+    return kxy, maxima.max()
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def offset_at(step, dt, rate, box):
+    """Lees-Edwards offset after ``step`` steps; the strain is rebuilt from the integer step."""
+    s = rate * dt * step * box
+    return s - box * np.floor(s / box)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def list_offset(step, build_step, dt, rate, box):
+    """Offset seen by the image codes of a list built at ``build_step``: the offset at the
+    build, then counted on without the modulo (positions are unwrapped since the build)."""
+    return offset_at(build_step, dt, rate, box) + rate * dt * box * (step - build_step)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet, istate, fstate,
+                  shifts, dim):
+    """Entry point from Python: dispatches to ``_rebuild_lists`` compiled for D = dim."""
+    if dim == 2:
+        return _rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet,
+                              istate, fstate, shifts, 2)
+    if dim == 3:
+        return _rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet,
+                              istate, fstate, shifts, 3)
+    return _rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet, istate,
+                          fstate, shifts, 4)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet, istate, fstate,
+                   shifts, dim):
+    """Build the short list for the positions at ``step``; with ``verlet``, first wrap the
+    positions into the box and build the Verlet list. Restarts the bookkeeping of the lists
+    (x_ref, istate, fstate) and leaves the image table of ``step`` in shifts.
+
+    Returns False when the Verlet arrays, or the room for the short list, are too small;
+    then grow them and call again with ``verlet`` (``lists``, ``skins`` as in _advance).
+    """
+    numba.literally(dim)
+    outer_nbr, outer_image, outer_count, all_i, all_j, all_image, segments = lists
+    skin, near_skin = skins
+    if verlet:
+        offset = offset_at(step, dt, rate, box)
+        wrap_positions(x, box, offset, dim)
+        istate[I_BUILD] = step
+        istate[I_MAXCOUNT] = _build_neighbors(x, diam, box, offset, skin, outer_nbr,
+                                              outer_image, outer_count, dim)
+        fstate[F_MOVED] = 0.0
+        if istate[I_MAXCOUNT] > outer_nbr.shape[1] or outer_count.sum() > all_i.shape[0]:
+            return False
+    x_ref[:, :] = x
+    istate[I_NEAR_BUILD] = step
+    image_shifts(box, list_offset(step, istate[I_BUILD], dt, rate, box), shifts, dim)
+    if segments.shape[0] > 3:  # laid out for the threads of ``forces.thread_forces``
+        istate[I_NPAIRS] = build_near_owned(x, diam, outer_nbr, outer_image, outer_count,
+                                            shifts, near_skin, all_i, all_j, all_image,
+                                            segments, dim)
+    else:
+        istate[I_NPAIRS] = build_near(x, diam, outer_nbr, outer_image, outer_count, shifts,
+                                      near_skin, all_i, all_j, all_image, dim)
+    return True
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, clamp,
+            tangential, mass, skins, nsteps, sample_every, per_record, exclude_rattlers,
+            t_max, istate, fstate, acc, records, record_steps, virial, pair_measures, contacts,
+            buffers, mid_step, dim):
+    """Entry point from Python: dispatches to the loop compiled for D = dim (see _advance)."""
+    if dim == 2:
+        return _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo,
+                        clamp, tangential, mass, skins, nsteps, sample_every, per_record,
+                        exclude_rattlers, t_max, istate, fstate, acc, records, record_steps, virial,
+                        pair_measures, contacts, buffers, mid_step, 2)
+    if dim == 3:
+        return _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo,
+                        clamp, tangential, mass, skins, nsteps, sample_every, per_record,
+                        exclude_rattlers, t_max, istate, fstate, acc, records, record_steps, virial,
+                        pair_measures, contacts, buffers, mid_step, 3)
+    return _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo,
+                    clamp, tangential, mass, skins, nsteps, sample_every, per_record,
+                    exclude_rattlers, t_max, istate, fstate, acc, records, record_steps, virial,
+                    pair_measures, contacts, buffers, mid_step, 4)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, clamp,
+             tangential, mass, skins, nsteps, sample_every, per_record, exclude_rattlers,
+             t_max, istate, fstate, acc, records, record_steps, virial, pair_measures, contacts,
+             buffers, mid_step, dim):
+    """Advance by up to ``nsteps`` steps in place. Returns a STATUS_* code.
+
+    ``buffers`` = (vbuf, mbuf), per-thread scratch of ``forces.thread_forces``. The
+    threads are T = lists[6].shape[0] - 2 (the segments of a short list laid out by
+    ``neighbors.build_near_owned``); with T = 1 the single-threaded kernels run, with T > 1
+    the forces and the kick passes run over T ranges of particles in parallel.
+    ``lists`` = (outer_nbr, outer_image, outer_count, pair_i, pair_j, pair_image, segments):
+    the Verlet list and the room for the flat short list the forces use, of which the first
+    istate[I_NPAIRS] are current (``neighbors``), and the bounds of its parts for T threads,
+    segments[T + 2] (T = 1: [0, P, P]); ``skins`` = (skin, near_skin).
+    On STATUS_OVERFLOW the step is half done (drifted, Verlet list rebuilt into too small
+    arrays): grow them, ``rebuild_lists`` at the next step, and call again with
+    ``mid_step=True``. Blow-up codes
+    leave the state at the failing step (istate[I_STEP]).
+    """
+    numba.literally(dim)
+    n = x.shape[0]
+    d = dim
+    all_i, all_j, all_image = lists[3:6]
+    skin, near_skin = skins
+    kick_f = kick_factors(0.5 * dt, rate, 1.0 / mass)
+    drift_f = drift_factors(dt, rate, box)
+    dmax = diam.max()
+    volume = box**d
+    shifts = np.empty((n_image_codes(d), d))
+    kinetic = np.empty((d, d))
+    vbuf, mbuf = buffers
+    segments = lists[6]
+    threads = segments.shape[0] - 2
+    pending = False  # the last step still lacks its second half kick (done with the next)
+    done = 0
+    while done < nsteps:
+        step = istate[I_STEP]
+        rebuilt = False
+        if not mid_step:
+            since_near = (step + 1 - istate[I_NEAR_BUILD]) * dt
+            sheared = rate * since_near
+            if pending:
+                if threads > 1:
+                    kxy, max_d2 = _kick_kick_drift_threaded(x, u, f, upred, kick_f, drift_f,
+                                                            x_ref, sheared, threads, d)
+                else:
+                    kxy, max_d2 = _kick_kick_drift(x, u, f, upred, kick_f, drift_f, x_ref,
+                                                   sheared, d)
+                acc[OBS_DIS] += pair_measures[M_DISSIPATION]
+                acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
+                pending = False
+            else:
+                max_d2 = _kick_drift(x, u, f, upred, kick_f, drift_f, x_ref, sheared, d)
+            moved = np.sqrt(max_d2)
+            if needs_rebuild(moved, rate, since_near, dmax, near_skin, 0.0):
+                # the Verlet list too, once the displacement since its build may reach
+                # skin - near_skin (bounded by the sum of the short-list periods' maxima)
+                moved += fstate[F_MOVED]
+                fstate[F_MOVED] = moved
+                verlet = needs_rebuild(moved, rate, (step + 1 - istate[I_BUILD]) * dt, dmax,
+                                       skin, near_skin)
+                if not _rebuild_lists(x, x_ref, diam, lists, box, step + 1, dt, rate, skins,
+                                      verlet, istate, fstate, shifts, d):
+                    return STATUS_OVERFLOW
+                rebuilt = True
+        if not rebuilt:  # (a rebuild leaves this step's image table in shifts)
+            image_shifts(box, list_offset(step + 1, istate[I_BUILD], dt, rate, box), shifts,
+                         d)
+        mid_step = False
+        npairs = istate[I_NPAIRS]
+        pair_i, pair_j, pair_image = all_i[:npairs], all_j[:npairs], all_image[:npairs]
+        measure = (step + 1) % sample_every == 0
+        deferred = not measure and done + 1 < nsteps  # the second half kick goes with the next
+        if threads > 1:
+            thread_forces(x, upred, diam, pair_i, pair_j, pair_image, segments, shifts, rate,
+                          k, eta, expo, clamp, tangential, f, measure, virial, pair_measures,
+                          contacts, vbuf, mbuf, d)
+        else:
+            _pair_forces(x, upred, diam, pair_i, pair_j, pair_image, shifts, rate, k, eta,
+                         expo, clamp, tangential, f, measure, virial, pair_measures, contacts,
+                         d)
+        istate[I_STEP] = step + 1
+        done += 1
+        if deferred:
+            pending = True  # the state is whole at measurements and at the end of the call
+            continue
+        if measure:
+            kxy = _kick(u, f, kick_f, kinetic, True, threads, d)
+        else:
+            kxy = _kick(u, f, kick_f, kinetic, False, threads, d)
+        acc[OBS_DIS] += pair_measures[M_DISSIPATION]
+        acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
+        if measure:
+            kin = 0.0
+            for a in range(d):
+                kin += mass * kinetic[a, a]
+                for b in range(d):
+                    acc[OBS_P + a * d + b] += (mass * kinetic[a, b] + virial[a, b]) / volume
+            temp = kin / (d * n)
+            acc[OBS_T] += temp
+            acc[OBS_Z] += 2.0 * pair_measures[M_CONTACTS] / n
+            acc[OBS_EPOT] += pair_measures[M_EPOT] / n
+            acc[OBS_MAX_OVERLAP] += pair_measures[M_MAX_OVERLAP]
+            if exclude_rattlers:
+                c, kept = _rattler_free(x, diam, pair_i, pair_j, pair_image, shifts, contacts, d)
+                acc[OBS_ZNR] += 2.0 * c / kept if kept > 0 else 0.0
+            else:
+                acc[OBS_ZNR] = np.nan
+            istate[I_ACC] += 1
+            if not np.isfinite(temp) or not np.isfinite(pair_measures[M_DISSIPATION]):
+                return STATUS_NONFINITE
+            if pair_measures[M_MAX_OVERLAP] > MAX_OVERLAP_RATIO:
+                return STATUS_OVERLAP
+            if temp > t_max:
+                return STATUS_HOT
+            if istate[I_ACC] == per_record:
+                r = istate[I_RECORD]
+                if r < records.shape[0]:  # past the schedule the state goes on, unrecorded
+                    for q in range(acc.shape[0]):
+                        every_step = q == OBS_DIS or q == OBS_S
+                        records[r, q] = acc[q] / (per_record * (sample_every if every_step
+                                                                else 1))
+                    record_steps[r] = step + 1
+                    istate[I_RECORD] = r + 1
+                acc[:] = 0.0
+                istate[I_ACC] = 0
+    return STATUS_OK

@@ -1,0 +1,171 @@
+"""Time series and steady-state averages of a finished run, and their files.
+
+Derived per record (MODEL.md, "Observables"): S = -P_xy, P = tr(P_ab)/D, power input
+gammadot S V, omega = gammadot S / (n T). Averages use the records after the transient;
+omega and the energy balance are ratios of means with linearised blocking errors.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from shearjam._version import __version__
+from shearjam.jsonable import to_jsonable
+from shearjam.md import integrator as itg
+from shearjam.md.stats import Estimate, block_estimate, ratio_estimate
+
+if TYPE_CHECKING:
+    from shearjam.md.engine import EngineState
+
+def time_series(state: EngineState) -> dict[str, np.ndarray]:
+    """Named arrays over the finished records; pressure_tensor has shape [R, D, D]."""
+    cfg = state.config
+    d = cfg.dim
+    r = int(state.istate[itg.I_RECORD])
+    rec = state.records[:r]
+    steps = state.record_steps[:r]
+    tensor = rec[:, itg.OBS_P:].reshape(r, d, d)
+    shear = rec[:, itg.OBS_S]
+    temp = rec[:, itg.OBS_T]
+    volume = state.box**d
+    time = steps * cfg.dt
+    # The work of the shear is -gammadot V P_yx: the x force across planes normal to y. For
+    # central forces P is symmetric and this is gammadot S V, integrated at every step. A
+    # tangential dashpot makes P asymmetric (S = -P_xy by MODEL.md no longer carries the
+    # power): then the power comes from P_yx, averaged over the measurements.
+    power = cfg.rate * volume * (-tensor[:, 1, 0] if cfg.tangential_damping else shear)
+    return {
+        "step": steps,
+        "time": time,
+        "strain": cfg.rate * time,
+        "transient": steps <= state.schedule.equil_steps,
+        "T": temp,
+        "S": shear,
+        "P": np.trace(tensor, axis1=1, axis2=2) / d,
+        "Z": rec[:, itg.OBS_Z],
+        "Z_nr": rec[:, itg.OBS_ZNR],
+        "omega": cfg.rate * shear / (cfg.n / volume * temp),
+        "dissipation": rec[:, itg.OBS_DIS],
+        "power": power,
+        "epot": rec[:, itg.OBS_EPOT],
+        "max_overlap": rec[:, itg.OBS_MAX_OVERLAP],
+        "pressure_tensor": tensor,
+    }
+
+
+def summarize(state: EngineState, wall_total: float, threads: int = 1) -> RunResult:
+    cfg = state.config
+    ts = time_series(state)
+    steady = ~ts["transient"]
+    est: dict[str, Estimate] = {}
+    for key in ("T", "S", "P", "Z", "dissipation", "power", "epot"):
+        est[key] = block_estimate(ts[key][steady])
+    if cfg.exclude_rattlers:
+        est["Z_nr"] = block_estimate(ts["Z_nr"][steady])
+    density = cfg.n / state.box**cfg.dim
+    est["omega"] = ratio_estimate(ts["S"][steady], ts["T"][steady], cfg.rate / density)
+    est["mu"] = Estimate(est["S"].mean / cfg.rate, est["S"].err / cfg.rate, est["S"].n_eff,
+                         est["S"].converged)
+    balance = ratio_estimate(ts["power"][steady], ts["dissipation"][steady])
+    steps = state.step
+    summary: dict[str, Any] = {
+        "dim": cfg.dim, "n": cfg.n, "phi": cfg.phi, "rate": cfg.rate, "delta": cfg.delta,
+        "dt": cfg.dt, "seed": cfg.seed,
+    }
+    for key, e in est.items():
+        summary[key] = e.mean
+        summary[f"{key}_err"] = e.err
+    summary.update({
+        "energy_balance": balance.mean - 1.0,
+        "energy_balance_err": balance.err,
+        "n_eff": {k: e.n_eff for k, e in est.items()},
+        "errors_converged": all(e.converged for e in est.values()),
+        "box": state.box,
+        "number_density": density,
+        "steps": steps,
+        "equil_steps": state.schedule.equil_steps,
+        "records": int(steady.sum()),
+        "fire_iterations": state.fire_iterations,
+        "wall_s": wall_total,
+        "ns_per_particle_step": (1e9 * state.wall_s / (state.timed_steps * cfg.n)
+                                 if state.timed_steps else float("nan")),
+        "threads": threads,
+        "version": __version__,
+        "config": cfg.to_dict(),
+    })
+    return RunResult(summary=summary, timeseries=ts, final_positions=state.wrapped_positions(),
+                     final_velocities=state.u.copy(), diameters=state.diam.copy(),
+                     box=state.box, final_offset=float(itg.offset_at(steps, cfg.dt, cfg.rate,
+                                                                     state.box)))
+
+
+@dataclass
+class RunResult:
+    """Outcome of ``simulate``: ``summary`` (flat, JSON-able), ``timeseries`` (arrays) and the
+    final configuration (positions [N, D] in [0, L), peculiar velocities, diameters)."""
+
+    summary: dict[str, Any]
+    timeseries: dict[str, np.ndarray]
+    final_positions: np.ndarray
+    final_velocities: np.ndarray
+    diameters: np.ndarray
+    box: float
+    final_offset: float
+
+    def __getattr__(self, name: str) -> Any:
+        summary = self.__dict__.get("summary", {})
+        if name in summary:
+            return summary[name]
+        raise AttributeError(name)
+
+    def to_json(self) -> str:
+        return json.dumps(to_jsonable(self.summary), sort_keys=False)
+
+    def save(self, directory: str | Path) -> list[Path]:
+        """Write summary.json, timeseries.h5 and final_state.{npz,gsd} into ``directory``."""
+        import h5py
+
+        out = Path(directory)
+        out.mkdir(parents=True, exist_ok=True)
+        paths = [out / "summary.json", out / "timeseries.h5", out / "final_state.npz",
+                 out / "final_state.gsd"]
+        _atomic_write_text(paths[0], json.dumps(to_jsonable(self.summary), indent=2))
+        tmp = paths[1].with_suffix(".h5.tmp")
+        with h5py.File(tmp, "w") as h5:
+            h5.attrs["config"] = json.dumps(self.summary["config"])
+            h5.attrs["version"] = __version__
+            h5.attrs["summary"] = json.dumps(to_jsonable(self.summary))
+            for key, arr in self.timeseries.items():
+                h5.create_dataset(key, data=arr)
+        _fsync_replace(tmp, paths[1])
+        tmp = paths[2].with_suffix(".tmp.npz")
+        np.savez(tmp, positions=self.final_positions, velocities=self.final_velocities,
+                 diameters=self.diameters, box=self.box, offset=self.final_offset,
+                 config=json.dumps(self.summary["config"]), version=__version__)
+        _fsync_replace(tmp, paths[2])
+        from shearjam.md.trajectory import write_frame_file
+
+        write_frame_file(paths[3], self.final_positions, self.final_velocities, self.diameters,
+                         self.box, self.final_offset, step=int(self.summary["steps"]))
+        return paths
+
+
+def _fsync_replace(tmp: Path, final: Path) -> None:
+    with open(tmp, "rb+") as fh:
+        os.fsync(fh.fileno())
+    os.replace(tmp, final)
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with open(tmp, "w") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)

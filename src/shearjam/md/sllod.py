@@ -1,0 +1,56 @@
+"""The exact SLLOD sub-steps of one particle (MODEL.md), shared by the integrator's passes.
+
+    kick  (time h, fixed force F):  u_y += h F_y/m,
+                                    u_x += h F_x/m - gammadot (u_y h + F_y h^2 / 2m)
+    drift (time dt):                y += dt u_y,
+                                    x += dt (u_x + gammadot (y - L/2)) + gammadot dt^2 u_y / 2
+
+Both are exact for fixed forces. The functions work on the values of one particle (the x and
+y components in registers: the passes load and store each array once per particle), with the
+constant factors computed once per pass (``kick_factors``, ``drift_factors``), and are
+written as explicit fused multiply-adds (``_intrinsics.fma``): a kick is four of them, and
+rounds the same wherever it is used.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from shearjam.md._intrinsics import fma
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def kick_factors(h, rate, inv_m):
+    """(h/m, -gammadot h, -gammadot h^2 / 2m) for ``kick``: units time/mass, 1, time^2/mass."""
+    return h * inv_m, -rate * h, -0.5 * rate * h * h * inv_m
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def kick(ux, uy, fx, fy, factors):
+    """(u_x, u_y) after a kick of time h by the force (f_x, f_y); the other components
+    are fma(h/m, f_a, u_a), h/m = ``factors[0]``."""
+    h_m, rate_h, shear_f = factors
+    return fma(shear_f, fy, fma(rate_h, uy, fma(h_m, fx, ux))), fma(h_m, fy, uy)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def drift_factors(dt, rate, box):
+    """(dt, gammadot dt, gammadot dt^2 / 2, L/2) for ``drift_x``."""
+    return dt, rate * dt, 0.5 * rate * dt * dt, 0.5 * box
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def drift_x(x0, y, ux, uy, factors):
+    """The streamwise coordinate after a drift of time dt from (x0, y) at peculiar velocity
+    (u_x, u_y); the other coordinates are fma(dt, u_a, x_a)."""
+    dt, rate_dt, shear_dt, half_box = factors
+    return fma(shear_dt, uy, fma(rate_dt, y - half_box, fma(dt, ux, x0)))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def displacement_x(x0, x_ref0, y_ref, sheared, half_box):
+    """Streamwise part of s_i = x_i - x_ref_i - gammadot t (y_ref_i - L/2) e_x, the
+    displacement since the list build (positions x_ref) less the streaming at its height
+    then; ``sheared`` = gammadot t, t the time since that build. The other components are
+    x_a - x_ref_a."""
+    return fma(-sheared, y_ref - half_box, x0 - x_ref0)

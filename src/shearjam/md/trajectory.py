@@ -1,0 +1,95 @@
+"""GSD output of configurations (readable by OVITO, freud and HOOMD-blue), D = 2 and 3.
+
+Positions are shifted to [-L/2, L/2) as GSD expects; the Lees-Edwards offset is written as the
+box tilt xy = offset / L (mapped to [-1/2, 1/2)), which is how a triclinic box expresses the
+shifted images, and also as the log quantity ``lees_edwards/offset``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from shearjam.errors import ConfigError
+
+
+def _frame(positions: np.ndarray, velocities: np.ndarray, diameters: np.ndarray, box: float,
+           offset: float, step: int):
+    import gsd.hoomd
+
+    n, d = positions.shape
+    if d not in (2, 3):
+        raise ConfigError(f"GSD frames need dim 2 or 3, got dim = {d}")
+    pos = np.zeros((n, 3), np.float32)
+    vel = np.zeros((n, 3), np.float32)
+    pos[:, :d] = positions - 0.5 * box
+    vel[:, :d] = velocities
+    tilt = (offset / box + 0.5) % 1.0 - 0.5
+    frame = gsd.hoomd.Frame()
+    frame.configuration.step = int(step)
+    frame.configuration.dimensions = d
+    frame.configuration.box = [box, box, box if d == 3 else 0.0, tilt, 0.0, 0.0]
+    frame.particles.N = n
+    frame.particles.position = pos
+    frame.particles.velocity = vel
+    frame.particles.diameter = diameters.astype(np.float32)
+    frame.particles.types = ["A"]
+    frame.particles.typeid = np.zeros(n, np.uint32)
+    frame.log["lees_edwards/offset"] = np.array([offset], np.float64)
+    return frame
+
+
+def write_frame_file(path: str | Path, positions: np.ndarray, velocities: np.ndarray,
+                     diameters: np.ndarray, box: float, offset: float, step: int = 0) -> None:
+    """Write one frame to a new GSD file (skipped silently for D = 4, which GSD cannot hold)."""
+    import gsd.hoomd
+
+    if positions.shape[1] not in (2, 3):
+        return
+    with gsd.hoomd.open(str(path), "w") as traj:
+        traj.append(_frame(positions, velocities, diameters, box, offset, step))
+
+
+class TrajectoryWriter:
+    """Appends frames to one GSD file; use as a context manager."""
+
+    def __init__(self, path: str | Path, dim: int):
+        if dim not in (2, 3):
+            raise ConfigError(f"GSD trajectories need dim 2 or 3, got dim = {dim}")
+        self.path = Path(path)
+        self._file = None
+
+    def __enter__(self) -> TrajectoryWriter:
+        import gsd.hoomd
+
+        self._file = gsd.hoomd.open(str(self.path), "a" if self.path.exists() else "w")
+        return self
+
+    def append(self, positions: np.ndarray, velocities: np.ndarray, diameters: np.ndarray,
+               box: float, offset: float, step: int) -> None:
+        self._file.append(_frame(positions, velocities, diameters, box, offset, step))
+
+    def __exit__(self, *exc: object) -> None:
+        if self._file is not None:
+            self._file.close()
+
+
+def truncate_after(path: str | Path, step: int) -> None:
+    """Drop the frames of a GSD file written after ``step`` (a run resumed from a checkpoint
+    would write them again)."""
+    import gsd.hoomd
+
+    path = Path(path)
+    if not path.exists():
+        return
+    with gsd.hoomd.open(str(path), "r") as traj:
+        frames = list(traj)
+    if all(f.configuration.step <= step for f in frames):
+        return
+    tmp = path.with_suffix(".gsd.tmp")
+    with gsd.hoomd.open(str(tmp), "w") as out:
+        for frame in frames:
+            if frame.configuration.step <= step:
+                out.append(frame)
+    tmp.replace(path)

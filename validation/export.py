@@ -1,0 +1,52 @@
+"""Export each validation store's summary table to validation/results/<name>.csv.
+
+Run with the frozen engine's interpreter: /work/v01/.venv/bin/python export.py [NAME ...].
+The table comes from shearjam.store.Store.table(), built from the finished points
+(points/<id>/summary.json); one row per point with its configuration, version and the
+steady-state means and errors. Written atomically (tmp file + rename).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+from shearjam.store import Store
+
+HERE = Path(__file__).resolve().parent
+STORES = HERE / "stores"
+RESULTS = HERE / "results"
+
+
+def export(store_dir: Path) -> tuple[Path, int]:
+    name = store_dir.name.removesuffix(".store")
+    df = Store(store_dir).table()
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    out = RESULTS / f"{name}.csv"
+    tmp = RESULTS / f".{name}.csv.{os.getpid()}.tmp"
+    df.to_csv(tmp, index=False)
+    os.replace(tmp, out)
+    return out, len(df)
+
+
+def main(names: list[str]) -> int:
+    dirs = ([STORES / (n if n.endswith(".store") else f"{n}.store") for n in names]
+            if names else sorted(STORES.glob("*.store")))
+    status = 0
+    for d in dirs:
+        if not (d / "store.json").is_file():
+            print(f"{d}: no store (yet)", file=sys.stderr)
+            continue
+        try:
+            out, rows = export(d)
+        except Exception as exc:  # report and go on with the others
+            print(f"{d}: export failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+            status = 1
+            continue
+        print(f"{out}: {rows} points")
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

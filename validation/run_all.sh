@@ -1,0 +1,88 @@
+#!/usr/bin/env bash
+# Validation campaign, issue 11 part 1: run every campaign of validation/campaigns/ in
+# priority order, one after the other, each with ONE worker, on the frozen engine v0.1
+# (/work/v01, a detached worktree of git b614b76 with its own non-editable venv).
+#
+# Resumable: rerunning this script continues where the stores stand (sweep skips finished
+# points, retries failed ones and resumes interrupted ones from their checkpoints).
+#
+#   start / continue (background, survives the shell):
+#     setsid nohup /work/main/validation/run_all.sh > /work/main/validation/logs/run_all.log 2>&1 &
+#   status:   /work/main/validation/status.sh
+#   stop:     /work/main/validation/stop.sh      (SIGTERM: the running point checkpoints)
+#
+# Only one instance runs at a time (flock on logs/run_all.lock); a second one exits at once.
+set -u
+HERE=/work/main/validation
+SJ=${SHEARJAM:-/work/v01/.venv/bin/shearjam}
+ORDER=(
+  p01-2d-lin-N1000-fast
+  p02-2d-lin-N1000-mid
+  p03-2d-lin-N1000-1e-6
+  p04-2d-lin-N1000-5e-7
+  p05-2d-lin-N1000-seeds-fast
+  p06-2d-lin-N4000-finite-size-fast
+  p07-2d-hertz-N1000-fast
+  p08-3d-lin-N2000-fast
+  p09-4d-lin-N2000-fast
+  p10-2d-lin-N1000-seeds-1e-6
+  p11-2d-lin-N4000-finite-size-1e-6
+  p12-2d-hertz-N1000-slow
+  p13-4d-lin-N2000-slow
+  p14-3d-lin-N2000-slow
+  p15-3d-lin-N2000-1e-6
+)
+mkdir -p "$HERE/logs" "$HERE/stores" "$HERE/results"
+cd "$HERE" || exit 1
+
+exec 9>"$HERE/logs/run_all.lock"
+if ! flock -n 9; then
+  echo "$(date -Is) run_all.sh: another instance holds $HERE/logs/run_all.lock; exiting"
+  exit 2
+fi
+echo $$ > "$HERE/logs/run_all.pid"
+
+# one core per point: numba and BLAS single-threaded
+export NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
+export PYTHONUNBUFFERED=1
+
+child=""
+stopping=0
+on_term() {
+  stopping=1
+  echo "$(date -Is) run_all.sh: stop requested; passing SIGTERM to sweep pid ${child:-none}"
+  [ -n "$child" ] && kill -TERM "$child" 2>/dev/null
+}
+trap on_term TERM INT HUP
+
+echo "$(date -Is) run_all.sh (pid $$) starts; engine: $($SJ --version 2>&1)"
+for stem in "${ORDER[@]}"; do
+  toml="$HERE/campaigns/$stem.toml"
+  name="v01-$stem"              # = the campaign's name
+  store="$HERE/stores/$name.store"
+  log="$HERE/logs/$name.log"
+  [ "$stopping" = 1 ] && break
+  echo "$(date -Is) start $name (store $store, log $log)"
+  echo "=== $(date -Is) run_all.sh: sweep $toml --workers 1 --store $store" >> "$log"
+  "$SJ" sweep "$toml" --workers 1 --store "$store" >> "$log" 2>&1 &
+  child=$!
+  echo "$child" > "$HERE/logs/current_sweep.pid"
+  # wait returns early when a trapped signal arrives: keep waiting for the sweep to finish
+  # writing its checkpoint
+  rc=0
+  while :; do
+    wait "$child"; rc=$?
+    kill -0 "$child" 2>/dev/null || break
+  done
+  child=""
+  rm -f "$HERE/logs/current_sweep.pid"
+  echo "$(date -Is) end $name: exit status $rc"
+  "$HERE/export.sh" "$name" >> "$HERE/logs/export.log" 2>&1 || true
+  case $rc in
+    0) ;;                                            # every point done
+    1) echo "  some points failed (see $store/failed/); going on, a rerun retries them" ;;
+    *) echo "  stopping the chain (interrupted, bad input or store in use)"; break ;;
+  esac
+done
+rm -f "$HERE/logs/run_all.pid"
+echo "$(date -Is) run_all.sh (pid $$) ends"
