@@ -22,19 +22,19 @@ import time
 
 import numba
 
-from shearjam.config import RunConfig
+from shearjam.config import EngineSettings, RunConfig
 from shearjam.md.engine import _ensure_scratch, initial_state, run_state
 
 NEAR_JAMMING = {2: 0.8428, 3: 0.6443, 4: 0.4615}
 
 
 def measure(dim: int, n: int, rate: float, steps: int, threads: list[int],
-            engine: dict, pre_strain: float) -> list[dict]:
+            engine: EngineSettings, pre_strain: float) -> list[dict]:
     pre_steps = max(200, round(pre_strain / (rate * cfg_dt())))
     cfg = RunConfig(dim=dim, n=n, phi=NEAR_JAMMING[dim], rate=rate, equil_strain=0.0,
-                    strain=rate * cfg_dt() * (pre_steps + 10 * steps), **engine)
+                    strain=rate * cfg_dt() * (pre_steps + 10 * steps))
     t0 = time.perf_counter()
-    start = initial_state(cfg)
+    start = initial_state(cfg, engine)
     setup = time.perf_counter() - t0
     run_state(start, stop_after_steps=pre_steps)  # leave the FIRE minimum
     rows = []
@@ -76,12 +76,13 @@ def main() -> None:
     ap.add_argument("--threads", type=int, nargs="+", default=[1])
     ap.add_argument("--pre-strain", type=float, default=0.02,
                     help="strain sheared before the timing starts")
-    ap.add_argument("--skin", type=float, default=RunConfig().skin, help="Verlet-list skin")
-    ap.add_argument("--near-skin", type=float, default=RunConfig().near_skin,
+    ap.add_argument("--skin", type=float, default=EngineSettings().skin,
+                    help="Verlet-list skin")
+    ap.add_argument("--near-skin", type=float, default=EngineSettings().near_skin,
                     help="skin of the short list the force loop reads")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    engine = {"skin": args.skin, "near_skin": args.near_skin}
+    engine = EngineSettings(skin=args.skin, near_skin=args.near_skin)
     rows = [r for d in args.dims
             for r in measure(d, args.n, args.rate, args.steps, args.threads, engine,
                              args.pre_strain)]

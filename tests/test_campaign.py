@@ -13,6 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from shearjam.campaign.spec import (
+    ID_SCHEMA,
     Campaign,
     campaign_from_dict,
     canonical_json,
@@ -109,17 +110,17 @@ def test_relative_phi_uses_phi_j() -> None:
 
 def test_point_id_is_hash_of_canonical_json() -> None:
     cfg = RunConfig(dim=2, n=64, phi=0.8, rate=1e-3)
-    # fields at their defaults are left out, so that a new RunConfig field keeps old ids
-    changed = ("n", "rate", "equil_strain", "strain")  # dim = 2, phi = 0.8 are defaults
-    text = json.dumps({k: cfg.to_dict()[k] for k in changed}, sort_keys=True,
+    # every field is written out, defaults included, with the id schema
+    text = json.dumps({**cfg.to_dict(), "id_schema": ID_SCHEMA}, sort_keys=True,
                       separators=(",", ":"))
     assert canonical_json(cfg) == text
     assert point_id(cfg) == hashlib.sha256(text.encode()).hexdigest()[:12]
     assert point_id(cfg) == point_id(RunConfig.from_dict(cfg.to_dict()))
     assert point_id(cfg) != point_id(cfg.replace(seed=1))
     assert point_id(cfg) == point_id(cfg.to_dict())
-    assert point_id(cfg) == point_id({**cfg.to_dict(), "clamp": False})  # a default again
     assert point_id(cfg) != point_id(cfg.replace(clamp=True))
+    # a stored 0.1 config (engine settings inside) hashes as its physics
+    assert point_id(cfg) == point_id({**cfg.to_dict(), "skin": 0.3, "max_records": 50})
 
 
 @pytest.mark.parametrize("name", ["demo", "paper", "small"])

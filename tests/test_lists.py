@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from shearjam.config import RunConfig
+from shearjam.config import EngineSettings, RunConfig
 from shearjam.errors import ShearjamError
 from shearjam.md import checkpoint
 from shearjam.md import integrator as itg
@@ -127,8 +127,8 @@ def test_lists_never_miss_a_contact(dim, phi):
     """A fast, hot shear with small skins rebuilds both lists often; at every measurement
     the measured number of contacts equals a search over all pairs and their images."""
     cfg = RunConfig(dim=dim, n=64 if dim == 2 else 128, phi=phi, rate=2e-2, equil_strain=0.0,
-                    strain=2.0, sample_every=25, skin=0.06, near_skin=0.01)
-    state = initial_state(cfg)
+                    strain=2.0, sample_every=25)
+    state = initial_state(cfg, EngineSettings(skin=0.06, near_skin=0.01))
     outer_builds = near_builds = 0
     last = tuple(state.istate[[itg.I_BUILD, itg.I_NEAR_BUILD]])
     for _ in range(40):

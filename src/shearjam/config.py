@@ -17,8 +17,10 @@ from shearjam.errors import ConfigError
 DEFAULT_DIAMETERS = (0.7, 0.8, 0.9, 1.0)
 DEFAULT_FRACTIONS = (0.25, 0.25, 0.25, 0.25)
 
-#: Largest n accepted without an explicit memory check (the memory estimate still applies).
+#: Largest n accepted (the memory available is checked when a run starts).
 MAX_N = 50_000_000
+#: Smallest Verlet-list skin [length]; the box must hold 2 (d_max + MIN_SKIN).
+MIN_SKIN = 0.01
 
 
 def sphere_volume(dim: int, diameter: float) -> float:
@@ -103,12 +105,10 @@ class RunConfig:
         clamp: clamp the normal force at zero (no attraction at the end of a contact).
         tangential_damping: dashpot on the full relative velocity instead of its normal part.
         exclude_rattlers: also report the rattler-free coordination number Z_nr.
-        max_records: cap on the number of stored time-series records (measurements are
-            averaged in consecutive groups so that at most this many records are kept).
-        skin: skin of the Verlet list built from the cell list [length].
-        near_skin: skin of the short list the force loop reads, rebuilt cheaply from the
-            Verlet list [length], at most ``skin``. Skins are engine settings: they change
-            speed, not physics.
+
+    Every field is physics or measurement protocol: all of them, defaults included, make up
+    the identity of a state point (``campaign.spec.point_id``). How the engine computes it
+    (skins, threads, record limits) is ``EngineSettings``.
     """
 
     dim: int = 2
@@ -129,9 +129,6 @@ class RunConfig:
     clamp: bool = False
     tangential_damping: bool = False
     exclude_rattlers: bool = False
-    max_records: int = 20000
-    skin: float = 0.2
-    near_skin: float = 0.01
     _validated: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -146,12 +143,8 @@ class RunConfig:
         set_(self, "mass", check_real("mass", self.mass, 0.0, None, lo_open=True))
         set_(self, "seed", _check_int("seed", self.seed, 0, 2**63 - 1))
         set_(self, "sample_every", _check_int("sample_every", self.sample_every, 1, 10**6))
-        set_(self, "max_records", _check_int("max_records", self.max_records, 10, 10**8))
         for name in ("clamp", "tangential_damping", "exclude_rattlers"):
             set_(self, name, _check_bool(name, getattr(self, name)))
-        set_(self, "skin", check_real("skin", self.skin, 0.0, 2.0, lo_open=True))
-        set_(self, "near_skin", check_real("near_skin", self.near_skin, 0.0, self.skin,
-                                           lo_open=True))
         self._check_mixture()
         dt_max = max_time_step(self.k, self.mass, self.eta, self.delta)
         set_(self, "dt", check_real("dt", self.dt, 0.0, dt_max, lo_open=True))
@@ -159,11 +152,11 @@ class RunConfig:
         meas = default_strain(self) if self.strain is None else self.strain
         set_(self, "equil_strain", check_real("equil_strain", eq, 0.0, 1e6))
         set_(self, "strain", check_real("strain", meas, 0.0, 1e6, lo_open=True))
-        if self.box_length < 2.0 * (max(self.diameters) + self.skin):
+        if self.box_length < 2.0 * (max(self.diameters) + MIN_SKIN):
             raise ConfigError(
                 f"n = {self.n} is too small for phi = {self.phi} in D = {self.dim}: the box side "
-                f"L = {self.box_length:.3g} must be at least 2 (d_max + skin) = "
-                f"{2 * (max(self.diameters) + self.skin):.3g}; use a larger n"
+                f"L = {self.box_length:.3g} must be at least 2 (d_max + {MIN_SKIN}) = "
+                f"{2 * (max(self.diameters) + MIN_SKIN):.3g}; use a larger n"
             )
         # in floating point: a tiny rate gives an infinite step count, not an integer
         steps = (self.equil_strain + self.strain) / (self.rate * self.dt) if self.rate else 0.0
@@ -171,13 +164,6 @@ class RunConfig:
             raise ConfigError(
                 f"strain {self.equil_strain + self.strain} at rate {self.rate} with dt {self.dt} "
                 f"needs {steps:.3g} steps; the allowed maximum is 1e13"
-            )
-        need = estimate_memory_bytes(self)
-        avail = available_memory_bytes()
-        if avail is not None and need > 0.8 * avail:
-            raise ConfigError(
-                f"n = {self.n} in D = {self.dim} needs about {need / 2**30:.1f} GiB, more than "
-                f"80% of the {avail / 2**30:.1f} GiB available; use a smaller n"
             )
         set_(self, "_validated", True)
 
@@ -273,6 +259,11 @@ class RunConfig:
             raise ConfigError(f"a run configuration must be a table/mapping, got {data!r}")
         known = {f.name for f in dataclasses.fields(cls) if f.init}
         unknown = sorted(set(data) - known)
+        engine = [k for k in unknown if k in ENGINE_FIELDS]
+        if engine:
+            raise ConfigError(
+                f"{', '.join(engine)}: engine setting(s), not physics; pass them as "
+                "EngineSettings (the [engine] table of a campaign takes both)")
         if unknown:
             raise ConfigError(
                 f"unknown run parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
@@ -297,14 +288,99 @@ def default_strain(cfg: RunConfig) -> float:
     return max(2.0, 500.0 * cfg.rate)
 
 
-def estimate_memory_bytes(cfg: RunConfig, max_neighbors: int | None = None) -> int:
+@dataclass(frozen=True)
+class EngineSettings:
+    """How the engine computes a state point: these change speed and memory, never the
+    physics, and are not part of a point's identity.
+
+    Parameters:
+        skin: skin of the Verlet list built from the cell list [length], in
+            [MIN_SKIN, 2].
+        near_skin: skin of the short list the force loop reads, rebuilt cheaply from the
+            Verlet list [length], in (0, skin].
+        max_records: cap on the number of stored time-series records of the measured strain
+            (measurements are averaged in consecutive groups so that at most this many are
+            kept), in [10, 1e8].
+        threads: numba threads of one run (each owns a range of particles), >= 1.
+    """
+
+    skin: float = 0.2
+    near_skin: float = 0.01
+    max_records: int = 20000
+    threads: int = 1
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "skin", check_real("skin", self.skin, MIN_SKIN, 2.0))
+        set_(self, "near_skin", check_real("near_skin", self.near_skin, 0.0, self.skin,
+                                           lo_open=True))
+        set_(self, "max_records", _check_int("max_records", self.max_records, 10, 10**8))
+        set_(self, "threads", _check_int("threads", self.threads, 1, 4096))
+
+    def check_for(self, cfg: RunConfig) -> None:
+        """Refuse settings that cannot run ``cfg``: a skin too wide for its box."""
+        if cfg.box_length < 2.0 * (max(cfg.diameters) + self.skin):
+            raise ConfigError(
+                f"skin = {self.skin} is too wide for the box of n = {cfg.n}, phi = {cfg.phi} in "
+                f"D = {cfg.dim}: L = {cfg.box_length:.3g} must be at least 2 (d_max + skin) = "
+                f"{2 * (max(cfg.diameters) + self.skin):.3g}; use a smaller skin or a larger n"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> EngineSettings:
+        """Build from a mapping; unknown keys are an error that lists the known ones."""
+        if not isinstance(data, dict):
+            raise ConfigError(f"engine settings must be a table/mapping, got {data!r}")
+        known = set(ENGINE_FIELDS)
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ConfigError(f"unknown engine setting(s) {', '.join(unknown)}; known: "
+                              f"{', '.join(sorted(known))}")
+        return cls(**data)
+
+    def replace(self, **changes: Any) -> EngineSettings:
+        return EngineSettings.from_dict({**self.to_dict(), **changes})
+
+
+#: the fields of EngineSettings (not part of a point's identity)
+ENGINE_FIELDS = tuple(f.name for f in dataclasses.fields(EngineSettings))
+#: the fields of RunConfig (all part of a point's identity)
+PHYSICS_FIELDS = tuple(f.name for f in dataclasses.fields(RunConfig) if f.init)
+
+
+def split_settings(data: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Split a flat mapping of run parameters into (RunConfig fields, EngineSettings fields);
+    keys of neither stay with the first, whose ``from_dict`` names them."""
+    physics = {k: v for k, v in data.items() if k not in ENGINE_FIELDS}
+    engine = {k: v for k, v in data.items() if k in ENGINE_FIELDS}
+    return physics, engine
+
+
+def estimate_memory_bytes(cfg: RunConfig, settings: EngineSettings | None = None,
+                          max_neighbors: int | None = None) -> int:
     """Rough peak memory of a run [bytes]: particle arrays, neighbour list and time series."""
+    settings = EngineSettings() if settings is None else settings
     d = cfg.dim
     nb = max_neighbors if max_neighbors is not None else 8 * 3**d
     per_particle = 8 * d * 8 + 8 * 4 + 4 * nb
-    records = cfg.max_records if cfg.rate == 0 else min(
-        cfg.max_records, cfg.total_steps // cfg.sample_every + 1)
+    records = settings.max_records if cfg.rate == 0 else min(
+        settings.max_records, cfg.total_steps // cfg.sample_every + 1)
     return cfg.n * per_particle + records * 8 * (12 + d * d)
+
+
+def check_memory(cfg: RunConfig, settings: EngineSettings | None = None) -> None:
+    """Refuse a run that would need more than 80 % of the memory available now (a check of
+    this machine at run start, not a property of the configuration)."""
+    need = estimate_memory_bytes(cfg, settings)
+    avail = available_memory_bytes()
+    if avail is not None and need > 0.8 * avail:
+        raise ConfigError(
+            f"n = {cfg.n} in D = {cfg.dim} needs about {need / 2**30:.1f} GiB, more than "
+            f"80% of the {avail / 2**30:.1f} GiB available here; use a smaller n"
+        )
 
 
 def available_memory_bytes() -> int | None:

@@ -29,9 +29,9 @@ A campaign file looks like this (every key is optional unless marked *required*)
     measure = 2.0
     min_time = 500.0
 
-    [engine]                       # any other RunConfig field, the same for every point
-    delta = 1.0
-    dt = 0.05
+    [engine]                       # any other RunConfig field, the same for every point,
+    delta = 1.0                    # and the EngineSettings (skin, near_skin, max_records,
+    dt = 0.05                      # threads), which change speed, not the points' ids
 
 Every value in ``[n]`` and ``[strain]`` may also be a table D -> value (``near_jamming =
 { 2 = 4000, 3 = 4000, 4 = 2000 }``). Keys of a D-table must be dimensions listed in
@@ -40,8 +40,10 @@ infinite numbers, empty lists, duplicates and out-of-range values raise ``Config
 naming the key path (``grid.rates[2][1]`` is item 1 of the D = 2 list) while loading: every
 ``RunConfig`` of the grid is built and validated before any work starts.
 
-A point is identified by ``point_id(config)``, a short hash of the canonical JSON of
-``config.to_dict()``, so the same physics always has the same id whatever campaign lists it.
+A point is identified by ``point_id(config)``, a short hash of the canonical JSON of every
+field of ``config.to_dict()`` (defaults written out) and the id schema ``ID_SCHEMA``, so the
+same physics always has the same id whatever campaign lists it, and two configurations with
+different physics never share one, whatever the defaults of a later version.
 """
 
 from __future__ import annotations
@@ -57,7 +59,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from shearjam.config import RunConfig, check_real
+from shearjam.config import ENGINE_FIELDS, EngineSettings, RunConfig, check_real, split_settings
 from shearjam.errors import ConfigError
 
 #: Fallback jamming points when ``shearjam.analysis.theory`` is not importable.
@@ -77,33 +79,54 @@ _NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
 
 
 # -- identities ---------------------------------------------------------------------------
+#: Version of the identity scheme, hashed into every id. 1 (shearjam 0.1) left out fields at
+#: their then-current defaults and hashed the engine settings; 2 hashes every physics field.
+ID_SCHEMA = 2
+
+#: RunConfig fields added after id schema 2, each with the value that reproduces the physics
+#: from before it existed. Only at exactly that value is a field left out of the hash, so old
+#: ids stay valid when a field is added, and a later change of its default cannot alias.
+#: Frozen: an entry is never edited once released.
+ADDED_FIELDS: dict[str, Any] = {}
+
+
 def canonical_json(config: RunConfig | Mapping[str, Any]) -> str:
-    """Canonical JSON of a configuration: sorted keys, no spaces, floats as repr.
+    """Canonical JSON of a configuration's physics: every RunConfig field, defaults written
+    out, and the id schema; sorted keys, no spaces, floats as repr.
 
-    Fields at their RunConfig default are left out, so that a field added to RunConfig later
-    (with a default that keeps the old physics) does not change the ids of existing points.
+    A mapping is read as a RunConfig (engine settings in it are dropped, missing fields take
+    today's defaults): so a stored config and the same physics built anew hash alike.
     """
-    data = config.to_dict() if isinstance(config, RunConfig) else dict(config)
-    defaults = _field_defaults()
-    data = {k: v for k, v in data.items() if k not in defaults or defaults[k] != v}
+    if not isinstance(config, RunConfig):
+        physics, _ = split_settings(dict(config))
+        config = RunConfig.from_dict(physics)
+    data = {k: v for k, v in config.to_dict().items()
+            if k not in ADDED_FIELDS or ADDED_FIELDS[k] != v}
+    data["id_schema"] = ID_SCHEMA
     return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=True)
-
-
-def _field_defaults() -> dict[str, Any]:
-    """Defaults of the RunConfig fields, in to_dict() form (the strain defaults depend on the
-    rate, so they are never left out)."""
-    import dataclasses
-
-    out: dict[str, Any] = {}
-    for f in dataclasses.fields(RunConfig):
-        if f.init and f.default is not dataclasses.MISSING and f.default is not None:
-            out[f.name] = list(f.default) if isinstance(f.default, tuple) else f.default
-    return out
 
 
 def point_id(config: RunConfig | Mapping[str, Any]) -> str:
     """Stable short id of a configuration: 12 hex digits of sha256 of its canonical JSON."""
     return hashlib.sha256(canonical_json(config).encode()).hexdigest()[:12]
+
+
+def legacy_point_id(config: Mapping[str, Any]) -> str:
+    """The id shearjam 0.1 (id schema 1) gave a stored config: fields at the 0.1 defaults left
+    out, engine settings included. Only for finding and migrating 0.1 stores."""
+    data = {k: v for k, v in dict(config).items()
+            if k not in _LEGACY_DEFAULTS or _LEGACY_DEFAULTS[k] != v}
+    return hashlib.sha256(json.dumps(data, sort_keys=True, separators=(",", ":"),
+                                     allow_nan=True).encode()).hexdigest()[:12]
+
+
+#: RunConfig defaults of shearjam 0.1, which its ids left out (fixed here for good)
+_LEGACY_DEFAULTS: dict[str, Any] = {
+    "dim": 2, "n": 1000, "phi": 0.80, "rate": 1e-4, "delta": 1.0, "k": 1.0, "eta": 1.0,
+    "mass": 1.0, "diameters": [0.7, 0.8, 0.9, 1.0], "fractions": [0.25, 0.25, 0.25, 0.25],
+    "dt": 0.05, "sample_every": 10, "seed": 0, "clamp": False, "tangential_damping": False,
+    "exclude_rattlers": False, "max_records": 20000, "skin": 0.2, "near_skin": 0.01,
+}
 
 
 def point_label(config: RunConfig) -> str:
@@ -124,6 +147,7 @@ class Campaign:
     name: str
     configs: tuple[RunConfig, ...]
     description: str = ""
+    settings: EngineSettings = field(default_factory=EngineSettings)
     source: str | None = None
     path: Path | None = None
     spec: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
@@ -172,7 +196,7 @@ def loads_campaign(text: str, path: Path | None = None) -> Campaign:
         raise ConfigError(f"{where} is not valid TOML: {exc}") from None
     camp = campaign_from_dict(data)
     return Campaign(name=camp.name, configs=camp.configs, description=camp.description,
-                    source=text, path=path, spec=data)
+                    settings=camp.settings, source=text, path=path, spec=data)
 
 
 def example_path(name: str) -> Path:
@@ -399,9 +423,14 @@ def campaign_from_dict(data: Mapping[str, Any]) -> Campaign:
                                lambda v, p, lo_open=lo_open: _real(v, p, 0.0, 1e6,
                                                                    lo_open=lo_open))
 
-    # engine settings
+    # physics options and engine settings
     engine = _table(data, "engine", "engine", _engine_keys())
     engine = {k: list(v) if isinstance(v, tuple) else v for k, v in engine.items()}
+    engine, speed = split_settings(engine)
+    try:
+        settings = EngineSettings.from_dict(speed)
+    except ConfigError as exc:
+        raise ConfigError(f"engine.{exc}") from None
 
     configs: list[RunConfig] = []
     ids: dict[str, str] = {}
@@ -421,18 +450,23 @@ def campaign_from_dict(data: Mapping[str, Any]) -> Campaign:
                     )
                     cfg = _build(params, engine, f"D={d}, phi={phi:g}, rate={rate:g}, "
                                                  f"seed={seed}, N={n}")
+                    try:
+                        settings.check_for(cfg)
+                    except ConfigError as exc:
+                        raise ConfigError(f"engine.{exc}") from None
                     pid = point_id(cfg)
                     if pid in ids:
                         raise ConfigError(f"grid: state point {point_label(cfg)} appears twice")
                     ids[pid] = point_label(cfg)
                     configs.append(cfg)
-    return Campaign(name=name, configs=tuple(configs), description=description, spec=data)
+    return Campaign(name=name, configs=tuple(configs), description=description,
+                    settings=settings, spec=data)
 
 
 def _engine_keys() -> set[str]:
     from dataclasses import fields
 
-    return {f.name for f in fields(RunConfig) if f.init} - set(GRID_FIELDS)
+    return ({f.name for f in fields(RunConfig) if f.init} - set(GRID_FIELDS)) | set(ENGINE_FIELDS)
 
 
 def _build(params: dict[str, Any], engine: Mapping[str, Any], where: str) -> RunConfig:

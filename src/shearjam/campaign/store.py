@@ -30,6 +30,7 @@ import shutil
 import socket
 import time
 from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -37,10 +38,11 @@ import pandas as pd
 
 from shearjam._version import __version__
 from shearjam.campaign.spec import Campaign, canonical_json, point_id, point_label
-from shearjam.config import RunConfig
-from shearjam.errors import StoreError
+from shearjam.config import RunConfig, split_settings
+from shearjam.errors import ConfigError, ShearjamError, StoreError
 
-FORMAT = 1
+#: 2: point ids of id schema 2 (``campaign.spec.ID_SCHEMA``); 1: shearjam 0.1
+FORMAT = 2
 MARKER = "store.json"
 
 #: Leading columns of the summary table (the rest follow in alphabetical order).
@@ -143,6 +145,16 @@ class Store:
     def exists(self) -> bool:
         return (self.path / MARKER).is_file()
 
+    def format(self) -> int:
+        """The store format in the marker (1 for a store of shearjam 0.1)."""
+        try:
+            marker = json.loads((self.path / MARKER).read_text(encoding="utf-8"))
+            return int(marker["format"])
+        except FileNotFoundError:
+            raise StoreError(f"{self.path} is not a shearjam store (no {MARKER})") from None
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise StoreError(f"{self.path / MARKER} is unreadable: {exc}") from None
+
     def __repr__(self) -> str:
         return f"Store({str(self.path)!r})"
 
@@ -156,10 +168,18 @@ class Store:
     def lock_fd(self) -> int | None:
         return self._lock_fd
 
-    def open(self) -> Store:
-        """Create the store if needed, take the lock (non-blocking) and clean ``tmp/``."""
+    def open(self, *, migrating: bool = False) -> Store:
+        """Create the store if needed, take the lock (non-blocking) and clean ``tmp/``.
+
+        A store of an older format is refused (its point ids differ) unless ``migrating``.
+        """
         if self._lock_fd is not None:
             return self
+        if self.exists() and not migrating and self.format() != FORMAT:
+            raise StoreError(
+                f"store {self.path} has format {self.format()} (shearjam 0.1), whose point ids "
+                f"this version does not use; run `shearjam store migrate {self.path}` once "
+                "(every finished point is kept, under its new id)")
         if self.path.exists() and not self.path.is_dir():
             raise StoreError(f"store {self.path} exists and is not a directory")
         if self.path.is_dir() and not self.exists() and any(self.path.iterdir()):
@@ -455,3 +475,131 @@ def _parquet_safe(df: pd.DataFrame) -> pd.DataFrame:
             if len(kinds) > 1:
                 out[col] = [None if v is None else str(v) for v in out[col]]
     return out
+
+
+# -- migration ----------------------------------------------------------------------------
+@dataclass
+class Migration:
+    """What ``migrate`` did: old id -> new id of each point, and what was set aside."""
+
+    store: Path
+    from_format: int
+    renamed: dict[str, str] = field(default_factory=dict)
+    unchanged: list[str] = field(default_factory=list)
+    duplicates: dict[str, str] = field(default_factory=dict)  # old id -> where it was put
+    checkpoints: dict[str, str] = field(default_factory=dict)
+
+    def text(self) -> str:
+        lines = [f"store {self.store}: format {self.from_format} -> {FORMAT}",
+                 f"  {len(self.renamed)} points under new ids, {len(self.unchanged)} unchanged, "
+                 f"{len(self.checkpoints)} checkpoints of unfinished points moved"]
+        for old, where in self.duplicates.items():
+            lines.append(f"  point {old} has the same physics as another (it differed only in "
+                         f"engine settings); kept in {where}")
+        return "\n".join(lines)
+
+
+def migrate(path: str | Path) -> Migration:
+    """Bring a store of shearjam 0.1 (format 1) to the current format, keeping every point.
+
+    Each finished point is moved to the id of its physics (``point_id``): its summary.json is
+    rewritten first (engine settings moved to ``engine``, ``migrated_from`` the old id), then
+    its directory renamed, so a killed migration is simply run again. A second point with the
+    same physics (0.1 told them apart by their skins) is kept in ``duplicates/``. Checkpoints
+    and failure records follow their points; the marker is updated last.
+    """
+    store = Store(path)
+    if not store.exists():
+        raise StoreError(f"{store.path} is not a shearjam store (no {MARKER})")
+    with store.open(migrating=True):
+        old_format = store.format()
+        report = Migration(store.path, old_format)
+        if old_format == FORMAT:
+            return report
+        if old_format != 1:
+            raise StoreError(f"store {store.path} has format {old_format}, which this "
+                             f"version ({__version__}) cannot migrate")
+        legacy_to_new: dict[str, str] = {}
+        for entry in sorted(store.points_dir.iterdir()):
+            if entry.name.startswith(".") or not (entry / "summary.json").is_file():
+                continue
+            new = _migrate_point(store, entry, report)
+            if new is not None:
+                legacy_to_new[entry.name] = new
+        for entry in sorted(store.checkpoints_dir.iterdir()):
+            new_id = _checkpoint_point_id(entry)
+            if new_id is None or new_id == entry.name:
+                continue
+            target = store.checkpoint_dir(new_id)
+            if store.point_dir(new_id).exists() or target.exists():
+                shutil.rmtree(entry, ignore_errors=True)  # finished, or a copy
+            else:
+                os.rename(entry, target)
+                report.checkpoints[entry.name] = new_id
+        for record in sorted(store.failed_dir.glob("*.json")):
+            new_id = legacy_to_new.get(record.stem) or _failure_point_id(record)
+            if new_id is None or new_id == record.stem:
+                continue
+            target = store.failed_dir / f"{new_id}.json"
+            if store.point_dir(new_id).exists() or target.exists():
+                record.unlink()
+            else:
+                os.replace(record, target)
+        marker = json.loads((store.path / MARKER).read_text(encoding="utf-8"))
+        marker.update({"format": FORMAT, "migrated": {"from_format": old_format,
+                                                      "time": time.time(),
+                                                      "version": __version__}})
+        store._write_json(store.path / MARKER, marker)
+        store.rebuild_summary()
+    return report
+
+
+def _physics_of(config: Mapping[str, Any]) -> tuple[RunConfig, dict[str, Any]]:
+    physics, engine = split_settings(dict(config))
+    return RunConfig.from_dict(physics), engine
+
+
+def _migrate_point(store: Store, entry: Path, report: Migration) -> str | None:
+    summary = json.loads((entry / "summary.json").read_text(encoding="utf-8"))
+    try:
+        cfg, engine = _physics_of(summary["config"])
+    except (KeyError, TypeError, ConfigError) as exc:
+        raise StoreError(f"{entry / 'summary.json'}: its config cannot be read ({exc}); "
+                         "nothing of this point was changed") from None
+    new = point_id(cfg)
+    if new == entry.name:
+        report.unchanged.append(new)
+        return new
+    summary["config"] = cfg.to_dict()
+    summary.setdefault("engine", engine)
+    summary.setdefault("migrated_from", summary.get("point_id", entry.name))
+    summary["point_id"] = new
+    store._write_json(entry / "summary.json", summary)
+    target = store.point_dir(new)
+    if target.exists():
+        aside = store.path / "duplicates" / entry.name
+        aside.parent.mkdir(exist_ok=True)
+        os.rename(entry, aside)
+        report.duplicates[entry.name] = str(aside)
+        return None
+    os.rename(entry, target)
+    _fsync_path(store.points_dir, directory=True)
+    report.renamed[summary["migrated_from"]] = new
+    return new
+
+
+def _checkpoint_point_id(directory: Path) -> str | None:
+    """The current id of the point a checkpoint directory belongs to (None if unreadable)."""
+    from shearjam.md import checkpoint
+
+    try:
+        return point_id(checkpoint.load_config(directory))
+    except (ShearjamError, OSError, ValueError, KeyError, TypeError):
+        return None  # an unreadable checkpoint stays where it is
+
+
+def _failure_point_id(record: Path) -> str | None:
+    try:
+        return point_id(_physics_of(json.loads(record.read_text(encoding="utf-8"))["config"])[0])
+    except (ShearjamError, OSError, ValueError, KeyError, TypeError):
+        return None  # a record without a readable config stays as it is

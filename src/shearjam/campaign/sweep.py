@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import functools
 import importlib.util
 import math
 import multiprocessing
@@ -32,7 +33,7 @@ from typing import Any
 
 from shearjam.campaign.spec import Campaign, point_id, point_label
 from shearjam.campaign.store import Store, _jsonable
-from shearjam.config import RunConfig
+from shearjam.config import EngineSettings, RunConfig
 from shearjam.errors import ConfigError, Interrupted, ShearjamError, StoreError
 
 #: Single-core speed used for cost estimates [ns per particle per time step], by dimension.
@@ -50,11 +51,13 @@ SUMMARY_INTERVAL_S = 10.0
 EngineFn = Callable[[RunConfig, "Path | None"], Any]
 
 
-def run_point(config: RunConfig, checkpoint_dir: Path | None = None) -> Any:
-    """Run one point with the real engine, single-threaded (the default engine hook)."""
+def run_point(config: RunConfig, checkpoint_dir: Path | None = None,
+              settings: EngineSettings | None = None) -> Any:
+    """Run one point with the real engine (the default engine hook); ``settings`` are the
+    campaign's (default: one thread)."""
     from shearjam.md.engine import simulate
 
-    return simulate(config, threads=1, progress=False, checkpoint_dir=checkpoint_dir)
+    return simulate(config, settings, progress=False, checkpoint_dir=checkpoint_dir)
 
 
 _DEFAULT_RUN_POINT = run_point
@@ -512,8 +515,10 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
         return report
 
     engine_fn = engine if engine is not None else run_point
-    if engine_fn is _DEFAULT_RUN_POINT and importlib.util.find_spec("shearjam.md.engine") is None:
-        raise ShearjamError("the MD engine (shearjam.md.engine) is not available")
+    if engine_fn is _DEFAULT_RUN_POINT:
+        if importlib.util.find_spec("shearjam.md.engine") is None:
+            raise ShearjamError("the MD engine (shearjam.md.engine) is not available")
+        engine_fn = functools.partial(run_point, settings=campaign.settings)
 
     opened_here = not st.locked
     if opened_here:

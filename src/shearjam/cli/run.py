@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from shearjam.config import RunConfig
+from shearjam.config import EngineSettings, RunConfig
 from shearjam.errors import ConfigError, Interrupted
 
 #: exit status of a run stopped by SIGINT/SIGTERM after writing its checkpoint
@@ -55,7 +55,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="dashpot on the full relative velocity (not only its normal part)")
     p.add_argument("--exclude-rattlers", action="store_true",
                    help="also report the rattler-free coordination number Z_nr")
-    p.add_argument("--threads", type=int, default=1, help="threads for the kernels (default 1)")
+    engine = p.add_argument_group("engine settings (speed only, not physics)")
+    engine.add_argument("--threads", type=int, default=1,
+                        help="threads for the kernels (default 1)")
+    engine.add_argument("--skin", type=float, default=0.2,
+                        help="Verlet-list skin (default 0.2)")
+    engine.add_argument("--near-skin", type=float, default=0.01,
+                        help="skin of the short list the forces read (default 0.01)")
+    engine.add_argument("--max-records", type=int, default=20000,
+                        help="most time-series records of the measured strain (default 20000)")
     p.add_argument("--out", type=Path, default=None,
                    help="directory for summary.json, timeseries.h5 and the final configuration")
     p.add_argument("--resume", type=Path, default=None, metavar="DIR",
@@ -84,6 +92,11 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     return RunConfig(**fields)
 
 
+def settings_from_args(args: argparse.Namespace) -> EngineSettings:
+    return EngineSettings(skin=args.skin, near_skin=args.near_skin,
+                          max_records=args.max_records, threads=args.threads)
+
+
 def handle(args: argparse.Namespace) -> int:
     from shearjam.md import checkpoint
     from shearjam.md.engine import simulate
@@ -97,6 +110,7 @@ def handle(args: argparse.Namespace) -> int:
         cfg.require_shear()
         out = args.out
         ckpt_dir = out / "checkpoint" if out is not None else None
+    settings = settings_from_args(args)
     trajectory = None
     if args.trajectory_every is not None:
         if out is None:
@@ -104,7 +118,7 @@ def handle(args: argparse.Namespace) -> int:
         trajectory = out / "trajectory.gsd"
         out.mkdir(parents=True, exist_ok=True)
     try:
-        result = simulate(cfg, threads=args.threads, progress=True, checkpoint_dir=ckpt_dir,
+        result = simulate(cfg, settings, progress=True, checkpoint_dir=ckpt_dir,
                           checkpoint_interval=args.checkpoint_every,
                           checkpoint_strain=args.checkpoint_strain, trajectory_path=trajectory,
                           trajectory_every=args.trajectory_every or 0)

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from shearjam._version import __version__
-from shearjam.config import RunConfig
+from shearjam.config import EngineSettings, RunConfig, split_settings
 from shearjam.errors import ShearjamError
 
 if TYPE_CHECKING:
@@ -30,7 +30,8 @@ def write(state: EngineState, directory: str | Path) -> Path:
     final = out / FILENAME
     tmp = out / f".{FILENAME}.{os.getpid()}.tmp"
     meta = {
-        "config": state.config.to_dict(), "version": __version__, "box": state.box,
+        "config": state.config.to_dict(), "settings": state.settings.to_dict(),
+        "version": __version__, "box": state.box,
         "schedule": vars(state.schedule), "fire_iterations": state.fire_iterations,
         "wall_s": state.wall_s, "timed_steps": state.timed_steps,
     }
@@ -46,10 +47,12 @@ def write(state: EngineState, directory: str | Path) -> Path:
     return final
 
 
-def load(directory: str | Path | None, config: RunConfig) -> EngineState | None:
+def load(directory: str | Path | None, config: RunConfig,
+         settings: EngineSettings | None = None) -> EngineState | None:
     """The state saved in ``directory``, or None where there is no checkpoint yet.
 
-    A checkpoint of another configuration is an error: resuming it would mix two runs.
+    A checkpoint of another configuration is an error: resuming it would mix two runs. The
+    run goes on with the saved skins and record grouping; ``settings`` gives its threads.
     """
     from shearjam.md.engine import EngineState, Schedule, _ensure_scratch
 
@@ -72,17 +75,20 @@ def load(directory: str | Path | None, config: RunConfig) -> EngineState | None:
             f"checkpoint {path} was written by shearjam {meta.get('version', '?')}, whose "
             f"engine state differs from this version's ({__version__}); it cannot be resumed: "
             "remove it to start the run over")
-    saved = RunConfig.from_dict(meta["config"])
+    saved, saved_settings = _configs(meta)
     if saved != config:
         raise ShearjamError(
             f"checkpoint {path} belongs to another configuration; remove it or use a new "
             "directory"
         )
-    state = EngineState(config=saved, schedule=Schedule(**meta["schedule"]), box=meta["box"],
+    if settings is not None:
+        saved_settings = saved_settings.replace(threads=settings.threads)
+    state = EngineState(config=saved, settings=saved_settings,
+                        schedule=Schedule(**meta["schedule"]), box=meta["box"],
                         fire_iterations=meta["fire_iterations"], wall_s=meta["wall_s"],
                         timed_steps=meta["timed_steps"],
                         **arrays)
-    _ensure_scratch(state)
+    _ensure_scratch(state, saved_settings.threads)
     return state
 
 
@@ -92,4 +98,10 @@ def load_config(directory: str | Path) -> RunConfig:
     if not path.exists():
         raise ShearjamError(f"no checkpoint in {directory} (looked for {path})")
     with np.load(path, allow_pickle=False) as data:
-        return RunConfig.from_dict(json.loads(str(data["meta"]))["config"])
+        return _configs(json.loads(str(data["meta"])))[0]
+
+
+def _configs(meta: dict) -> tuple[RunConfig, EngineSettings]:
+    """(physics, engine settings) of a checkpoint; 0.1 kept both in one ``config``."""
+    physics, engine = split_settings(meta["config"])
+    return RunConfig.from_dict(physics), EngineSettings.from_dict(meta.get("settings", engine))

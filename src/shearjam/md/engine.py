@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from shearjam.config import RunConfig, check_real
+from shearjam.config import EngineSettings, RunConfig, check_memory, check_real
 from shearjam.errors import BlowUpError, ConfigError, Interrupted
 from shearjam.md import integrator as itg
 from shearjam.md.forces import N_PAIR_MEASURES, pair_forces
@@ -50,10 +50,10 @@ class Schedule:
     measure_steps: int
 
     @classmethod
-    def for_config(cls, cfg: RunConfig) -> Schedule:
+    def for_config(cls, cfg: RunConfig, max_records: int) -> Schedule:
         se = cfg.sample_every
         n_meas = math.ceil(cfg.measure_steps / se)
-        per_record = max(1, math.ceil(n_meas / cfg.max_records))
+        per_record = max(1, math.ceil(n_meas / max_records))
         block = se * per_record
         return cls(se, per_record, math.ceil(cfg.equil_steps / block) * block,
                    math.ceil(cfg.measure_steps / block) * block)
@@ -72,6 +72,7 @@ class EngineState:
     """Everything that defines a run in progress (arrays named in ``_ARRAYS``)."""
 
     config: RunConfig
+    settings: EngineSettings
     schedule: Schedule
     box: float
     x: np.ndarray  # positions [N, D], in [0, L) at the list build, unwrapped since
@@ -135,21 +136,24 @@ class EngineState:
                                                  cfg.dt, cfg.rate, self.box), cfg.dim)
 
 
-def initial_state(cfg: RunConfig, packing: Packing | None = None,
-                  velocities: np.ndarray | None = None,
+def initial_state(cfg: RunConfig, settings: EngineSettings | None = None,
+                  packing: Packing | None = None, velocities: np.ndarray | None = None,
                   schedule: Schedule | None = None) -> EngineState:
     """Relaxed random packing with u = 0, its forces and neighbour list, empty records.
 
     ``packing``, ``velocities`` (peculiar, [N, D]) and ``schedule`` replace the defaults, e.g.
     for a hand-made two-body collision.
     """
+    settings = EngineSettings() if settings is None else settings
+    settings.check_for(cfg)
     packing = random_packing(cfg) if packing is None else packing
-    sched = Schedule.for_config(cfg) if schedule is None else schedule
+    sched = Schedule.for_config(cfg, settings.max_records) if schedule is None else schedule
     n, d = cfg.n, cfg.dim
     nobs = itg.n_observables(d)
-    capacity = neighbor_capacity(d, cfg.number_density, float(packing.diameters.max()), cfg.skin)
+    capacity = neighbor_capacity(d, cfg.number_density, float(packing.diameters.max()),
+                                 settings.skin)
     state = EngineState(
-        config=cfg, schedule=sched, box=packing.box, x=packing.positions,
+        config=cfg, settings=settings, schedule=sched, box=packing.box, x=packing.positions,
         u=np.zeros((n, d)) if velocities is None else np.array(velocities, float),
         f=np.zeros((n, d)), upred=np.zeros((n, d)), x_ref=np.zeros((n, d)),
         diam=packing.diameters, outer_nbr=np.empty((n, capacity), NBR_DTYPE),
@@ -161,7 +165,7 @@ def initial_state(cfg: RunConfig, packing: Packing | None = None,
         record_steps=np.zeros(sched.n_records, np.int64), fire_iterations=packing.fire_iterations,
     )
     _build_growing(state, state.step)
-    _ensure_scratch(state)
+    _ensure_scratch(state, 1)
     s = state.scratch
     pair_forces(state.x, state.u, state.diam, *state.pairs(), state.image_shifts(), cfg.rate,
                 cfg.k, cfg.eta, cfg.delta, cfg.clamp, cfg.tangential_damping, state.f, False,
@@ -169,7 +173,7 @@ def initial_state(cfg: RunConfig, packing: Packing | None = None,
     return state
 
 
-def _ensure_scratch(state: EngineState, threads: int = 1) -> None:
+def _ensure_scratch(state: EngineState, threads: int) -> None:
     """Work arrays of the force kernels, with per-thread measurement buffers; for threads > 1
     the short list is rebuilt in the layout of ``forces.thread_forces`` (each thread's pairs,
     then the pairs across its range)."""
@@ -188,10 +192,10 @@ def _ensure_scratch(state: EngineState, threads: int = 1) -> None:
 def _build_growing(state: EngineState, step: int) -> None:
     """Wrap the positions at ``step`` into the box and build both lists
     (``integrator.rebuild_lists``), enlarging their arrays until they fit."""
-    cfg = state.config
+    cfg, eng = state.config, state.settings
     shifts = np.empty((n_image_codes(cfg.dim), cfg.dim))
     while not itg.rebuild_lists(state.x, state.x_ref, state.diam, state.lists(), state.box,
-                                step, cfg.dt, cfg.rate, (cfg.skin, cfg.near_skin), True,
+                                step, cfg.dt, cfg.rate, (eng.skin, eng.near_skin), True,
                                 state.istate, state.fstate, shifts, cfg.dim):
         # the counts of an overflowing build are complete, only the pairs past capacity lost
         top = int(state.istate[itg.I_MAXCOUNT])
@@ -222,14 +226,14 @@ _BLOWUP_CAUSES = {
 
 
 def _step_chunk(state: EngineState, nsteps: int) -> None:
-    cfg, s = state.config, state.scratch
+    cfg, eng, s = state.config, state.settings, state.scratch
     mid_step = False
     target = state.step + nsteps
     while state.step < target:
         status = advance(
             state.x, state.u, state.f, state.upred, state.x_ref, state.diam,
             state.lists(), state.box, cfg.dt, cfg.rate, cfg.k, cfg.eta, cfg.delta,
-            cfg.clamp, cfg.tangential_damping, cfg.mass, (cfg.skin, cfg.near_skin),
+            cfg.clamp, cfg.tangential_damping, cfg.mass, (eng.skin, eng.near_skin),
             target - state.step, state.schedule.sample_every, state.schedule.per_record,
             cfg.exclude_rattlers, _temperature_bound(cfg), state.istate, state.fstate,
             state.acc, state.records,
@@ -331,7 +335,7 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
                 last_ckpt = now
 
 
-def simulate(config: RunConfig, *, threads: int = 1,
+def simulate(config: RunConfig, settings: EngineSettings | None = None, *,
              progress: bool | Callable[[int, int], None] = False,
              checkpoint_dir: str | Path | None = None,
              checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
@@ -339,7 +343,7 @@ def simulate(config: RunConfig, *, threads: int = 1,
              trajectory_every: int = 0, checkpoint_strain: float | None = None) -> RunResult:
     """Run one state point to the end and return its time series and steady-state averages.
 
-    threads: numba threads for the kernels that use them.
+    settings: how to compute it (skins, record limit, threads); changes speed, not physics.
     progress: True for a bar on a terminal, or a callback(done_steps, total_steps).
     checkpoint_dir: where checkpoints go; with ``resume`` an existing checkpoint there for the
         same configuration is continued, and SIGINT/SIGTERM write one and raise Interrupted.
@@ -352,13 +356,18 @@ def simulate(config: RunConfig, *, threads: int = 1,
 
     if not isinstance(config, RunConfig):
         raise TypeError(f"config must be a RunConfig, got {type(config).__name__}")
+    settings = EngineSettings() if settings is None else settings
+    if not isinstance(settings, EngineSettings):
+        raise TypeError(f"settings must be EngineSettings, got {type(settings).__name__}")
     config.require_shear()
-    _set_threads(threads)
+    settings.check_for(config)
+    check_memory(config, settings)
+    _set_threads(settings.threads)
     t_start = time.perf_counter()
     ckpt_dir = Path(checkpoint_dir) if checkpoint_dir is not None else None
-    state = ckpt.load(ckpt_dir, config) if (ckpt_dir is not None and resume) else None
+    state = ckpt.load(ckpt_dir, config, settings) if (ckpt_dir is not None and resume) else None
     if state is None:
-        state = initial_state(config)
+        state = initial_state(config, settings)
     checkpoint_steps = 0
     if checkpoint_strain is not None:
         strain = check_real("checkpoint_strain", checkpoint_strain, 0.0, None, lo_open=True)
@@ -368,14 +377,14 @@ def simulate(config: RunConfig, *, threads: int = 1,
                 or trajectory_every < 1:
             raise ConfigError(f"trajectory_every must be an integer >= 1, got {trajectory_every!r}")
         truncate_after(trajectory_path, state.step)
-    _ensure_scratch(state, threads)
+    _ensure_scratch(state, settings.threads)
     writer = (TrajectoryWriter(trajectory_path, config.dim) if trajectory_path is not None
               else contextlib.nullcontext())
     with writer as traj:
         run_state(state, progress=progress, checkpoint_dir=ckpt_dir,
                   checkpoint_interval=checkpoint_interval, trajectory=traj,
                   trajectory_every=trajectory_every, checkpoint_steps=checkpoint_steps)
-    result = summarize(state, wall_total=time.perf_counter() - t_start, threads=threads)
+    result = summarize(state, wall_total=time.perf_counter() - t_start)
     if ckpt_dir is not None:
         ckpt.write(state, ckpt_dir)
     return result
@@ -384,8 +393,6 @@ def simulate(config: RunConfig, *, threads: int = 1,
 def _set_threads(threads: int) -> None:
     import numba
 
-    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
-        raise ConfigError(f"threads must be an integer >= 1, got {threads!r}")
     limit = numba.config.NUMBA_NUM_THREADS
     if threads > limit:
         raise ConfigError(f"threads = {threads} is above the {limit} threads numba can use here")

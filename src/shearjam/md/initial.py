@@ -155,6 +155,12 @@ def slab_order(x: np.ndarray, box: float, width: float) -> np.ndarray:
     return np.lexsort([x[:, 0]] + [cells[:, a] for a in axes[1:]])
 
 
+#: neighbour-list skin of the packing's FIRE relaxation and width beyond d_max of the slabs
+#: that number the particles [length]: fixed, so the initial state depends on the physics and
+#: the seed only, not on the engine settings
+PACKING_SKIN = 0.2
+
+
 def random_packing(cfg: RunConfig, max_iter: int = 20000, ftol: float = 1e-7) -> Packing:
     """Uniformly random positions relaxed by FIRE (force tolerance ftol in units of k sigma0).
 
@@ -164,16 +170,16 @@ def random_packing(cfg: RunConfig, max_iter: int = 20000, ftol: float = 1e-7) ->
     rng = np.random.default_rng(np.random.SeedSequence(cfg.seed))
     box = cfg.box_length
     x = rng.uniform(0.0, box, size=(cfg.n, cfg.dim))
-    order = slab_order(x, box, max(cfg.diameters) + cfg.skin)
+    order = slab_order(x, box, max(cfg.diameters) + PACKING_SKIN)
     x = np.ascontiguousarray(x[order])
     diam = particle_diameters(cfg)[order]
-    capacity = neighbor_capacity(cfg.dim, cfg.number_density, float(diam.max()), cfg.skin)
+    capacity = neighbor_capacity(cfg.dim, cfg.number_density, float(diam.max()), PACKING_SKIN)
     while True:
         nbr = np.empty((cfg.n, capacity), NBR_DTYPE)
         image = np.empty((cfg.n, capacity), np.uint8)
         count = np.empty(cfg.n, np.int32)
         iters, fmax, status = fire_minimize(
-            x, diam, box, cfg.skin, nbr, image, count, cfg.k, cfg.delta, cfg.mass, max_iter,
+            x, diam, box, PACKING_SKIN, nbr, image, count, cfg.k, cfg.delta, cfg.mass, max_iter,
             ftol * cfg.k, 0.1 * float(diam.min()), cfg.dim)
         if status == 0:
             return Packing(x, diam, box, int(iters), float(fmax))

@@ -59,7 +59,7 @@ def time_series(state: EngineState) -> dict[str, np.ndarray]:
     }
 
 
-def summarize(state: EngineState, wall_total: float, threads: int = 1) -> RunResult:
+def summarize(state: EngineState, wall_total: float) -> RunResult:
     cfg = state.config
     ts = time_series(state)
     steady = ~ts["transient"]
@@ -95,7 +95,8 @@ def summarize(state: EngineState, wall_total: float, threads: int = 1) -> RunRes
         "wall_s": wall_total,
         "ns_per_particle_step": (1e9 * state.wall_s / (state.timed_steps * cfg.n)
                                  if state.timed_steps else float("nan")),
-        "threads": threads,
+        "threads": state.settings.threads,
+        "engine": state.settings.to_dict(),
         "version": __version__,
         "config": cfg.to_dict(),
     })
