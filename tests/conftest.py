@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from shearjam.config import RunConfig
+from shearjam.md.backend import available_backends
 from shearjam.md.engine import EngineState, Schedule, _step_chunk, initial_state
 from shearjam.md.initial import Packing
 
@@ -43,3 +44,10 @@ def collide(state: EngineState, max_steps: int) -> tuple[np.ndarray, np.ndarray,
         seps.append(abs(state.x[1, 0] - state.x[0, 0]))
         rel.append(state.u[1, 0] - state.u[0, 0])
     return np.array(times), np.array(seps), np.array(rel)
+
+
+@pytest.fixture(params=available_backends())
+def backend(request) -> str:
+    """Each backend available on this machine in turn (``md.backend``): a test taking this
+    fixture runs on all of them."""
+    return request.param

@@ -302,12 +302,15 @@ class EngineSettings:
             (measurements are averaged in consecutive groups so that at most this many are
             kept), in [10, 1e8].
         threads: numba threads of one run (each owns a range of particles), >= 1.
+        backend: what advances the run (``md.backend``): "cpu" (numba), or "auto" (the
+            best available here).
     """
 
     skin: float = 0.2
     near_skin: float = 0.01
     max_records: int = 20000
     threads: int = 1
+    backend: str = "cpu"
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -316,6 +319,11 @@ class EngineSettings:
                                            lo_open=True))
         set_(self, "max_records", _check_int("max_records", self.max_records, 10, 10**8))
         set_(self, "threads", _check_int("threads", self.threads, 1, 4096))
+        from shearjam.md.backend import BACKEND_CHOICES
+
+        if self.backend not in BACKEND_CHOICES:
+            raise ConfigError(f"backend must be one of {', '.join(BACKEND_CHOICES)}, "
+                              f"got {self.backend!r}")
 
     def check_for(self, cfg: RunConfig) -> None:
         """Refuse settings that cannot run ``cfg``: a skin too wide for its box."""

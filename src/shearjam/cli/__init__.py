@@ -10,7 +10,7 @@ from shearjam._version import __version__
 from shearjam.errors import ShearjamError
 
 #: Sub-command modules; each defines ``register(subparsers)`` that sets ``func(args) -> int``.
-COMMANDS = ("run", "sweep", "analyze", "plot", "exponents", "demo", "snapshot")
+COMMANDS = ("run", "sweep", "analyze", "plot", "exponents", "demo", "snapshot", "store")
 
 
 def build_parser() -> argparse.ArgumentParser:

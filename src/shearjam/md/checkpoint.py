@@ -2,6 +2,13 @@
 
 The file is written to a temporary name, flushed and fsynced, then renamed over the previous
 checkpoint, so the directory always holds one complete checkpoint (the last good one).
+
+Each file records its schema (``SCHEMA``) and the layout of the state's index tables
+(``layout()``: the meaning of every slot of ``istate``, ``fstate`` and the records). A file is
+read only when both match this version's; anything else is refused with a message, never
+reinterpreted. Files of shearjam 0.1 carry no schema (schema 1): they are read when this
+version's layout is still the one 0.1 had (``LAYOUT_0_1``), their single configuration split
+into physics and engine settings.
 """
 
 from __future__ import annotations
@@ -21,6 +28,23 @@ if TYPE_CHECKING:
     from shearjam.md.engine import EngineState
 
 FILENAME = "checkpoint.npz"
+#: 2: configuration and engine settings apart, layout recorded; 1 (no key): shearjam 0.1
+SCHEMA = 2
+_TABLE_PREFIXES = ("I_", "F_", "OBS_", "N_ISTATE", "N_FSTATE")
+#: the index tables of shearjam 0.1 (frozen), for reading its checkpoints
+LAYOUT_0_1: dict[str, int] = {
+    "F_MOVED": 0, "I_ACC": 3, "I_BUILD": 1, "I_MAXCOUNT": 4, "I_NEAR_BUILD": 5, "I_NPAIRS": 6,
+    "I_RECORD": 2, "I_STEP": 0, "N_FSTATE": 1, "N_ISTATE": 7, "OBS_DIS": 1, "OBS_EPOT": 3,
+    "OBS_MAX_OVERLAP": 5, "OBS_P": 7, "OBS_S": 6, "OBS_T": 0, "OBS_Z": 2, "OBS_ZNR": 4,
+}
+
+
+def layout() -> dict[str, int]:
+    """This version's index tables: every I_*, F_*, OBS_* slot of ``md.integrator``."""
+    from shearjam.md import integrator
+
+    return {name: int(getattr(integrator, name)) for name in sorted(dir(integrator))
+            if name.startswith(_TABLE_PREFIXES) and isinstance(getattr(integrator, name), int)}
 
 
 def write(state: EngineState, directory: str | Path) -> Path:
@@ -30,6 +54,7 @@ def write(state: EngineState, directory: str | Path) -> Path:
     final = out / FILENAME
     tmp = out / f".{FILENAME}.{os.getpid()}.tmp"
     meta = {
+        "schema": SCHEMA, "layout": layout(),
         "config": state.config.to_dict(), "settings": state.settings.to_dict(),
         "version": __version__, "box": state.box,
         "schedule": vars(state.schedule), "fire_iterations": state.fire_iterations,
@@ -54,7 +79,7 @@ def load(directory: str | Path | None, config: RunConfig,
     A checkpoint of another configuration is an error: resuming it would mix two runs. The
     run goes on with the saved skins and record grouping; ``settings`` gives its threads.
     """
-    from shearjam.md.engine import EngineState, Schedule, _ensure_scratch
+    from shearjam.md.engine import EngineState, Schedule, start_backend
 
     if directory is None:
         return None
@@ -70,6 +95,7 @@ def load(directory: str | Path | None, config: RunConfig,
             from exc
     from shearjam.md.engine import _ARRAYS
 
+    _check_schema(path, meta)
     if set(arrays) != set(_ARRAYS):
         raise ShearjamError(
             f"checkpoint {path} was written by shearjam {meta.get('version', '?')}, whose "
@@ -82,13 +108,14 @@ def load(directory: str | Path | None, config: RunConfig,
             "directory"
         )
     if settings is not None:
-        saved_settings = saved_settings.replace(threads=settings.threads)
+        saved_settings = saved_settings.replace(threads=settings.threads,
+                                                backend=settings.backend)
     state = EngineState(config=saved, settings=saved_settings,
                         schedule=Schedule(**meta["schedule"]), box=meta["box"],
                         fire_iterations=meta["fire_iterations"], wall_s=meta["wall_s"],
                         timed_steps=meta["timed_steps"],
                         **arrays)
-    _ensure_scratch(state, saved_settings.threads)
+    start_backend(state)
     return state
 
 
@@ -99,6 +126,23 @@ def load_config(directory: str | Path) -> RunConfig:
         raise ShearjamError(f"no checkpoint in {directory} (looked for {path})")
     with np.load(path, allow_pickle=False) as data:
         return _configs(json.loads(str(data["meta"])))[0]
+
+
+def _check_schema(path: Path, meta: dict) -> None:
+    """Refuse a checkpoint whose schema or index tables differ from this version's."""
+    schema = meta.get("schema", 1)
+    written = f"written by shearjam {meta.get('version', '?')} (checkpoint schema {schema})"
+    if not isinstance(schema, int) or schema > SCHEMA or schema < 1:
+        raise ShearjamError(
+            f"checkpoint {path} was {written}; this version ({__version__}) reads schemas 1 "
+            f"to {SCHEMA}: resume it with the version that wrote it, or remove it to start "
+            "the run over")
+    saved = meta.get("layout", LAYOUT_0_1) if schema == 1 else meta.get("layout")
+    if saved != layout():
+        raise ShearjamError(
+            f"checkpoint {path} was {written}, whose engine state is laid out differently "
+            f"from this version's ({__version__}); it cannot be resumed: resume it with the "
+            "version that wrote it, or remove it to start the run over")
 
 
 def _configs(meta: dict) -> tuple[RunConfig, EngineSettings]:

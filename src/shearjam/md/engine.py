@@ -23,6 +23,7 @@ import numpy as np
 from shearjam.config import EngineSettings, RunConfig, check_memory, check_real
 from shearjam.errors import BlowUpError, ConfigError, Interrupted
 from shearjam.md import integrator as itg
+from shearjam.md.backend import Backend, get_backend
 from shearjam.md.forces import N_PAIR_MEASURES, pair_forces
 from shearjam.md.geometry import n_image_codes, shift_table, wrap_positions
 from shearjam.md.initial import Packing, random_packing
@@ -96,6 +97,7 @@ class EngineState:
     wall_s: float = 0.0  # timed stepping wall time so far, all sessions of the run
     timed_steps: int = 0  # steps in wall_s (the first chunk of a session compiles: not timed)
     scratch: dict[str, np.ndarray] = field(default_factory=dict)
+    backend: Backend | None = field(default=None, repr=False)  # set by start_backend
 
     @property
     def step(self) -> int:
@@ -170,7 +172,14 @@ def initial_state(cfg: RunConfig, settings: EngineSettings | None = None,
     pair_forces(state.x, state.u, state.diam, *state.pairs(), state.image_shifts(), cfg.rate,
                 cfg.k, cfg.eta, cfg.delta, cfg.clamp, cfg.tangential_damping, state.f, False,
                 s["virial"], s["pair_measures"], s["contacts"], cfg.dim)
+    start_backend(state)
     return state
+
+
+def start_backend(state: EngineState) -> None:
+    """Hand ``state`` to the backend its settings name (``md.backend``)."""
+    state.backend = get_backend(state.settings.backend)
+    state.backend.start(state)
 
 
 def _ensure_scratch(state: EngineState, threads: int) -> None:
@@ -290,6 +299,9 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
     """
     from shearjam.md import checkpoint as ckpt
 
+    if state.backend is None:
+        start_backend(state)
+    backend = state.backend
     total = state.schedule.total_steps
     goal = total if stop_after_steps is None else min(total, state.step + stop_after_steps)
     n = state.config.n
@@ -309,8 +321,9 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
                 if every > 0:  # stop exactly on the next frame / strain checkpoint
                     nsteps = min(nsteps, every - state.step % every)
             t0 = time.perf_counter()
-            _step_chunk(state, nsteps)
+            backend.advance(state, nsteps)
             if trajectory is not None and state.step % trajectory_every == 0:
+                backend.sync(state)
                 trajectory.append(state.wrapped_positions(), state.u, state.diam, state.box,
                                   state.offset(), state.step)
             dt_wall = time.perf_counter() - t0
@@ -326,11 +339,13 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
                 callback(state.step, total)
             now = time.perf_counter()
             if trap.caught is not None:
+                backend.sync(state)
                 path = ckpt.write(state, checkpoint_dir) if checkpoint_dir else None
                 raise Interrupted(f"stopped by signal {trap.caught} at step {state.step}; "
                                   f"checkpoint written to {path}", checkpoint=str(path))
             on_strain = checkpoint_steps > 0 and state.step % checkpoint_steps == 0
             if checkpoint_dir is not None and (on_strain or now - last_ckpt >= checkpoint_interval):
+                backend.sync(state)
                 ckpt.write(state, checkpoint_dir)
                 last_ckpt = now
 
@@ -377,13 +392,13 @@ def simulate(config: RunConfig, settings: EngineSettings | None = None, *,
                 or trajectory_every < 1:
             raise ConfigError(f"trajectory_every must be an integer >= 1, got {trajectory_every!r}")
         truncate_after(trajectory_path, state.step)
-    _ensure_scratch(state, settings.threads)
     writer = (TrajectoryWriter(trajectory_path, config.dim) if trajectory_path is not None
               else contextlib.nullcontext())
     with writer as traj:
         run_state(state, progress=progress, checkpoint_dir=ckpt_dir,
                   checkpoint_interval=checkpoint_interval, trajectory=traj,
                   trajectory_every=trajectory_every, checkpoint_steps=checkpoint_steps)
+    state.backend.sync(state)
     result = summarize(state, wall_total=time.perf_counter() - t_start)
     if ckpt_dir is not None:
         ckpt.write(state, ckpt_dir)
