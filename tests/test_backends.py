@@ -31,9 +31,10 @@ def test_the_driver_uses_the_backend_named_in_the_settings(backend: str) -> None
 
 def test_a_sheared_run_balances_its_energy(backend: str) -> None:
     """<gammadot S V> = <Dis> in steady shear, whatever computes it."""
-    result = simulate(CFG, EngineSettings(backend=backend))
+    cfg = RunConfig(dim=2, n=256, phi=0.82, rate=1e-3, equil_strain=1.0, strain=10.0)
+    result = simulate(cfg, EngineSettings(backend=backend))
     assert result.summary["engine"]["backend"] == backend
-    assert abs(result.summary["energy_balance"]) < 0.03
+    assert abs(result.summary["energy_balance"]) < 0.02
     assert result.T > 0 and result.S > 0 and 2.0 < result.Z < 6.0
 
 
