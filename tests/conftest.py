@@ -7,8 +7,11 @@ import pytest
 
 from shearjam.config import RunConfig
 from shearjam.md.backend import available_backends
+from shearjam.md.contact.power_law import PowerLawParams
 from shearjam.md.engine import EngineState, Schedule, _step_chunk, initial_state
+from shearjam.md.forces import N_PAIR_MEASURES, PairOutput, Pairs
 from shearjam.md.initial import Packing
+from shearjam.md.kernels import compiled
 
 DIMS = (2, 3, 4)
 
@@ -51,3 +54,16 @@ def backend(request) -> str:
     """Each backend available on this machine in turn (``md.backend``): a test taking this
     fixture runs on all of them."""
     return request.param
+
+
+def power_law_forces(x: np.ndarray, u: np.ndarray, diam: np.ndarray, pairs: tuple, shifts:
+                     np.ndarray, rate: float, par: PowerLawParams, tangential: bool = False,
+                     ) -> tuple[np.ndarray, PairOutput]:
+    """Forces [N, D] and measurements (virial, measures, contacts) of the compiled force
+    loop for the listed pairs (i, j, image), with measurements on."""
+    n, d = x.shape
+    f = np.empty((n, d))
+    out = PairOutput(np.empty((d, d)), np.empty(N_PAIR_MEASURES), np.empty(n, np.int64))
+    compiled(d, tangential).pair_forces(x, u, diam, Pairs(*pairs), shifts, rate, par, f, True,
+                                        out)
+    return f, out

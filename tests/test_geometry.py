@@ -6,10 +6,12 @@ import itertools
 
 import numpy as np
 import pytest
+from conftest import power_law_forces
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from shearjam.md.forces import N_PAIR_MEASURES, pair_forces
+from shearjam.md.contact.power_law import PowerLawParams
+from shearjam.md.forces import N_PAIR_MEASURES, PairOutput, Pairs
 from shearjam.md.geometry import separation, shift_table, wrap_positions
 from shearjam.md.neighbors import neighbor_list, neighbor_pairs
 
@@ -124,12 +126,9 @@ def test_pair_forces_match_model(args, rate, delta, clamp, tangential):
     u = rng.normal(0, 0.05, (n, dim))
     diam = rng.choice([0.7, 0.8, 0.9, 1.0], n) * 1.5  # dense enough for many contacts
     pairs = neighbor_pairs(x, diam, box, offset, 0.1)
-    f = np.empty((n, dim))
-    virial = np.empty((dim, dim))
-    meas = np.empty(N_PAIR_MEASURES)
-    contacts = np.empty(n, np.int64)
-    pair_forces(x, u, diam, *pairs, shift_table(box, offset, dim), rate, k, eta, delta, clamp,
-                tangential, f, True, virial, meas, contacts, dim)
+    f, (virial, meas, contacts) = power_law_forces(
+        x, u, diam, pairs, shift_table(box, offset, dim), rate,
+        PowerLawParams(k, eta, delta, clamp), tangential)
 
     f_ref = np.zeros((n, dim))
     w_ref = np.zeros((dim, dim))
@@ -172,7 +171,7 @@ def test_threaded_forces_equal_serial(threads):
     measurements to rounding."""
     from shearjam.config import RunConfig
     from shearjam.md.engine import _ensure_scratch, initial_state
-    from shearjam.md.forces import thread_forces
+    from shearjam.md.kernels import compiled
 
     cfg = RunConfig(dim=3, n=256, phi=0.66, rate=1e-3)
     st = initial_state(cfg)
@@ -193,34 +192,33 @@ def test_threaded_forces_equal_serial(threads):
                 ids = np.concatenate([a[segments[t]:segments[t + 1]] for a in pairs[:2]])
                 assert np.all((ids >= n * t // threads) & (ids < n * (t + 1) // threads))
         f = np.empty((n, d))
-        virial = np.empty((d, d))
-        meas = np.empty(N_PAIR_MEASURES)
-        contacts = np.empty(n, np.int64)
-        args = (st.x, u, st.diam, *st.pairs())
-        rest = (st.image_shifts(), cfg.rate, 1.0, 1.0, 1.0, False, False, f, True, virial,
-                meas, contacts)
+        meas = PairOutput(np.empty((d, d)), np.empty(N_PAIR_MEASURES), np.empty(n, np.int64))
+        par = PowerLawParams(1.0, 1.0, 1.0, False)
+        kernels = compiled(d)
         if threaded:
             bufs = (np.empty((threads + 1, d, d)), np.empty((threads + 1, N_PAIR_MEASURES)))
-            thread_forces(*args, segments, *rest, *bufs, d)
+            kernels.thread_forces(st.x, u, st.diam, Pairs(*st.pairs()), segments,
+                                  st.image_shifts(), cfg.rate, par, f, True, meas, *bufs)
         else:
-            pair_forces(*args, *rest, d)
-        out.append((f, virial, meas.copy(), contacts))
+            kernels.pair_forces(st.x, u, st.diam, Pairs(*st.pairs()), st.image_shifts(),
+                                cfg.rate, par, f, True, meas)
+        out.append((f, meas.virial, meas.measures.copy(), meas.contacts))
     for a, b in zip(*out, strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)
 
 
 def test_rattlers_are_removed_iteratively():
-    from shearjam.md.forces import rattler_free_contacts
+    from shearjam.md.kernels import compiled
 
     def contacts_of(x, box):
         n = len(x)
         pairs = neighbor_pairs(x, np.ones(n), box, 0.0, 0.1)
         shifts = shift_table(box, 0.0, 2)
-        contacts = np.zeros(n, np.int64)
-        pair_forces(x, np.zeros((n, 2)), np.ones(n), *pairs, shifts, 0.0, 1.0, 1.0, 1.0, False,
-                    False, np.empty((n, 2)), True, np.empty((2, 2)), np.empty(N_PAIR_MEASURES),
-                    contacts, 2)
-        return rattler_free_contacts(x, np.ones(n), *pairs, shifts, contacts, 2), contacts
+        _, out = power_law_forces(x, np.zeros((n, 2)), np.ones(n), pairs, shifts, 0.0,
+                                  PowerLawParams(1.0, 1.0, 1.0, False))
+        kept = compiled(2).rattler_free_contacts(x, np.ones(n), Pairs(*pairs), shifts,
+                                                 out.contacts)
+        return kept, out.contacts
 
     # a compressed periodic square lattice: 4 contacts each (2D needs D + 1 = 3), none removed
     a = 0.95

@@ -16,7 +16,8 @@ from shearjam.md import integrator as itg
 from shearjam.md.engine import initial_state, run_state
 from shearjam.md.forces import M_CONTACTS
 from shearjam.md.geometry import separation, shift_table, wrap_positions
-from shearjam.md.neighbors import build_near, neighbor_list, neighbor_pairs
+from shearjam.md.kernels import compiled
+from shearjam.md.neighbors import neighbor_list, neighbor_pairs
 
 configs = st.tuples(
     st.integers(2, 4),                    # dim
@@ -76,7 +77,8 @@ def test_short_list_is_every_pair_within_near_skin(args):
     shifts = shift_table(box, offset, dim)
     room = int(outer_count.sum())
     pairs = np.empty(room, outer.dtype), np.empty(room, outer.dtype), np.empty(room, np.uint8)
-    kept = build_near(moved, diam, outer, outer_image, outer_count, shifts, 0.1, *pairs, dim)
+    kept = compiled(dim).build_near(moved, diam, outer, outer_image, outer_count, shifts, 0.1,
+                                    *pairs)
     listed = set(coded_separations(moved, *(a[:kept] for a in pairs), shifts))
     wrapped = moved.copy()
     wrap_positions(wrapped, box, offset, dim)

@@ -16,9 +16,11 @@ from shearjam.analysis import snapshot as snap
 from shearjam.cli import main
 from shearjam.config import RunConfig
 from shearjam.errors import ConfigError
+from shearjam.md.contact import law_for
 from shearjam.md.engine import simulate
-from shearjam.md.forces import N_PAIR_MEASURES, pair_forces
+from shearjam.md.forces import N_PAIR_MEASURES, PairOutput, Pairs
 from shearjam.md.geometry import shift_table
+from shearjam.md.kernels import compiled
 from shearjam.md.neighbors import neighbor_pairs
 
 
@@ -184,14 +186,14 @@ def test_pressure_matches_pair_forces_virial(conf):
     cfg = conf.config
     n, dim = conf.n, conf.dim
     pairs = neighbor_pairs(conf.positions, conf.diameters, conf.box, conf.offset, 0.1)
+    run_cfg = RunConfig.from_dict(dict(cfg))
     f = np.empty((n, dim))
-    virial = np.empty((dim, dim))
-    contacts_per = np.empty(n, np.int64)
-    pm = np.empty(N_PAIR_MEASURES)
-    pair_forces(conf.positions, conf.velocities, conf.diameters, *pairs,
-                shift_table(conf.box, conf.offset, dim), cfg["rate"], cfg["k"], cfg["eta"],
-                cfg["delta"], cfg["clamp"],
-                cfg["tangential_damping"], f, True, virial, pm, contacts_per, dim)
+    out = PairOutput(np.empty((dim, dim)), np.empty(N_PAIR_MEASURES), np.empty(n, np.int64))
+    compiled(dim, run_cfg.tangential_damping).pair_forces(
+        conf.positions, conf.velocities, conf.diameters, Pairs(*pairs),
+        shift_table(conf.box, conf.offset, dim), run_cfg.rate, law_for(run_cfg).params(run_cfg),
+        f, True, out)
+    virial, pm = out.virial, out.measures
     p = snap.particle_pressure(conf)
     vol = snap.particle_volumes(dim, conf.diameters)
     assert np.sum(p * vol) * dim == pytest.approx(np.trace(virial), rel=1e-10)

@@ -1,4 +1,4 @@
-"""Validated configuration of one sheared run (the model of ``shared/MODEL.md``).
+"""Validated configuration of one sheared run (the model of ``docs/model.md``).
 
 Units: m = sigma0 = eta = 1 unless changed; lengths in sigma0, time in m/eta, rates in eta/m.
 Every value is checked when the object is made, so a bad run fails before any work starts.
@@ -77,7 +77,10 @@ def max_time_step(k: float, mass: float, eta: float, delta: float = 1.0) -> floa
     mass m/2; the stiffness at unit overlap for Delta != 1), and at most m / (2 eta), below the
     explicit-integration stability limit m / eta of the pair dashpot.
     """
-    t_spring = math.pi / math.sqrt(2 * k * max(delta, 1.0) / mass)
+    from shearjam.md.contact import power_law
+
+    stiffness = power_law.stiffness(power_law.PowerLawParams(k, eta, delta, False))
+    t_spring = math.pi / math.sqrt(2 * stiffness / mass)
     damping = 0.5 * mass / eta if eta > 0 else math.inf
     return min(t_spring / 10.0, damping)
 

@@ -7,8 +7,8 @@ z = const is drawn (or y = const, the flow-vorticity plane, with ``slice_axis=1`
 slab in axes 2 and 3 both, each sphere as its cross-section with the plane.
 
 Conventions (MODEL.md): positions in [0, L)^D, the image above the box is shifted by +offset
-along x. Contact forces F_ij = [k delta^Delta - eta (g_ij . n_ij)] n_ij with the run's
-parameters; the particle pressure is p_i = sum_j r_ij . F_ij / (2 D v_i), half of each pair
+along x. Contact forces are the run's contact law (``md.contact``, its numpy reference);
+the particle pressure is p_i = sum_j r_ij . F_ij / (2 D v_i), half of each pair
 virial to each partner, so that sum_i p_i v_i = V P_contact (the contact part of the pressure).
 
 Figures use the object API on an Agg canvas (no pyplot, no global backend switch).
@@ -34,6 +34,7 @@ from matplotlib.patches import Circle, Rectangle
 
 from shearjam.config import RunConfig, sphere_volume
 from shearjam.errors import ConfigError
+from shearjam.md.geometry import minimum_image
 
 #: Allowed values of ``color_by`` and the colour-bar label of each.
 COLOR_LABELS = {
@@ -234,56 +235,32 @@ class Contacts:
         return int(self.i.size)
 
 
-def minimum_image(positions: np.ndarray, i: np.ndarray, j: np.ndarray, box: float,
-                  offset: float) -> np.ndarray:
-    """r_i - r_j [M, D] for index arrays i, j, Lees-Edwards aware (as geometry.separation)."""
-    dr = positions[i] - positions[j]
-    up = dr[:, 1] > 0.5 * box
-    down = dr[:, 1] < -0.5 * box
-    dr[up, 1] -= box
-    dr[up, 0] -= offset
-    dr[down, 1] += box
-    dr[down, 0] += offset
-    dr -= box * np.round(dr / box)
-    return dr
-
-
-def _force_parameters(conf: Configuration) -> dict[str, Any]:
+def _run_config(conf: Configuration) -> RunConfig:
     if conf.config is None:
         raise ConfigError(
             "contact forces need the run's k, eta, delta and rate, which this configuration "
             f"({conf.source}) does not store; load the run directory or its final_state.npz")
-    c = conf.config
-    return {"k": float(c.get("k", 1.0)), "eta": float(c.get("eta", 1.0)),
-            "delta": float(c.get("delta", 1.0)), "rate": float(c["rate"]),
-            "clamp": bool(c.get("clamp", False)),
-            "tangential": bool(c.get("tangential_damping", False))}
+    return RunConfig.from_dict(dict(conf.config))
 
 
 def contact_forces(conf: Configuration) -> Contacts:
-    """All contacts and their spring-dashpot forces with the run's parameters (MODEL.md)."""
+    """All contacts and their forces by the run's contact law (its numpy reference)."""
+    from shearjam.md.contact import law_for
     from shearjam.md.neighbors import neighbor_pairs
 
-    par = _force_parameters(conf)
+    cfg = _run_config(conf)
+    law = law_for(cfg)
     x, diam, box = conf.positions, conf.diameters, conf.box
     pair_i, pair_j, _ = neighbor_pairs(x, diam, box, conf.offset, 0.05 * float(diam.min()))
     i, j = pair_i.astype(np.int64), pair_j.astype(np.int64)
     dr = minimum_image(x, i, j, box, conf.offset)
-    r = np.sqrt(np.einsum("ma,ma->m", dr, dr))
     sig = 0.5 * (diam[i] + diam[j])
-    keep = r < sig
-    i, j, dr, r, sig = i[keep], j[keep], dr[keep], r[keep], sig[keep]
-    normal = dr / r[:, None]
+    keep = np.einsum("ma,ma->m", dr, dr) < sig * sig
+    i, j, dr, sig = i[keep], j[keep], dr[keep], sig[keep]
     g = conf.velocities[i] - conf.velocities[j]
-    g[:, 0] += par["rate"] * dr[:, 1]
-    gn = np.einsum("ma,ma->m", g, normal)
-    fn = par["k"] * (sig - r) ** par["delta"] - par["eta"] * gn
-    if par["clamp"]:
-        fn = np.maximum(fn, 0.0)
-    force = fn[:, None] * normal
-    if par["tangential"]:
-        force -= par["eta"] * (g - gn[:, None] * normal)
-    return Contacts(i, j, dr, fn, force)
+    g[:, 0] += cfg.rate * dr[:, 1]
+    terms = law.reference(law.params(cfg), dr, g, sig, cfg.tangential_damping)
+    return Contacts(i, j, dr, terms.normal_force, terms.force)
 
 
 def particle_pressure(conf: Configuration, contacts: Contacts | None = None) -> np.ndarray:

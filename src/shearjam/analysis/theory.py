@@ -5,7 +5,7 @@ Near point J every observable Q in (T, S, omega) obeys
     Q = A_Q |Phi|^a  F_Q,+-( c_Q gammadot / |Phi|^(a/b) ),   Phi = phi - phi_J,
 
 with (a, b) = (x_phi, x_gamma) for T, (y_phi, y_gamma) for S and (z_phi, z_gamma) for omega,
-'+' above phi_J and '-' below. All quantities are in the simulation units of MODEL.md
+'+' above phi_J and '-' below. All quantities are in the simulation units of docs/model.md
 (m = sigma0 = eta = 1, k = 1; rates in eta/m), the only units the paper's amplitudes hold in.
 """
 

@@ -24,11 +24,13 @@ from shearjam.config import EngineSettings, RunConfig, check_memory, check_real
 from shearjam.errors import BlowUpError, ConfigError, Interrupted
 from shearjam.md import integrator as itg
 from shearjam.md.backend import Backend, get_backend
-from shearjam.md.forces import N_PAIR_MEASURES, pair_forces
+from shearjam.md.contact import law_for
+from shearjam.md.forces import N_PAIR_MEASURES, PairOutput, Pairs
 from shearjam.md.geometry import n_image_codes, shift_table, wrap_positions
 from shearjam.md.initial import Packing, random_packing
-from shearjam.md.integrator import advance, list_offset, offset_at
-from shearjam.md.neighbors import NBR_DTYPE, neighbor_capacity
+from shearjam.md.integrator import list_offset, offset_at
+from shearjam.md.kernels import compiled, for_config
+from shearjam.md.neighbors import NBR_DTYPE, Lists, grow_lists, neighbor_capacity
 from shearjam.md.result import RunResult, summarize
 from shearjam.md.trajectory import TrajectoryWriter, truncate_after
 from shearjam.progress import ProgressBar
@@ -169,9 +171,10 @@ def initial_state(cfg: RunConfig, settings: EngineSettings | None = None,
     _build_growing(state, state.step)
     _ensure_scratch(state, 1)
     s = state.scratch
-    pair_forces(state.x, state.u, state.diam, *state.pairs(), state.image_shifts(), cfg.rate,
-                cfg.k, cfg.eta, cfg.delta, cfg.clamp, cfg.tangential_damping, state.f, False,
-                s["virial"], s["pair_measures"], s["contacts"], cfg.dim)
+    for_config(cfg).pair_forces(
+        state.x, state.u, state.diam, Pairs(*state.pairs()), state.image_shifts(), cfg.rate,
+        law_for(cfg).params(cfg), state.f, False,
+        PairOutput(s["virial"], s["pair_measures"], s["contacts"]))
     start_backend(state)
     return state
 
@@ -202,28 +205,26 @@ def _build_growing(state: EngineState, step: int) -> None:
     """Wrap the positions at ``step`` into the box and build both lists
     (``integrator.rebuild_lists``), enlarging their arrays until they fit."""
     cfg, eng = state.config, state.settings
+    rebuild = compiled(cfg.dim).rebuild_lists
+    flow = itg.StepParams(cfg.dt, cfg.rate, cfg.mass, state.box)
+    skins = itg.Skins(eng.skin, eng.near_skin)
     shifts = np.empty((n_image_codes(cfg.dim), cfg.dim))
-    while not itg.rebuild_lists(state.x, state.x_ref, state.diam, state.lists(), state.box,
-                                step, cfg.dt, cfg.rate, (eng.skin, eng.near_skin), True,
-                                state.istate, state.fstate, shifts, cfg.dim):
+    lists = Lists(*state.lists())
+    while not rebuild(state.x, state.x_ref, state.diam, lists, flow, skins, step, True,
+                      state.istate, state.fstate, shifts):
         # the counts of an overflowing build are complete, only the pairs past capacity lost
-        top = int(state.istate[itg.I_MAXCOUNT])
-        if top > state.outer_nbr.shape[1]:
-            shape = (cfg.n, int(top * 1.5) + 1)
-            state.outer_nbr = np.empty(shape, NBR_DTYPE)
-            state.outer_image = np.empty(shape, np.uint8)
-        total = int(state.outer_count.sum())
-        if total > state.pair_i.size:
-            room = int(total * 1.25) + 64  # every Verlet pair, and growth
-            state.pair_i = np.empty(room, NBR_DTYPE)
-            state.pair_j = np.empty(room, NBR_DTYPE)
-            state.pair_image = np.empty(room, np.uint8)
+        lists = grow_lists(lists)
+        (state.outer_nbr, state.outer_image, state.outer_count, state.pair_i, state.pair_j,
+         state.pair_image) = lists[:6]
 
 
 def _temperature_bound(cfg: RunConfig) -> float:
     """T above which the run is declared blown up: kinetic energy per particle far above the
-    elastic energy k d^(Delta+1) of a complete overlap and the shear energy (rate L)^2."""
-    return 100.0 * (cfg.k * max(cfg.diameters) ** (cfg.delta + 1) / cfg.mass
+    work F_el(d) d of the contact law over a complete overlap d = d_max (k d^(Delta+1)) and
+    the shear energy (rate L)^2."""
+    law = law_for(cfg)
+    dmax = max(cfg.diameters)
+    return 100.0 * (law.elastic_force(law.params(cfg), dmax) * dmax / cfg.mass
                     + (cfg.rate * cfg.box_length) ** 2)
 
 
@@ -236,18 +237,22 @@ _BLOWUP_CAUSES = {
 
 def _step_chunk(state: EngineState, nsteps: int) -> None:
     cfg, eng, s = state.config, state.settings, state.scratch
+    advance = for_config(cfg).advance
+    par = law_for(cfg).params(cfg)
+    flow = itg.StepParams(cfg.dt, cfg.rate, cfg.mass, state.box)
+    skins = itg.Skins(eng.skin, eng.near_skin)
+    sampling = itg.Sampling(state.schedule.sample_every, state.schedule.per_record,
+                            cfg.exclude_rattlers, _temperature_bound(cfg))
+    scratch = itg.Scratch(PairOutput(s["virial"], s["pair_measures"], s["contacts"]),
+                          *s["buffers"])
     mid_step = False
     target = state.step + nsteps
     while state.step < target:
         status = advance(
-            state.x, state.u, state.f, state.upred, state.x_ref, state.diam,
-            state.lists(), state.box, cfg.dt, cfg.rate, cfg.k, cfg.eta, cfg.delta,
-            cfg.clamp, cfg.tangential_damping, cfg.mass, (eng.skin, eng.near_skin),
-            target - state.step, state.schedule.sample_every, state.schedule.per_record,
-            cfg.exclude_rattlers, _temperature_bound(cfg), state.istate, state.fstate,
-            state.acc, state.records,
-            state.record_steps, s["virial"], s["pair_measures"], s["contacts"], s["buffers"],
-            mid_step, cfg.dim)
+            itg.Particles(state.x, state.u, state.f, state.upred, state.x_ref, state.diam),
+            Lists(*state.lists()), par, flow, skins, sampling, target - state.step,
+            itg.Book(state.istate, state.fstate, state.acc, state.records, state.record_steps),
+            scratch, mid_step)
         if status == itg.STATUS_OK:
             return
         if status == itg.STATUS_OVERFLOW:

@@ -133,6 +133,22 @@ def image_shifts(box, offset, shifts, dim):
             rest //= 3
 
 
+def minimum_image(positions: np.ndarray, i: np.ndarray, j: np.ndarray, box: float,
+                  offset: float) -> np.ndarray:
+    """r_i - r_j [M, D] for index arrays i, j [M] of positions in [0, L) (numpy; the same
+    convention as ``separation``: y first, the Lees-Edwards x shift where it crosses, then x
+    and the other axes periodically)."""
+    dr = positions[i] - positions[j]
+    up = dr[:, 1] > 0.5 * box
+    down = dr[:, 1] < -0.5 * box
+    dr[up, 1] -= box
+    dr[up, 0] -= offset
+    dr[down, 1] += box
+    dr[down, 0] += offset
+    dr -= box * np.round(dr / box)
+    return dr
+
+
 def shift_table(box: float, offset: float, dim: int) -> np.ndarray:
     """``image_shifts`` as a new array [n_image_codes(D), D] (for use from Python)."""
     table = np.empty((n_image_codes(dim), dim))

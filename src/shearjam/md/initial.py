@@ -14,9 +14,16 @@ import numpy as np
 from numba import njit
 
 from shearjam.config import RunConfig
-from shearjam.md.forces import N_PAIR_MEASURES, _pair_forces
+from shearjam.md.contact import law_for
+from shearjam.md.forces import N_PAIR_MEASURES, PairOutput, Pairs, pair_forces
 from shearjam.md.geometry import image_shifts, n_image_codes, wrap_positions
-from shearjam.md.neighbors import NBR_DTYPE, _build_neighbors, build_near, neighbor_capacity
+from shearjam.md.neighbors import (
+    build_near,
+    build_neighbors,
+    empty_lists,
+    grow_lists,
+    neighbor_capacity,
+)
 
 
 @dataclass
@@ -36,43 +43,32 @@ def particle_diameters(cfg: RunConfig) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
-def fire_minimize(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol, max_step,
-                  dim):
-    """Entry point from Python: dispatches to the FIRE loop compiled for D = dim."""
-    if dim == 2:
-        return _fire(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol,
-                     max_step, 2)
-    if dim == 3:
-        return _fire(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol,
-                     max_step, 3)
-    return _fire(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol,
-                 max_step, 4)
+def fire(x, diam, box, skin, lists, par, mass, max_iter, ftol, max_step, dim):
+    """FIRE relaxation of x[N, D] in place under the contact law ``par`` (its elastic part,
+    ``law.elastic_part``), with the Verlet list of ``skin`` as the pair list (``lists``, a
+    ``neighbors.Lists``). ``dim`` (= D) is a compile-time constant (``kernels``).
 
-
-@njit(cache=True, error_model="numpy")
-def _fire(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol, max_step, dim):
-    """Returns (iterations, max |F|, status): status 0 converged/finished, 1 list overflow."""
+    Returns (iterations, max |F|, status): status 0 converged or finished, 1 the lists
+    overflowed (grow them, ``neighbors.grow_lists``, and call again: FIRE restarts from the
+    positions reached).
+    """
     numba.literally(dim)
     n = x.shape[0]
     d = dim
+    nbr, image, count, all_i, all_j, all_image = lists[:6]
     v = np.zeros((n, d))
     f = np.zeros((n, d))
     zero_u = np.zeros((n, d))
     disp = np.zeros((n, d))
-    virial = np.zeros((d, d))
-    meas = np.zeros(N_PAIR_MEASURES)
-    contacts = np.zeros(n, np.int64)
+    out = PairOutput(np.zeros((d, d)), np.zeros(N_PAIR_MEASURES), np.zeros(n, np.int64))
     shifts = np.empty((n_image_codes(d), d))
     image_shifts(box, 0.0, shifts, d)
     wrap_positions(x, box, 0.0, d)
-    pair_i = np.empty(nbr.size, NBR_DTYPE)
-    pair_j = np.empty(nbr.size, NBR_DTYPE)
-    pair_image = np.empty(nbr.size, np.uint8)
-    if _build_neighbors(x, diam, box, 0.0, skin, nbr, image, count, d) > nbr.shape[1]:
+    if not _build(x, diam, box, skin, lists, d):
         return 0, np.inf, 1
-    npairs = build_near(x, diam, nbr, image, count, shifts, skin, pair_i, pair_j, pair_image, d)
-    _pair_forces(x, zero_u, diam, pair_i[:npairs], pair_j[:npairs], pair_image[:npairs], shifts,
-                 0.0, k, 0.0, expo, False, False, f, False, virial, meas, contacts, d)
+    npairs = build_near(x, diam, nbr, image, count, shifts, skin, all_i, all_j, all_image, d)
+    pairs = Pairs(all_i[:npairs], all_j[:npairs], all_image[:npairs])
+    pair_forces(x, zero_u, diam, pairs, shifts, 0.0, par, f, False, out, False, d)
     dt, dt_max, alpha, alpha0 = 0.05, 0.5, 0.1, 0.1
     n_positive = 0
     fmax = np.inf
@@ -131,15 +127,24 @@ def _fire(x, diam, box, skin, nbr, image, count, k, expo, mass, max_iter, ftol, 
             # positions stay unwrapped between builds: the pairs keep their image codes
             wrap_positions(x, box, 0.0, d)
             disp[:, :] = 0.0
-            if _build_neighbors(x, diam, box, 0.0, skin, nbr, image, count, d) > nbr.shape[1]:
+            if not _build(x, diam, box, skin, lists, d):
                 return it, fmax, 1
-            npairs = build_near(x, diam, nbr, image, count, shifts, skin, pair_i, pair_j,
-                                pair_image, d)
-        _pair_forces(x, zero_u, diam, pair_i[:npairs], pair_j[:npairs], pair_image[:npairs],
-                     shifts, 0.0, k, 0.0, expo, False, False, f, False, virial, meas, contacts,
-                     d)
+            npairs = build_near(x, diam, nbr, image, count, shifts, skin, all_i, all_j,
+                                all_image, d)
+            pairs = Pairs(all_i[:npairs], all_j[:npairs], all_image[:npairs])
+        pair_forces(x, zero_u, diam, pairs, shifts, 0.0, par, f, False, out, False, d)
     wrap_positions(x, box, 0.0, d)
     return max_iter, fmax, 0
+
+
+@njit(cache=True, error_model="numpy")
+def _build(x, diam, box, skin, lists, dim):
+    """Verlet list of the wrapped positions (no shear); False when it does not fit the
+    arrays (rows, or the room for its pairs)."""
+    count = lists.outer_count
+    most = build_neighbors(x, diam, box, 0.0, skin, lists.outer_nbr, lists.outer_image, count,
+                           dim)
+    return most <= lists.outer_nbr.shape[1] and count.sum() <= lists.pair_i.shape[0]
 
 
 def slab_order(x: np.ndarray, box: float, width: float) -> np.ndarray:
@@ -167,20 +172,22 @@ def random_packing(cfg: RunConfig, max_iter: int = 20000, ftol: float = 1e-7) ->
     The species are drawn at random places: the positions are i.i.d. uniform, and then
     numbered in ``slab_order`` (diameters permuted with them).
     """
+    from shearjam.md.kernels import compiled
+
     rng = np.random.default_rng(np.random.SeedSequence(cfg.seed))
     box = cfg.box_length
     x = rng.uniform(0.0, box, size=(cfg.n, cfg.dim))
     order = slab_order(x, box, max(cfg.diameters) + PACKING_SKIN)
     x = np.ascontiguousarray(x[order])
     diam = particle_diameters(cfg)[order]
+    law = law_for(cfg)
+    par = law.elastic_part(law.params(cfg))
+    relax = compiled(cfg.dim).fire
     capacity = neighbor_capacity(cfg.dim, cfg.number_density, float(diam.max()), PACKING_SKIN)
+    lists = empty_lists(cfg.n, capacity, cfg.n * capacity)  # room: the rows could not overflow
     while True:
-        nbr = np.empty((cfg.n, capacity), NBR_DTYPE)
-        image = np.empty((cfg.n, capacity), np.uint8)
-        count = np.empty(cfg.n, np.int32)
-        iters, fmax, status = fire_minimize(
-            x, diam, box, PACKING_SKIN, nbr, image, count, cfg.k, cfg.delta, cfg.mass, max_iter,
-            ftol * cfg.k, 0.1 * float(diam.min()), cfg.dim)
+        iters, fmax, status = relax(x, diam, box, PACKING_SKIN, lists, par, cfg.mass, max_iter,
+                                    ftol * cfg.k, 0.1 * float(diam.min()))
         if status == 0:
             return Packing(x, diam, box, int(iters), float(fmax))
-        capacity *= 2  # overflow: continue relaxing from where FIRE stopped
+        lists = grow_lists(lists)  # overflow: continue relaxing from where FIRE stopped

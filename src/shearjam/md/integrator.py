@@ -23,6 +23,8 @@ of ``records`` (layout OBS_* below).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 from numba import njit
@@ -34,12 +36,14 @@ from shearjam.md.forces import (
     M_EPOT,
     M_MAX_OVERLAP,
     M_VIRIAL_XY,
-    _pair_forces,
+    PairOutput,
+    Pairs,
+    pair_forces,
     thread_forces,
 )
 from shearjam.md.forces import rattler_free_contacts as _rattler_free
 from shearjam.md.geometry import image_shifts, n_image_codes, wrap_positions
-from shearjam.md.neighbors import _build_neighbors, build_near, build_near_owned, needs_rebuild
+from shearjam.md.neighbors import build_near, build_near_owned, build_neighbors, needs_rebuild
 from shearjam.md.sllod import displacement_x, drift_factors, drift_x, kick, kick_factors
 
 # measurement vector: scalars, then the pressure tensor P[a, b] at OBS_P + a * D + b
@@ -78,6 +82,67 @@ MAX_OVERLAP_RATIO = 0.5
 
 def n_observables(dim: int) -> int:
     return OBS_P + dim * dim
+
+
+class Particles(NamedTuple):
+    """Per-particle arrays: positions x, peculiar velocities u, forces f of the last step,
+    predicted velocities upred for the dashpot, positions x_ref at the short-list build
+    (all [N, D], float64), diameters diam [N]."""
+
+    x: np.ndarray
+    u: np.ndarray
+    f: np.ndarray
+    upred: np.ndarray
+    x_ref: np.ndarray
+    diam: np.ndarray
+
+
+class StepParams(NamedTuple):
+    """Integration and shear: time step dt [time], shear rate [1/time], particle mass,
+    box side L [length]."""
+
+    dt: float
+    rate: float
+    mass: float
+    box: float
+
+
+class Skins(NamedTuple):
+    """Skins of the Verlet list and of the short list [length]."""
+
+    skin: float
+    near_skin: float
+
+
+class Sampling(NamedTuple):
+    """The measurement schedule: a measurement every ``sample_every`` steps, ``per_record``
+    of them per record, the rattler-free Z when ``exclude_rattlers``; the temperature above
+    which the run has blown up, ``t_max`` [energy]."""
+
+    sample_every: int
+    per_record: int
+    exclude_rattlers: bool
+    t_max: float
+
+
+class Book(NamedTuple):
+    """Bookkeeping: istate [N_ISTATE] int64 (I_*), fstate [N_FSTATE] (F_*), the open record
+    acc [n_observables], records [n_records, n_observables], record_steps [n_records]."""
+
+    istate: np.ndarray
+    fstate: np.ndarray
+    acc: np.ndarray
+    records: np.ndarray
+    record_steps: np.ndarray
+
+
+class Scratch(NamedTuple):
+    """Work arrays of the force kernels: their measurements ``out`` and the per-thread
+    buffers vbuf [T + 1, D, D], mbuf [T + 1, N_PAIR_MEASURES] of ``forces.thread_forces``."""
+
+    out: PairOutput
+    vbuf: np.ndarray
+    mbuf: np.ndarray
 
 
 @njit(cache=True, error_model="numpy")
@@ -219,38 +284,26 @@ def list_offset(step, build_step, dt, rate, box):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet, istate, fstate,
-                  shifts, dim):
-    """Entry point from Python: dispatches to ``_rebuild_lists`` compiled for D = dim."""
-    if dim == 2:
-        return _rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet,
-                              istate, fstate, shifts, 2)
-    if dim == 3:
-        return _rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet,
-                              istate, fstate, shifts, 3)
-    return _rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet, istate,
-                          fstate, shifts, 4)
-
-
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet, istate, fstate,
-                   shifts, dim):
+def rebuild_lists(x, x_ref, diam, lists, flow, skins, step, verlet, istate, fstate, shifts,
+                  dim):
     """Build the short list for the positions at ``step``; with ``verlet``, first wrap the
     positions into the box and build the Verlet list. Restarts the bookkeeping of the lists
     (x_ref, istate, fstate) and leaves the image table of ``step`` in shifts.
 
     Returns False when the Verlet arrays, or the room for the short list, are too small;
-    then grow them and call again with ``verlet`` (``lists``, ``skins`` as in _advance).
+    then grow them (``neighbors.grow_lists``) and call again with ``verlet``. ``lists`` is a
+    ``neighbors.Lists``, ``flow`` a ``StepParams``, ``skins`` a ``Skins``.
     """
     numba.literally(dim)
     outer_nbr, outer_image, outer_count, all_i, all_j, all_image, segments = lists
     skin, near_skin = skins
+    dt, rate, box = flow.dt, flow.rate, flow.box
     if verlet:
         offset = offset_at(step, dt, rate, box)
         wrap_positions(x, box, offset, dim)
         istate[I_BUILD] = step
-        istate[I_MAXCOUNT] = _build_neighbors(x, diam, box, offset, skin, outer_nbr,
-                                              outer_image, outer_count, dim)
+        istate[I_MAXCOUNT] = build_neighbors(x, diam, box, offset, skin, outer_nbr,
+                                             outer_image, outer_count, dim)
         fstate[F_MOVED] = 0.0
         if istate[I_MAXCOUNT] > outer_nbr.shape[1] or outer_count.sum() > all_i.shape[0]:
             return False
@@ -268,51 +321,33 @@ def _rebuild_lists(x, x_ref, diam, lists, box, step, dt, rate, skins, verlet, is
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, clamp,
-            tangential, mass, skins, nsteps, sample_every, per_record, exclude_rattlers,
-            t_max, istate, fstate, acc, records, record_steps, virial, pair_measures, contacts,
-            buffers, mid_step, dim):
-    """Entry point from Python: dispatches to the loop compiled for D = dim (see _advance)."""
-    if dim == 2:
-        return _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo,
-                        clamp, tangential, mass, skins, nsteps, sample_every, per_record,
-                        exclude_rattlers, t_max, istate, fstate, acc, records, record_steps, virial,
-                        pair_measures, contacts, buffers, mid_step, 2)
-    if dim == 3:
-        return _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo,
-                        clamp, tangential, mass, skins, nsteps, sample_every, per_record,
-                        exclude_rattlers, t_max, istate, fstate, acc, records, record_steps, virial,
-                        pair_measures, contacts, buffers, mid_step, 3)
-    return _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo,
-                    clamp, tangential, mass, skins, nsteps, sample_every, per_record,
-                    exclude_rattlers, t_max, istate, fstate, acc, records, record_steps, virial,
-                    pair_measures, contacts, buffers, mid_step, 4)
-
-
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, clamp,
-             tangential, mass, skins, nsteps, sample_every, per_record, exclude_rattlers,
-             t_max, istate, fstate, acc, records, record_steps, virial, pair_measures, contacts,
-             buffers, mid_step, dim):
+def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch, mid_step,
+            tangential, dim):
     """Advance by up to ``nsteps`` steps in place. Returns a STATUS_* code.
 
-    ``buffers`` = (vbuf, mbuf), per-thread scratch of ``forces.thread_forces``. The
-    threads are T = lists[6].shape[0] - 2 (the segments of a short list laid out by
-    ``neighbors.build_near_owned``); with T = 1 the single-threaded kernels run, with T > 1
-    the forces and the kick passes run over T ranges of particles in parallel.
-    ``lists`` = (outer_nbr, outer_image, outer_count, pair_i, pair_j, pair_image, segments):
-    the Verlet list and the room for the flat short list the forces use, of which the first
-    istate[I_NPAIRS] are current (``neighbors``), and the bounds of its parts for T threads,
-    segments[T + 2] (T = 1: [0, P, P]); ``skins`` = (skin, near_skin).
+    Records: ``particles`` (``Particles``), ``lists`` (``neighbors.Lists``: the Verlet list
+    and the room for the flat short list the forces use, of which the first istate[I_NPAIRS]
+    are current), ``par`` the contact law's parameters, ``flow`` (``StepParams``), ``skins``
+    (``Skins``), ``sampling`` (``Sampling``), ``book`` (``Book``), ``scratch`` (``Scratch``).
+    ``tangential`` and ``dim`` are compile-time constants (``kernels``). The threads are
+    T = lists.segments.shape[0] - 2 (``neighbors.build_near_owned``); with T = 1 the
+    single-threaded kernels run, with T > 1 the forces and the kick passes run over T ranges
+    of particles in parallel.
     On STATUS_OVERFLOW the step is half done (drifted, Verlet list rebuilt into too small
     arrays): grow them, ``rebuild_lists`` at the next step, and call again with
-    ``mid_step=True``. Blow-up codes
-    leave the state at the failing step (istate[I_STEP]).
+    ``mid_step=True``. Blow-up codes leave the state at the failing step (istate[I_STEP]).
     """
+    numba.literally(tangential)
     numba.literally(dim)
+    x, u, f, upred, x_ref, diam = particles
+    istate, fstate, acc, records, record_steps = book
+    out, vbuf, mbuf = scratch
+    virial, pair_measures, contacts = out
+    dt, rate, mass, box = flow
+    sample_every, per_record, exclude_rattlers, t_max = sampling
     n = x.shape[0]
     d = dim
-    all_i, all_j, all_image = lists[3:6]
+    all_i, all_j, all_image = lists.pair_i, lists.pair_j, lists.pair_image
     skin, near_skin = skins
     kick_f = kick_factors(0.5 * dt, rate, 1.0 / mass)
     drift_f = drift_factors(dt, rate, box)
@@ -320,8 +355,7 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
     volume = box**d
     shifts = np.empty((n_image_codes(d), d))
     kinetic = np.empty((d, d))
-    vbuf, mbuf = buffers
-    segments = lists[6]
+    segments = lists.segments
     threads = segments.shape[0] - 2
     pending = False  # the last step still lacks its second half kick (done with the next)
     done = 0
@@ -351,8 +385,8 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
                 fstate[F_MOVED] = moved
                 verlet = needs_rebuild(moved, rate, (step + 1 - istate[I_BUILD]) * dt, dmax,
                                        skin, near_skin)
-                if not _rebuild_lists(x, x_ref, diam, lists, box, step + 1, dt, rate, skins,
-                                      verlet, istate, fstate, shifts, d):
+                if not rebuild_lists(x, x_ref, diam, lists, flow, skins, step + 1, verlet,
+                                     istate, fstate, shifts, d):
                     return STATUS_OVERFLOW
                 rebuilt = True
         if not rebuilt:  # (a rebuild leaves this step's image table in shifts)
@@ -360,17 +394,15 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
                          d)
         mid_step = False
         npairs = istate[I_NPAIRS]
-        pair_i, pair_j, pair_image = all_i[:npairs], all_j[:npairs], all_image[:npairs]
+        pairs = Pairs(all_i[:npairs], all_j[:npairs], all_image[:npairs])
         measure = (step + 1) % sample_every == 0
         deferred = not measure and done + 1 < nsteps  # the second half kick goes with the next
         if threads > 1:
-            thread_forces(x, upred, diam, pair_i, pair_j, pair_image, segments, shifts, rate,
-                          k, eta, expo, clamp, tangential, f, measure, virial, pair_measures,
-                          contacts, vbuf, mbuf, d)
+            thread_forces(x, upred, diam, pairs, segments, shifts, rate, par, f, measure, out,
+                          vbuf, mbuf, tangential, d)
         else:
-            _pair_forces(x, upred, diam, pair_i, pair_j, pair_image, shifts, rate, k, eta,
-                         expo, clamp, tangential, f, measure, virial, pair_measures, contacts,
-                         d)
+            pair_forces(x, upred, diam, pairs, shifts, rate, par, f, measure, out,
+                        tangential, d)
         istate[I_STEP] = step + 1
         done += 1
         if deferred:
@@ -394,7 +426,7 @@ def _advance(x, u, f, upred, x_ref, diam, lists, box, dt, rate, k, eta, expo, cl
             acc[OBS_EPOT] += pair_measures[M_EPOT] / n
             acc[OBS_MAX_OVERLAP] += pair_measures[M_MAX_OVERLAP]
             if exclude_rattlers:
-                c, kept = _rattler_free(x, diam, pair_i, pair_j, pair_image, shifts, contacts, d)
+                c, kept = _rattler_free(x, diam, pairs, shifts, contacts, d)
                 acc[OBS_ZNR] += 2.0 * c / kept if kept > 0 else 0.0
             else:
                 acc[OBS_ZNR] = np.nan

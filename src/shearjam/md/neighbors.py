@@ -31,6 +31,8 @@ uint32 and pair_image [P] uint8, the contacts first.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 from numba import njit
@@ -40,6 +42,58 @@ from shearjam.md.geometry import separation_image
 
 #: dtype of the neighbour indices
 NBR_DTYPE = np.uint32
+
+
+class Lists(NamedTuple):
+    """The Verlet list and the room for the short list, as the kernels take them.
+
+    outer_nbr [N, capacity] uint32, outer_image [N, capacity] uint8, outer_count [N] int32
+    (the Verlet list); pair_i, pair_j [room] uint32, pair_image [room] uint8 (the short
+    list, of which the kernels report how many are current); segments [T + 2] int64, the
+    bounds of its parts for T threads (``build_near_owned``; T = 1: [0, P, P]).
+    """
+
+    outer_nbr: np.ndarray
+    outer_image: np.ndarray
+    outer_count: np.ndarray
+    pair_i: np.ndarray
+    pair_j: np.ndarray
+    pair_image: np.ndarray
+    segments: np.ndarray
+
+
+def empty_lists(n: int, capacity: int, room: int = 0) -> Lists:
+    """Lists for N particles with ``capacity`` neighbours per row and ``room`` pairs in the
+    short list (by default none: the first build overflows and ``grow_lists`` sizes it),
+    laid out for one thread."""
+    return Lists(np.empty((n, capacity), NBR_DTYPE), np.empty((n, capacity), np.uint8),
+                 np.zeros(n, np.int32), np.empty(room, NBR_DTYPE), np.empty(room, NBR_DTYPE),
+                 np.empty(room, np.uint8), np.zeros(3, np.int64))
+
+
+def lists_fit(lists: Lists) -> bool:
+    """Whether the last Verlet build (its counts, complete even when it overflowed) fits
+    the arrays: every neighbour in its row, every Verlet pair in the short-list room."""
+    count = lists.outer_count
+    return (int(count.max(initial=0)) <= lists.outer_nbr.shape[1]
+            and int(count.sum()) <= lists.pair_i.size)
+
+
+def grow_lists(lists: Lists) -> Lists:
+    """The one growth policy of the lists, after a build reported an overflow: the arrays
+    that were too small for its counts are replaced (contents dropped: the caller builds
+    again), with 50 % more neighbours per row and 25 % more pairs than needed."""
+    count = lists.outer_count
+    top, total = int(count.max(initial=0)), int(count.sum())
+    if top > lists.outer_nbr.shape[1]:
+        shape = (count.size, int(top * 1.5) + 1)
+        lists = lists._replace(outer_nbr=np.empty(shape, NBR_DTYPE),
+                               outer_image=np.empty(shape, np.uint8))
+    if total > lists.pair_i.size:
+        room = int(total * 1.25) + 64  # every Verlet pair, and growth
+        lists = lists._replace(pair_i=np.empty(room, NBR_DTYPE), pair_j=np.empty(room, NBR_DTYPE),
+                               pair_image=np.empty(room, np.uint8))
+    return lists
 
 
 @njit(cache=True, error_model="numpy")
@@ -285,21 +339,13 @@ def _build_cells(x, diam, box, offset, skin, nbr, image, count, ncell, d):
 
 @njit(cache=True, error_model="numpy")
 def build_neighbors(x, diam, box, offset, skin, nbr, image, count, dim):
-    """Entry point from Python: dispatches to the builder compiled for D = dim."""
-    if dim == 2:
-        return _build_neighbors(x, diam, box, offset, skin, nbr, image, count, 2)
-    if dim == 3:
-        return _build_neighbors(x, diam, box, offset, skin, nbr, image, count, 3)
-    return _build_neighbors(x, diam, box, offset, skin, nbr, image, count, 4)
-
-
-@njit(cache=True, error_model="numpy")
-def _build_neighbors(x, diam, box, offset, skin, nbr, image, count, dim):
     """Fill nbr/image/count with the half list; returns the largest per-particle count.
 
     Positions must lie in [0, L) and offset in [0, L) (``geometry.wrap_positions``).
+    ``dim`` (= D) is a compile-time constant (``kernels``).
 
-    A return value above nbr.shape[1] means the capacity overflowed: enlarge and call again.
+    A return value above nbr.shape[1] means the capacity overflowed: the counts are still
+    complete (``grow_lists``); enlarge and call again.
     """
     numba.literally(dim)
     count[:] = 0
@@ -321,20 +367,27 @@ def neighbor_capacity(dim: int, number_density: float, dmax: float, skin: float)
     return int(max(16, 2.0 * number_density * ball))
 
 
+def _verlet_lists(x: np.ndarray, diam: np.ndarray, box: float, offset: float, skin: float,
+                  ) -> Lists:
+    """Lists holding the Verlet list of wrapped positions x[N, D] and room for its pairs."""
+    from shearjam.md.kernels import compiled
+
+    n, dim = x.shape
+    build = compiled(dim).build_neighbors
+    lists = empty_lists(n, max(8, neighbor_capacity(dim, n / box**dim, float(diam.max()), skin)))
+    while True:
+        build(x, diam, box, offset, skin, lists.outer_nbr, lists.outer_image, lists.outer_count)
+        if lists_fit(lists):
+            return lists
+        lists = grow_lists(lists)
+
+
 def neighbor_list(x: np.ndarray, diam: np.ndarray, box: float, offset: float, skin: float,
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The half list (nbr, image, count) of wrapped positions x[N, D], with a capacity that
     fits (for use from Python; the engine keeps and regrows its own arrays)."""
-    n, dim = x.shape
-    capacity = max(8, neighbor_capacity(dim, n / box**dim, float(diam.max()), skin))
-    count = np.empty(n, np.int32)
-    while True:
-        nbr = np.empty((n, capacity), NBR_DTYPE)
-        image = np.empty((n, capacity), np.uint8)
-        most = int(build_neighbors(x, diam, box, offset, skin, nbr, image, count, dim))
-        if most <= capacity:
-            return nbr, image, count
-        capacity = most + 8
+    lists = _verlet_lists(x, diam, box, offset, skin)
+    return lists.outer_nbr, lists.outer_image, lists.outer_count
 
 
 def neighbor_pairs(x: np.ndarray, diam: np.ndarray, box: float, offset: float, skin: float,
@@ -342,12 +395,10 @@ def neighbor_pairs(x: np.ndarray, diam: np.ndarray, box: float, offset: float, s
     """The flat pair list (pair_i, pair_j, pair_image) the force kernels read, for wrapped
     positions x[N, D] and pairs closer than (d_i + d_j)/2 + skin (for use from Python)."""
     from shearjam.md.geometry import shift_table
+    from shearjam.md.kernels import compiled
 
-    nbr, image, count = neighbor_list(x, diam, box, offset, skin)
-    total = int(count.sum())
-    pair_i = np.empty(total, NBR_DTYPE)
-    pair_j = np.empty(total, NBR_DTYPE)
-    pair_image = np.empty(total, np.uint8)
-    kept = build_near(x, diam, nbr, image, count, shift_table(box, offset, x.shape[1]), skin,
-                      pair_i, pair_j, pair_image, x.shape[1])
-    return pair_i[:kept], pair_j[:kept], pair_image[:kept]
+    dim = x.shape[1]
+    lists = _verlet_lists(x, diam, box, offset, skin)
+    kept = compiled(dim).build_near(x, diam, *lists[:3], shift_table(box, offset, dim), skin,
+                                    *lists[3:6])
+    return lists.pair_i[:kept], lists.pair_j[:kept], lists.pair_image[:kept]

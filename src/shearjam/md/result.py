@@ -1,6 +1,6 @@
 """Time series and steady-state averages of a finished run, and their files.
 
-Derived per record (MODEL.md, "Observables"): S = -P_xy, P = tr(P_ab)/D, power input
+Derived per record (docs/model.md, "Observables"): S = -P_xy, P = tr(P_ab)/D, power input
 gammadot S V, omega = gammadot S / (n T). Averages use the records after the transient;
 omega and the energy balance are ratios of means with linearised blocking errors.
 """
@@ -37,7 +37,7 @@ def time_series(state: EngineState) -> dict[str, np.ndarray]:
     time = steps * cfg.dt
     # The work of the shear is -gammadot V P_yx: the x force across planes normal to y. For
     # central forces P is symmetric and this is gammadot S V, integrated at every step. A
-    # tangential dashpot makes P asymmetric (S = -P_xy by MODEL.md no longer carries the
+    # tangential dashpot makes P asymmetric (S = -P_xy by docs/model.md no longer carries the
     # power): then the power comes from P_yx, averaged over the measurements.
     power = cfg.rate * volume * (-tensor[:, 1, 0] if cfg.tangential_damping else shear)
     return {

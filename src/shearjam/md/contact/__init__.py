@@ -1,0 +1,118 @@
+"""Contact laws: one module per law, picked from the configuration by ``law_for``.
+
+A law module provides
+- its parameter record ``RECORD``, a ``typing.NamedTuple`` (numba types it by field and by
+  class), and
+  ``params(cfg)`` building it from a ``RunConfig``; ``elastic_part(par)``, the conservative
+  law whose energy FIRE minimises;
+- ``pair(par, tangential, dr, inv_r, overlap, g, fij, dim)``, its kernel for one contact, an
+  ``@njit(inline="always")`` function: it writes the force on i from j into fij[D] and returns
+  (the elastic force magnitude, the dissipated power); ``pair_energy(par, overlap, f_el)``,
+  the elastic energy of the contact;
+- ``reference(par, rij, g, sigma, tangential)``, the same law in numpy over M contacts;
+- ``stiffness(par)`` at unit overlap (time-step bound), ``elastic_force`` and
+  ``elastic_energy`` in numpy;
+- ``HISTORY_WIDTH``, the float64 values it keeps per pair between steps (0: none; a law with
+  a tangential spring would need them carried over list rebuilds).
+
+The force loop calls the generic ``pair_force`` and ``pair_energy`` below; numba resolves
+them by the class of the parameter record to the law's kernels and inlines them, so a new law
+is one new module and one entry in ``LAWS``.
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+from numba.extending import overload
+
+from shearjam.md.contact import power_law
+
+if TYPE_CHECKING:
+    from shearjam.config import RunConfig
+
+#: the registered laws by name
+LAWS: dict[str, ModuleType] = {"power_law": power_law}
+#: the law of a configuration that names none (RunConfig has no law field yet)
+DEFAULT_LAW = "power_law"
+
+
+def law_for(cfg: RunConfig) -> ModuleType:
+    """The law module of a run."""
+    return LAWS[getattr(cfg, "contact_law", DEFAULT_LAW)]
+
+
+def pair_force(par, tangential, dr, inv_r, overlap, g, fij, dim):
+    """Compiled only: the ``pair`` kernel of the law whose record ``par`` is."""
+    raise NotImplementedError("pair_force runs inside compiled kernels only")
+
+
+def pair_energy(par, overlap, f_el):
+    """Compiled only: the ``pair_energy`` of the law whose record ``par`` is."""
+    raise NotImplementedError("pair_energy runs inside compiled kernels only")
+
+
+def _law_of(par_type: object) -> ModuleType | None:
+    """The law whose parameter record (``RECORD``) has the numba type ``par_type``."""
+    record = getattr(par_type, "instance_class", None)
+    return next((law for law in LAWS.values() if law.RECORD is record), None)
+
+
+@overload(pair_force, inline="always")
+def _pair_force(par, tangential, dr, inv_r, overlap, g, fij, dim):
+    law = _law_of(par)
+    if law is None:
+        return None
+    kernel = law.pair
+
+    def impl(par, tangential, dr, inv_r, overlap, g, fij, dim):
+        return kernel(par, tangential, dr, inv_r, overlap, g, fij, dim)
+
+    return impl
+
+
+@overload(pair_energy, inline="always")
+def _pair_energy(par, overlap, f_el):
+    law = _law_of(par)
+    if law is None:
+        return None
+    kernel = law.pair_energy
+
+    def impl(par, overlap, f_el):
+        return kernel(par, overlap, f_el)
+
+    return impl
+
+
+class ReferenceTotals(NamedTuple):
+    """Sums of a law's numpy reference over the contacts of a configuration: forces [N, D]
+    on each particle, virial [D, D] sum_{i<j} r_ij,a F_ij,b, elastic energy, dissipated
+    power, number of contacts."""
+
+    forces: np.ndarray
+    virial: np.ndarray
+    energy: float
+    dissipation: float
+    contacts: int
+
+
+def reference_totals(law: ModuleType, par: NamedTuple, tangential: bool, u: np.ndarray,
+                     diam: np.ndarray, i: np.ndarray, j: np.ndarray, rij: np.ndarray,
+                     rate: float) -> ReferenceTotals:
+    """The law's ``reference`` summed over the listed pairs i < j (index arrays [M]) with
+    minimum-image separations rij [M, D]; the pairs not in contact are left out. u [N, D]
+    are the peculiar velocities, so g_ij = u_i - u_j + rate y_ij e_x."""
+    n, dim = u.shape
+    sigma = 0.5 * (diam[i] + diam[j])
+    touch = np.einsum("ma,ma->m", rij, rij) < sigma * sigma
+    i, j, rij, sigma = i[touch], j[touch], rij[touch], sigma[touch]
+    g = u[i] - u[j]
+    g[:, 0] += rate * rij[:, 1]
+    terms = law.reference(par, rij, g, sigma, tangential)
+    forces = np.zeros((n, dim))
+    np.add.at(forces, i, terms.force)
+    np.add.at(forces, j, -terms.force)
+    return ReferenceTotals(forces, rij.T @ terms.force, float(terms.energy.sum()),
+                           float(terms.dissipation.sum()), int(i.size))

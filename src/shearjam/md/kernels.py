@@ -1,0 +1,97 @@
+"""The compiled kernels of one dimension: the only place where D becomes a constant.
+
+``compiled(dim, tangential)`` returns the entry points for D = ``dim`` (and the contact law's
+tangential-damping option), as ``@njit(cache=True)`` closures over those two values. numba
+types an int or bool closure variable as a literal, so each closure calls the inner kernels
+(``forces``, ``integrator``, ``neighbors``, ``initial``) with D literal: their loops over the
+axes unroll and their small vectors live in registers (``_intrinsics.stack_vector``). The
+closures are cached on disk like the kernels (the cache key includes the closure values).
+Python code (engine, analysis, tests, benchmarks) calls the kernels only through here.
+
+The contact law is not part of the key: the force loop picks the law's kernel by the class of
+its parameter record (``contact``), so each law is its own compiled specialisation anyway.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import NamedTuple
+
+from numba import njit
+
+from shearjam.md import forces, initial, integrator, neighbors
+
+
+class Kernels(NamedTuple):
+    """Entry points for one D; arguments as the inner kernels' without ``tangential`` and
+    ``dim``."""
+
+    advance: Callable  # integrator.advance
+    rebuild_lists: Callable  # integrator.rebuild_lists
+    pair_forces: Callable  # forces.pair_forces
+    thread_forces: Callable  # forces.thread_forces
+    rattler_free_contacts: Callable  # forces.rattler_free_contacts
+    build_neighbors: Callable  # neighbors.build_neighbors
+    build_near: Callable  # neighbors.build_near
+    fire: Callable  # initial.fire
+
+
+_OPTIONS = {"cache": True, "error_model": "numpy", "fastmath": {"contract"}}
+
+
+@functools.cache
+def compiled(dim: int, tangential: bool = False) -> Kernels:
+    """The kernels for D = ``dim`` in 2..4; ``tangential``: the dashpot acts on the whole
+    relative velocity (the contact law's option; it only changes the force kernels)."""
+    if dim not in (2, 3, 4):
+        raise ValueError(f"dim must be 2, 3 or 4, got {dim!r}")
+    D = int(dim)  # noqa: N806 - the constant of every closure below
+    T = bool(tangential)  # noqa: N806
+
+    @njit(**_OPTIONS)
+    def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch, mid_step):
+        return integrator.advance(particles, lists, par, flow, skins, sampling, nsteps, book,
+                                  scratch, mid_step, T, D)
+
+    @njit(**_OPTIONS)
+    def rebuild_lists(x, x_ref, diam, lists, flow, skins, step, verlet, istate, fstate,
+                      shifts):
+        return integrator.rebuild_lists(x, x_ref, diam, lists, flow, skins, step, verlet,
+                                        istate, fstate, shifts, D)
+
+    @njit(**_OPTIONS)
+    def pair_forces(x, u, diam, pairs, shifts, rate, par, f, measure, out):
+        forces.pair_forces(x, u, diam, pairs, shifts, rate, par, f, measure, out, T, D)
+
+    @njit(**_OPTIONS)
+    def thread_forces(x, u, diam, pairs, segments, shifts, rate, par, f, measure, out, vbuf,
+                      mbuf):
+        forces.thread_forces(x, u, diam, pairs, segments, shifts, rate, par, f, measure, out,
+                             vbuf, mbuf, T, D)
+
+    @njit(**_OPTIONS)
+    def rattler_free_contacts(x, diam, pairs, shifts, contacts):
+        return forces.rattler_free_contacts(x, diam, pairs, shifts, contacts, D)
+
+    @njit(**_OPTIONS)
+    def build_neighbors(x, diam, box, offset, skin, nbr, image, count):
+        return neighbors.build_neighbors(x, diam, box, offset, skin, nbr, image, count, D)
+
+    @njit(**_OPTIONS)
+    def build_near(x, diam, outer_nbr, outer_image, outer_count, shifts, skin, pair_i, pair_j,
+                   pair_image):
+        return neighbors.build_near(x, diam, outer_nbr, outer_image, outer_count, shifts, skin,
+                                    pair_i, pair_j, pair_image, D)
+
+    @njit(**_OPTIONS)
+    def fire(x, diam, box, skin, lists, par, mass, max_iter, ftol, max_step):
+        return initial.fire(x, diam, box, skin, lists, par, mass, max_iter, ftol, max_step, D)
+
+    return Kernels(advance, rebuild_lists, pair_forces, thread_forces, rattler_free_contacts,
+                   build_neighbors, build_near, fire)
+
+
+def for_config(cfg) -> Kernels:
+    """The kernels of a run: its D and its contact law's tangential option."""
+    return compiled(cfg.dim, bool(cfg.tangential_damping))
