@@ -87,7 +87,8 @@ def max_time_step(k: float, mass: float, eta: float, delta: float = 1.0) -> floa
 
 @dataclass(frozen=True)
 class RunConfig:
-    """One state point and every engine option; immutable and validated on creation.
+    """The physics of one state point: the model, its options and the measurement protocol;
+    immutable and validated on creation.
 
     Parameters (dimensions in units of m, sigma0, m/eta):
         dim: spatial dimension D, 2..4.

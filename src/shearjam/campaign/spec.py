@@ -31,7 +31,7 @@ A campaign file looks like this (every key is optional unless marked *required*)
 
     [engine]                       # any other RunConfig field, the same for every point,
     delta = 1.0                    # and the EngineSettings (skin, near_skin, max_records,
-    dt = 0.05                      # threads), which change speed, not the points' ids
+    dt = 0.05                      # threads, backend): speed only, not in the points' ids
 
 Every value in ``[n]`` and ``[strain]`` may also be a table D -> value (``near_jamming =
 { 2 = 4000, 3 = 4000, 4 = 2000 }``). Keys of a D-table must be dimensions listed in
