@@ -8,8 +8,11 @@ import sys
 
 import pytest
 
+from shearjam import _numba_cache
 
-@pytest.mark.skipif("NUMBA_CACHE_DIR" in os.environ, reason="the user's NUMBA_CACHE_DIR wins")
+
+@pytest.mark.skipif(_numba_cache.user_cache_dir() is not None,
+                    reason="the user's NUMBA_CACHE_DIR wins")
 def test_cache_dir_follows_kernel_sources(tmp_path):
     code = ("import shearjam, numba; from shearjam import _numba_cache as c; "
             "print(numba.config.CACHE_DIR); print(c.kernel_hash())")

@@ -34,11 +34,31 @@ def kernel_hash() -> str:
     return digest.hexdigest()[:16]
 
 
-def configure() -> None:
-    """Point numba's cache at the directory of the current kernel sources."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return
-    import numba
+#: records the NUMBA_CACHE_DIR that ``configure`` set (a user's own value differs from it)
+AUTO_ENV = "SHEARJAM_AUTO_NUMBA_CACHE_DIR"
 
+
+def user_cache_dir() -> str | None:
+    """NUMBA_CACHE_DIR when the user set it (not when ``configure`` did), else None."""
+    value = os.environ.get("NUMBA_CACHE_DIR")
+    return value if value and value != os.environ.get(AUTO_ENV) else None
+
+
+def configure() -> None:
+    """Point numba's cache at the directory of the current kernel sources.
+
+    numba is not imported here (that takes most of a second): before its import the
+    directory goes into NUMBA_CACHE_DIR, which numba reads when it is imported (and which
+    worker processes inherit); when it is already imported, into ``numba.config``.
+    """
+    import sys
+
+    if user_cache_dir() is not None:
+        return
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    numba.config.CACHE_DIR = str(base / "shearjam" / "numba" / kernel_hash())
+    directory = str(base / "shearjam" / "numba" / kernel_hash())
+    numba = sys.modules.get("numba")
+    if numba is None:
+        os.environ["NUMBA_CACHE_DIR"] = os.environ[AUTO_ENV] = directory
+    else:
+        numba.config.CACHE_DIR = directory

@@ -1,22 +1,43 @@
-"""The ``shearjam`` command line: one sub-command per module in this package."""
+"""The ``shearjam`` command line: one sub-command per module in this package.
+
+Everything heavy (numpy, numba, scipy, matplotlib, pandas) is imported inside the handlers,
+so that ``shearjam --version`` and ``--help`` are instant and a Ctrl-C or SIGTERM at any
+moment after start-up is handled here: no traceback reaches the user. Exit statuses are the
+same for every command (each epilog lists its own): 0 done, 1 a failure the command reports
+(failed points, damaged files found, an internal error), 2 bad input or an unusable file or
+directory, 3 ``run`` interrupted (checkpoint kept), 130 any other command interrupted.
+"""
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import signal
 import sys
+import threading
 
 from shearjam._version import __version__
-from shearjam.errors import ShearjamError
 
 #: Sub-command modules; each defines ``register(subparsers)`` that sets ``func(args) -> int``.
 COMMANDS = ("run", "sweep", "analyze", "plot", "exponents", "demo", "snapshot", "store")
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+EXIT_RUN_INTERRUPTED = 3
+EXIT_INTERRUPTED = 130
+#: set (to anything) to see the traceback of an internal error
+DEBUG_ENV = "SHEARJAM_DEBUG"
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="shearjam",
         description="Sheared frictionless grains near jamming: simulate, sweep, analyse, plot.",
+        epilog="exit status (every command; see each command's --help): 0 done, 1 a failure "
+        "the command reports, 2 bad input or an unusable file, 3 'run' interrupted after "
+        "keeping its checkpoint, 130 another command interrupted.",
     )
     parser.add_argument("--version", action="version", version=f"shearjam {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -25,20 +46,79 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _sigterm_to_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def _ignore_signals() -> None:
+    """While exiting after an interrupt, a second Ctrl-C or SIGTERM changes nothing."""
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+
+
+def _quiet_stdout() -> None:
+    """After a closed pipe (``| head``): send the rest of stdout nowhere, silently."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
+    """Parse and run one command; returns its exit status and never lets a traceback out."""
+    command = "shearjam"
+    try:
+        if threading.current_thread() is threading.main_thread():
+            # SIGTERM acts like Ctrl-C everywhere (the engine traps both while it runs)
+            signal.signal(signal.SIGTERM, _sigterm_to_interrupt)
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return EXIT_BAD_INPUT
+        command = f"shearjam {args.command}"
+        return _dispatch(args, command)
+    except KeyboardInterrupt:
+        _ignore_signals()
+        print(f"\n{command}: interrupted", file=sys.stderr)
+        return EXIT_RUN_INTERRUPTED if command == "shearjam run" else EXIT_INTERRUPTED
+    except BrokenPipeError:
+        _quiet_stdout()
+        return EXIT_OK
+
+
+def _dispatch(args: argparse.Namespace, command: str) -> int:
+    from shearjam.errors import ShearjamError
+
     try:
         return int(args.func(args) or 0)
     except ShearjamError as exc:
-        print(f"shearjam {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"shearjam {args.command}: interrupted", file=sys.stderr)
-        return 130
+        _error(command, str(exc))
+        return EXIT_BAD_INPUT
+    except MemoryError:
+        _error(command, "out of memory; use a smaller system (n) or a machine with more memory")
+        return EXIT_BAD_INPUT
+    except OSError as exc:
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+        _error(command, f"{exc.strerror or exc}{where}")
+        return EXIT_BAD_INPUT
+    except (KeyboardInterrupt, BrokenPipeError, SystemExit):
+        raise
+    except Exception as exc:  # a bug: one line, the traceback on request
+        if os.environ.get(DEBUG_ENV):
+            import traceback
+
+            traceback.print_exc()
+        _error(command, f"internal error: {type(exc).__name__}: {exc} (please report it; "
+               f"set {DEBUG_ENV}=1 to see the traceback)")
+        return EXIT_FAILED
+
+
+def _error(command: str, message: str) -> None:
+    text = " ".join(message.split()) if "\n" not in message.strip() else message.strip()
+    print(f"{command}: error: {text}", file=sys.stderr)
 
 
 if __name__ == "__main__":

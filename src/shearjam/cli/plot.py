@@ -16,13 +16,15 @@ exit status: 0 done, 2 bad input.
 """
 
 
+#: the figure sets of ``analysis.plots.PLOTS`` (named here so that --help imports nothing heavy)
+PLOT_NAMES = ("collapse", "viscosity", "omega", "raw")
+
+
 def _which(text: str) -> list[str]:
     return [w.strip() for w in text.split(",") if w.strip()]
 
 
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    from shearjam.analysis.plots import PLOTS
-
     parser = subparsers.add_parser(
         "plot", help=HELP, description=HELP, epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -31,9 +33,10 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
                         help="result store folder or summary table (.parquet, .csv)")
     parser.add_argument("--out", metavar="DIR", type=Path, default=None,
                         help="output folder (default: STORE/figures)")
-    parser.add_argument("--which", type=_which, default=list(PLOTS),
-                        metavar=",".join(PLOTS),
-                        help=f"comma-separated figure sets (default: all of {', '.join(PLOTS)})")
+    parser.add_argument("--which", type=_which, default=list(PLOT_NAMES),
+                        metavar=",".join(PLOT_NAMES),
+                        help="comma-separated figure sets (default: all of "
+                        f"{', '.join(PLOT_NAMES)})")
     parser.set_defaults(func=handler)
     return parser
 

@@ -18,9 +18,11 @@ exit status: 0 done, 2 bad input.
 """
 
 
-def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    from shearjam.analysis.snapshot import COLOR_CHOICES
+#: ``analysis.snapshot.COLOR_CHOICES`` (named here so that --help imports nothing heavy)
+COLOR_CHOICES = ("speed", "pressure", "diameter", "none")
 
+
+def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     parser = subparsers.add_parser(
         "snapshot", help=HELP, description=HELP, epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -55,7 +57,7 @@ def default_output(target: Path) -> Path:
 
 
 def handler(args: argparse.Namespace) -> int:
-    from shearjam.analysis.snapshot import COLOR_CHOICES, load_configuration, save_snapshot
+    from shearjam.analysis.snapshot import load_configuration, save_snapshot
     from shearjam.errors import ConfigError
 
     if args.color not in COLOR_CHOICES:
