@@ -23,3 +23,17 @@ class Interrupted(ShearjamError):
     def __init__(self, message: str, checkpoint: str | None = None):
         super().__init__(message)
         self.checkpoint = checkpoint
+
+
+class DamagedFileError(ShearjamError):
+    """A file shearjam wrote earlier cannot be read back (truncated, garbled, of another
+    kind); the message names the file and what to do."""
+
+    def __init__(self, message: str, path: str | None = None):
+        super().__init__(message)
+        self.path = path
+
+
+class RunDirError(ShearjamError):
+    """An output directory cannot be used: not writable, a file, someone else's data, or in
+    use by another run."""

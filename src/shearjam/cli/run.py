@@ -3,18 +3,50 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import json
+import math
+import signal
 import sys
+import threading
 from pathlib import Path
+from typing import Any
 
 from shearjam.config import EngineSettings, RunConfig
-from shearjam.errors import ConfigError, Interrupted
+from shearjam.errors import ConfigError, Interrupted, RunDirError
 
-#: exit status of a run stopped by SIGINT/SIGTERM after writing its checkpoint
+#: exit status of a run stopped by SIGINT/SIGTERM (its checkpoint, if any, kept)
 EXIT_INTERRUPTED = 3
 
 SUMMARY_FIELDS = ("dim", "n", "phi", "rate", "delta", "dt", "seed", "T", "T_err", "S", "S_err",
                   "P", "P_err", "Z", "Z_err", "omega", "omega_err", "energy_balance", "steps",
                   "wall_s", "ns_per_particle_step", "version")
+
+#: defaults of the options that define a run (None in the parser, so that --resume can tell
+#: which were given)
+DEFAULTS: dict[str, Any] = {
+    "dim": 2, "n": 1000, "phi": 0.80, "rate": 1e-4, "delta": 1.0, "k": 1.0, "eta": 1.0,
+    "dt": 0.05, "equil_strain": None, "strain": None, "sample_every": 10, "seed": 0,
+    "diameters": None, "fractions": None, "clamp": False, "tangential_damping": False,
+    "exclude_rattlers": False, "skin": 0.2, "near_skin": 0.01, "max_records": 20000,
+}
+#: options --resume takes (the run's own configuration and files are fixed)
+RESUME_OPTIONS = ("threads", "checkpoint_every", "checkpoint_strain", "trajectory_every",
+                  "json")
+DEFAULT_CHECKPOINT_EVERY = 300.0
+
+EPILOG = """\
+With --out DIR the directory must be new, empty, or one written by shearjam run (--force
+writes into any directory, replacing the run there); it is locked while the run writes
+(a second run on it is refused). Rerunning the same command continues an interrupted run
+from its checkpoint; DIR/run.json says "complete" once every result file is written.
+--resume DIR continues the run stored in DIR with its stored configuration and options;
+only --threads, --checkpoint-every, --checkpoint-strain and --json may be given with it.
+
+exit status: 0 done (or already finished), 2 bad input, an unusable --out or a damaged
+file (the message names it), 3 interrupted by SIGINT/SIGTERM (the checkpoint is kept:
+continue with the printed command), 1 an internal error.
+"""
 
 
 def _diameters(text: str) -> tuple[float, ...]:
@@ -30,47 +62,53 @@ def register(sub: argparse._SubParsersAction) -> None:
         "run", help="simulate one state point and print its steady-state averages",
         description="Shear N frictionless spheres at volume fraction phi and shear rate rate; "
         "print T, S, P, Z, omega with blocking errors and the energy balance.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--dim", type=int, default=2, help="dimension D (2, 3 or 4; default 2)")
-    p.add_argument("--n", type=int, default=1000, help="number of particles (default 1000)")
-    p.add_argument("--phi", type=float, default=0.80, help="volume fraction (default 0.80)")
-    p.add_argument("--rate", type=float, default=1e-4, help="shear rate gammadot (default 1e-4)")
-    p.add_argument("--delta", type=float, default=1.0,
+    p.add_argument("--dim", type=int, default=None, help="dimension D (2, 3 or 4; default 2)")
+    p.add_argument("--n", type=int, default=None, help="number of particles (default 1000)")
+    p.add_argument("--phi", type=float, default=None, help="volume fraction (default 0.80)")
+    p.add_argument("--rate", type=float, default=None, help="shear rate gammadot (default 1e-4)")
+    p.add_argument("--delta", type=float, default=None,
                    help="contact exponent: 1 linear (default), 1.5 Hertz")
-    p.add_argument("--k", type=float, default=1.0, help="spring constant (default 1)")
-    p.add_argument("--eta", type=float, default=1.0, help="dashpot coefficient (default 1)")
-    p.add_argument("--dt", type=float, default=0.05, help="time step (default 0.05)")
+    p.add_argument("--k", type=float, default=None, help="spring constant (default 1)")
+    p.add_argument("--eta", type=float, default=None, help="dashpot coefficient (default 1)")
+    p.add_argument("--dt", type=float, default=None, help="time step (default 0.05)")
     p.add_argument("--equil-strain", type=float, default=None,
                    help="transient strain discarded (default max(1, 200 rate))")
     p.add_argument("--strain", type=float, default=None,
                    help="measured strain (default max(2, 500 rate))")
-    p.add_argument("--sample-every", type=int, default=10, help="steps between measurements")
-    p.add_argument("--seed", type=int, default=0, help="seed of the initial packing")
+    p.add_argument("--sample-every", type=int, default=None, help="steps between measurements")
+    p.add_argument("--seed", type=int, default=None, help="seed of the initial packing")
     p.add_argument("--diameters", type=_diameters, default=None,
                    help="custom mixture diameters, e.g. 1.0,1.4")
     p.add_argument("--fractions", type=_diameters, default=None,
                    help="number fractions of the custom mixture, e.g. 0.5,0.5")
-    p.add_argument("--clamp", action="store_true", help="clamp the normal force at zero")
-    p.add_argument("--tangential-damping", action="store_true",
+    p.add_argument("--clamp", action="store_true", default=None,
+                   help="clamp the normal force at zero")
+    p.add_argument("--tangential-damping", action="store_true", default=None,
                    help="dashpot on the full relative velocity (not only its normal part)")
-    p.add_argument("--exclude-rattlers", action="store_true",
+    p.add_argument("--exclude-rattlers", action="store_true", default=None,
                    help="also report the rattler-free coordination number Z_nr")
     engine = p.add_argument_group("engine settings (speed only, not physics)")
     engine.add_argument("--threads", type=int, default=1,
                         help="threads for the kernels (default 1)")
-    engine.add_argument("--skin", type=float, default=0.2,
+    engine.add_argument("--skin", type=float, default=None,
                         help="Verlet-list skin (default 0.2)")
-    engine.add_argument("--near-skin", type=float, default=0.01,
+    engine.add_argument("--near-skin", type=float, default=None,
                         help="skin of the short list the forces read (default 0.01)")
-    engine.add_argument("--max-records", type=int, default=20000,
+    engine.add_argument("--max-records", type=int, default=None,
                         help="most time-series records of the measured strain (default 20000)")
     p.add_argument("--out", type=Path, default=None,
                    help="directory for summary.json, timeseries.h5 and the final configuration")
     p.add_argument("--resume", type=Path, default=None, metavar="DIR",
                    help="continue the interrupted run that was started with --out DIR (its "
                    "stored configuration is used)")
-    p.add_argument("--checkpoint-every", type=float, default=300.0, metavar="SECONDS",
-                   help="wall time between checkpoints when --out or --resume is given")
+    p.add_argument("--force", action="store_true",
+                   help="with --out: write into DIR even if it holds other files or another "
+                   "run (that run's results, checkpoint and trajectory are removed)")
+    p.add_argument("--checkpoint-every", type=float, default=None, metavar="SECONDS",
+                   help="wall time between checkpoints when --out or --resume is given "
+                   "(default 300)")
     p.add_argument("--checkpoint-strain", type=float, default=None, metavar="STRAIN",
                    help="also checkpoint each time the strain passes a multiple of STRAIN")
     p.add_argument("--trajectory-every", type=int, default=None, metavar="K",
@@ -79,59 +117,237 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=handle)
 
 
+def _given(args: argparse.Namespace, name: str) -> bool:
+    return getattr(args, name, None) not in (None, False)
+
+
 def config_from_args(args: argparse.Namespace) -> RunConfig:
-    fields = dict(dim=args.dim, n=args.n, phi=args.phi, rate=args.rate, delta=args.delta,
-                  k=args.k, eta=args.eta, dt=args.dt, equil_strain=args.equil_strain,
-                  strain=args.strain, sample_every=args.sample_every, seed=args.seed,
-                  clamp=args.clamp, tangential_damping=args.tangential_damping,
-                  exclude_rattlers=args.exclude_rattlers)
-    if (args.diameters is None) != (args.fractions is None):
+    v = {name: (getattr(args, name) if getattr(args, name, None) is not None else default)
+         for name, default in DEFAULTS.items()}
+    fields = {name: v[name] for name in (
+        "dim", "n", "phi", "rate", "delta", "k", "eta", "dt", "equil_strain", "strain",
+        "sample_every", "seed", "clamp", "tangential_damping", "exclude_rattlers")}
+    if (v["diameters"] is None) != (v["fractions"] is None):
         raise ConfigError("--diameters and --fractions must be given together")
-    if args.diameters is not None:
-        fields.update(diameters=args.diameters, fractions=args.fractions)
+    if v["diameters"] is not None:
+        fields.update(diameters=v["diameters"], fractions=v["fractions"])
     return RunConfig(**fields)
 
 
 def settings_from_args(args: argparse.Namespace) -> EngineSettings:
-    return EngineSettings(skin=args.skin, near_skin=args.near_skin,
-                          max_records=args.max_records, threads=args.threads)
+    v = {name: (getattr(args, name) if getattr(args, name, None) is not None else DEFAULTS[name])
+         for name in ("skin", "near_skin", "max_records")}
+    return EngineSettings(skin=v["skin"], near_skin=v["near_skin"],
+                          max_records=v["max_records"], threads=args.threads)
+
+
+def _check_run_options(args: argparse.Namespace) -> None:
+    """The options of the run driver, checked before any work."""
+    every = args.checkpoint_every
+    if every is not None and not (math.isfinite(every) and every > 0):
+        raise ConfigError(f"--checkpoint-every must be a number of seconds > 0, got {every:g}")
+    strain = args.checkpoint_strain
+    if strain is not None and not (math.isfinite(strain) and strain > 0):
+        raise ConfigError(f"--checkpoint-strain must be a strain > 0, got {strain:g}")
+    if args.trajectory_every is not None and args.trajectory_every < 1:
+        raise ConfigError(f"--trajectory-every must be an integer >= 1, got "
+                          f"{args.trajectory_every}")
+    if args.threads is not None and args.threads < 1:
+        raise ConfigError(f"--threads must be an integer >= 1, got {args.threads}")
 
 
 def handle(args: argparse.Namespace) -> int:
+    from shearjam.config import check_memory
+
+    _check_run_options(args)
+    if args.resume is not None:
+        return _resume(args)
+    cfg = config_from_args(args)
+    cfg.require_shear()
+    settings = settings_from_args(args)
+    settings.check_for(cfg)
+    check_memory(cfg, settings)
+    if args.out is None:
+        if args.trajectory_every is not None:
+            raise ConfigError("--trajectory-every needs --out DIR (the trajectory goes there)")
+        if args.force:
+            raise ConfigError("--force applies to --out DIR only")
+        return _execute(None, cfg, settings, _options(args, None), args)
+    from shearjam.rundir import RunDir
+
+    rd = RunDir(args.out)
+    with rd.open(force=args.force):
+        if args.force:
+            rd.clear()
+        status, stored = _existing_run(rd)
+        if stored is not None and stored != cfg:
+            raise RunDirError(
+                f"--out {rd.path} holds a{' finished' if status == 'complete' else 'n unfinished'}"
+                " run of another configuration; choose another directory, or add --force to "
+                "replace it")
+        if status == "complete":
+            return _already_finished(rd, args)
+        options = _options(args, _stored_options(rd))
+        return _execute(rd, cfg, settings, options, args)
+
+
+def _existing_run(rd: Any) -> tuple[str | None, RunConfig | None]:
+    """(status, configuration) of the run already in ``rd``: (None, None) when empty."""
     from shearjam.md import checkpoint
+
+    marker = rd.marker()
+    if marker is not None:
+        try:
+            return marker["status"], RunConfig.from_dict(marker["config"])
+        except (ConfigError, TypeError, ValueError) as exc:
+            raise RunDirError(f"{rd.marker_path} holds an unreadable configuration ({exc}); "
+                              "add --force to start the run over") from None
+    if (rd.checkpoint_dir / checkpoint.FILENAME).is_file():  # a directory of shearjam 0.1
+        return "running", checkpoint.load_config(rd.checkpoint_dir)
+    summary = rd.path / "summary.json"
+    if summary.is_file():
+        with contextlib.suppress(OSError, ValueError, TypeError, KeyError, ConfigError):
+            return "complete", RunConfig.from_dict(json.loads(summary.read_text())["config"])
+        raise RunDirError(f"--out {rd.path} holds a summary.json of unknown origin; choose "
+                          "another directory or add --force to replace it")
+    return None, None
+
+
+def _stored_options(rd: Any) -> dict[str, Any] | None:
+    marker = rd.marker()
+    options = marker.get("options") if marker is not None else None
+    return options if isinstance(options, dict) else None
+
+
+def _options(args: argparse.Namespace, stored: dict[str, Any] | None) -> dict[str, Any]:
+    """The run driver's options: given ones, else the stored run's, else the defaults. The
+    trajectory interval of a run in progress cannot change (its frames would not match)."""
+    stored = stored or {}
+    traj = stored.get("trajectory_every")
+    if args.trajectory_every is not None and traj is not None and args.trajectory_every != traj:
+        raise ConfigError(f"the run was started with --trajectory-every {traj}; it cannot "
+                          f"continue with {args.trajectory_every} (its frames would not match)")
+    every = args.checkpoint_every or stored.get("checkpoint_every") or DEFAULT_CHECKPOINT_EVERY
+    return {"trajectory_every": args.trajectory_every or traj,
+            "checkpoint_every": float(every),
+            "checkpoint_strain": args.checkpoint_strain or stored.get("checkpoint_strain")}
+
+
+def _resume(args: argparse.Namespace) -> int:
+    from shearjam.md import checkpoint
+    from shearjam.rundir import RunDir
+
+    fixed = [name for name in (*DEFAULTS, "force") if _given(args, name)]
+    if args.out is not None and Path(args.out).absolute() != Path(args.resume).absolute():
+        fixed.insert(0, "out")
+    if fixed:
+        flags = ", ".join("--" + name.replace("_", "-") for name in fixed)
+        raise ConfigError(
+            f"--resume {args.resume} continues the run stored there with its own configuration "
+            f"and files; it takes only --threads, --checkpoint-every, --checkpoint-strain, "
+            f"--trajectory-every (unchanged) and --json, not {flags}; start a new run with "
+            "--out instead")
+    rd = RunDir(args.resume)
+    if not rd.path.is_dir():
+        raise RunDirError(f"--resume {rd.path}: there is no such directory")
+    with rd.open():
+        marker = rd.marker()
+        if marker is not None and marker["status"] == "complete":
+            return _already_finished(rd, args)
+        settings = EngineSettings(threads=args.threads or 1)
+        if (rd.checkpoint_dir / checkpoint.FILENAME).is_file():
+            cfg = checkpoint.load_config(rd.checkpoint_dir)
+        elif marker is not None:
+            _status, cfg = _existing_run(rd)
+            print(f"shearjam run: {rd.path} has no checkpoint yet; starting its run from the "
+                  "beginning", file=sys.stderr)
+            with contextlib.suppress(ConfigError, TypeError, ValueError):
+                settings = EngineSettings.from_dict(
+                    {**((marker.get("options") or {}).get("settings") or {}),
+                     "threads": args.threads or 1})
+        else:
+            raise RunDirError(f"--resume {rd.path}: no run to continue there (no run.json and "
+                              "no checkpoint); start one with --out")
+        return _execute(rd, cfg, settings, _options(args, _stored_options(rd)), args)
+
+
+def _already_finished(rd: Any, args: argparse.Namespace) -> int:
+    problems = rd.verify() if rd.marker() is not None else []
+    if problems:
+        raise RunDirError(f"{rd.path} holds a finished run, but {problems[0]}; add --force "
+                          "to run it again")
+    print(f"shearjam run: {rd.path} already holds this finished run; nothing was run "
+          f"(results in {rd.path / 'summary.json'}; --force runs it again)", file=sys.stderr)
+    if args.json:
+        try:
+            print(json.dumps(json.loads((rd.path / "summary.json").read_text())))
+        except (OSError, ValueError) as exc:
+            raise RunDirError(f"{rd.path / 'summary.json'} is unreadable ({exc}); add "
+                              "--force to run it again") from None
+    return 0
+
+
+class _DeferredSignals:
+    """SIGINT/SIGTERM wait until the block is done (the final write is short)."""
+
+    def __init__(self) -> None:
+        self.caught: int | None = None
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> _DeferredSignals:
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: object) -> None:
+        self.caught = signum
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+def _execute(rd: Any, cfg: RunConfig, settings: EngineSettings, options: dict[str, Any],
+             args: argparse.Namespace) -> int:
     from shearjam.md.engine import simulate
 
-    if args.resume is not None:
-        out = args.resume
-        ckpt_dir = out / "checkpoint"
-        cfg = checkpoint.load_config(ckpt_dir)
+    if rd is not None:
+        rd.start(cfg.to_dict(), {**options, "settings": settings.to_dict()})
+        out, ckpt_dir = rd.path, rd.checkpoint_dir
     else:
-        cfg = config_from_args(args)
-        cfg.require_shear()
-        out = args.out
-        ckpt_dir = out / "checkpoint" if out is not None else None
-    settings = settings_from_args(args)
-    trajectory = None
-    if args.trajectory_every is not None:
-        if out is None:
-            raise ConfigError("--trajectory-every needs --out DIR (the trajectory goes there)")
-        trajectory = out / "trajectory.gsd"
-        out.mkdir(parents=True, exist_ok=True)
+        out = ckpt_dir = None
+    every = options["trajectory_every"]
+    again = f"shearjam run --resume {out}"
     try:
         result = simulate(cfg, settings, progress=True, checkpoint_dir=ckpt_dir,
-                          checkpoint_interval=args.checkpoint_every,
-                          checkpoint_strain=args.checkpoint_strain, trajectory_path=trajectory,
-                          trajectory_every=args.trajectory_every or 0)
-    except Interrupted as exc:
-        print(f"shearjam run: {exc}; continue with: shearjam run --resume {out}",
-              file=sys.stderr)
+                          checkpoint_interval=options["checkpoint_every"],
+                          checkpoint_strain=options["checkpoint_strain"],
+                          trajectory_path=out / "trajectory.gsd" if every else None,
+                          trajectory_every=every or 0)
+    except (Interrupted, KeyboardInterrupt) as exc:
+        if out is None:
+            print("shearjam run: interrupted (nothing is kept without --out)", file=sys.stderr)
+        elif (ckpt_dir / "checkpoint.npz").is_file():
+            text = f"{exc}; " if isinstance(exc, Interrupted) else "interrupted; "
+            print(f"shearjam run: {text}continue with: {again}", file=sys.stderr)
+        else:
+            print(f"shearjam run: interrupted before the first checkpoint; start again with: "
+                  f"{again}", file=sys.stderr)
         return EXIT_INTERRUPTED
-    if out is not None:
-        result.save(out)
+    with _DeferredSignals() as deferred:
+        if rd is not None:
+            paths = result.save(out)
+            rd.complete(paths)
     if args.json:
         print(result.to_json())
     else:
         _print_table(result.summary, out)
+    if deferred.caught is not None:
+        print(f"shearjam run: signal {deferred.caught} came during the final write; the "
+              f"results were completed first ({out / 'run.json'} says complete)",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
     return 0
 
 

@@ -13,6 +13,7 @@ import math
 import signal
 import threading
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -264,11 +265,17 @@ def _step_chunk(state: EngineState, nsteps: int) -> None:
 
 
 class _SignalTrap:
-    """Turns SIGINT/SIGTERM into a flag checked between chunks (main thread only)."""
+    """Turns SIGINT/SIGTERM into a flag checked between chunks (main thread only).
+
+    While ``immediate`` is set (the first chunk of a session, which may spend many seconds
+    compiling the kernels), a signal raises ``Interrupted`` at once instead: nothing of the
+    session is saved then, the last checkpoint on disk stays the one to resume from.
+    """
 
     def __init__(self, enabled: bool):
         self.enabled = enabled and threading.current_thread() is threading.main_thread()
         self.caught: int | None = None
+        self.immediate = False
         self._old: dict[int, Any] = {}
 
     def __enter__(self) -> _SignalTrap:
@@ -279,6 +286,11 @@ class _SignalTrap:
 
     def _handle(self, signum: int, frame: object) -> None:
         self.caught = signum
+        if self.immediate:
+            self.immediate = False
+            raise Interrupted(f"stopped by signal {signum} before the first steps of this "
+                              "session were done (while the kernels compiled); the last "
+                              "checkpoint, if any, is kept", checkpoint=None)
 
     def __exit__(self, *exc: object) -> None:
         for sig, old in self._old.items():
@@ -293,7 +305,9 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
               checkpoint_steps: int = 0) -> None:
     """Advance ``state`` to the end of its schedule (or by ``stop_after_steps``).
 
-    With ``trajectory``, a frame is appended every ``trajectory_every`` steps. Checkpoints go
+    With ``trajectory``, a frame is appended every ``trajectory_every`` steps; the frames are
+    flushed to disk before each checkpoint, so a resumed run (``simulate``, which drops the
+    frames past the checkpoint) writes the same file as an uninterrupted one. Checkpoints go
     to ``checkpoint_dir`` every ``checkpoint_interval`` seconds of wall time and, when
     ``checkpoint_steps`` > 0, also at every multiple of that many steps.
     """
@@ -321,7 +335,9 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
                 if every > 0:  # stop exactly on the next frame / strain checkpoint
                     nsteps = min(nsteps, every - state.step % every)
             t0 = time.perf_counter()
+            trap.immediate = first_chunk
             backend.advance(state, nsteps)
+            trap.immediate = False
             if trajectory is not None and state.step % trajectory_every == 0:
                 backend.sync(state)
                 trajectory.append(state.wrapped_positions(), state.u, state.diam, state.box,
@@ -340,12 +356,16 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
             now = time.perf_counter()
             if trap.caught is not None:
                 backend.sync(state)
+                if trajectory is not None and checkpoint_dir is not None:
+                    trajectory.flush()  # every frame up to the checkpoint is on disk first
                 path = ckpt.write(state, checkpoint_dir) if checkpoint_dir else None
                 raise Interrupted(f"stopped by signal {trap.caught} at step {state.step}; "
                                   f"checkpoint written to {path}", checkpoint=str(path))
             on_strain = checkpoint_steps > 0 and state.step % checkpoint_steps == 0
             if checkpoint_dir is not None and (on_strain or now - last_ckpt >= checkpoint_interval):
                 backend.sync(state)
+                if trajectory is not None:
+                    trajectory.flush()  # every frame up to the checkpoint is on disk first
                 ckpt.write(state, checkpoint_dir)
                 last_ckpt = now
 
@@ -380,9 +400,10 @@ def simulate(config: RunConfig, settings: EngineSettings | None = None, *,
     _set_threads(settings.threads)
     t_start = time.perf_counter()
     ckpt_dir = Path(checkpoint_dir) if checkpoint_dir is not None else None
-    state = ckpt.load(ckpt_dir, config, settings) if (ckpt_dir is not None and resume) else None
-    if state is None:
-        state = initial_state(config, settings)
+    if isinstance(checkpoint_interval, bool) or not isinstance(checkpoint_interval, int | float) \
+            or not checkpoint_interval > 0:  # inf: no checkpoints by wall time
+        raise ConfigError(f"checkpoint_interval must be a number of seconds > 0, got "
+                          f"{checkpoint_interval!r}")
     checkpoint_steps = 0
     if checkpoint_strain is not None:
         strain = check_real("checkpoint_strain", checkpoint_strain, 0.0, None, lo_open=True)
@@ -391,7 +412,18 @@ def simulate(config: RunConfig, settings: EngineSettings | None = None, *,
         if isinstance(trajectory_every, bool) or not isinstance(trajectory_every, int) \
                 or trajectory_every < 1:
             raise ConfigError(f"trajectory_every must be an integer >= 1, got {trajectory_every!r}")
-        truncate_after(trajectory_path, state.step)
+        if config.dim not in (2, 3):
+            raise ConfigError(f"GSD trajectories need dim 2 or 3, got dim = {config.dim}")
+    state = ckpt.load(ckpt_dir, config, settings) if (ckpt_dir is not None and resume) else None
+    if state is None:
+        state = initial_state(config, settings)
+    if trajectory_path is not None:
+        kept = truncate_after(trajectory_path, state.step)
+        expected = state.step // trajectory_every
+        if kept < expected:
+            warnings.warn(f"{trajectory_path} holds {kept} of the {expected} frames up to the "
+                          f"checkpoint (step {state.step}); the missing ones cannot be "
+                          "written again", stacklevel=2)
     writer = (TrajectoryWriter(trajectory_path, config.dim) if trajectory_path is not None
               else contextlib.nullcontext())
     with writer as traj:

@@ -129,31 +129,38 @@ class RunResult:
         return json.dumps(to_jsonable(self.summary), sort_keys=False)
 
     def save(self, directory: str | Path) -> list[Path]:
-        """Write summary.json, timeseries.h5 and final_state.{npz,gsd} into ``directory``."""
+        """Write timeseries.h5, final_state.{npz,gsd} and, last, summary.json into
+        ``directory`` (each through a temporary file, fsynced and renamed), so that a
+        summary.json is never newer than the files it describes; returns their paths."""
         import h5py
 
         out = Path(directory)
         out.mkdir(parents=True, exist_ok=True)
-        paths = [out / "summary.json", out / "timeseries.h5", out / "final_state.npz",
-                 out / "final_state.gsd"]
-        _atomic_write_text(paths[0], json.dumps(to_jsonable(self.summary), indent=2))
-        tmp = paths[1].with_suffix(".h5.tmp")
+        paths = [out / "timeseries.h5", out / "final_state.npz", out / "final_state.gsd",
+                 out / "summary.json"]
+        tmp = paths[0].with_suffix(".h5.tmp")
         with h5py.File(tmp, "w") as h5:
             h5.attrs["config"] = json.dumps(self.summary["config"])
             h5.attrs["version"] = __version__
             h5.attrs["summary"] = json.dumps(to_jsonable(self.summary))
             for key, arr in self.timeseries.items():
                 h5.create_dataset(key, data=arr)
-        _fsync_replace(tmp, paths[1])
-        tmp = paths[2].with_suffix(".tmp.npz")
+        _fsync_replace(tmp, paths[0])
+        tmp = paths[1].with_suffix(".tmp.npz")
         np.savez(tmp, positions=self.final_positions, velocities=self.final_velocities,
                  diameters=self.diameters, box=self.box, offset=self.final_offset,
                  config=json.dumps(self.summary["config"]), version=__version__)
-        _fsync_replace(tmp, paths[2])
+        _fsync_replace(tmp, paths[1])
         from shearjam.md.trajectory import write_frame_file
 
-        write_frame_file(paths[3], self.final_positions, self.final_velocities, self.diameters,
-                         self.box, self.final_offset, step=int(self.summary["steps"]))
+        if self.final_positions.shape[1] in (2, 3):
+            tmp = paths[2].with_suffix(".gsd.tmp")
+            write_frame_file(tmp, self.final_positions, self.final_velocities, self.diameters,
+                             self.box, self.final_offset, step=int(self.summary["steps"]))
+            _fsync_replace(tmp, paths[2])
+        else:
+            paths.remove(paths[2])
+        _atomic_write_text(paths[-1], json.dumps(to_jsonable(self.summary), indent=2))
         return paths
 
 

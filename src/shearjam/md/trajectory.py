@@ -7,11 +7,12 @@ shifted images, and also as the log quantity ``lees_edwards/offset``.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 
-from shearjam.errors import ConfigError
+from shearjam.errors import ConfigError, DamagedFileError
 
 
 def _frame(positions: np.ndarray, velocities: np.ndarray, diameters: np.ndarray, box: float,
@@ -66,6 +67,13 @@ class TrajectoryWriter:
         self._file = gsd.hoomd.open(str(self.path), "a" if self.path.exists() else "w")
         return self
 
+    def flush(self) -> None:
+        """Write the buffered frames to the file and fsync it (before each checkpoint)."""
+        if self._file is not None:
+            self._file.flush()
+            with open(self.path, "rb") as fh:
+                os.fsync(fh.fileno())
+
     def append(self, positions: np.ndarray, velocities: np.ndarray, diameters: np.ndarray,
                box: float, offset: float, step: int) -> None:
         self._file.append(_frame(positions, velocities, diameters, box, offset, step))
@@ -75,21 +83,31 @@ class TrajectoryWriter:
             self._file.close()
 
 
-def truncate_after(path: str | Path, step: int) -> None:
+def truncate_after(path: str | Path, step: int) -> int:
     """Drop the frames of a GSD file written after ``step`` (a run resumed from a checkpoint
-    would write them again)."""
+    would write them again); returns the number of frames kept. A file that cannot be read is
+    a ``DamagedFileError`` (nothing is changed)."""
     import gsd.hoomd
 
     path = Path(path)
     if not path.exists():
-        return
-    with gsd.hoomd.open(str(path), "r") as traj:
-        frames = list(traj)
-    if all(f.configuration.step <= step for f in frames):
-        return
-    tmp = path.with_suffix(".gsd.tmp")
+        return 0
+    try:
+        with gsd.hoomd.open(str(path), "r") as traj:
+            frames = list(traj)
+        kept = [f for f in frames if int(f.configuration.step) <= step]
+        if len(kept) == len(frames):
+            return len(kept)
+    except (RuntimeError, OSError, ValueError, KeyError) as exc:
+        raise DamagedFileError(
+            f"trajectory {path} is damaged ({exc}); move it aside (mv {path} {path}.damaged) "
+            "and run again: the frames from the checkpoint on are written to a new file",
+            str(path)) from None
+    tmp = path.with_name(f".{path.name}.tmp")
     with gsd.hoomd.open(str(tmp), "w") as out:
-        for frame in frames:
-            if frame.configuration.step <= step:
-                out.append(frame)
+        for frame in kept:
+            out.append(frame)
+    with open(tmp, "rb") as fh:
+        os.fsync(fh.fileno())
     tmp.replace(path)
+    return len(kept)
