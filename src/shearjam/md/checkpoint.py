@@ -22,7 +22,7 @@ import numpy as np
 
 from shearjam._version import __version__
 from shearjam.config import EngineSettings, RunConfig, split_settings
-from shearjam.errors import ShearjamError
+from shearjam.errors import DamagedFileError, ShearjamError
 
 if TYPE_CHECKING:
     from shearjam.md.engine import EngineState
@@ -86,13 +86,7 @@ def load(directory: str | Path | None, config: RunConfig,
     path = Path(directory) / FILENAME
     if not path.exists():
         return None
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(str(data["meta"]))
-            arrays = {name: data[name].copy() for name in data.files if name != "meta"}
-    except (OSError, ValueError, KeyError) as exc:
-        raise ShearjamError(f"checkpoint {path} is unreadable ({exc}); remove it to start over")\
-            from exc
+    meta, arrays = _read(path)
     from shearjam.md.engine import _ARRAYS
 
     _check_schema(path, meta)
@@ -101,7 +95,8 @@ def load(directory: str | Path | None, config: RunConfig,
             f"checkpoint {path} was written by shearjam {meta.get('version', '?')}, whose "
             f"engine state differs from this version's ({__version__}); it cannot be resumed: "
             "remove it to start the run over")
-    saved, saved_settings = _configs(meta)
+    saved, saved_settings = _configs(meta, path)
+    _check_arrays(path, meta, saved, arrays)
     if saved != config:
         raise ShearjamError(
             f"checkpoint {path} belongs to another configuration; remove it or use a new "
@@ -110,11 +105,14 @@ def load(directory: str | Path | None, config: RunConfig,
     if settings is not None:
         saved_settings = saved_settings.replace(threads=settings.threads,
                                                 backend=settings.backend)
-    state = EngineState(config=saved, settings=saved_settings,
-                        schedule=Schedule(**meta["schedule"]), box=meta["box"],
-                        fire_iterations=meta["fire_iterations"], wall_s=meta["wall_s"],
-                        timed_steps=meta["timed_steps"],
-                        **arrays)
+    try:
+        state = EngineState(config=saved, settings=saved_settings,
+                            schedule=Schedule(**meta["schedule"]), box=float(meta["box"]),
+                            fire_iterations=int(meta["fire_iterations"]),
+                            wall_s=float(meta["wall_s"]), timed_steps=int(meta["timed_steps"]),
+                            **arrays)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise _damaged(path, f"its metadata is incomplete: {exc}") from None
     start_backend(state)
     return state
 
@@ -124,8 +122,63 @@ def load_config(directory: str | Path) -> RunConfig:
     path = Path(directory) / FILENAME
     if not path.exists():
         raise ShearjamError(f"no checkpoint in {directory} (looked for {path})")
-    with np.load(path, allow_pickle=False) as data:
-        return _configs(json.loads(str(data["meta"])))[0]
+    meta, _arrays = _read(path, arrays=False)
+    return _configs(meta, path)[0]
+
+
+def _damaged(path: Path, why: str) -> DamagedFileError:
+    return DamagedFileError(
+        f"checkpoint {path} is damaged ({why}); keep a copy aside and start the run over: "
+        f"mv {path} {path}.damaged, then run the same command again", str(path))
+
+
+def _read(path: Path, arrays: bool = True) -> tuple[dict, dict[str, np.ndarray]]:
+    """(meta, arrays) of a checkpoint file; DamagedFileError for anything unreadable
+    (truncated, empty, flipped bytes: the zip CRC-32 of each array is checked)."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(str(data["meta"]))
+            out = {name: data[name].copy() for name in data.files
+                   if name != "meta"} if arrays else {}
+    except MemoryError:
+        raise
+    except Exception as exc:  # BadZipFile, EOFError, ValueError, KeyError, OSError, ...
+        raise _damaged(path, f"{type(exc).__name__}: {exc}") from None
+    if not isinstance(meta, dict) or not isinstance(meta.get("config"), dict):
+        raise _damaged(path, "its metadata is not a checkpoint's")
+    return meta, out
+
+
+def _check_arrays(path: Path, meta: dict, cfg: RunConfig, arrays: dict[str, np.ndarray]) -> None:
+    """Shapes and types of the state arrays agree with the configuration and schedule."""
+    from shearjam.md import integrator as itg
+
+    n, d = cfg.n, cfg.dim
+    try:
+        sched = meta["schedule"]
+        block = int(sched["sample_every"]) * int(sched["per_record"])
+        total = int(sched["equil_steps"]) + int(sched["measure_steps"])
+        n_records = total // block
+    except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
+        raise _damaged(path, f"its schedule is unreadable: {exc}") from None
+    nobs = itg.n_observables(d)
+    want = {"x": (n, d), "u": (n, d), "f": (n, d), "upred": (n, d), "x_ref": (n, d),
+            "diam": (n,), "outer_count": (n,), "istate": (itg.N_ISTATE,),
+            "fstate": (itg.N_FSTATE,), "acc": (nobs,), "records": (n_records, nobs),
+            "record_steps": (n_records,)}
+    for name, shape in want.items():
+        if arrays[name].shape != shape:
+            raise _damaged(path, f"{name} has shape {arrays[name].shape}, not {shape}")
+    nbr = arrays["outer_nbr"]
+    if nbr.ndim != 2 or nbr.shape[0] != n or arrays["outer_image"].shape != nbr.shape:
+        raise _damaged(path, "its neighbour list does not fit the configuration")
+    if not (arrays["pair_i"].shape == arrays["pair_j"].shape == arrays["pair_image"].shape) \
+            or arrays["pair_i"].ndim != 1:
+        raise _damaged(path, "its pair list is inconsistent")
+    step = int(arrays["istate"][itg.I_STEP])
+    if not 0 <= step <= total or not np.isfinite(arrays["x"]).all() \
+            or not np.isfinite(arrays["u"]).all():
+        raise _damaged(path, f"its state is out of range (step {step} of {total})")
 
 
 def _check_schema(path: Path, meta: dict) -> None:
@@ -145,7 +198,11 @@ def _check_schema(path: Path, meta: dict) -> None:
             "version that wrote it, or remove it to start the run over")
 
 
-def _configs(meta: dict) -> tuple[RunConfig, EngineSettings]:
+def _configs(meta: dict, path: Path | None = None) -> tuple[RunConfig, EngineSettings]:
     """(physics, engine settings) of a checkpoint; 0.1 kept both in one ``config``."""
-    physics, engine = split_settings(meta["config"])
-    return RunConfig.from_dict(physics), EngineSettings.from_dict(meta.get("settings", engine))
+    try:
+        physics, engine = split_settings(meta["config"])
+        return (RunConfig.from_dict(physics),
+                EngineSettings.from_dict(meta.get("settings", engine)))
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:  # ConfigError included
+        raise _damaged(Path(path or "?"), f"its configuration is unreadable: {exc}") from None

@@ -287,6 +287,16 @@ class _SignalTrap:
     def _handle(self, signum: int, frame: object) -> None:
         self.caught = signum
         if self.immediate:
+            f = frame
+            while f is not None:  # inside a ctypes callback of llvmlite an exception is lost
+                if "llvmlite" in getattr(getattr(f, "f_code", None), "co_filename", ""):
+                    import os
+
+                    timer = threading.Timer(0.05, os.kill, (os.getpid(), signum))
+                    timer.daemon = True
+                    timer.start()
+                    return
+                f = getattr(f, "f_back", None)
             self.immediate = False
             raise Interrupted(f"stopped by signal {signum} before the first steps of this "
                               "session were done (while the kernels compiled); the last "
