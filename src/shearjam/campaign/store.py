@@ -8,13 +8,18 @@ Layout::
     STORE/points/<point_id>/       one finished point: summary.json (with config and version),
                                    timeseries.h5, final_state.npz, ... -- complete or absent
     STORE/failed/<point_id>.json   the error of a point that failed (removed once it succeeds)
+    STORE/failed/<point_id>.damaged.<time>/   a finished point found damaged, set aside
+    STORE/failed/<point_id>.checkpoint.<time>.npz   a damaged checkpoint, set aside
     STORE/checkpoints/<point_id>/  engine checkpoints of unfinished points
     STORE/tmp/                     work area; emptied whenever a sweep opens the store
     STORE/summary.parquet, summary.csv   one row per finished point, rebuilt from points/
 
 A point is written into ``tmp/<id>.<pid>/``, every file and the directory fsynced, and then
 renamed to ``points/<id>`` in one ``os.rename``, so a point directory exists only when
-complete. The summary files are written to ``tmp/`` and moved with ``os.replace``, so a reader
+complete. Its summary.json carries the sha256 of every other file of the point
+(``files_sha256``) and of its own content (``summary_sha256``); ``check_points`` verifies
+them, and a sweep sets a damaged point aside into ``failed/`` (``repair``) and runs it again.
+The summary files are written to ``tmp/`` and moved with ``os.replace``, so a reader
 sees either the old or the new table, never a partial one. Reading (``done_ids``, ``table``)
 needs no lock; writing needs the lock (``with Store(path) as store: ...``).
 """
@@ -24,11 +29,14 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import hashlib
 import json
+import math
 import os
 import shutil
 import socket
 import time
+import warnings
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,7 +57,10 @@ MARKER = "store.json"
 LEADING_COLUMNS = ("point_id", "label", "dim", "n", "phi", "rate", "seed", "T", "T_err", "S",
                    "S_err", "P", "P_err", "Z", "Z_err", "omega", "omega_err", "mu")
 #: Keys of summary.json that are not table columns (the config is flattened separately).
-NON_COLUMNS = ("config", "run_info")
+NON_COLUMNS = ("config", "run_info", "files_sha256", "summary_sha256")
+#: what ``Store.open`` creates before the marker (a directory holding only these is a store
+#: that another process is creating)
+_LAYOUT_NAMES = frozenset({"lock", "points", "failed", "tmp", "checkpoints"})
 
 
 class Result(Protocol):
@@ -182,7 +193,7 @@ class Store:
                 "(every finished point is kept, under its new id)")
         if self.path.exists() and not self.path.is_dir():
             raise StoreError(f"store {self.path} exists and is not a directory")
-        if self.path.is_dir() and not self.exists() and any(self.path.iterdir()):
+        if self.path.is_dir() and not self.exists() and not self._being_created():
             raise StoreError(
                 f"{self.path} is a non-empty directory but not a shearjam store (no {MARKER}); "
                 "choose another --store"
@@ -210,14 +221,23 @@ class Store:
         try:
             for d in (self.points_dir, self.failed_dir, self.tmp_dir, self.checkpoints_dir):
                 d.mkdir(exist_ok=True)
+            for d in (self.path, self.points_dir, self.failed_dir, self.tmp_dir,
+                      self.checkpoints_dir):
+                _probe_writable(d)
             if not self.exists():
                 self._write_json(self.path / MARKER, {"format": FORMAT, "created": time.time(),
                                                       "version": __version__})
             self.clean_tmp()
+            self.clean_checkpoints()
         except BaseException:
             self.close()
             raise
         return self
+
+    def _being_created(self) -> bool:
+        """An empty directory, or one that holds only what ``open`` creates before the marker
+        (another process is creating the store: its lock then says who)."""
+        return all(p.name in _LAYOUT_NAMES for p in self.path.iterdir())
 
     def _lock_holder(self) -> str:
         try:
@@ -257,6 +277,16 @@ class Store:
                 entry.unlink(missing_ok=True)
             removed.append(entry)
         return removed
+
+    def clean_checkpoints(self) -> list[str]:
+        """Remove the checkpoints of finished points (left by a sweep killed right after
+        storing one); returns their ids."""
+        self._require_lock()
+        done = self.done_ids()
+        stale = [p.name for p in self.checkpoints_dir.iterdir() if p.name in done]
+        for pid in stale:
+            shutil.rmtree(self.checkpoint_dir(pid), ignore_errors=True)
+        return stale
 
     # -- writing ------------------------------------------------------------------------
     def _write_json(self, path: Path, data: Any) -> None:
@@ -313,6 +343,11 @@ class Store:
         try:
             result.save(tmp)
             summary = self._completed_summary(pid, tmp, result, config, extra)
+            summary["files_sha256"] = {
+                path.relative_to(tmp).as_posix(): sha256_file(path)
+                for path in sorted(tmp.rglob("*"))
+                if path.is_file() and path.relative_to(tmp).as_posix() != "summary.json"}
+            summary["summary_sha256"] = summary_digest(summary)
             with open(tmp / "summary.json", "w", encoding="utf-8") as fh:
                 json.dump(summary, fh, indent=2)
             _fsync_tree(tmp)
@@ -399,21 +434,87 @@ class Store:
         return out
 
     def read_summary(self, pid: str) -> dict[str, Any]:
+        """The summary of a finished point; StoreError naming the file when it is missing or
+        damaged (not a JSON object with the point's configuration, or changed since)."""
         path = self.point_dir(pid) / "summary.json"
         try:
-            return json.loads(path.read_text(encoding="utf-8"))
+            data = json.loads(path.read_text(encoding="utf-8"))
         except FileNotFoundError:
             raise StoreError(f"point {pid} is not in store {self.path}") from None
         except (OSError, ValueError) as exc:
             raise StoreError(f"{path} is unreadable: {exc}") from None
+        problem = _summary_problem(pid, data)
+        if problem:
+            raise StoreError(f"{path} is damaged: {problem}")
+        return data
 
-    def iter_summaries(self) -> Iterator[dict[str, Any]]:
+    def point_problem(self, pid: str, files: bool = True) -> str | None:
+        """Why the finished point ``pid`` is damaged (naming the file), or None when it is
+        sound: its summary.json (readable, its own configuration, unchanged since it was
+        stored) and, with ``files``, every file listed in it (present, same sha256). Points
+        stored before checksums were kept pass on their summary alone."""
+        try:
+            summary = self.read_summary(pid)
+        except StoreError as exc:
+            return str(exc)
+        for rel, digest in (summary.get("files_sha256") or {}).items() if files else ():
+            path = self.point_dir(pid) / rel
+            try:
+                if sha256_file(path) != digest:
+                    return f"{path} has changed since the point was stored (sha256 differs)"
+            except FileNotFoundError:
+                return f"{path} is missing"
+            except OSError as exc:
+                return f"{path} is unreadable: {exc}"
+        return None
+
+    def check_points(self, files: bool = True) -> dict[str, str]:
+        """The damaged finished points: id -> what is wrong (``point_problem``)."""
+        out = {}
         for pid in sorted(self.done_ids()):
-            yield self.read_summary(pid)
+            problem = self.point_problem(pid, files=files)
+            if problem:
+                out[pid] = problem
+        return out
 
-    def table(self) -> pd.DataFrame:
-        """One row per finished point, built from ``points/`` (the source of truth)."""
-        rows = [_row(s) for s in self.iter_summaries()]
+    def set_aside(self, pid: str, reason: str) -> Path:
+        """Move the damaged point ``pid`` to ``failed/<pid>.damaged.<time>/`` and record why
+        in ``failed/<pid>.json``: the next sweep runs it again."""
+        self._require_lock()
+        stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime())
+        aside = self.failed_dir / f"{pid}.damaged.{stamp}"
+        k = 1
+        while aside.exists():
+            k += 1
+            aside = self.failed_dir / f"{pid}.damaged.{stamp}.{k}"
+        os.rename(self.point_dir(pid), aside)
+        _fsync_path(self.points_dir, directory=True)
+        self.record_failure(pid, None, f"damaged finished point: {reason}; its files were "
+                            f"moved to {aside}; the next sweep computes it again")
+        return aside
+
+    def repair(self) -> dict[str, str]:
+        """Set every damaged point aside (``set_aside``); returns id -> reason."""
+        self._require_lock()
+        damaged = self.check_points()
+        for pid, reason in damaged.items():
+            self.set_aside(pid, reason)
+        return damaged
+
+    def iter_summaries(self, skip: set[str] | frozenset[str] = frozenset()
+                       ) -> Iterator[dict[str, Any]]:
+        """The summaries of the finished points; damaged ones are left out with a warning."""
+        for pid in sorted(self.done_ids() - set(skip)):
+            try:
+                yield self.read_summary(pid)
+            except StoreError as exc:
+                warnings.warn(f"{exc}; left out (`shearjam store verify {self.path} --repair` "
+                              "sets it aside to be computed again)", stacklevel=2)
+
+    def table(self, skip: set[str] | frozenset[str] = frozenset()) -> pd.DataFrame:
+        """One row per finished point, built from ``points/`` (the source of truth); the ids
+        in ``skip`` and damaged summaries are left out."""
+        rows = [_row(s) for s in self.iter_summaries(skip)]
         df = pd.DataFrame(rows)
         if df.empty:
             return pd.DataFrame(columns=list(LEADING_COLUMNS))
@@ -446,6 +547,55 @@ class Store:
                 tmp.unlink(missing_ok=True)
         _fsync_path(self.path, directory=True)
         return df
+
+
+def sha256_file(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def summary_digest(summary: Mapping[str, Any]) -> str:
+    """sha256 of a summary's content (sorted keys, without ``summary_sha256`` itself)."""
+    body = {k: v for k, v in summary.items() if k != "summary_sha256"}
+    return hashlib.sha256(json.dumps(_jsonable(body), sort_keys=True,
+                                     separators=(",", ":")).encode()).hexdigest()
+
+
+def _summary_problem(pid: str, data: Any) -> str | None:
+    """What makes ``data`` unfit as the summary.json of point ``pid`` (None: fit)."""
+    if not isinstance(data, dict):
+        return f"a JSON {type(data).__name__}, not an object"
+    config = data.get("config")
+    if not isinstance(config, dict):
+        return "it has no configuration"
+    try:
+        if point_id(config) != pid:
+            return f"its configuration belongs to point {point_id(config)}"
+    except (ConfigError, TypeError, ValueError, AttributeError) as exc:
+        return f"its configuration is invalid ({exc})"
+    for key in ("dim", "n", "phi", "rate"):
+        value = data.get(key, config.get(key))
+        if isinstance(value, bool) or not isinstance(value, int | float) \
+                or not math.isfinite(value):
+            return f"{key} = {value!r} is not a number"
+    digest = data.get("summary_sha256")
+    if digest is not None and digest != summary_digest(data):
+        return "its content changed since the point was stored (sha256 differs)"
+    return None
+
+
+def _probe_writable(directory: Path) -> None:
+    probe = directory / f".shearjam-probe.{os.getpid()}.tmp"
+    try:
+        with open(probe, "wb") as fh:
+            fh.write(b"x")
+        probe.unlink()
+    except OSError as exc:
+        raise StoreError(f"{directory} is not writable ({exc.strerror or exc}); a sweep "
+                         "writes there: fix its permissions or use another --store") from None
 
 
 def _row(summary: Mapping[str, Any]) -> dict[str, Any]:

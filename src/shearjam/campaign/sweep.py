@@ -55,9 +55,31 @@ def run_point(config: RunConfig, checkpoint_dir: Path | None = None,
               settings: EngineSettings | None = None) -> Any:
     """Run one point with the real engine (the default engine hook); ``settings`` are the
     campaign's (default: one thread)."""
+    from shearjam.errors import DamagedFileError
     from shearjam.md.engine import simulate
 
+    try:
+        return simulate(config, settings, progress=False, checkpoint_dir=checkpoint_dir)
+    except DamagedFileError as exc:
+        damaged = Path(exc.path) if exc.path else None
+        if checkpoint_dir is None or damaged is None \
+                or damaged.parent != Path(checkpoint_dir):
+            raise
+        set_aside_checkpoint(damaged, point_id(config))
     return simulate(config, settings, progress=False, checkpoint_dir=checkpoint_dir)
+
+
+def set_aside_checkpoint(path: Path, pid: str) -> Path:
+    """Move a damaged checkpoint of a store's point to ``STORE/failed/<id>.checkpoint.<time>.npz``
+    (beside it where there is no such folder), so that the point starts again."""
+    failed = path.parent.parent.parent / "failed"
+    stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime())
+    aside = failed / f"{pid}.checkpoint.{stamp}.npz" if failed.is_dir() else \
+        path.with_name(f"{path.name}.damaged.{stamp}")
+    os.replace(path, aside)
+    print(f"shearjam: damaged checkpoint {path} moved to {aside}; point {pid} starts again",
+          file=sys.stderr)
+    return aside
 
 
 _DEFAULT_RUN_POINT = run_point
@@ -123,6 +145,7 @@ class SweepReport:
     completed: list[str] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)
     interrupted: list[str] = field(default_factory=list)
+    damaged: dict[str, str] = field(default_factory=dict)  # set aside, to be run again
     dry_run: bool = False
     plan: list[PlanRow] = field(default_factory=list)
     estimated_core_hours: float = 0.0
@@ -147,6 +170,9 @@ class SweepReport:
             f"done, {len(self.completed)} finished now, {len(self.failed)} failed, "
             f"{self.remaining} not done ({_duration(self.wall_s)} wall)"
         ]
+        for pid, why in self.damaged.items():
+            lines.append(f"  damaged {pid} set aside into {self.store / 'failed'} and run "
+                         f"again: {why}")
         for pid, err in self.failed.items():
             first = err.strip().splitlines()[-1] if err.strip() else "?"
             lines.append(f"  failed {pid}: {first}  (see {self.store / 'failed' / pid}.json)")
@@ -525,6 +551,10 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
         st.open()
     try:
         st.write_campaign(campaign)
+        report.damaged = st.repair()
+        for pid, why in report.damaged.items():
+            print(f"shearjam sweep: point {pid} is damaged ({why}); set aside into "
+                  f"{st.failed_dir}, it runs again", file=sys.stderr)
         done = st.done_ids()
         speeds = dict(ns_per_particle_step or {})
         tasks = [_Task(point_id(c), c, point_cost_s(c, speeds)) for c in configs]

@@ -1,4 +1,4 @@
-"""``shearjam store``: look after a result store (``store migrate``, ``store info``)."""
+"""``shearjam store``: look after a result store (``info``, ``verify``, ``migrate``)."""
 
 from __future__ import annotations
 
@@ -6,17 +6,22 @@ import argparse
 import json
 from pathlib import Path
 
-HELP = "inspect a result store, or migrate one written by an older shearjam"
+HELP = "inspect or verify a result store, or migrate one written by an older shearjam"
 
 EPILOG = """\
   shearjam store info STORE       format, points done and failed, unfinished checkpoints
+  shearjam store verify STORE     check every finished point: its summary.json and the
+                                  sha256 of each of its files; --repair sets damaged points
+                                  aside into STORE/failed/ (the next sweep runs them again)
   shearjam store migrate STORE    give the points of a shearjam 0.1 store their current ids
 
 A migration keeps every finished point (its results are not touched; a second point that
 differed from another only in engine settings is kept in STORE/duplicates/), moves the
 checkpoints of unfinished points along, and can be rerun after an interruption.
 
-exit status: 0 done, 2 bad input, an unreadable store or one in use by a sweep.
+exit status: 0 done (verify: every point sound), 1 verify found damaged points (also
+with --repair), 2 bad input, an unreadable store or one in use by a sweep (migrate,
+verify --repair), 130 interrupted.
 """
 
 
@@ -26,10 +31,14 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     for name, text in (("info", "what a store holds"),
+                       ("verify", "check the files of every finished point"),
                        ("migrate", "bring a store of shearjam 0.1 to the current format")):
         p = actions.add_parser(name, help=text, description=text)
         p.add_argument("store", metavar="STORE", type=Path, help="the result store folder")
         p.add_argument("--json", action="store_true", help="print one JSON object")
+        if name == "verify":
+            p.add_argument("--repair", action="store_true",
+                           help="move damaged points to STORE/failed/ (needs the store's lock)")
     parser.set_defaults(func=handle)
     return parser
 
@@ -47,6 +56,11 @@ def handle(args: argparse.Namespace) -> int:
             print(report.text())
         return 0
     store = store_mod.Store(args.store)
+    if not store.exists():
+        raise store_mod.StoreError(f"{store.path} is not a shearjam store (no "
+                                   f"{store_mod.MARKER})")
+    if args.action == "verify":
+        return _verify(store, args)
     info = {"store": str(store.path), "format": store.format(),
             "current_format": store_mod.FORMAT, "done": len(store.done_ids()),
             "failed": len(store.failed()),
@@ -61,3 +75,24 @@ def handle(args: argparse.Namespace) -> int:
     print(f"  {info['done']} points done, {info['failed']} failed, "
           f"{len(info['unfinished'])} with a checkpoint")
     return 0
+
+
+def _verify(store: object, args: argparse.Namespace) -> int:
+    if args.repair:
+        with store:
+            damaged = store.repair()
+            if damaged:
+                store.rebuild_summary()
+    else:
+        damaged = store.check_points()
+    checked = len(store.done_ids()) + (len(damaged) if args.repair else 0)
+    if args.json:
+        print(json.dumps({"store": str(store.path), "checked": checked, "damaged": damaged,
+                          "repaired": bool(args.repair)}))
+    else:
+        print(f"store {store.path}: {checked} finished points checked, {len(damaged)} damaged")
+        for pid, why in damaged.items():
+            action = f"set aside into {store.failed_dir}" if args.repair else \
+                "run `shearjam store verify STORE --repair`, then the sweep again"
+            print(f"  {pid}: {why} ({action})")
+    return 1 if damaged else 0

@@ -17,8 +17,12 @@ table (summary.parquet, summary.csv). Rerunning the same command skips finished 
 retries failed or interrupted ones, so a killed sweep continues where it stopped.
 CAMPAIGN may also name a shipped example: "paper" or "small".
 
-exit status: 0 all points done, 1 some points failed, 2 bad input or store in use,
-130 interrupted.
+A finished point found damaged (its summary.json or a file changed since it was stored,
+see `shearjam store verify`) is set aside into STORE/failed/ and run again, as is a point
+whose checkpoint is damaged (the checkpoint is kept there too).
+
+exit status: 0 all points done, 1 some points failed, 2 bad input, an unusable store or
+one in use by another sweep, 130 interrupted (finished points kept; rerun to continue).
 """
 
 
