@@ -392,8 +392,35 @@ def check_memory(cfg: RunConfig, settings: EngineSettings | None = None) -> None
 
 
 def available_memory_bytes() -> int | None:
-    """Physical memory available now, or None where it cannot be read."""
+    """Memory this process can still get: the physical memory available now, capped by an
+    address-space limit (``ulimit -v``, less what is mapped already) and by a cgroup memory
+    limit (containers, batch jobs); None where none can be read."""
+    limits = []
     try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        limits.append(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
     except (ValueError, OSError, AttributeError):
-        return None
+        pass
+    try:
+        import resource
+
+        soft, _hard = resource.getrlimit(resource.RLIMIT_AS)
+        if soft != resource.RLIM_INFINITY:
+            mapped = 0
+            try:
+                with open("/proc/self/statm") as fh:
+                    mapped = int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+            except (OSError, ValueError, IndexError):
+                pass
+            limits.append(max(0, soft - mapped))
+    except (ImportError, ValueError, OSError):
+        pass
+    try:
+        with open("/sys/fs/cgroup/memory.max") as fh:
+            text = fh.read().strip()
+        if text != "max":
+            with open("/sys/fs/cgroup/memory.current") as fh:
+                used = int(fh.read().strip())
+            limits.append(max(0, int(text) - used))
+    except (OSError, ValueError):
+        pass
+    return min(limits) if limits else None

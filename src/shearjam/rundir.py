@@ -126,11 +126,14 @@ class RunDir:
 
     def is_run_dir(self) -> bool:
         """A directory written by shearjam run: run.json, or (shearjam 0.1, no marker) only
-        the names such a directory holds, with a checkpoint or a summary.json."""
+        the names such a directory holds, with a checkpoint or a summary.json; or one that
+        holds only a lock (a run starting there)."""
         if self.marker_path.is_file():
             return True
         names = {p.name for p in self.path.iterdir() if not _is_tmp(p.name)}
-        return bool(names) and names <= OWN_NAMES and bool(names & {CHECKPOINT, "summary.json"})
+        if names <= {LOCK}:  # empty, or another run is just starting here (its lock says who)
+            return True
+        return names <= OWN_NAMES and bool(names & {CHECKPOINT, "summary.json"})
 
     def is_complete(self) -> bool:
         with contextlib.suppress(DamagedFileError, RunDirError):

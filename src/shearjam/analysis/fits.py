@@ -37,28 +37,53 @@ from shearjam.analysis.theory import (
     scale,
     table_delta,
 )
-from shearjam.errors import ConfigError
+from shearjam.errors import ConfigError, DamagedFileError
 from shearjam.jsonable import to_jsonable
 
 SUMMARY_NAMES = ("summary.parquet", "summary.csv")
 
 
 def load_table(path: str | Path) -> pd.DataFrame:
-    """Read a summary table: a .parquet or .csv file, or a store folder holding one of
-    summary.parquet / summary.csv."""
+    """Read a summary table: a .parquet or .csv file, or a folder holding one of
+    summary.parquet / summary.csv. A result store (with its store.json) is read from its
+    points, the source of truth: damaged points are left out with a warning naming them
+    (``shearjam store verify``). An unreadable table is a DamagedFileError naming it."""
     p = Path(path)
     if p.is_dir():
+        from shearjam.campaign.store import MARKER, Store
+
+        if (p / MARKER).is_file():
+            return _store_table(Store(p))
         found = [p / name for name in SUMMARY_NAMES if (p / name).is_file()]
         if not found:
             raise ConfigError(f"{p} is a folder without {' or '.join(SUMMARY_NAMES)}")
         p = found[0]
     if not p.is_file():
         raise ConfigError(f"table {p} does not exist")
-    if p.suffix in (".parquet", ".pq"):
-        return pd.read_parquet(p)
-    if p.suffix == ".csv":
-        return pd.read_csv(p)
-    raise ConfigError(f"table {p} must be .parquet or .csv (or a store folder)")
+    if p.suffix not in (".parquet", ".pq", ".csv"):
+        raise ConfigError(f"table {p} must be .parquet or .csv (or a store folder)")
+    try:
+        return pd.read_parquet(p) if p.suffix in (".parquet", ".pq") else pd.read_csv(p)
+    except MemoryError:
+        raise
+    except Exception as exc:  # ArrowInvalid, EmptyDataError, ParserError, OSError, ...
+        raise DamagedFileError(
+            f"table {p} is unreadable ({type(exc).__name__}: {' '.join(str(exc).split())}); "
+            "a store's table is rebuilt from its points by `shearjam sweep CAMPAIGN --store "
+            "STORE --export-csv`, or give the store folder itself", str(p)) from None
+
+
+def _store_table(store: Any) -> pd.DataFrame:
+    import warnings
+
+    damaged = store.check_points()
+    for pid, why in damaged.items():
+        warnings.warn(f"point {pid} left out: {why} (`shearjam store verify {store.path} "
+                      "--repair` sets it aside, the next sweep computes it again)",
+                      stacklevel=3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # each damaged point is named above
+        return store.table(skip=set(damaged))
 
 
 def default_out_dir(path: str | Path) -> Path:
@@ -74,10 +99,39 @@ def _check_table(df: pd.DataFrame) -> list[str]:
     missing = [c for c in ("dim", "phi", "rate") if c not in df.columns]
     if missing:
         raise ConfigError(f"the summary table lacks column(s) {', '.join(missing)}")
+    if not usable_rows(df).any():
+        raise ConfigError("no row of the summary table has a finite dim, phi and rate")
     quantities = [q for q in QUANTITIES if q in df.columns]
     if not quantities:
         raise ConfigError(f"the summary table has none of the columns {', '.join(QUANTITIES)}")
     return quantities
+
+
+def usable_rows(df: pd.DataFrame) -> pd.Series:
+    """Rows with a whole dim in 2..4 and finite phi and rate (others cannot be analysed)."""
+    dim = pd.to_numeric(df["dim"], errors="coerce")
+    ok = dim.isin([2, 3, 4])
+    for col in ("phi", "rate"):
+        ok &= np.isfinite(pd.to_numeric(df[col], errors="coerce").astype(float))
+    return ok
+
+
+def clean_table(df: pd.DataFrame) -> pd.DataFrame:
+    """The usable rows (``usable_rows``) with numeric dim, phi, rate and quantity columns;
+    a warning counts the rows left out."""
+    import warnings
+
+    _check_table(df)
+    ok = usable_rows(df)
+    if not ok.all():
+        warnings.warn(f"{int((~ok).sum())} row(s) of the summary table without a valid dim, "
+                      "phi and rate left out", stacklevel=2)
+    out = df[ok].copy()
+    out["dim"] = pd.to_numeric(out["dim"]).astype(int)
+    for col in ("phi", "rate", *[c for q in QUANTITIES for c in (q, f"{q}_err")]):
+        if col in out.columns:
+            out[col] = pd.to_numeric(out[col], errors="coerce").astype(float)
+    return out.reset_index(drop=True)
 
 
 def _attempt(results: dict[str, Any], key: str, run: Callable[..., Any], *args: Any,

@@ -104,7 +104,9 @@ def _dims(df: pd.DataFrame) -> list[int]:
 
 
 def _colors(n: int, cmap: str = "viridis") -> np.ndarray:
-    return colormaps[cmap](np.linspace(0.0, 0.9, max(n, 1)))
+    if n <= 0:  # nothing to draw (e.g. a single point, no rate with data)
+        return np.empty((0, 4))
+    return colormaps[cmap](np.linspace(0.0, 0.9, n))
 
 
 def _guide(ax: Axes, x0: float, x1: float, power: float, style: str, label: str) -> None:

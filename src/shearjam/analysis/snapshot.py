@@ -33,7 +33,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
 from shearjam.config import RunConfig, sphere_volume
-from shearjam.errors import ConfigError
+from shearjam.errors import ConfigError, DamagedFileError
 
 #: Allowed values of ``color_by`` and the colour-bar label of each.
 COLOR_LABELS = {
@@ -135,11 +135,25 @@ def load_configuration(path: str | Path) -> Configuration:
         raise ConfigError(f"run directory {str(p)!r} holds neither final_state.npz nor "
                           "final_state.gsd")
     suffix = p.suffix.lower()
-    if suffix == ".npz":
-        return _load_npz(p)
-    if suffix == ".gsd":
-        return _load_gsd(p)
-    raise ConfigError(f"path = {str(p)!r} must be a run directory, a .npz or a .gsd file")
+    if suffix not in (".npz", ".gsd"):
+        raise ConfigError(f"path = {str(p)!r} must be a run directory, a .npz or a .gsd file")
+    try:
+        conf = _load_npz(p) if suffix == ".npz" else _load_gsd(p)
+    except ConfigError:
+        raise
+    except MemoryError:
+        raise
+    except Exception as exc:  # truncated, garbled, not an npz/gsd at all
+        raise DamagedFileError(
+            f"{p} is damaged or not a shearjam configuration ({type(exc).__name__}: {exc}); "
+            "draw another file, or the run's other final_state file", str(p)) from None
+    n, d = conf.positions.shape if conf.positions.ndim == 2 else (0, 0)
+    if d not in (2, 3, 4) or conf.velocities.shape != (n, d) or conf.diameters.shape != (n,) \
+            or not np.isfinite(conf.positions).all() or not (conf.box > 0):
+        raise DamagedFileError(f"{p} holds an inconsistent configuration (positions "
+                               f"{conf.positions.shape}, velocities {conf.velocities.shape}, "
+                               f"diameters {conf.diameters.shape}, box {conf.box})", str(p))
+    return conf
 
 
 def _sibling_summary(p: Path) -> dict[str, Any] | None:

@@ -46,7 +46,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _sigterm_to_interrupt(signum: int, frame: object) -> None:
+def _interrupt(signum: int, frame: object) -> None:
+    """SIGINT/SIGTERM -> KeyboardInterrupt, except inside a ctypes callback of llvmlite (numba
+    compiling), where an exception would be printed and lost: the signal comes again 50 ms
+    later instead."""
+    f = frame
+    while f is not None:
+        if "llvmlite" in getattr(getattr(f, "f_code", None), "co_filename", ""):
+            timer = threading.Timer(0.05, os.kill, (os.getpid(), signum))
+            timer.daemon = True
+            timer.start()
+            return
+        f = getattr(f, "f_back", None)
     raise KeyboardInterrupt(f"signal {signum}")
 
 
@@ -68,11 +79,33 @@ def _quiet_stdout() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Parse and run one command; returns its exit status and never lets a traceback out."""
-    command = "shearjam"
+    rc = _main(argv)
+    if argv is None and rc in (EXIT_RUN_INTERRUPTED, EXIT_INTERRUPTED):
+        # An interrupt that landed in C code evaluating Python (numba, llvmlite) leaves the
+        # interpreter's "unhandled KeyboardInterrupt" flag set, and it would then kill itself
+        # with SIGINT at exit (status -2) although the interrupt was handled: exit directly.
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(rc)
+    return rc
+
+
+def _main(argv: list[str] | None) -> int:
+    words = sys.argv[1:] if argv is None else argv
+    first = next((w for w in words if not w.startswith("-")), None)
+    command = f"shearjam {first}" if first in COMMANDS else "shearjam"
+    old: dict[int, object] = {}
     try:
         if threading.current_thread() is threading.main_thread():
-            # SIGTERM acts like Ctrl-C everywhere (the engine traps both while it runs)
-            signal.signal(signal.SIGTERM, _sigterm_to_interrupt)
+            # SIGTERM acts like Ctrl-C everywhere (the engine traps both while it runs); a
+            # SIGINT ignored by the caller (a background job) stays ignored
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                previous = signal.getsignal(sig)
+                if previous is not signal.SIG_IGN:
+                    old[sig] = signal.signal(sig, _interrupt)
         parser = build_parser()
         args = parser.parse_args(argv)
         if not getattr(args, "func", None):
@@ -87,13 +120,27 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:
         _quiet_stdout()
         return EXIT_OK
+    finally:
+        for sig, handler in old.items():  # main() called from Python: leave them as they were
+            signal.signal(sig, handler)
 
 
 def _dispatch(args: argparse.Namespace, command: str) -> int:
-    from shearjam.errors import ShearjamError
+    import warnings
+
+    from shearjam.errors import Interrupted, ShearjamError
+
+    def show(message: Warning | str, category: type, filename: str, lineno: int,
+             file: object = None, line: str | None = None) -> None:
+        print(f"{command}: warning: {message}", file=sys.stderr)
 
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = show
+            return int(args.func(args) or 0)
+    except Interrupted as exc:
+        print(f"{command}: {exc}", file=sys.stderr)
+        return EXIT_RUN_INTERRUPTED if command == "shearjam run" else EXIT_INTERRUPTED
     except ShearjamError as exc:
         _error(command, str(exc))
         return EXIT_BAD_INPUT

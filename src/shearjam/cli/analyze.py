@@ -9,12 +9,13 @@ from pathlib import Path
 HELP = "fit phi_J and the critical exponents of a summary table and make the paper's figures"
 
 EPILOG = """\
-STORE_OR_TABLE is a result store (its summary.parquet is read) or a .parquet/.csv table.
+STORE_OR_TABLE is a result store (its finished points are read and verified: a damaged
+one is left out with a warning naming it) or a .parquet/.csv table.
 Writes fits.json, fits.csv, summary.txt, scaled.csv and the figures (PNG and PDF) into
 --out (default STORE/analysis, or an 'analysis' folder beside the table), and prints the
 summary (or, with --json, the fits.json object).
 
-exit status: 0 done, 2 bad input.
+exit status: 0 done, 2 bad input or an unreadable table, 130 interrupted.
 """
 
 
@@ -38,13 +39,13 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def handler(args: argparse.Namespace) -> int:
-    from shearjam.analysis.fits import analyze_table, default_out_dir, load_table
+    from shearjam.analysis.fits import analyze_table, clean_table, default_out_dir, load_table
     from shearjam.errors import ConfigError
 
     if args.bootstrap < 0:
         raise ConfigError(f"--bootstrap must be >= 0, got {args.bootstrap}")
     out = args.out if args.out is not None else default_out_dir(args.table)
-    result = analyze_table(load_table(args.table), out, n_bootstrap=args.bootstrap,
+    result = analyze_table(clean_table(load_table(args.table)), out, n_bootstrap=args.bootstrap,
                            seed=args.seed, figures=not args.no_figures)
     if args.json:
         print(json.dumps(result, indent=2))

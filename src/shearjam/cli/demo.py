@@ -12,6 +12,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Sweep a reduced 2D campaign (N = 512, 9 phi around phi_J, rates 3e-5..3e-3;"
         " about 10 core-minutes), then fit phi_J and the exponents and draw the paper's "
         "figures. Rerunning continues where it stopped.",
+        epilog="exit status: 0 done (failed points, if any, are listed), 2 bad input or an "
+        "unusable output directory, 130 interrupted (rerun to continue).",
     )
     p.add_argument("--out", type=Path, default=Path("demo-output"),
                    help="output directory (default ./demo-output)")

@@ -10,6 +10,8 @@ HELP = "print the paper's six critical exponents and alpha for contact force k d
 EPILOG = """\
 The exponents solve the six relations of Otsuki & Hayakawa (2009) numerically; for Delta = 1
 they are x_phi = 3, x_gamma = 6/5, y_phi = 1, y_gamma = 2/5, z_phi = 1/2, z_gamma = 1/5.
+
+exit status: 0 done, 2 bad input, 130 interrupted.
 """
 
 

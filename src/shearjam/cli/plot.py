@@ -8,11 +8,12 @@ from pathlib import Path
 HELP = "make the paper's figures (collapse, viscosity, omega) and raw plots of a summary table"
 
 EPILOG = """\
-STORE_OR_TABLE is a result store (its summary.parquet is read) or a .parquet/.csv table.
+STORE_OR_TABLE is a result store (its finished points are read and verified: a damaged
+one is left out with a warning naming it) or a .parquet/.csv table.
 Figures use the paper's phi_J, exponents and amplitudes; they are written as PNG and PDF into
 --out (default STORE/figures, or a 'figures' folder beside the table).
 
-exit status: 0 done, 2 bad input.
+exit status: 0 done, 2 bad input or an unreadable table, 130 interrupted.
 """
 
 
@@ -42,13 +43,13 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def handler(args: argparse.Namespace) -> int:
-    from shearjam.analysis.fits import load_table
+    from shearjam.analysis.fits import clean_table, load_table
     from shearjam.analysis.plots import plot_all
 
     table = args.table
     out = args.out if args.out is not None else (
         (table if table.is_dir() else table.parent) / "figures")
-    paths = plot_all(load_table(table), out, which=args.which)
+    paths = plot_all(clean_table(load_table(table)), out, which=args.which)
     for path in paths:
         print(path)
     return 0

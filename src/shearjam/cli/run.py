@@ -335,10 +335,15 @@ def _execute(rd: Any, cfg: RunConfig, settings: EngineSettings, options: dict[st
             print(f"shearjam run: interrupted before the first checkpoint; start again with: "
                   f"{again}", file=sys.stderr)
         return EXIT_INTERRUPTED
-    with _DeferredSignals() as deferred:
-        if rd is not None:
-            paths = result.save(out)
-            rd.complete(paths)
+    try:
+        with _DeferredSignals() as deferred:
+            if rd is not None:
+                paths = result.save(out)
+                rd.complete(paths)
+    except KeyboardInterrupt:  # only where signals cannot be deferred (not the main thread)
+        print(f"shearjam run: interrupted during the final write; the final checkpoint is "
+              f"kept: write the results with: {again}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     if args.json:
         print(result.to_json())
     else:

@@ -14,7 +14,8 @@ plane z = Z (D = 4: z = w = Z): every sphere the plane cuts, as its cross-sectio
 Colouring by pressure and --forces need the run's force parameters (stored in the .npz, or in a
 summary.json beside a .gsd file).
 
-exit status: 0 done, 2 bad input.
+exit status: 0 done, 2 bad input or a damaged file (the message names it), 130
+interrupted.
 """
 
 
