@@ -255,5 +255,6 @@ def test_damaged_configuration_is_named(final_state_files, name, how):
             conf = load_configuration(path)
         except ShearjamError as exc:
             assert str(path) in str(exc)
-        else:
-            assert conf.positions.shape == (CFG.n, 2)
+        else:  # GSD has no checksum: a flipped byte may make another consistent frame
+            assert conf.velocities.shape == conf.positions.shape
+            assert conf.diameters.shape == (len(conf.positions),)
