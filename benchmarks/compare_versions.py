@@ -21,8 +21,9 @@ import numpy as np
 
 QUANTITIES = ("T", "S", "P", "Z")
 
-_RUN = """
+_RUN = f"""
 import json, sys
+QUANTITIES = {QUANTITIES!r}
 try:
     from shearjam import simulate
 except ImportError:
@@ -31,9 +32,9 @@ from shearjam import RunConfig, __version__
 out = []
 for spec in json.loads(sys.argv[1]):
     r = simulate(RunConfig(**spec)).summary
-    out.append({q: r[q] for q in %r})
-print(json.dumps({"version": __version__, "rows": out}))
-""" % (QUANTITIES,)
+    out.append({{q: r[q] for q in QUANTITIES}})
+print(json.dumps({{"version": __version__, "rows": out}}))
+"""
 
 
 def run_all(python: str, specs: list[dict]) -> dict:
