@@ -21,6 +21,9 @@ DEFAULT_FRACTIONS = (0.25, 0.25, 0.25, 0.25)
 MAX_N = 50_000_000
 #: Smallest Verlet-list skin [length]; the box must hold 2 (d_max + MIN_SKIN).
 MIN_SKIN = 0.01
+#: The equations of motion (docs/model.md, "Dynamics"): SLLOD without a bath (the paper's),
+#: SLLOD with a background drag -zeta u_i, and the massless limit u_i = F_i / zeta.
+DYNAMICS = ("inertial", "drag", "overdamped")
 
 
 def sphere_volume(dim: int, diameter: float) -> float:
@@ -85,6 +88,22 @@ def max_time_step(k: float, mass: float, eta: float, delta: float = 1.0) -> floa
     return min(t_spring / 10.0, damping)
 
 
+def max_overdamped_time_step(k: float, zeta: float, delta: float, dim: int) -> float:
+    """Largest dt accepted for overdamped dynamics [time] (docs/model.md, "Dynamics").
+
+    The step is an explicit Euler step of dr/dt = F(r)/zeta (+ the affine flow); linearised,
+    a deviation is multiplied by 1 - dt H/zeta (H the stiffness matrix of the contacts), which
+    is stable for dt < 2 zeta / lambda_max(H). By Gershgorin lambda_max <= 2 z k' with z the
+    contacts of a particle and k' = k max(Delta, 1) the contact stiffness at unit overlap;
+    with a generous z = 4 D (twice the isostatic mean 2 D) the step must stay below
+    zeta / (4 D k'), and half of that is accepted: dt <= zeta / (8 D k').
+    """
+    from shearjam.md.contact import power_law
+
+    stiffness = power_law.stiffness(power_law.PowerLawParams(k, 0.0, delta, False))
+    return zeta / (8.0 * dim * stiffness)
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """The physics of one state point: the model, its options and the measurement protocol;
@@ -109,6 +128,11 @@ class RunConfig:
         clamp: clamp the normal force at zero (no attraction at the end of a contact).
         tangential_damping: dashpot on the full relative velocity instead of its normal part.
         exclude_rattlers: also report the rattler-free coordination number Z_nr.
+        dynamics: "inertial" (SLLOD, the paper's model), "drag" (SLLOD with a force
+            -zeta u_i on every particle, u_i the peculiar velocity) or "overdamped" (the
+            massless limit: u_i = F_i / zeta; needs eta = 0 and mass = 1).
+        zeta: drag coefficient of the background bath [mass / time], > 0; used by "drag"
+            and "overdamped" only (must stay 1 with "inertial").
 
     Every field is physics or measurement protocol: all of them, defaults included, make up
     the identity of a state point (``campaign.spec.point_id``). How the engine computes it
@@ -133,6 +157,8 @@ class RunConfig:
     clamp: bool = False
     tangential_damping: bool = False
     exclude_rattlers: bool = False
+    dynamics: str = "inertial"
+    zeta: float = 1.0
     _validated: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -150,8 +176,20 @@ class RunConfig:
         for name in ("clamp", "tangential_damping", "exclude_rattlers"):
             set_(self, name, _check_bool(name, getattr(self, name)))
         self._check_mixture()
-        dt_max = max_time_step(self.k, self.mass, self.eta, self.delta)
-        set_(self, "dt", check_real("dt", self.dt, 0.0, dt_max, lo_open=True))
+        self._check_dynamics()
+        if self.dynamics == "overdamped":
+            dt_max = max_overdamped_time_step(self.k, self.zeta, self.delta, self.dim)
+            dt = check_real("dt", self.dt, 0.0, None, lo_open=True)
+            if dt > dt_max:
+                raise ConfigError(
+                    f"dt = {self.dt!r} is above the stability bound of overdamped dynamics, "
+                    f"dt <= zeta / (8 D k max(Delta, 1)) = {dt_max:.6g} for zeta = {self.zeta!r}"
+                    f", k = {self.k!r}, Delta = {self.delta!r}, D = {self.dim}; lower dt or "
+                    "raise zeta")
+            set_(self, "dt", dt)
+        else:
+            dt_max = max_time_step(self.k, self.mass, self.eta, self.delta)
+            set_(self, "dt", check_real("dt", self.dt, 0.0, dt_max, lo_open=True))
         eq = default_equil_strain(self) if self.equil_strain is None else self.equil_strain
         meas = default_strain(self) if self.strain is None else self.strain
         set_(self, "equil_strain", check_real("equil_strain", eq, 0.0, 1e6))
@@ -170,6 +208,29 @@ class RunConfig:
                 f"needs {steps:.3g} steps; the allowed maximum is 1e13"
             )
         set_(self, "_validated", True)
+
+    def _check_dynamics(self) -> None:
+        """The dynamics and its drag coefficient, and the combinations it refuses."""
+        if self.dynamics not in DYNAMICS:
+            raise ConfigError(f"dynamics must be one of {', '.join(DYNAMICS)}, got "
+                              f"{self.dynamics!r}")
+        object.__setattr__(self, "zeta", check_real("zeta", self.zeta, 0.0, None,
+                                                    lo_open=True))
+        if self.dynamics == "inertial" and self.zeta != 1.0:
+            raise ConfigError(
+                f"zeta = {self.zeta!r} has no effect with dynamics = 'inertial' (no bath); "
+                "leave zeta at 1 or choose dynamics = 'drag' or 'overdamped'")
+        if self.dynamics == "overdamped":
+            bad = [f"{name} = {getattr(self, name)!r}" for name, ok in (
+                ("mass", self.mass == 1.0), ("eta", self.eta == 0.0),
+                ("clamp", not self.clamp), ("tangential_damping", not self.tangential_damping))
+                if not ok]
+            if bad:
+                raise ConfigError(
+                    f"dynamics = 'overdamped' (massless particles, u_i = F_i / zeta) refuses "
+                    f"{', '.join(bad)}: it needs mass = 1 (the mass only enters T, as 1), "
+                    "eta = 0 (a pair dashpot would make u_i implicit) and no clamp or "
+                    "tangential damping (dashpot options)")
 
     def _check_mixture(self) -> None:
         set_ = object.__setattr__

@@ -87,7 +87,11 @@ ID_SCHEMA = 2
 #: from before it existed. Only at exactly that value is a field left out of the hash, so old
 #: ids stay valid when a field is added, and a later change of its default cannot alias.
 #: Frozen: an entry is never edited once released.
-ADDED_FIELDS: dict[str, Any] = {}
+ADDED_FIELDS: dict[str, Any] = {
+    # issue 10: the equations of motion; "inertial" (no bath) is the physics before them
+    "dynamics": "inertial",
+    "zeta": 1.0,
+}
 
 
 def canonical_json(config: RunConfig | Mapping[str, Any]) -> str:

@@ -153,7 +153,7 @@ def initial_state(cfg: RunConfig, settings: EngineSettings | None = None,
     packing = random_packing(cfg) if packing is None else packing
     sched = Schedule.for_config(cfg, settings.max_records) if schedule is None else schedule
     n, d = cfg.n, cfg.dim
-    nobs = itg.n_observables(d)
+    nobs = itg.n_observables(d, bath=cfg.dynamics != "inertial")
     capacity = neighbor_capacity(d, cfg.number_density, float(packing.diameters.max()),
                                  settings.skin)
     state = EngineState(
@@ -175,6 +175,8 @@ def initial_state(cfg: RunConfig, settings: EngineSettings | None = None,
         state.x, state.u, state.diam, Pairs(*state.pairs()), state.image_shifts(), cfg.rate,
         law_for(cfg).params(cfg), state.f, False,
         PairOutput(s["virial"], s["pair_measures"], s["contacts"]))
+    if cfg.dynamics == "overdamped":  # massless: the velocities follow from the forces
+        state.u[:] = state.f / cfg.zeta
     start_backend(state)
     return state
 
@@ -239,7 +241,7 @@ def _step_chunk(state: EngineState, nsteps: int) -> None:
     cfg, eng, s = state.config, state.settings, state.scratch
     advance = for_config(cfg).advance
     par = law_for(cfg).params(cfg)
-    flow = itg.StepParams(cfg.dt, cfg.rate, cfg.mass, state.box)
+    flow = itg.StepParams(cfg.dt, cfg.rate, cfg.mass, state.box, cfg.zeta)
     skins = itg.Skins(eng.skin, eng.near_skin)
     sampling = itg.Sampling(state.schedule.sample_every, state.schedule.per_record,
                             cfg.exclude_rattlers, _temperature_bound(cfg))

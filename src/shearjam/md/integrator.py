@@ -14,6 +14,16 @@ One step (velocity Verlet, each sub-step solved exactly for fixed forces):
   5. half kick with the new forces; on steps without a measurement it is done in the same
      pass as steps 1-2 of the next step (``_kick_kick_drift``, same arithmetic).
 
+Dynamics (a compile-time constant, ``DYN_*``; docs/model.md "Dynamics"): INERTIAL is the
+above. DRAG adds -zeta u to m du/dt, solved exactly in the kicks (``sllod.kick_drag``), and
+accumulates the bath dissipation zeta sum |u|^2 at every step. OVERDAMPED is the massless
+limit u = F/zeta: a step drifts with u = F(t)/zeta (an Euler step for the forces, exact for
+the streaming), computes F(t+dt) and sets u = F(t+dt)/zeta; its bath dissipation is the work
+of the bath force along the step by the trapezoidal rule, zeta u(t).(u(t) + u(t+dt))/2 summed
+(= zeta sum |u|^2 up to O(dt), and balanced by the power to O(dt^2)), and its pressure tensor
+has no kinetic part. With a bath the records carry one more column, the bath dissipation, at
+``obs_bath(D)`` after the pressure tensor (the inertial layout is unchanged).
+
 The dissipation rate and the shear stress enter the energy budget, so they are integrated at
 every step (records hold their exact time averages, and <gammadot S V> = <Dis> holds up to the
 integration error and the drift of the energy over the record). The other observables are
@@ -44,7 +54,16 @@ from shearjam.md.forces import (
 from shearjam.md.forces import rattler_free_contacts as _rattler_free
 from shearjam.md.geometry import image_shifts, n_image_codes, wrap_positions
 from shearjam.md.neighbors import build_near, build_near_owned, build_neighbors, needs_rebuild
-from shearjam.md.sllod import displacement_x, drift_factors, drift_x, kick, kick_factors
+from shearjam.md.sllod import (
+    displacement_x,
+    drag_factors,
+    drift_factors,
+    drift_x,
+    kick,
+    kick_drag,
+    kick_drag_axis,
+    kick_factors,
+)
 
 # measurement vector: scalars, then the pressure tensor P[a, b] at OBS_P + a * D + b
 OBS_T = 0  # granular temperature, sum m u^2 / (D N)
@@ -55,6 +74,14 @@ OBS_ZNR = 4  # rattler-free coordination number (NaN unless requested)
 OBS_MAX_OVERLAP = 5  # largest overlap / contact distance
 OBS_S = 6  # shear stress -P_xy, time average of every step
 OBS_P = 7
+# with a bath (DRAG, OVERDAMPED) one more column follows the tensor: obs_bath(D)
+
+# the equations of motion, a compile-time constant of the kernels (``kernels.compiled``)
+DYN_INERTIAL = 0
+DYN_DRAG = 1
+DYN_OVERDAMPED = 2
+#: RunConfig.dynamics -> DYN_*
+DYNAMICS_CODES = {"inertial": DYN_INERTIAL, "drag": DYN_DRAG, "overdamped": DYN_OVERDAMPED}
 
 # integer state: istate[...]
 I_STEP = 0  # steps done since the start of shear
@@ -80,7 +107,14 @@ STATUS_HOT = 4
 MAX_OVERLAP_RATIO = 0.5
 
 
-def n_observables(dim: int) -> int:
+def n_observables(dim: int, bath: bool = False) -> int:
+    """Columns of the records: the scalars, the pressure tensor, and with ``bath`` the bath
+    dissipation (``obs_bath``)."""
+    return OBS_P + dim * dim + (1 if bath else 0)
+
+
+def obs_bath(dim: int) -> int:
+    """Column of the bath dissipation zeta sum |u|^2 in runs with a bath."""
     return OBS_P + dim * dim
 
 
@@ -99,12 +133,14 @@ class Particles(NamedTuple):
 
 class StepParams(NamedTuple):
     """Integration and shear: time step dt [time], shear rate [1/time], particle mass,
-    box side L [length]."""
+    box side L [length], drag coefficient zeta of the bath [mass/time] (used by the DRAG and
+    OVERDAMPED dynamics only)."""
 
     dt: float
     rate: float
     mass: float
     box: float
+    zeta: float = 1.0
 
 
 class Skins(NamedTuple):
@@ -145,58 +181,88 @@ class Scratch(NamedTuple):
     mbuf: np.ndarray
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _kick_xy(ux, uy, fx, fy, kick_f, drag_f, dynamics):
+    """The x, y kick of the dynamics (``sllod.kick``, or ``sllod.kick_drag`` with DRAG)."""
+    if dynamics == DYN_DRAG:
+        return kick_drag(ux, uy, fx, fy, drag_f)
+    return kick(ux, uy, fx, fy, kick_f)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _kick_axis(ua, fa, kick_f, drag_f, dynamics):
+    """A neutral component's kick of the dynamics."""
+    if dynamics == DYN_DRAG:
+        return kick_drag_axis(ua, fa, drag_f)
+    return fma(kick_f[0], fa, ua)
+
+
 @njit(cache=True, error_model="numpy")
-def _kick(u, f, kick_f, kinetic, measure, blocks, d):
+def _kick(u, f, kick_f, drag_f, kinetic, measure, blocks, dynamics, d):
     """Kick u in place for a time h with fixed forces f (exact, shear term included;
     ``kick_f`` = ``sllod.kick_factors`` of h). The passes below are compiled without
     contraction and written with explicit fma, so that the same kick rounds the same in each
     (``_intrinsics``).
 
-    Returns sum_i u_x u_y after the kick (per unit mass), the kinetic part of P_xy V / m,
-    summed over ``blocks`` equal ranges of particles and then over the ranges (as the
-    threaded pass sums it). With ``measure`` (literal) also sets kinetic[D, D] =
-    sum_i u_a u_b after the kick.
+    Returns (sum_i u_x u_y after the kick (per unit mass), the kinetic part of P_xy V / m,
+    and with DRAG sum_i |u_i|^2 after it, else 0), each summed over ``blocks`` equal ranges
+    of particles and then over the ranges (as the threaded pass sums it). With ``measure``
+    (literal) also sets kinetic[D, D] = sum_i u_a u_b after the kick.
     """
     numba.literally(measure)
-    h_m = kick_f[0]
+    numba.literally(dynamics)
     n = u.shape[0]
     kxy = 0.0
+    u2 = 0.0
     sums = stack_vector(16)  # kinetic[a, b] at a * D + b, in registers
     for q in range(d * d):
         sums[q] = 0.0
     for block in range(blocks):
         part = 0.0
+        part2 = 0.0
         for i in range(n * block // blocks, n * (block + 1) // blocks):
-            ux, uy = kick(u[i, 0], u[i, 1], f[i, 0], f[i, 1], kick_f)
+            ux, uy = _kick_xy(u[i, 0], u[i, 1], f[i, 0], f[i, 1], kick_f, drag_f, dynamics)
             u[i, 0] = ux
             u[i, 1] = uy
             part = fma(ux, uy, part)
             for a in range(2, d):
-                u[i, a] = fma(h_m, f[i, a], u[i, a])
+                u[i, a] = _kick_axis(u[i, a], f[i, a], kick_f, drag_f, dynamics)
+            if dynamics == DYN_DRAG:
+                part2 += _square(u, i, d)
             if measure:
                 for a in range(d):
                     for b in range(d):
                         sums[a * d + b] += u[i, a] * u[i, b]
         kxy += part
+        u2 += part2
     if measure:
         for a in range(d):
             for b in range(d):
                 kinetic[a, b] = sums[a * d + b]
-    return kxy
+    return kxy, u2
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _start_step(x, u, f, upred, i, ux, uy, fx, fy, kicks, kick_f, drift_f, x_ref, sheared, d):
+def _square(u, i, d):
+    """|u_i|^2, in the same order in every pass."""
+    q = u[i, 0] * u[i, 0]
+    for a in range(1, d):
+        q = fma(u[i, a], u[i, a], q)
+    return q
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _start_step(x, u, f, upred, i, ux, uy, fx, fy, kicks, kick_f, drag_f, drift_f, x_ref,
+                sheared, dynamics, d):
     """Steps 1-2 for particle i, from (ux, uy) = its u_x, u_y and (fx, fy) = f_x, f_y:
     half kick, the predicted velocity upred = u + h F/m for the dashpot, exact drift. The
     other components of u get ``kicks`` half kicks (2 when the last one of the previous step
     is done here, as the x and y ones were by the caller). Returns |s_i|^2 for the list
-    criterion (``sllod.displacement_x``)."""
-    h_m = kick_f[0]
-    ux, uy = kick(ux, uy, fx, fy, kick_f)
+    criterion (``sllod.displacement_x``). The kicks are those of ``dynamics`` (literal)."""
+    ux, uy = _kick_xy(ux, uy, fx, fy, kick_f, drag_f, dynamics)
     u[i, 0] = ux
     u[i, 1] = uy
-    px, py = kick(ux, uy, fx, fy, kick_f)
+    px, py = _kick_xy(ux, uy, fx, fy, kick_f, drag_f, dynamics)
     upred[i, 0] = px
     upred[i, 1] = py
     y = x[i, 1]
@@ -211,9 +277,9 @@ def _start_step(x, u, f, upred, i, ux, uy, fx, fy, kicks, kick_f, drift_f, x_ref
         fa = f[i, a]
         ua = u[i, a]
         for _ in range(kicks):
-            ua = fma(h_m, fa, ua)
+            ua = _kick_axis(ua, fa, kick_f, drag_f, dynamics)
         u[i, a] = ua
-        upred[i, a] = fma(h_m, fa, ua)
+        upred[i, a] = _kick_axis(ua, fa, kick_f, drag_f, dynamics)
         xa = fma(drift_f[0], ua, x[i, a])
         x[i, a] = xa
         sa = xa - x_ref[i, a]
@@ -222,51 +288,124 @@ def _start_step(x, u, f, upred, i, ux, uy, fx, fy, kicks, kick_f, drift_f, x_ref
 
 
 @njit(cache=True, error_model="numpy")
-def _kick_drift(x, u, f, upred, kick_f, drift_f, x_ref, sheared, d):
+def _kick_drift(x, u, f, upred, kick_f, drag_f, drift_f, x_ref, sheared, dynamics, d):
     """Steps 1-2 in one pass (``_start_step``; factors of ``sllod``). Returns max |s_i|^2;
     ``sheared`` = gammadot t since the short-list build, at the end of the drift."""
+    numba.literally(dynamics)
     max_d2 = 0.0
     for i in range(x.shape[0]):
         max_d2 = max(max_d2, _start_step(x, u, f, upred, i, u[i, 0], u[i, 1], f[i, 0],
-                                         f[i, 1], 1, kick_f, drift_f, x_ref, sheared, d))
+                                         f[i, 1], 1, kick_f, drag_f, drift_f, x_ref, sheared,
+                                         dynamics, d))
     return max_d2
 
 
 @njit(cache=True, error_model="numpy")
-def _kick_kick_drift(x, u, f, upred, kick_f, drift_f, x_ref, sheared, d):
+def _drift(x, u, drift_f, x_ref, sheared, d):
+    """OVERDAMPED step 1: the exact drift at the velocities u = F(t)/zeta. Returns
+    max |s_i|^2 as ``_kick_drift``."""
+    max_d2 = 0.0
+    for i in range(x.shape[0]):
+        ux = u[i, 0]
+        uy = u[i, 1]
+        y = x[i, 1]
+        x0 = drift_x(x[i, 0], y, ux, uy, drift_f)
+        y = fma(drift_f[0], uy, y)
+        x[i, 0] = x0
+        x[i, 1] = y
+        s0 = displacement_x(x0, x_ref[i, 0], x_ref[i, 1], sheared, drift_f[3])
+        s1 = y - x_ref[i, 1]
+        d2 = fma(s1, s1, s0 * s0)
+        for a in range(2, d):
+            xa = fma(drift_f[0], u[i, a], x[i, a])
+            x[i, a] = xa
+            sa = xa - x_ref[i, a]
+            d2 = fma(sa, sa, d2)
+        max_d2 = max(max_d2, d2)
+    return max_d2
+
+
+@njit(cache=True, error_model="numpy")
+def _overdamped_velocities(u, f, zeta, kinetic, measure, d):
+    """OVERDAMPED step 3: u <- F(t+dt)/zeta. Returns the bath dissipation of the step,
+    zeta sum_i u_i(t).(u_i(t) + u_i(t+dt))/2 (trapezoidal work of the bath force along the
+    step, divided by dt). With ``measure`` (literal) also sets kinetic[D, D] = sum_i u_a u_b
+    at the new velocities."""
+    numba.literally(measure)
+    work = 0.0
+    sums = stack_vector(16)
+    for q in range(d * d):
+        sums[q] = 0.0
+    for i in range(u.shape[0]):
+        w = 0.0
+        for a in range(d):
+            old = u[i, a]
+            new = f[i, a] / zeta
+            w = fma(old, old + new, w)
+            u[i, a] = new
+        work += w
+        if measure:
+            for a in range(d):
+                for b in range(d):
+                    sums[a * d + b] += u[i, a] * u[i, b]
+    if measure:
+        for a in range(d):
+            for b in range(d):
+                kinetic[a, b] = sums[a * d + b]
+    return 0.5 * zeta * work
+
+
+@njit(cache=True, error_model="numpy")
+def _kick_kick_drift(x, u, f, upred, kick_f, drag_f, drift_f, x_ref, sheared, dynamics, d):
     """The last half kick of a step and steps 1-2 of the next in one pass (same force f).
-    Returns (kxy of the finished step as in ``_kick``, max_d2 as in ``_kick_drift``); the
-    same arithmetic makes it agree bit for bit with the two separate passes."""
+    Returns (kxy and u2 of the finished step as in ``_kick``, max_d2 as in ``_kick_drift``);
+    the same arithmetic makes it agree bit for bit with the two separate passes."""
+    numba.literally(dynamics)
     kxy = 0.0
+    u2 = 0.0
     max_d2 = 0.0
     for i in range(x.shape[0]):
         fx = f[i, 0]
         fy = f[i, 1]
-        ux, uy = kick(u[i, 0], u[i, 1], fx, fy, kick_f)
+        ux, uy = _kick_xy(u[i, 0], u[i, 1], fx, fy, kick_f, drag_f, dynamics)
         kxy = fma(ux, uy, kxy)
-        max_d2 = max(max_d2, _start_step(x, u, f, upred, i, ux, uy, fx, fy, 2, kick_f,
-                                         drift_f, x_ref, sheared, d))
-    return kxy, max_d2
+        if dynamics == DYN_DRAG:  # finish the neutral components here too, for |u_i|^2
+            u[i, 0] = ux
+            u[i, 1] = uy
+            for a in range(2, d):
+                u[i, a] = kick_drag_axis(u[i, a], f[i, a], drag_f)
+            u2 += _square(u, i, d)
+            kicks = 1
+        else:
+            kicks = 2
+        max_d2 = max(max_d2, _start_step(x, u, f, upred, i, ux, uy, fx, fy, kicks, kick_f,
+                                         drag_f, drift_f, x_ref, sheared, dynamics, d))
+    return kxy, u2, max_d2
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _kick_kick_drift_threaded(x, u, f, upred, kick_f, drift_f, x_ref, sheared, threads, d):
+def _kick_kick_drift_threaded(x, u, f, upred, kick_f, drag_f, drift_f, x_ref, sheared,
+                              threads, dynamics, d):
     """``_kick_kick_drift`` on each of ``threads`` ranges of particles in parallel (those of
     ``forces.thread_forces``; each range as array views, so that its loop runs from 0). kxy
     is summed per range, then over the ranges, as in ``_kick`` with as many blocks."""
+    numba.literally(dynamics)
     n = x.shape[0]
     parts = np.zeros(threads)
+    parts2 = np.zeros(threads)
     maxima = np.zeros(threads)
     for block in numba.prange(threads):
         first = n * block // threads
         last = n * (block + 1) // threads
-        parts[block], maxima[block] = _kick_kick_drift(
-            x[first:last], u[first:last], f[first:last], upred[first:last], kick_f, drift_f,
-            x_ref[first:last], sheared, d)
+        parts[block], parts2[block], maxima[block] = _kick_kick_drift(
+            x[first:last], u[first:last], f[first:last], upred[first:last], kick_f, drag_f,
+            drift_f, x_ref[first:last], sheared, dynamics, d)
     kxy = 0.0
+    u2 = 0.0
     for block in range(threads):
         kxy += parts[block]
-    return kxy, maxima.max()
+        u2 += parts2[block]
+    return kxy, u2, maxima.max()
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
@@ -322,14 +461,14 @@ def rebuild_lists(x, x_ref, diam, lists, flow, skins, step, verlet, istate, fsta
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch, mid_step,
-            tangential, dim):
+            tangential, dynamics, dim):
     """Advance by up to ``nsteps`` steps in place. Returns a STATUS_* code.
 
     Records: ``particles`` (``Particles``), ``lists`` (``neighbors.Lists``: the Verlet list
     and the room for the flat short list the forces use, of which the first istate[I_NPAIRS]
     are current), ``par`` the contact law's parameters, ``flow`` (``StepParams``), ``skins``
     (``Skins``), ``sampling`` (``Sampling``), ``book`` (``Book``), ``scratch`` (``Scratch``).
-    ``tangential`` and ``dim`` are compile-time constants (``kernels``). The threads are
+    ``tangential``, ``dynamics`` (DYN_*) and ``dim`` are compile-time constants (``kernels``). The threads are
     T = lists.segments.shape[0] - 2 (``neighbors.build_near_owned``); with T = 1 the
     single-threaded kernels run, with T > 1 the forces and the kick passes run over T ranges
     of particles in parallel.
@@ -338,18 +477,21 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
     ``mid_step=True``. Blow-up codes leave the state at the failing step (istate[I_STEP]).
     """
     numba.literally(tangential)
+    numba.literally(dynamics)
     numba.literally(dim)
     x, u, f, upred, x_ref, diam = particles
     istate, fstate, acc, records, record_steps = book
     out, vbuf, mbuf = scratch
     virial, pair_measures, contacts = out
-    dt, rate, mass, box = flow
+    dt, rate, mass, box, zeta = flow.dt, flow.rate, flow.mass, flow.box, flow.zeta
     sample_every, per_record, exclude_rattlers, t_max = sampling
     n = x.shape[0]
     d = dim
     all_i, all_j, all_image = lists.pair_i, lists.pair_j, lists.pair_image
     skin, near_skin = skins
     kick_f = kick_factors(0.5 * dt, rate, 1.0 / mass)
+    drag_f = drag_factors(0.5 * dt, rate, 1.0 / mass, zeta)
+    bath_slot = OBS_P + d * d  # (records have it with a bath only)
     drift_f = drift_factors(dt, rate, box)
     dmax = diam.max()
     volume = box**d
@@ -365,18 +507,24 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
         if not mid_step:
             since_near = (step + 1 - istate[I_NEAR_BUILD]) * dt
             sheared = rate * since_near
-            if pending:
+            if dynamics == DYN_OVERDAMPED:
+                max_d2 = _drift(x, u, drift_f, x_ref, sheared, d)
+            elif pending:
                 if threads > 1:
-                    kxy, max_d2 = _kick_kick_drift_threaded(x, u, f, upred, kick_f, drift_f,
-                                                            x_ref, sheared, threads, d)
+                    kxy, u2, max_d2 = _kick_kick_drift_threaded(
+                        x, u, f, upred, kick_f, drag_f, drift_f, x_ref, sheared, threads,
+                        dynamics, d)
                 else:
-                    kxy, max_d2 = _kick_kick_drift(x, u, f, upred, kick_f, drift_f, x_ref,
-                                                   sheared, d)
+                    kxy, u2, max_d2 = _kick_kick_drift(x, u, f, upred, kick_f, drag_f,
+                                                       drift_f, x_ref, sheared, dynamics, d)
                 acc[OBS_DIS] += pair_measures[M_DISSIPATION]
                 acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
+                if dynamics == DYN_DRAG:
+                    acc[bath_slot] += zeta * u2
                 pending = False
             else:
-                max_d2 = _kick_drift(x, u, f, upred, kick_f, drift_f, x_ref, sheared, d)
+                max_d2 = _kick_drift(x, u, f, upred, kick_f, drag_f, drift_f, x_ref, sheared,
+                                     dynamics, d)
             moved = np.sqrt(max_d2)
             if needs_rebuild(moved, rate, since_near, dmax, near_skin, 0.0):
                 # the Verlet list too, once the displacement since its build may reach
@@ -396,7 +544,8 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
         npairs = istate[I_NPAIRS]
         pairs = Pairs(all_i[:npairs], all_j[:npairs], all_image[:npairs])
         measure = (step + 1) % sample_every == 0
-        deferred = not measure and done + 1 < nsteps  # the second half kick goes with the next
+        # the second half kick goes with the next step (OVERDAMPED: no kicks)
+        deferred = dynamics != DYN_OVERDAMPED and not measure and done + 1 < nsteps
         if threads > 1:
             thread_forces(x, upred, diam, pairs, segments, shifts, rate, par, f, measure, out,
                           vbuf, mbuf, tangential, d)
@@ -408,18 +557,33 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
         if deferred:
             pending = True  # the state is whole at measurements and at the end of the call
             continue
-        if measure:
-            kxy = _kick(u, f, kick_f, kinetic, True, threads, d)
+        if dynamics == DYN_OVERDAMPED:
+            # massless: u = F/zeta, no momentum flux (the tensor is the contact part only)
+            if measure:
+                bath = _overdamped_velocities(u, f, zeta, kinetic, True, d)
+            else:
+                bath = _overdamped_velocities(u, f, zeta, kinetic, False, d)
+            acc[OBS_DIS] += pair_measures[M_DISSIPATION]
+            acc[OBS_S] -= pair_measures[M_VIRIAL_XY] / volume
+            acc[bath_slot] += bath
         else:
-            kxy = _kick(u, f, kick_f, kinetic, False, threads, d)
-        acc[OBS_DIS] += pair_measures[M_DISSIPATION]
-        acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
+            if measure:
+                kxy, u2 = _kick(u, f, kick_f, drag_f, kinetic, True, threads, dynamics, d)
+            else:
+                kxy, u2 = _kick(u, f, kick_f, drag_f, kinetic, False, threads, dynamics, d)
+            acc[OBS_DIS] += pair_measures[M_DISSIPATION]
+            acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
+            if dynamics == DYN_DRAG:
+                acc[bath_slot] += zeta * u2
         if measure:
             kin = 0.0
             for a in range(d):
                 kin += mass * kinetic[a, a]
                 for b in range(d):
-                    acc[OBS_P + a * d + b] += (mass * kinetic[a, b] + virial[a, b]) / volume
+                    if dynamics == DYN_OVERDAMPED:
+                        acc[OBS_P + a * d + b] += virial[a, b] / volume
+                    else:
+                        acc[OBS_P + a * d + b] += (mass * kinetic[a, b] + virial[a, b]) / volume
             temp = kin / (d * n)
             acc[OBS_T] += temp
             acc[OBS_Z] += 2.0 * pair_measures[M_CONTACTS] / n
@@ -442,6 +606,8 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
                 if r < records.shape[0]:  # past the schedule the state goes on, unrecorded
                     for q in range(acc.shape[0]):
                         every_step = q == OBS_DIS or q == OBS_S
+                        if dynamics != DYN_INERTIAL:
+                            every_step = every_step or q == bath_slot
                         records[r, q] = acc[q] / (per_record * (sample_every if every_step
                                                                 else 1))
                     record_steps[r] = step + 1

@@ -1,7 +1,8 @@
 """The compiled kernels of one dimension: the only place where D becomes a constant.
 
-``compiled(dim, tangential)`` returns the entry points for D = ``dim`` (and the contact law's
-tangential-damping option), as ``@njit(cache=True)`` closures over those two values. numba
+``compiled(dim, tangential, dynamics)`` returns the entry points for D = ``dim`` (and the
+contact law's tangential-damping option, and the equations of motion ``dynamics``, an
+``integrator.DYN_*`` code), as ``@njit(cache=True)`` closures over those three values. numba
 types an int or bool closure variable as a literal, so each closure calls the inner kernels
 (``forces``, ``integrator``, ``neighbors``, ``initial``) with D literal: their loops over the
 axes unroll and their small vectors live in registers (``_intrinsics.stack_vector``). The
@@ -41,18 +42,24 @@ _OPTIONS = {"cache": True, "error_model": "numpy", "fastmath": {"contract"}}
 
 
 @functools.cache
-def compiled(dim: int, tangential: bool = False) -> Kernels:
+def compiled(dim: int, tangential: bool = False, dynamics: int = 0) -> Kernels:
     """The kernels for D = ``dim`` in 2..4; ``tangential``: the dashpot acts on the whole
-    relative velocity (the contact law's option; it only changes the force kernels)."""
+    relative velocity (the contact law's option; it only changes the force kernels);
+    ``dynamics``: ``integrator.DYN_INERTIAL`` (0), ``DYN_DRAG`` or ``DYN_OVERDAMPED`` (it only
+    changes ``advance``: the inertial loop compiles as if the others did not exist)."""
     if dim not in (2, 3, 4):
         raise ValueError(f"dim must be 2, 3 or 4, got {dim!r}")
+    if dynamics not in integrator.DYNAMICS_CODES.values():
+        raise ValueError(f"dynamics must be one of {sorted(integrator.DYNAMICS_CODES.values())}"
+                         f", got {dynamics!r}")
     D = int(dim)  # noqa: N806 - the constant of every closure below
     T = bool(tangential)  # noqa: N806
+    M = int(dynamics)  # noqa: N806
 
     @njit(**_OPTIONS)
     def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch, mid_step):
         return integrator.advance(particles, lists, par, flow, skins, sampling, nsteps, book,
-                                  scratch, mid_step, T, D)
+                                  scratch, mid_step, T, M, D)
 
     @njit(**_OPTIONS)
     def rebuild_lists(x, x_ref, diam, lists, flow, skins, step, verlet, istate, fstate,
@@ -93,5 +100,6 @@ def compiled(dim: int, tangential: bool = False) -> Kernels:
 
 
 def for_config(cfg) -> Kernels:
-    """The kernels of a run: its D and its contact law's tangential option."""
-    return compiled(cfg.dim, bool(cfg.tangential_damping))
+    """The kernels of a run: its D, its contact law's tangential option and its dynamics."""
+    return compiled(cfg.dim, bool(cfg.tangential_damping),
+                    integrator.DYNAMICS_CODES[getattr(cfg, "dynamics", "inertial")])

@@ -2,7 +2,10 @@
 
 Derived per record (docs/model.md, "Observables"): S = -P_xy, P = tr(P_ab)/D, power input
 gammadot S V, omega = gammadot S / (n T). Averages use the records after the transient;
-omega and the energy balance are ratios of means with linearised blocking errors.
+omega and the energy balance are ratios of means with linearised blocking errors. With a
+bath (dynamics "drag", "overdamped") the records also hold the bath dissipation
+zeta sum |u_i|^2 (``bath_dissipation``), and the energy balance compares the power with the
+total dissipation, pair plus bath.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ def time_series(state: EngineState) -> dict[str, np.ndarray]:
     r = int(state.istate[itg.I_RECORD])
     rec = state.records[:r]
     steps = state.record_steps[:r]
-    tensor = rec[:, itg.OBS_P:].reshape(r, d, d)
+    tensor = rec[:, itg.OBS_P:itg.OBS_P + d * d].reshape(r, d, d)
     shear = rec[:, itg.OBS_S]
     temp = rec[:, itg.OBS_T]
     volume = state.box**d
@@ -40,6 +43,9 @@ def time_series(state: EngineState) -> dict[str, np.ndarray]:
     # tangential dashpot makes P asymmetric (S = -P_xy by docs/model.md no longer carries the
     # power): then the power comes from P_yx, averaged over the measurements.
     power = cfg.rate * volume * (-tensor[:, 1, 0] if cfg.tangential_damping else shear)
+    extra = {}
+    if cfg.dynamics != "inertial":
+        extra["bath_dissipation"] = rec[:, itg.obs_bath(d)]
     return {
         "step": steps,
         "time": time,
@@ -56,6 +62,7 @@ def time_series(state: EngineState) -> dict[str, np.ndarray]:
         "epot": rec[:, itg.OBS_EPOT],
         "max_overlap": rec[:, itg.OBS_MAX_OVERLAP],
         "pressure_tensor": tensor,
+        **extra,
     }
 
 
@@ -64,7 +71,9 @@ def summarize(state: EngineState, wall_total: float) -> RunResult:
     ts = time_series(state)
     steady = ~ts["transient"]
     est: dict[str, Estimate] = {}
-    for key in ("T", "S", "P", "Z", "dissipation", "power", "epot"):
+    bath = cfg.dynamics != "inertial"
+    for key in ("T", "S", "P", "Z", "dissipation", "power", "epot") + (
+            ("bath_dissipation",) if bath else ()):
         est[key] = block_estimate(ts[key][steady])
     if cfg.exclude_rattlers:
         est["Z_nr"] = block_estimate(ts["Z_nr"][steady])
@@ -72,12 +81,15 @@ def summarize(state: EngineState, wall_total: float) -> RunResult:
     est["omega"] = ratio_estimate(ts["S"][steady], ts["T"][steady], cfg.rate / density)
     est["mu"] = Estimate(est["S"].mean / cfg.rate, est["S"].err / cfg.rate, est["S"].n_eff,
                          est["S"].converged)
-    balance = ratio_estimate(ts["power"][steady], ts["dissipation"][steady])
+    total = ts["dissipation"] + ts["bath_dissipation"] if bath else ts["dissipation"]
+    balance = ratio_estimate(ts["power"][steady], total[steady])
     steps = state.step
     summary: dict[str, Any] = {
         "dim": cfg.dim, "n": cfg.n, "phi": cfg.phi, "rate": cfg.rate, "delta": cfg.delta,
         "dt": cfg.dt, "seed": cfg.seed,
     }
+    if bath:
+        summary.update({"dynamics": cfg.dynamics, "zeta": cfg.zeta})
     for key, e in est.items():
         summary[key] = e.mean
         summary[f"{key}_err"] = e.err

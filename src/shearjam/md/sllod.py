@@ -5,7 +5,9 @@
     drift (time dt):                y += dt u_y,
                                     x += dt (u_x + gammadot (y - L/2)) + gammadot dt^2 u_y / 2
 
-Both are exact for fixed forces. The functions work on the values of one particle (the x and
+Both are exact for fixed forces. With a background drag -zeta u (dynamics "drag") the kick
+solves m du/dt = F - m gammadot u_y e_x - zeta u in closed form over h (``kick_drag``,
+factors ``drag_factors``); it is the inertial kick as zeta -> 0. The functions work on the values of one particle (the x and
 y components in registers: the passes load and store each array once per particle), with the
 constant factors computed once per pass (``kick_factors``, ``drift_factors``), and are
 written as explicit fused multiply-adds (``_intrinsics.fma``): a kick is four of them, and
@@ -13,6 +15,8 @@ rounds the same wherever it is used.
 """
 
 from __future__ import annotations
+
+import math
 
 from numba import njit
 
@@ -31,6 +35,44 @@ def kick(ux, uy, fx, fy, factors):
     are fma(h/m, f_a, u_a), h/m = ``factors[0]``."""
     h_m, rate_h, shear_f = factors
     return fma(shear_f, fy, fma(rate_h, uy, fma(h_m, fx, ux))), fma(h_m, fy, uy)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def drag_factors(h, rate, inv_m, zeta):
+    """(b, e1, e2, a) for ``kick_drag``: with c = zeta/m, s = c h and a = exp(-s),
+    b = (1 - a)/zeta [time/mass], e1 = -gammadot h a, e2 = -gammadot h f(s)/zeta
+    [time/mass], f(s) = (1 - a)/s - a (a power series below s = 0.1, where the difference
+    would cancel)."""
+    s = zeta * inv_m * h
+    a = math.exp(-s)
+    if s < 0.1:  # f(s) = sum_{n >= 1} (-1)^(n+1) n s^n / (n+1)!
+        f = 0.0
+        term = 1.0  # s^n / (n+1)!
+        for n in range(1, 12):
+            term *= s / (n + 1)
+            f += (n if n % 2 == 1 else -n) * term
+    else:
+        f = -math.expm1(-s) / s - a
+    return -math.expm1(-s) / zeta, -rate * h * a, -rate * h * f / zeta, a
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def kick_drag(ux, uy, fx, fy, factors):
+    """(u_x, u_y) after a kick of time h with the drag: the exact solution of
+    m du/dt = F - m gammadot u_y e_x - zeta u for fixed F,
+
+        u_y <- a u_y + b F_y,    u_x <- a u_x + b F_x + e1 u_y + e2 F_y
+
+    (u_y on the right its value before the kick; ``factors`` = ``drag_factors``). The other
+    components are ``kick_drag_axis``."""
+    b, e1, e2, a = factors
+    return fma(e2, fy, fma(e1, uy, fma(b, fx, a * ux))), fma(b, fy, a * uy)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def kick_drag_axis(ua, fa, factors):
+    """A neutral component (a >= 2) after a kick with the drag: a u_a + b F_a."""
+    return fma(factors[0], fa, factors[3] * ua)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
