@@ -468,10 +468,10 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
     and the room for the flat short list the forces use, of which the first istate[I_NPAIRS]
     are current), ``par`` the contact law's parameters, ``flow`` (``StepParams``), ``skins``
     (``Skins``), ``sampling`` (``Sampling``), ``book`` (``Book``), ``scratch`` (``Scratch``).
-    ``tangential``, ``dynamics`` (DYN_*) and ``dim`` are compile-time constants (``kernels``). The threads are
-    T = lists.segments.shape[0] - 2 (``neighbors.build_near_owned``); with T = 1 the
-    single-threaded kernels run, with T > 1 the forces and the kick passes run over T ranges
-    of particles in parallel.
+    ``tangential``, ``dynamics`` (DYN_*) and ``dim`` are compile-time constants
+    (``kernels``). The threads are T = lists.segments.shape[0] - 2
+    (``neighbors.build_near_owned``); with T = 1 the single-threaded kernels run, with T > 1
+    the forces and the kick passes run over T ranges of particles in parallel.
     On STATUS_OVERFLOW the step is half done (drifted, Verlet list rebuilt into too small
     arrays): grow them, ``rebuild_lists`` at the next step, and call again with
     ``mid_step=True``. Blow-up codes leave the state at the failing step (istate[I_STEP]).

@@ -7,10 +7,11 @@
 
 Both are exact for fixed forces. With a background drag -zeta u (dynamics "drag") the kick
 solves m du/dt = F - m gammadot u_y e_x - zeta u in closed form over h (``kick_drag``,
-factors ``drag_factors``); it is the inertial kick as zeta -> 0. The functions work on the values of one particle (the x and
-y components in registers: the passes load and store each array once per particle), with the
-constant factors computed once per pass (``kick_factors``, ``drift_factors``), and are
-written as explicit fused multiply-adds (``_intrinsics.fma``): a kick is four of them, and
+factors ``drag_factors``); it is the inertial kick as zeta -> 0.
+
+The functions work on the values of one particle (the x and y components in registers: the
+passes load and store each array once per particle), with the constant factors computed
+once per pass (``kick_factors``, ``drift_factors``), and are written as explicit fused multiply-adds (``_intrinsics.fma``): a kick is four of them, and
 rounds the same wherever it is used.
 """
 
