@@ -11,8 +11,9 @@ factors ``drag_factors``); it is the inertial kick as zeta -> 0.
 
 The functions work on the values of one particle (the x and y components in registers: the
 passes load and store each array once per particle), with the constant factors computed
-once per pass (``kick_factors``, ``drift_factors``), and are written as explicit fused multiply-adds (``_intrinsics.fma``): a kick is four of them, and
-rounds the same wherever it is used.
+once per pass (``kick_factors``, ``drift_factors``), and are written as explicit fused
+multiply-adds (``_intrinsics.fma``): a kick is four of them, and rounds the same wherever it
+is used.
 """
 
 from __future__ import annotations
