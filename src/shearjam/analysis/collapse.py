@@ -25,7 +25,16 @@ from numba import njit
 from scipy.optimize import least_squares, minimize
 from scipy.stats import chi2 as chi2_dist
 
-from shearjam.analysis.theory import PHI_J, QUANTITIES, derived_exponents, exponents, table_delta
+from shearjam.analysis.theory import (
+    PHI_J,
+    QUANTITIES,
+    THEORY_CLASS,
+    derived_exponents,
+    exponents,
+    table_delta,
+    table_dynamics,
+    table_exponents,
+)
 from shearjam.errors import ConfigError
 from shearjam.jsonable import to_jsonable
 
@@ -70,10 +79,24 @@ def _log_errors(values: np.ndarray, errors: np.ndarray, floor: float) -> np.ndar
     return np.maximum(rel, floor)
 
 
-def _theory(dim: int, delta: float) -> dict[str, float]:
-    """Theory values of every fitted or derived collapse/viscosity/omega parameter."""
-    e = exponents(delta)
-    out: dict[str, float] = {**e.as_dict(), "beta": -derived_exponents(e)["bagnold_viscosity"]}
+def _theory(dim: int, data: pd.DataFrame) -> dict[str, float]:
+    """Theory values of every fitted or derived collapse/viscosity/omega parameter, for the
+    Delta and the dynamics of ``data`` (one dimension's rows). For overdamped or drag data
+    the theory leaves beta free: it is fitted from the data (``theory.table_exponents``), or,
+    where that fails, the exponents are NaN."""
+    dynamics = table_dynamics(data)
+    if THEORY_CLASS[dynamics] == "inertial":
+        e = exponents(table_delta(data))
+        beta = -derived_exponents(e)["bagnold_viscosity"]
+    else:
+        try:
+            e = table_exponents(data, dim=dim)
+        except ConfigError:
+            nan = math.nan
+            e = exponents(table_delta(data), dynamics, 1.0)
+            e = type(e)(nan, nan, e.y_phi, nan, 0.0, 0.0)
+        beta = -derived_exponents(e, dynamics)["newtonian_viscosity"]
+    out: dict[str, float] = {**e.as_dict(), "beta": beta}
     if dim in PHI_J:
         out["phi_J"] = PHI_J[dim]
     return out
@@ -232,7 +255,7 @@ def collapse_quality(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim:
     params: any of phi_J, alpha and the |Phi| exponents x_phi (T), y_phi (S), z_phi (omega).
     """
     quantities = _as_quantities(quantity)
-    theory = _theory(dim, table_delta(_select(df, dim, [])))
+    theory = _theory(dim, _select(df, dim, []))
     full = {**theory, **(params or {})}
     if "phi_J" not in full:
         raise ConfigError(f"no phi_J known for dim = {dim}; pass params={{'phi_J': ...}}")
@@ -401,7 +424,7 @@ def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int
     scan = _check_int("scan", scan, 0)
     rel_err_floor = _check_positive("rel_err_floor", rel_err_floor)
     curves = _load_curves(df, quantities, dim, rel_err_floor)
-    theory = _theory(dim, table_delta(_select(df, dim, [])))
+    theory = _theory(dim, _select(df, dim, []))
     names = ["phi_J", "alpha", *(PHI_EXPONENT[q] for q in quantities)]
     all_phi = np.concatenate([c.curve_phi for _, c in curves])
     start = {n: theory[n] for n in names if n in theory}
@@ -672,12 +695,14 @@ def fit_viscosity(df: pd.DataFrame, dim: int = 2, phi_j: float | None = None,
     min_rates = _check_int("min_rates", min_rates, 1)
     if not 0 < _check_positive("p_min", p_min) < 1:
         raise ConfigError(f"p_min must be in (0, 1), got {p_min!r}")
-    theory = _theory(dim, table_delta(_select(df, dim, [])))
+    theory = _theory(dim, _select(df, dim, []))
     if phi_j is None and "phi_J" not in theory:
         raise ConfigError(f"no phi_J known for dim = {dim}; pass phi_j")
     phi_sel = float(phi_j if phi_j is not None else theory["phi_J"])
+    # Bagnold S/rate^2, or for overdamped / drag data the Newtonian viscosity S/rate
+    power = 1 if THEORY_CLASS[table_dynamics(_select(df, dim, []))] == "overdamped" else 2
     pts = _plateau_points(df, dim, "S", False, phi_sel, rate, rtol, min_rates, rel_err_floor,
-                          lambda g: g["S"].to_numpy(float) / g["rate"].to_numpy(float) ** 2)
+                          lambda g: g["S"].to_numpy(float) / g["rate"].to_numpy(float) ** power)
     if len(pts) < 4:
         raise InsufficientDataError(
             f"viscosity fit for dim = {dim} needs >= 4 volume fractions below phi_J with a "
@@ -753,7 +778,7 @@ def fit_omega_envelope(df: pd.DataFrame, dim: int = 2, phi_j: float | None = Non
     """
     _check_positive("rtol", rtol)
     min_rates = _check_int("min_rates", min_rates, 1)
-    theory = _theory(dim, table_delta(_select(df, dim, [])))
+    theory = _theory(dim, _select(df, dim, []))
     if phi_j is None and "phi_J" not in theory:
         raise ConfigError(f"no phi_J known for dim = {dim}; pass phi_j")
     pj = float(phi_j if phi_j is not None else theory["phi_J"])

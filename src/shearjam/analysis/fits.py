@@ -36,6 +36,8 @@ from shearjam.analysis.theory import (
     exponents,
     scale,
     table_delta,
+    table_dynamics,
+    table_exponents,
 )
 from shearjam.errors import ConfigError
 from shearjam.jsonable import to_jsonable
@@ -126,11 +128,13 @@ def analyze_table(df: pd.DataFrame, out_dir: str | Path, n_bootstrap: int = 50, 
     out.mkdir(parents=True, exist_ok=True)
     dims = sorted(int(d) for d in pd.unique(df["dim"]))
     delta = table_delta(df)
-    exps = exponents(delta)
+    dynamics = table_dynamics(df)
+    # the exponents of the data's dynamics (overdamped / drag: beta fitted from the data)
+    exps = exponents(delta) if dynamics == "inertial" else table_exponents(df)
     result: dict[str, Any] = {
         "shearjam_version": __version__, "n_rows": len(df), "dims": dims, "delta": delta,
-        "n_bootstrap": n_bootstrap, "seed": seed,
-        "theory": {**exps.as_dict(), **derived_exponents(exps),
+        "dynamics": dynamics, "n_bootstrap": n_bootstrap, "seed": seed,
+        "theory": {**exps.as_dict(), **derived_exponents(exps, dynamics),
                    "phi_J": {str(d): PHI_J[d] for d in dims if d in PHI_J}},
         "paper_collapse": {}, "collapse": {}, "viscosity": {}, "omega_envelope": {},
     }

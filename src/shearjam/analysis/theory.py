@@ -7,6 +7,12 @@ Near point J every observable Q in (T, S, omega) obeys
 with (a, b) = (x_phi, x_gamma) for T, (y_phi, y_gamma) for S and (z_phi, z_gamma) for omega,
 '+' above phi_J and '-' below. All quantities are in the simulation units of docs/model.md
 (m = sigma0 = eta = 1, k = 1; rates in eta/m), the only units the paper's amplitudes hold in.
+
+The exponents depend on the dynamics (docs/model.md, "Scaling theory"): ``exponents(delta)``
+solves the paper's six relations (inertial dynamics, Bagnold rheology below jamming);
+``exponents(delta, dynamics="overdamped", beta=...)`` the relations of overdamped dynamics
+(Newtonian rheology below jamming, omega = D zeta / m exactly), which do not close: the
+Newtonian viscosity exponent beta must be given (or fitted, ``fit_newtonian_beta``).
 """
 
 from __future__ import annotations
@@ -108,6 +114,56 @@ def _check_delta(delta: Any) -> float:
 
 # --- the six relations -------------------------------------------------------------------------
 
+#: dynamics of a run (``RunConfig.dynamics``) -> the class of its scaling theory as gammadot
+#: -> 0: a drag makes inertia irrelevant at small rates (Stokes number m gammadot / zeta -> 0)
+THEORY_CLASS = {"inertial": "inertial", "drag": "overdamped", "overdamped": "overdamped"}
+
+#: why the overdamped relations leave one exponent free (in errors and docs)
+NOT_CLOSED = (
+    "with overdamped dynamics the paper's reasoning does not close: omega = D zeta / m "
+    "exactly gives z_phi = z_gamma = 0 in place of the density-of-states relation "
+    "z_phi = Delta/2, the Bagnold relation (zyx) becomes the Newtonian one and is then implied "
+    "by (z_phi) and (z_g), and the mean-free-path relation of the Bagnold regime has no "
+    "counterpart, so one exponent is free; give the Newtonian viscosity exponent beta "
+    "(S/gammadot ~ |Phi|^-beta below phi_J), e.g. fitted with fit_newtonian_beta")
+
+
+def _check_dynamics(dynamics: Any) -> str:
+    if dynamics not in THEORY_CLASS:
+        raise ConfigError(f"dynamics must be one of {', '.join(THEORY_CLASS)}, got "
+                          f"{dynamics!r}")
+    return THEORY_CLASS[dynamics]
+
+
+def _check_beta(beta: Any) -> float:
+    if beta is None:
+        raise ConfigError(f"beta is required: {NOT_CLOSED}")
+    if isinstance(beta, bool) or not isinstance(beta, int | float | np.floating | np.integer) \
+            or not (math.isfinite(float(beta)) and float(beta) > 0):
+        raise ConfigError(f"beta must be a real number > 0 (the Newtonian viscosity "
+                          f"exponent), got {beta!r}")
+    return float(beta)
+
+
+def overdamped_relations(v: np.ndarray, delta: float, beta: float) -> np.ndarray:
+    """Residuals of the relations of overdamped dynamics at v = (x_phi, x_gamma, y_phi,
+    y_gamma, z_phi, z_gamma); shape (7,): (z_phi) and (z_g) as in the paper; the Newtonian
+    (zyx), z_phi = y_phi (1 - 1/y_gamma) - x_phi (1 - 2/x_gamma); y_phi = Delta;
+    z_phi = 0 and z_gamma = 0 (omega = D zeta / m); and the closure by the viscosity exponent,
+    y_phi / y_gamma - y_phi = beta. Only six are independent ((zyx) follows from (z_phi) and
+    (z_g) when z_phi = z_gamma = 0)."""
+    xp, xg, yp, yg, zp, zg = v
+    return np.array([
+        zp - (yp - xp * (1 - 1 / xg)),
+        zp - (yp * (1 - 1 / yg) - xp * (1 - 2 / xg)),
+        zg - (yg - xg + 1),
+        yp - delta,
+        zp,
+        zg,
+        yp / yg - yp - beta,
+    ])
+
+
 def relations(v: np.ndarray, delta: float) -> np.ndarray:
     """Residuals of the paper's six relations at v = (x_phi, x_gamma, y_phi, y_gamma, z_phi,
     z_gamma): eqs. (z_phi), (zyx), (z_g), (y_p), (z_p) and (bag); shape (6,)."""
@@ -165,12 +221,30 @@ def _solve(delta: float) -> tuple[float, ...]:
     return tuple(float(x) for x in v)
 
 
-def exponents(delta: float = 1.0) -> Exponents:
-    """The six exponents for contact law k delta^Delta, found by solving the six relations.
+def exponents(delta: float = 1.0, dynamics: str = "inertial",
+              beta: float | None = None) -> Exponents:
+    """The six exponents for contact law k delta^Delta and the given dynamics.
 
     delta: the force-law exponent Delta > 0 (1: linear spring, 1.5: Hertz).
+    dynamics: "inertial" (the paper's six relations, solved numerically; ``beta`` must not
+        be given), "overdamped" or "drag" (the overdamped relations: they leave one exponent
+        free, so ``beta``, the Newtonian viscosity exponent S/gammadot ~ |Phi|^-beta below
+        phi_J, is required; "drag" tends to overdamped dynamics as gammadot -> 0). Then
+        y_phi = Delta, y_gamma = Delta/(Delta + beta), x_gamma = 1 + y_gamma,
+        x_phi = 2 Delta + beta, z_phi = z_gamma = 0.
     """
-    return Exponents(*_solve(_check_delta(delta)))
+    d = _check_delta(delta)
+    if _check_dynamics(dynamics) == "inertial":
+        if beta is not None:
+            raise ConfigError("beta is not an input of the inertial theory (its six relations "
+                              "fix every exponent: the Bagnold beta is 4); leave it out")
+        return Exponents(*_solve(d))
+    b = _check_beta(beta)
+    yg = d / (d + b)
+    v = np.array([2 * d + b, 1 + yg, d, yg, 0.0, 0.0])
+    if np.max(np.abs(overdamped_relations(v, d, b))) > 1e-12 * max(1.0, d + b):
+        raise ShearjamError(f"the overdamped relations fail for delta = {d}, beta = {b}")
+    return Exponents(*(float(x) for x in v))
 
 
 def closed_form_exponents(delta: float = 1.0) -> Exponents:
@@ -179,14 +253,25 @@ def closed_form_exponents(delta: float = 1.0) -> Exponents:
     return Exponents(2 + d, (2 * d + 4) / (d + 4), d, 2 * d / (d + 4), d / 2, d / (d + 4))
 
 
-def derived_exponents(exps: Exponents) -> dict[str, float]:
+def derived_exponents(exps: Exponents, dynamics: str = "inertial") -> dict[str, float]:
     """Predicted consequences, as power-law exponents.
 
+    With dynamics "overdamped" or "drag": newtonian_viscosity, mu = S/gammadot ~ |Phi|^value
+    below phi_J (-beta), instead of bagnold_viscosity, and the same others.
     bagnold_viscosity: mu/gammadot = S/gammadot^2 ~ |Phi|^value below phi_J (-4 for any Delta);
     omega_jammed: omega ~ Phi^value as gammadot -> 0 above phi_J;
     T_critical, S_critical, omega_critical: Q ~ gammadot^value at phi_J;
     viscosity_plateau: S/gammadot^2 ~ gammadot^value at phi_J.
     """
+    if _check_dynamics(dynamics) == "overdamped":
+        return {
+            "newtonian_viscosity": exps.y_phi * (1 - 1 / exps.y_gamma),
+            "omega_jammed": exps.z_phi,
+            "T_critical": exps.x_gamma,
+            "S_critical": exps.y_gamma,
+            "omega_critical": exps.z_gamma,
+            "viscosity_plateau": exps.y_gamma - 1,
+        }
     return {
         "bagnold_viscosity": exps.y_phi * (1 - 2 / exps.y_gamma),
         "omega_jammed": exps.z_phi,
@@ -199,13 +284,20 @@ def derived_exponents(exps: Exponents) -> dict[str, float]:
 
 # --- scaling functions -------------------------------------------------------------------------
 
-def scaling_limits(exps: Exponents) -> dict[str, dict[str, float]]:
+def scaling_limits(exps: Exponents, dynamics: str = "inertial") -> dict[str, dict[str, float]]:
     """Power-law limits of the scaling functions F(x) ~ x^p.
 
     Returns {quantity: {"-": p as x -> 0 below phi_J, "+": p as x -> 0 above phi_J,
     "inf": p as x -> inf (either branch)}} for quantities 'T', 'S', 'omega'. The small-x limits
-    have unit prefactor (T_-, S_- -> x^2, W_- -> x; T_+ -> x, S_+, W_+ -> 1).
+    have unit prefactor (T_-, S_- -> x^2, W_- -> x; T_+ -> x, S_+, W_+ -> 1). With overdamped
+    (or drag) dynamics the unjammed limits are Newtonian: S_- -> x, T_- -> x^2, W_- -> 1.
     """
+    if _check_dynamics(dynamics) == "overdamped":
+        return {
+            "T": {"-": 2.0, "+": 1.0, "inf": exps.x_gamma},
+            "S": {"-": 1.0, "+": 0.0, "inf": exps.y_gamma},
+            "omega": {"-": 0.0, "+": 0.0, "inf": exps.z_gamma},
+        }
     return {
         "T": {"-": 2.0, "+": 1.0, "inf": exps.x_gamma},
         "S": {"-": 2.0, "+": 0.0, "inf": exps.y_gamma},
@@ -214,7 +306,7 @@ def scaling_limits(exps: Exponents) -> dict[str, dict[str, float]]:
 
 
 def model_scaling_function(x: np.ndarray, quantity: str, branch: str,
-                           exps: Exponents) -> np.ndarray:
+                           exps: Exponents, dynamics: str = "inertial") -> np.ndarray:
     """A simple crossover function with the theory's limits (for synthetic data and guides).
 
     F(x) = x^p0 (1 + x)^(pinf - p0): ~ x^p0 as x -> 0 and ~ x^pinf as x -> inf, with p0 and
@@ -223,7 +315,7 @@ def model_scaling_function(x: np.ndarray, quantity: str, branch: str,
     if branch not in ("+", "-"):
         raise ConfigError(f"branch must be '+' or '-', got {branch!r}")
     _quantity(quantity)
-    limits = scaling_limits(exps)[quantity]
+    limits = scaling_limits(exps, dynamics)[quantity]
     p0, pinf = limits[branch], limits["inf"]
     x = np.asarray(x, dtype=float)
     return x**p0 * (1 + x) ** (pinf - p0)
@@ -264,6 +356,55 @@ def table_delta(df: pd.DataFrame) -> float:
     return _check_delta(float(values[0]))
 
 
+def table_dynamics(df: pd.DataFrame) -> str:
+    """The single dynamics of a table ("inertial" when it has no 'dynamics' column)."""
+    if "dynamics" not in df.columns or len(df) == 0:
+        return "inertial"
+    values = sorted(set(df["dynamics"].fillna("inertial").astype(str)))
+    if len(values) > 1:
+        raise ConfigError(f"the table mixes dynamics {values}; select one before analysing")
+    _check_dynamics(values[0])
+    return values[0]
+
+
+def fit_newtonian_beta(df: pd.DataFrame, dim: int, phi_j: float | None = None) -> float:
+    """The Newtonian viscosity exponent beta of a table, for the overdamped theory: a
+    straight-line fit of log mu against log(phi_J - phi) at the lowest rate of each phi below
+    phi_J (phi_J fixed, default the paper's). Needs 3 volume fractions below phi_J."""
+    phi_j = phi_j_for(dim, phi_j)
+    sub = df[(df["dim"] == dim) & (df["phi"] < phi_j) & (df["rate"] > 0)]
+    if "mu" in sub.columns:
+        sub = sub.assign(_mu=sub["mu"])
+    else:
+        sub = sub.assign(_mu=sub["S"] / sub["rate"])
+    low = sub.sort_values("rate").groupby("phi", as_index=False).first()
+    low = low[np.isfinite(low["_mu"]) & (low["_mu"] > 0)]
+    if len(low) < 3:
+        raise ConfigError(f"fitting beta for dim = {dim} needs >= 3 volume fractions below "
+                          f"phi_J = {phi_j} with a positive S; found {len(low)}: pass beta")
+    slope = np.polyfit(np.log(phi_j - low["phi"].to_numpy(float)),
+                       np.log(low["_mu"].to_numpy(float)), 1)[0]
+    if not slope < 0:
+        raise ConfigError(f"the viscosity of dim = {dim} does not grow towards phi_J = {phi_j}"
+                          f" (slope {slope:.3g}); pass beta")
+    return float(-slope)
+
+
+def table_exponents(df: pd.DataFrame, beta: float | None = None,
+                    dim: int | None = None) -> Exponents:
+    """The theory's exponents for the data of a table: its Delta and its dynamics (for
+    overdamped or drag data with ``beta``, or beta fitted by ``fit_newtonian_beta`` of the
+    table's (single, or given) dimension)."""
+    delta = table_delta(df)
+    dynamics = table_dynamics(df)
+    if THEORY_CLASS[dynamics] == "inertial":
+        return exponents(delta)
+    if beta is None:
+        dims = sorted(int(d) for d in pd.unique(df["dim"])) if dim is None else [dim]
+        beta = float(np.mean([fit_newtonian_beta(df, d) for d in dims]))
+    return exponents(delta, dynamics, beta)
+
+
 def scale(df: pd.DataFrame, phi_j: float | dict[int, float] | None = None,
           exps: Exponents | None = None,
           amplitudes: Amplitudes | dict[int, Amplitudes] | None = None) -> pd.DataFrame:
@@ -273,7 +414,8 @@ def scale(df: pd.DataFrame, phi_j: float | dict[int, float] | None = None,
     the scaled values are NaN); for each of T, S, omega present, x_Q = c_Q rate / |Phi|^(a/b) and
     y_Q = Q / (A_Q |Phi|^a) (suffix Q = T, S, w), plus y_Q_err when Q_err is present.
     phi_j, amplitudes: one value or a dict by dimension; default the paper's (unit amplitudes
-    for a dimension the paper lacks). exps: default ``exponents(delta)`` of each row's delta.
+    for a dimension the paper lacks). exps: default ``exponents(delta)`` of each row's delta
+    (``table_exponents`` for overdamped or drag data: beta fitted from the table).
     """
     for col in ("dim", "phi", "rate"):
         if col not in df.columns:
@@ -282,6 +424,8 @@ def scale(df: pd.DataFrame, phi_j: float | dict[int, float] | None = None,
     out["Phi"] = np.nan
     out["branch"] = "0"
     deltas = out["delta"].fillna(1.0) if "delta" in out.columns else pd.Series(1.0, out.index)
+    if exps is None and THEORY_CLASS[table_dynamics(out)] != "inertial":
+        exps = table_exponents(out)
     for (dim, delta), idx in out.groupby([out["dim"].astype(int), deltas]).groups.items():
         e = exps if exps is not None else exponents(float(delta))
         amp = _per_dim(amplitudes, int(dim), PAPER_AMPLITUDES) or UNIT_AMPLITUDES
@@ -297,7 +441,8 @@ def scale(df: pd.DataFrame, phi_j: float | dict[int, float] | None = None,
             c, A = amp.of(q)
             suffix = QUANTITIES[q][4]
             denom = A * absphi**a
-            out.loc[idx, f"x_{suffix}"] = c * rate / absphi ** (a / b)
+            # (overdamped omega: z_gamma = 0, omega is a constant and has no scaling variable)
+            out.loc[idx, f"x_{suffix}"] = c * rate / absphi ** (a / b) if b else np.nan
             out.loc[idx, f"y_{suffix}"] = out.loc[idx, q].to_numpy(float) / denom
             if f"{q}_err" in out.columns:
                 out.loc[idx, f"y_{suffix}_err"] = out.loc[idx, f"{q}_err"].to_numpy(float) / denom
