@@ -158,3 +158,75 @@ def test_newtonian_regime_overdamped():
     (m1, e1), (m2, e2) = mu
     assert abs(m1 - m2) < 3 * math.hypot(e1, e2) + 0.03 * m2
     assert m1 / m2 == pytest.approx(1.0, abs=0.1)  # Bagnold would give 4
+
+
+# -- theory -----------------------------------------------------------------------------------
+@pytest.mark.parametrize("delta, beta", [(1.0, 2.7), (1.5, 2.0), (0.7, 4.0)])
+def test_overdamped_exponents_satisfy_their_relations(delta, beta):
+    from shearjam.analysis.theory import (
+        derived_exponents,
+        exponents,
+        overdamped_relations,
+        scaling_limits,
+    )
+
+    e = exponents(delta, "overdamped", beta)
+    v = np.array([e.x_phi, e.x_gamma, e.y_phi, e.y_gamma, e.z_phi, e.z_gamma])
+    assert np.max(np.abs(overdamped_relations(v, delta, beta))) < 1e-12
+    assert (e.y_phi, e.z_phi, e.z_gamma) == (delta, 0.0, 0.0)
+    assert e.y_gamma == pytest.approx(delta / (delta + beta))
+    assert e.x_gamma == pytest.approx(1 + e.y_gamma)
+    assert e.x_phi == pytest.approx(2 * delta + beta)
+    # one relaxation time: x_phi/x_gamma = y_phi/y_gamma = Delta + beta
+    assert e.alpha == pytest.approx(delta + beta)
+    assert e.y_phi / e.y_gamma == pytest.approx(delta + beta)
+    d = derived_exponents(e, "overdamped")
+    assert d["newtonian_viscosity"] == pytest.approx(-beta)
+    # Newtonian limits below jamming; T/gammadot^2 ~ |Phi|^-beta as well
+    lim = scaling_limits(e, "overdamped")
+    assert (lim["S"]["-"], lim["T"]["-"], lim["omega"]["-"]) == (1.0, 2.0, 0.0)
+    assert e.x_phi * (1 - 2 / e.x_gamma) == pytest.approx(-beta)
+    assert exponents(delta, "drag", beta) == e  # drag -> overdamped as gammadot -> 0
+
+
+def test_overdamped_theory_needs_beta_and_says_why():
+    from shearjam.analysis.theory import exponents
+
+    with pytest.raises(ConfigError, match="does not close"):
+        exponents(1.0, "overdamped")
+    with pytest.raises(ConfigError, match="beta"):
+        exponents(1.0, "overdamped", -1.0)
+    with pytest.raises(ConfigError, match="inertial"):
+        exponents(1.0, beta=2.0)
+    with pytest.raises(ConfigError, match="dynamics"):
+        exponents(1.0, "brownian", 2.0)
+
+
+def test_exponents_cli_overdamped(capsys):
+    from shearjam.cli import main
+
+    assert main(["exponents", "--dynamics", "overdamped", "--beta", "3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["x_phi"] == pytest.approx(5.0) and out["y_gamma"] == pytest.approx(0.25)
+    assert out["derived"]["newtonian_viscosity"] == pytest.approx(-3.0)
+    assert main(["exponents", "--dynamics", "overdamped"]) == 2
+    assert "does not close" in capsys.readouterr().err
+
+
+def test_analysis_uses_the_exponents_of_the_dynamics():
+    """An overdamped table gets the overdamped theory, with beta fitted from S/gammadot."""
+    from shearjam.analysis.theory import (
+        exponents,
+        scale,
+        synthetic_table,
+        table_exponents,
+    )
+
+    beta = 2.5
+    e = exponents(1.0, "overdamped", beta)
+    df = synthetic_table(exps=e, noise=0.0, rates=[1e-11, 1e-10], dynamics="overdamped")
+    got = table_exponents(df)
+    assert got.y_gamma == pytest.approx(e.y_gamma, rel=0.05)
+    scaled = scale(df)
+    assert scaled["x_w"].isna().all()  # omega is a constant: no scaling variable
+    assert np.isfinite(scaled["x_S"]).all()

@@ -452,14 +452,15 @@ def scale(df: pd.DataFrame, phi_j: float | dict[int, float] | None = None,
 def synthetic_table(dim: int = 2, phis: Any = None, rates: Any = None, delta: float = 1.0,
                     noise: float = 0.02, phi_j: float | None = None,
                     exps: Exponents | None = None, amplitudes: Amplitudes | None = None,
-                    n: int = 2000, seed: int = 0) -> pd.DataFrame:
+                    n: int = 2000, seed: int = 0, dynamics: str = "inertial") -> pd.DataFrame:
     """A summary table made from the scaling forms with ``model_scaling_function`` (for tests,
     demos and checking an analysis pipeline).
 
     Each of T, S and omega is drawn independently with multiplicative log-normal noise of
     relative size ``noise`` (also reported as its error); omega is therefore not exactly
     gammadot S / (n T). phis: volume fractions (default 6 on each side of phi_J); rates: shear
-    rates (default 5e-7 ... 5e-4, 7 values).
+    rates (default 5e-7 ... 5e-4, 7 values). dynamics: the limits of the scaling functions
+    (``scaling_limits``); overdamped tables need ``exps`` and get a 'dynamics' column.
     """
     phi_j = phi_j_for(dim, phi_j)
     exps = exps or exponents(delta)
@@ -479,8 +480,12 @@ def synthetic_table(dim: int = 2, phis: Any = None, rates: Any = None, delta: fl
             for q in QUANTITIES:
                 a, b = exps.of(q)
                 c, A = amp.of(q)
-                x = c * rate / abs(Phi) ** (a / b)
-                value = A * abs(Phi) ** a * float(model_scaling_function(x, q, branch, exps))
+                if b == 0:  # a constant (overdamped omega)
+                    value = A * abs(Phi) ** a
+                else:
+                    x = c * rate / abs(Phi) ** (a / b)
+                    value = A * abs(Phi) ** a * float(
+                        model_scaling_function(x, q, branch, exps, dynamics))
                 row[q] = value * math.exp(noise * rng.standard_normal())
                 row[f"{q}_err"] = noise * row[q]
             rows.append(row)
@@ -490,4 +495,6 @@ def synthetic_table(dim: int = 2, phis: Any = None, rates: Any = None, delta: fl
         df[f"{col}_err"] = np.nan
     df["mu"] = df["S"] / df["rate"]
     df["energy_balance"] = 1.0
+    if dynamics != "inertial":
+        df["dynamics"] = dynamics
     return df

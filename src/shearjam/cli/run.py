@@ -55,6 +55,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="dashpot on the full relative velocity (not only its normal part)")
     p.add_argument("--exclude-rattlers", action="store_true",
                    help="also report the rattler-free coordination number Z_nr")
+    p.add_argument("--dynamics", choices=("inertial", "drag", "overdamped"), default="inertial",
+                   help="equations of motion: inertial (default), drag (a force -zeta u on "
+                   "every particle) or overdamped (u = F/zeta; needs --eta 0)")
+    p.add_argument("--zeta", type=float, default=1.0, help="drag coefficient (default 1)")
     engine = p.add_argument_group("engine settings (speed only, not physics)")
     engine.add_argument("--threads", type=int, default=1,
                         help="threads for the kernels (default 1)")
@@ -84,7 +88,8 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
                   k=args.k, eta=args.eta, dt=args.dt, equil_strain=args.equil_strain,
                   strain=args.strain, sample_every=args.sample_every, seed=args.seed,
                   clamp=args.clamp, tangential_damping=args.tangential_damping,
-                  exclude_rattlers=args.exclude_rattlers)
+                  exclude_rattlers=args.exclude_rattlers, dynamics=args.dynamics,
+                  zeta=args.zeta)
     if (args.diameters is None) != (args.fractions is None):
         raise ConfigError("--diameters and --fractions must be given together")
     if args.diameters is not None:
