@@ -13,6 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from shearjam.campaign.spec import (
+    ADDED_FIELDS,
     ID_SCHEMA,
     Campaign,
     campaign_from_dict,
@@ -110,8 +111,11 @@ def test_relative_phi_uses_phi_j() -> None:
 
 def test_point_id_is_hash_of_canonical_json() -> None:
     cfg = RunConfig(dim=2, n=64, phi=0.8, rate=1e-3)
-    # every field is written out, defaults included, with the id schema
-    text = json.dumps({**cfg.to_dict(), "id_schema": ID_SCHEMA}, sort_keys=True,
+    # every field is written out, defaults included, with the id schema; fields added after
+    # schema 2 (ADDED_FIELDS) only where they differ from the physics before them
+    fields = {k: v for k, v in cfg.to_dict().items()
+              if k not in ADDED_FIELDS or ADDED_FIELDS[k] != v}
+    text = json.dumps({**fields, "id_schema": ID_SCHEMA}, sort_keys=True,
                       separators=(",", ":"))
     assert canonical_json(cfg) == text
     assert point_id(cfg) == hashlib.sha256(text.encode()).hexdigest()[:12]
