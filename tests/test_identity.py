@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 from shearjam.campaign import store as store_mod
 from shearjam.campaign.spec import (
+    ADDED_FIELDS,
     campaign_from_dict,
     canonical_json,
     legacy_point_id,
@@ -108,7 +109,10 @@ def test_ids_do_not_depend_on_todays_defaults() -> None:
     spelled = RunConfig(**{**cfg.to_dict()})
     assert canonical_json(cfg) == canonical_json(spelled)
     written = json.loads(canonical_json(cfg))
-    assert set(written) == set(cfg.to_dict()) | {"id_schema"}
+    # fields added after id schema 2 are left out only at the value of the older physics
+    assert set(written) == (set(cfg.to_dict()) - set(ADDED_FIELDS)) | {"id_schema"}
+    drag = json.loads(canonical_json(cfg.replace(dynamics="drag")))
+    assert drag["dynamics"] == "drag" and "zeta" not in drag  # each field on its own
 
 
 def test_engine_settings_are_refused_as_physics() -> None:
