@@ -28,7 +28,8 @@ DEFAULTS: dict[str, Any] = {
     "dim": 2, "n": 1000, "phi": 0.80, "rate": 1e-4, "delta": 1.0, "k": 1.0, "eta": 1.0,
     "dt": 0.05, "equil_strain": None, "strain": None, "sample_every": 10, "seed": 0,
     "diameters": None, "fractions": None, "clamp": False, "tangential_damping": False,
-    "exclude_rattlers": False, "skin": 0.2, "near_skin": 0.01, "max_records": 20000,
+    "exclude_rattlers": False, "dynamics": "inertial", "zeta": 1.0, "skin": 0.2,
+    "near_skin": 0.01, "max_records": 20000,
 }
 #: options --resume takes (the run's own configuration and files are fixed)
 RESUME_OPTIONS = ("threads", "checkpoint_every", "checkpoint_strain", "trajectory_every",
@@ -89,6 +90,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="dashpot on the full relative velocity (not only its normal part)")
     p.add_argument("--exclude-rattlers", action="store_true", default=None,
                    help="also report the rattler-free coordination number Z_nr")
+    p.add_argument("--dynamics", choices=("inertial", "drag", "overdamped"), default=None,
+                   help="equations of motion: inertial (default), drag (a force -zeta u on "
+                   "every particle) or overdamped (u = F/zeta; needs --eta 0)")
+    p.add_argument("--zeta", type=float, default=None, help="drag coefficient (default 1)")
     engine = p.add_argument_group("engine settings (speed only, not physics)")
     engine.add_argument("--threads", type=int, default=1,
                         help="threads for the kernels (default 1)")
@@ -126,7 +131,8 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
          for name, default in DEFAULTS.items()}
     fields = {name: v[name] for name in (
         "dim", "n", "phi", "rate", "delta", "k", "eta", "dt", "equil_strain", "strain",
-        "sample_every", "seed", "clamp", "tangential_damping", "exclude_rattlers")}
+        "sample_every", "seed", "clamp", "tangential_damping", "exclude_rattlers", "dynamics",
+        "zeta")}
     if (v["diameters"] is None) != (v["fractions"] is None):
         raise ConfigError("--diameters and --fractions must be given together")
     if v["diameters"] is not None:
