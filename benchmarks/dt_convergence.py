@@ -4,7 +4,7 @@
 
 2D, N = 256 by default. Prints the seed means with their standard errors (from the
 seed-to-seed scatter) and the relative change between the two time steps in units of its
-error. MODEL.md asks that halving dt change nothing within the errors.
+error. docs/model.md asks that halving dt change nothing within the errors.
 """
 
 from __future__ import annotations

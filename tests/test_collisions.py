@@ -1,4 +1,4 @@
-"""Two-body head-on collisions against their analytic solutions (MODEL.md, "Contact force")."""
+"""Two-body head-on collisions against their analytic solutions (docs/model.md, "Contact force")."""
 
 from __future__ import annotations
 

@@ -115,7 +115,7 @@ def test_neighbour_list_finds_every_close_pair(args):
 @given(configs, st.floats(1e-4, 1e-1), st.sampled_from([1.0, 1.5, 2.2]),
        st.booleans(), st.booleans())
 def test_pair_forces_match_model(args, rate, delta, clamp, tangential):
-    """Forces, virial and dissipation from the formulas of MODEL.md with brute-force images."""
+    """Forces, virial and dissipation from the formulas of docs/model.md with brute-force images."""
     dim, box, frac, seed = args
     rng = np.random.default_rng(seed)
     box = max(box, 3.0)

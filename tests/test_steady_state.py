@@ -1,4 +1,4 @@
-"""Steady shear: exact energy budget and the known rheological regimes (MODEL.md)."""
+"""Steady shear: exact energy budget and the known rheological regimes (docs/model.md)."""
 
 from __future__ import annotations
 

@@ -6,7 +6,7 @@ flow-gradient plane (x = axis 0 horizontal, y = axis 1 vertical); in D = 3 a sla
 z = const is drawn (or y = const, the flow-vorticity plane, with ``slice_axis=1``), in D = 4 a
 slab in axes 2 and 3 both, each sphere as its cross-section with the plane.
 
-Conventions (MODEL.md): positions in [0, L)^D, the image above the box is shifted by +offset
+Conventions (docs/model.md): positions in [0, L)^D, the image above the box is shifted by +offset
 along x. Contact forces are the run's contact law (``md.contact``, its numpy reference);
 the particle pressure is p_i = sum_j r_ij . F_ij / (2 D v_i), half of each pair
 virial to each partner, so that sum_i p_i v_i = V P_contact (the contact part of the pressure).

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, ClassVar, Protocol, runtime_checkable
 from shearjam.errors import ConfigError
 
 if TYPE_CHECKING:
-    from shearjam.md.engine import EngineState
+    from shearjam.md.state import EngineState
 
 
 @runtime_checkable

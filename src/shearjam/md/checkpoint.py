@@ -16,16 +16,13 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from shearjam._version import __version__
 from shearjam.config import EngineSettings, RunConfig, split_settings
 from shearjam.errors import DamagedFileError, ShearjamError
-
-if TYPE_CHECKING:
-    from shearjam.md.engine import EngineState
+from shearjam.md.state import STATE_ARRAYS, EngineState, Schedule
 
 FILENAME = "checkpoint.npz"
 #: 2: configuration and engine settings apart, layout recorded; 1 (no key): shearjam 0.1
@@ -79,7 +76,6 @@ def load(directory: str | Path | None, config: RunConfig,
     A checkpoint of another configuration is an error: resuming it would mix two runs. The
     run goes on with the saved skins and record grouping; ``settings`` gives its threads.
     """
-    from shearjam.md.engine import EngineState, Schedule, start_backend
 
     if directory is None:
         return None
@@ -87,10 +83,8 @@ def load(directory: str | Path | None, config: RunConfig,
     if not path.exists():
         return None
     meta, arrays = _read(path)
-    from shearjam.md.engine import _ARRAYS
-
     _check_schema(path, meta)
-    if set(arrays) != set(_ARRAYS):
+    if set(arrays) != set(STATE_ARRAYS):
         raise ShearjamError(
             f"checkpoint {path} was written by shearjam {meta.get('version', '?')}, whose "
             f"engine state differs from this version's ({__version__}); it cannot be resumed: "
@@ -113,7 +107,6 @@ def load(directory: str | Path | None, config: RunConfig,
                             **arrays)
     except (KeyError, TypeError, ValueError) as exc:
         raise _damaged(path, f"its metadata is incomplete: {exc}") from None
-    start_backend(state)
     return state
 
 

@@ -15,7 +15,6 @@ import threading
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -23,122 +22,22 @@ import numpy as np
 
 from shearjam.config import EngineSettings, RunConfig, check_memory, check_real
 from shearjam.errors import BlowUpError, ConfigError, Interrupted
+from shearjam.md import checkpoint as ckpt
 from shearjam.md import integrator as itg
-from shearjam.md.backend import Backend, get_backend
+from shearjam.md.backend import get_backend
 from shearjam.md.contact import law_for
 from shearjam.md.forces import N_PAIR_MEASURES, PairOutput, Pairs
-from shearjam.md.geometry import n_image_codes, shift_table, wrap_positions
+from shearjam.md.geometry import n_image_codes
 from shearjam.md.initial import Packing, random_packing
-from shearjam.md.integrator import list_offset, offset_at
 from shearjam.md.kernels import compiled, for_config
 from shearjam.md.neighbors import NBR_DTYPE, Lists, grow_lists, neighbor_capacity
 from shearjam.md.result import RunResult, summarize
+from shearjam.md.state import EngineState, Schedule
 from shearjam.md.trajectory import TrajectoryWriter, truncate_after
 from shearjam.progress import ProgressBar
 
 #: seconds of wall time between checkpoints when a checkpoint directory is given
 DEFAULT_CHECKPOINT_INTERVAL = 300.0
-
-_ARRAYS = ("x", "u", "f", "upred", "x_ref", "diam", "outer_nbr", "outer_image", "outer_count",
-           "pair_i", "pair_j", "pair_image", "istate", "fstate", "acc", "records",
-           "record_steps")
-
-
-@dataclass
-class Schedule:
-    """Step counts of a run: both phases are whole numbers of records."""
-
-    sample_every: int
-    per_record: int
-    equil_steps: int
-    measure_steps: int
-
-    @classmethod
-    def for_config(cls, cfg: RunConfig, max_records: int) -> Schedule:
-        se = cfg.sample_every
-        n_meas = math.ceil(cfg.measure_steps / se)
-        per_record = max(1, math.ceil(n_meas / max_records))
-        block = se * per_record
-        return cls(se, per_record, math.ceil(cfg.equil_steps / block) * block,
-                   math.ceil(cfg.measure_steps / block) * block)
-
-    @property
-    def total_steps(self) -> int:
-        return self.equil_steps + self.measure_steps
-
-    @property
-    def n_records(self) -> int:
-        return self.total_steps // (self.sample_every * self.per_record)
-
-
-@dataclass
-class EngineState:
-    """Everything that defines a run in progress (arrays named in ``_ARRAYS``)."""
-
-    config: RunConfig
-    settings: EngineSettings
-    schedule: Schedule
-    box: float
-    x: np.ndarray  # positions [N, D], in [0, L) at the list build, unwrapped since
-    u: np.ndarray  # peculiar velocities [N, D]
-    f: np.ndarray  # forces of the last step [N, D]
-    upred: np.ndarray  # predicted velocities used by the dashpot [N, D]
-    x_ref: np.ndarray  # positions at the short-list build [N, D]
-    diam: np.ndarray  # diameters [N]
-    outer_nbr: np.ndarray  # Verlet list (half) [N, capacity] uint32
-    outer_image: np.ndarray  # image code of each pair of it [N, capacity] uint8
-    outer_count: np.ndarray  # its pairs per particle [N] int32
-    pair_i: np.ndarray  # short list the forces use, flat: first of each pair [room] uint32
-    pair_j: np.ndarray  # second of each pair (> pair_i) [room] uint32
-    pair_image: np.ndarray  # image codes [room] uint8; istate[I_NPAIRS] of them current
-    istate: np.ndarray  # integer state, integrator.I_*
-    fstate: np.ndarray  # float state, integrator.F_*
-    acc: np.ndarray  # open record accumulator [n_observables]
-    records: np.ndarray  # [n_records, n_observables]
-    record_steps: np.ndarray  # step at the end of each record [n_records]
-    fire_iterations: int = 0
-    wall_s: float = 0.0  # timed stepping wall time so far, all sessions of the run
-    timed_steps: int = 0  # steps in wall_s (the first chunk of a session compiles: not timed)
-    scratch: dict[str, np.ndarray] = field(default_factory=dict)
-    backend: Backend | None = field(default=None, repr=False)  # set by start_backend
-
-    @property
-    def step(self) -> int:
-        return int(self.istate[itg.I_STEP])
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        return {name: getattr(self, name) for name in _ARRAYS}
-
-    def lists(self) -> tuple[np.ndarray, ...]:
-        """The Verlet list, the room for the short list and the bounds of its parts for the
-        threads (``integrator.advance``), as the kernels take them."""
-        segments = self.scratch.get("segments")
-        if segments is None:  # one thread
-            segments = np.zeros(3, np.int64)
-        return (self.outer_nbr, self.outer_image, self.outer_count, self.pair_i, self.pair_j,
-                self.pair_image, segments)
-
-    def pairs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The current short list: (pair_i, pair_j, pair_image) views."""
-        n = int(self.istate[itg.I_NPAIRS])
-        return self.pair_i[:n], self.pair_j[:n], self.pair_image[:n]
-
-    def offset(self) -> float:
-        """Lees-Edwards offset at the current step, in [0, L)."""
-        cfg = self.config
-        return float(offset_at(self.step, cfg.dt, cfg.rate, self.box))
-
-    def wrapped_positions(self) -> np.ndarray:
-        """A copy of the positions mapped into [0, L)^D through the Lees-Edwards boundaries."""
-        x = self.x.copy()
-        wrap_positions(x, self.box, self.offset(), self.config.dim)
-        return x
-
-    def image_shifts(self) -> np.ndarray:
-        """The image-code shift table of the current lists at the current step."""
-        cfg = self.config
-        return shift_table(self.box, list_offset(self.step, int(self.istate[itg.I_BUILD]),
-                                                 cfg.dt, cfg.rate, self.box), cfg.dim)
 
 
 def initial_state(cfg: RunConfig, settings: EngineSettings | None = None,
@@ -328,8 +227,6 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
     to ``checkpoint_dir`` every ``checkpoint_interval`` seconds of wall time and, when
     ``checkpoint_steps`` > 0, also at every multiple of that many steps.
     """
-    from shearjam.md import checkpoint as ckpt
-
     if state.backend is None:
         start_backend(state)
     backend = state.backend
@@ -404,8 +301,6 @@ def simulate(config: RunConfig, settings: EngineSettings | None = None, *,
     trajectory_path, trajectory_every: a GSD file (D = 2, 3) that gets a frame every
         ``trajectory_every`` steps; on resume, frames past the checkpoint are dropped.
     """
-    from shearjam.md import checkpoint as ckpt
-
     if not isinstance(config, RunConfig):
         raise TypeError(f"config must be a RunConfig, got {type(config).__name__}")
     settings = EngineSettings() if settings is None else settings

@@ -1,4 +1,4 @@
-"""Contact forces of the listed pairs, dimension-generic (MODEL.md, "Contact force").
+"""Contact forces of the listed pairs, dimension-generic (docs/model.md, "Contact force").
 
 The kernels read a flat list of pairs, ``Pairs``: i, j [P] uint32 (i < j) and image [P]
 uint8 (``neighbors.build_near``). For a pair, r_ij = r_i - r_j + shifts[image code] (the

@@ -1,6 +1,6 @@
 """Lees-Edwards geometry of a cubic periodic box, dimension-generic.
 
-Conventions (MODEL.md): flow along axis 0 (x), gradient along axis 1 (y). The image above the
+Conventions (docs/model.md): flow along axis 0 (x), gradient along axis 1 (y). The image above the
 box (y + L) is shifted by +offset along x, the one below by -offset, with offset = gammadot L t.
 Arrays: positions x[N, D], float64.
 

@@ -1,4 +1,4 @@
-"""SLLOD integration with peculiar velocities and Lees-Edwards boundaries (MODEL.md).
+"""SLLOD integration with peculiar velocities and Lees-Edwards boundaries (docs/model.md).
 
     dr/dt = u + gammadot (y - L/2) e_x,      m du/dt = F - m gammadot u_y e_x
 

@@ -24,7 +24,7 @@ from shearjam.md import integrator as itg
 from shearjam.md.stats import Estimate, block_estimate, ratio_estimate
 
 if TYPE_CHECKING:
-    from shearjam.md.engine import EngineState
+    from shearjam.md.state import EngineState
 
 def time_series(state: EngineState) -> dict[str, np.ndarray]:
     """Named arrays over the finished records; pressure_tensor has shape [R, D, D]."""

@@ -1,4 +1,4 @@
-"""The exact SLLOD sub-steps of one particle (MODEL.md), shared by the integrator's passes.
+"""The exact SLLOD sub-steps of one particle (docs/model.md), shared by the integrator's passes.
 
     kick  (time h, fixed force F):  u_y += h F_y/m,
                                     u_x += h F_x/m - gammadot (u_y h + F_y h^2 / 2m)

@@ -1,4 +1,4 @@
-"""Power-law spring-dashpot normal contact (MODEL.md, "Contact force").
+"""Power-law spring-dashpot normal contact (docs/model.md, "Contact force").
 
 For a pair with minimum-image separation r_ij [D], n = r_ij / r, overlap delta = sigma_ij - r
 > 0 and lab-frame relative velocity g_ij = u_i - u_j + gammadot y_ij e_x, the force on i is
