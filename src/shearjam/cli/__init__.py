@@ -17,6 +17,7 @@ import signal
 import sys
 import threading
 
+from shearjam._signals import resend_if_compiling
 from shearjam._version import __version__
 
 #: Sub-command modules; each defines ``register(subparsers)`` that sets ``func(args) -> int``.
@@ -50,14 +51,8 @@ def _interrupt(signum: int, frame: object) -> None:
     """SIGINT/SIGTERM -> KeyboardInterrupt, except inside a ctypes callback of llvmlite (numba
     compiling), where an exception would be printed and lost: the signal comes again 50 ms
     later instead."""
-    f = frame
-    while f is not None:
-        if "llvmlite" in getattr(getattr(f, "f_code", None), "co_filename", ""):
-            timer = threading.Timer(0.05, os.kill, (os.getpid(), signum))
-            timer.daemon = True
-            timer.start()
-            return
-        f = getattr(f, "f_back", None)
+    if resend_if_compiling(signum, frame):
+        return
     raise KeyboardInterrupt(f"signal {signum}")
 
 

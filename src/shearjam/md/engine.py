@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from shearjam._signals import resend_if_compiling
 from shearjam.config import EngineSettings, RunConfig, check_memory, check_real
 from shearjam.errors import BlowUpError, ConfigError, Interrupted
 from shearjam.md import checkpoint as ckpt
@@ -193,16 +194,8 @@ class _SignalTrap:
     def _handle(self, signum: int, frame: object) -> None:
         self.caught = signum
         if self.immediate:
-            f = frame
-            while f is not None:  # inside a ctypes callback of llvmlite an exception is lost
-                if "llvmlite" in getattr(getattr(f, "f_code", None), "co_filename", ""):
-                    import os
-
-                    timer = threading.Timer(0.05, os.kill, (os.getpid(), signum))
-                    timer.daemon = True
-                    timer.start()
-                    return
-                f = getattr(f, "f_back", None)
+            if resend_if_compiling(signum, frame):  # an exception would be lost there
+                return
             self.immediate = False
             raise Interrupted(f"stopped by signal {signum} before the first steps of this "
                               "session were done (while the kernels compiled); the last "
