@@ -17,7 +17,7 @@ import signal
 import sys
 import threading
 
-from shearjam._signals import resend_if_compiling
+from shearjam import _signals
 from shearjam._version import __version__
 
 #: Sub-command modules; each defines ``register(subparsers)`` that sets ``func(args) -> int``.
@@ -51,7 +51,7 @@ def _interrupt(signum: int, frame: object) -> None:
     """SIGINT/SIGTERM -> KeyboardInterrupt, except inside a ctypes callback of llvmlite (numba
     compiling), where an exception would be printed and lost: the signal comes again 50 ms
     later instead."""
-    if resend_if_compiling(signum, frame):
+    if _signals.resend_if_compiling(signum, frame):
         return
     raise KeyboardInterrupt(f"signal {signum}")
 
@@ -74,8 +74,8 @@ def _quiet_stdout() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Parse and run one command; returns its exit status and never lets a traceback out."""
-    rc = _main(argv)
-    if argv is None and rc in (EXIT_RUN_INTERRUPTED, EXIT_INTERRUPTED):
+    rc = _main(argv, restore_signals=argv is not None)
+    if argv is None and (rc in (EXIT_RUN_INTERRUPTED, EXIT_INTERRUPTED) or _signals.received()):
         # An interrupt that landed in C code evaluating Python (numba, llvmlite) leaves the
         # interpreter's "unhandled KeyboardInterrupt" flag set, and it would then kill itself
         # with SIGINT at exit (status -2) although the interrupt was handled: exit directly.
@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     return rc
 
 
-def _main(argv: list[str] | None) -> int:
+def _main(argv: list[str] | None, restore_signals: bool) -> int:
     words = sys.argv[1:] if argv is None else argv
     first = next((w for w in words if not w.startswith("-")), None)
     command = f"shearjam {first}" if first in COMMANDS else "shearjam"
@@ -116,8 +116,12 @@ def _main(argv: list[str] | None) -> int:
         _quiet_stdout()
         return EXIT_OK
     finally:
-        for sig, handler in old.items():  # main() called from Python: leave them as they were
-            signal.signal(sig, handler)
+        _signals.cancel_resends()
+        if restore_signals:  # main() called from Python: leave them as they were
+            for sig, handler in old.items():
+                signal.signal(sig, handler)
+        else:  # the command is done: a signal now must not kill the exiting process
+            _ignore_signals()
 
 
 def _dispatch(args: argparse.Namespace, command: str) -> int:

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from shearjam._signals import resend_if_compiling
+from shearjam import _signals
 from shearjam.config import EngineSettings, RunConfig, check_memory, check_real
 from shearjam.errors import BlowUpError, ConfigError, Interrupted
 from shearjam.md import checkpoint as ckpt
@@ -193,8 +193,9 @@ class _SignalTrap:
 
     def _handle(self, signum: int, frame: object) -> None:
         self.caught = signum
+        _signals.note_signal()
         if self.immediate:
-            if resend_if_compiling(signum, frame):  # an exception would be lost there
+            if _signals.resend_if_compiling(signum, frame):  # an exception would be lost there
                 return
             self.immediate = False
             raise Interrupted(f"stopped by signal {signum} before the first steps of this "
@@ -202,6 +203,7 @@ class _SignalTrap:
                               "checkpoint, if any, is kept", checkpoint=None)
 
     def __exit__(self, *exc: object) -> None:
+        _signals.cancel_resends()
         for sig, old in self._old.items():
             signal.signal(sig, old)
 
