@@ -274,3 +274,13 @@ def test_checkpoints_record_schema_and_layout(tmp_path: Path) -> None:
     assert meta["schema"] == checkpoint.SCHEMA and meta["layout"] == checkpoint.layout()
     assert meta["settings"] == EngineSettings().to_dict()
     assert checkpoint.load(tmp_path / "new", cfg).step == 400
+
+
+def test_a_0_1_store_is_read_as_it_is(old_store: Path) -> None:
+    """Before any migration its finished points are read (analysis needs no lock and no
+    migration) and none counts as damaged: they carry the ids of id schema 1."""
+    store = Store(old_store)
+    assert sorted(store.table()["point_id"]) == ["0dbf03571246", "44fec9aceb95"]
+    assert store.check_points() == {}
+    with pytest.raises(StoreError, match="store migrate"):  # repairing writes: refused
+        store.open()

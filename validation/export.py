@@ -1,7 +1,8 @@
 """Export each validation store's summary table to validation/results/<name>.csv.
 
-Run with the frozen engine's interpreter: /work/v01/.venv/bin/python export.py [NAME ...].
-The table comes from shearjam.store.Store.table(), built from the finished points
+Run with the interpreter of the engine that writes the stores (export.sh: $SHEARJAM_PYTHON,
+default the frozen 0.1 at /work/v01/.venv/bin/python). The table comes from Store.table()
+(shearjam.store in 0.1, shearjam.campaign.store from 0.2 on), built from the finished points
 (points/<id>/summary.json); one row per point with its configuration, version and the
 steady-state means and errors. Written atomically (tmp file + rename).
 """
@@ -12,7 +13,10 @@ import os
 import sys
 from pathlib import Path
 
-from shearjam.store import Store
+try:
+    from shearjam.campaign.store import Store
+except ImportError:  # shearjam 0.1
+    from shearjam.store import Store
 
 HERE = Path(__file__).resolve().parent
 STORES = HERE / "stores"

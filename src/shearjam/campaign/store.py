@@ -45,7 +45,13 @@ from typing import Any, Protocol
 import pandas as pd
 
 from shearjam._version import __version__
-from shearjam.campaign.spec import Campaign, canonical_json, point_id, point_label
+from shearjam.campaign.spec import (
+    Campaign,
+    canonical_json,
+    legacy_point_id,
+    point_id,
+    point_label,
+)
 from shearjam.config import RunConfig, split_settings
 from shearjam.errors import ConfigError, ShearjamError, StoreError
 
@@ -572,7 +578,8 @@ def _summary_problem(pid: str, data: Any) -> str | None:
     if not isinstance(config, dict):
         return "it has no configuration"
     try:
-        if point_id(config) != pid:
+        # a point of a 0.1 store (format 1, not yet migrated) has the id of id schema 1
+        if pid not in (point_id(config), legacy_point_id(config)):
             return f"its configuration belongs to point {point_id(config)}"
     except (ConfigError, TypeError, ValueError, AttributeError) as exc:
         return f"its configuration is invalid ({exc})"
