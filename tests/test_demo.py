@@ -34,3 +34,12 @@ def test_demo_campaign_is_the_documented_grid():
     assert min(phis) < 0.84285 < max(phis)  # both sides of phi_J
     assert rates[-1] / rates[0] >= 100  # at least two decades
     assert {c.n for c in campaign.points()} == {512} and {c.dim for c in campaign.points()} == {2}
+
+
+def test_demo_summary_says_which_regime_its_rates_are_in():
+    from shearjam.campaign.demo import regime_text
+
+    fast = "\n".join(regime_text([3e-5, 1e-4, 3e-4, 1e-3, 3e-3]))
+    assert "80% of the points lie above" in fast and "Hatano" in fast
+    slow = "\n".join(regime_text([5e-7, 5e-6, 5e-5]))
+    assert "Hatano" not in slow and "5e-07 .. 5e-05" in slow

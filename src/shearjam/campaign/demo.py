@@ -80,8 +80,36 @@ def summary_text(campaign: Campaign, report: Any, fits: dict[str, Any], out: Pat
                 lines.append(f"fitted {key} = {_pm(p[key], e.get(key))}   (theory: {theory:g})")
     else:
         lines.append(f"joint collapse fit: {joint.get('skipped', 'not available')}")
+    if "quality" in joint and "quality_theory" in joint:
+        lines.append(f"collapse quality (chi2 per dof): free fit {joint['quality']:.3g}, "
+                     f"paper's values {joint['quality_theory']:.3g}")
     visc = fits.get("viscosity", {}).get("2", {})
     if "preferred" in visc:
         lines.append(f"Bagnold viscosity: preferred model '{visc['preferred']}'")
+    lines += regime_text([c.rate for c in campaign.points() if c.dim == 2])
     lines.append(f"figures, fits.json/fits.csv and summary.txt: {out / 'analysis'}")
     return "\n".join(lines)
+
+
+#: the paper's shear-rate window in 2D and 3D, and the rate above which it says the fits give
+#: Hatano's exponents (x_Phi = 2.5, x_gamma = 1.3, y_Phi = 1.2, y_gamma = 0.57) instead
+PAPER_RATES = (5e-7, 5e-5)
+HATANO_RATE = 1e-4
+
+
+def regime_text(rates: list[float]) -> list[str]:
+    """What the rates of the data imply for the fitted exponents (the paper's own argument)."""
+    if not rates:
+        return []
+    lo, hi = min(rates), max(rates)
+    above = sum(r > PAPER_RATES[1] for r in rates) / len(rates)
+    text = [f"regime: rates {lo:.3g} .. {hi:.3g}; the paper's window is "
+            f"{PAPER_RATES[0]:g} .. {PAPER_RATES[1]:g}"]
+    if above > 0.5:
+        text.append(
+            f"  {above:.0%} of the points lie above it: at rates above about {HATANO_RATE:g} "
+            "the paper expects fits near Hatano's exponents (x_Phi = 2.5, y_Phi = 1.2) rather "
+            "than its own (3, 1), and the collapse with the paper's values to be poor; this "
+            "says where the data are, not that the code or the paper is wrong.")
+    text.append("  the paper's regime, with lower rates: docs/validation.md and validation/")
+    return text
