@@ -19,8 +19,6 @@ by running the same command again.
 from __future__ import annotations
 
 import contextlib
-import errno
-import fcntl
 import hashlib
 import json
 import os
@@ -30,6 +28,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from shearjam import _locks
 from shearjam._version import __version__
 from shearjam.errors import DamagedFileError, RunDirError
 
@@ -179,31 +178,14 @@ class RunDir:
 
     def _lock(self) -> None:
         try:
-            fd = os.open(self.path / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+            self._lock_fd = _locks.acquire(self.path / LOCK)
+        except _locks.LockHeld as held:
+            raise RunDirError(
+                f"--out {self.path} is in use by pid {held.holder}; wait for "
+                "that run to finish or choose another directory") from None
         except OSError as exc:
-            raise RunDirError(f"cannot create the lock file in {self.path}: "
+            raise RunDirError(f"cannot create or lock {self.path / LOCK}: "
                               f"{exc.strerror or exc}") from None
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
-            os.close(fd)
-            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                raise RunDirError(
-                    f"--out {self.path} is in use by pid {self._lock_holder()}; wait for "
-                    "that run to finish or choose another directory") from None
-            raise RunDirError(f"cannot lock {self.path}: {exc.strerror or exc}") from None
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()} {socket.gethostname()}\n".encode())
-        self._lock_fd = fd
-
-    def _lock_holder(self) -> str:
-        try:
-            text = (self.path / LOCK).read_text().split()
-        except OSError:
-            return "?"
-        if not text:
-            return "?"
-        return text[0] if len(text) < 2 else f"{text[0]} on {text[1]}"
 
     def _clean_tmp(self) -> None:
         for d in (self.path, self.checkpoint_dir):
@@ -216,9 +198,7 @@ class RunDir:
     def close(self) -> None:
         if self._lock_fd is not None:
             fd, self._lock_fd = self._lock_fd, None
-            with contextlib.suppress(OSError):
-                fcntl.flock(fd, fcntl.LOCK_UN)
-            os.close(fd)
+            _locks.release(fd)
 
     def __enter__(self) -> RunDir:
         return self

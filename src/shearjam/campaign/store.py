@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import fcntl
 import hashlib
 import json
 import math
@@ -44,6 +43,7 @@ from typing import Any, Protocol
 
 import pandas as pd
 
+from shearjam import _locks
 from shearjam._version import __version__
 from shearjam.campaign.spec import (
     Campaign,
@@ -206,24 +206,17 @@ class Store:
             )
         try:
             self.path.mkdir(parents=True, exist_ok=True)
-            fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:
             raise StoreError(f"cannot create the store {self.path}: {exc}") from None
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            self._lock_fd = _locks.acquire(self.lock_path)
+        except _locks.LockHeld as held:
+            raise StoreError(
+                f"store {self.path} is in use by pid {held.holder}; wait for that sweep to "
+                "finish or use another --store"
+            ) from None
         except OSError as exc:
-            os.close(fd)
-            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                holder = self._lock_holder()
-                raise StoreError(
-                    f"store {self.path} is in use by pid {holder}; wait for that sweep to "
-                    "finish or use another --store"
-                ) from None
             raise StoreError(f"cannot lock the store {self.path}: {exc}") from None
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()} {socket.gethostname()}\n".encode())
-        os.fsync(fd)
-        self._lock_fd = fd
         try:
             for d in (self.points_dir, self.failed_dir, self.tmp_dir, self.checkpoints_dir):
                 d.mkdir(exist_ok=True)
@@ -245,22 +238,11 @@ class Store:
         (another process is creating the store: its lock then says who)."""
         return all(p.name in _LAYOUT_NAMES for p in self.path.iterdir())
 
-    def _lock_holder(self) -> str:
-        try:
-            text = self.lock_path.read_text().split()
-        except OSError:
-            return "?"
-        if not text:
-            return "?"
-        return text[0] if len(text) < 2 else f"{text[0]} on {text[1]}"
-
     def close(self) -> None:
         """Release the lock."""
         if self._lock_fd is not None:
             fd, self._lock_fd = self._lock_fd, None
-            with contextlib.suppress(OSError):
-                fcntl.flock(fd, fcntl.LOCK_UN)
-            os.close(fd)
+            _locks.release(fd)
 
     def __enter__(self) -> Store:
         return self.open()
