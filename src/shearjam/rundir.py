@@ -19,7 +19,6 @@ by running the same command again.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import json
 import os
 import shutil
@@ -29,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from shearjam import _locks
+from shearjam._files import sha256_file, write_problem
 from shearjam._version import __version__
 from shearjam.errors import DamagedFileError, RunDirError
 
@@ -41,14 +41,6 @@ RESULT_FILES = ("timeseries.h5", "final_state.npz", "final_state.gsd", "summary.
 OWN_NAMES = {MARKER, LOCK, CHECKPOINT, TRAJECTORY, *RESULT_FILES, "snapshot.png",
              "snapshot.pdf"}
 FORMAT = 1
-
-
-def sha256_file(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def _is_tmp(name: str) -> bool:
@@ -70,14 +62,10 @@ def write_json_atomic(path: Path, data: Any) -> None:
 
 def probe_writable(directory: Path, what: str) -> None:
     """Create and remove a file in ``directory``; RunDirError naming it when that fails."""
-    probe = directory / f".shearjam-probe.{os.getpid()}.tmp"
-    try:
-        with open(probe, "wb") as fh:
-            fh.write(b"x")
-        probe.unlink()
-    except OSError as exc:
-        raise RunDirError(f"{what} {directory} is not writable ({exc.strerror or exc}); "
-                          "choose another directory or fix its permissions") from None
+    problem = write_problem(directory)
+    if problem is not None:
+        raise RunDirError(f"{what} {directory} is not writable ({problem}); "
+                          "choose another directory or fix its permissions")
 
 
 class RunDir:

@@ -44,6 +44,7 @@ from typing import Any, Protocol
 import pandas as pd
 
 from shearjam import _locks
+from shearjam._files import sha256_file, write_problem
 from shearjam._version import __version__
 from shearjam.campaign.spec import (
     Campaign,
@@ -537,14 +538,6 @@ class Store:
         return df
 
 
-def sha256_file(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def summary_digest(summary: Mapping[str, Any]) -> str:
     """sha256 of a summary's content (sorted keys, without ``summary_sha256`` itself)."""
     body = {k: v for k, v in summary.items() if k != "summary_sha256"}
@@ -577,14 +570,10 @@ def _summary_problem(pid: str, data: Any) -> str | None:
 
 
 def _probe_writable(directory: Path) -> None:
-    probe = directory / f".shearjam-probe.{os.getpid()}.tmp"
-    try:
-        with open(probe, "wb") as fh:
-            fh.write(b"x")
-        probe.unlink()
-    except OSError as exc:
-        raise StoreError(f"{directory} is not writable ({exc.strerror or exc}); a sweep "
-                         "writes there: fix its permissions or use another --store") from None
+    problem = write_problem(directory)
+    if problem is not None:
+        raise StoreError(f"{directory} is not writable ({problem}); a sweep "
+                         "writes there: fix its permissions or use another --store")
 
 
 def _row(summary: Mapping[str, Any]) -> dict[str, Any]:
