@@ -4,8 +4,9 @@ The driver (``engine.run_state``, ``engine.simulate``), checkpoints and measurem
 ``Backend`` only. The host ``EngineState`` (numpy arrays) is the reference copy of a run: a
 backend may keep its own copy elsewhere (a GPU) and must bring the host arrays up to date in
 ``sync`` before the driver reads them (checkpoints, trajectory frames, results). A backend is
-picked by name (``EngineSettings.backend``): ``"cpu"`` is the numba engine, ``"auto"`` the best
-one available here.
+picked by name (``EngineSettings.backend``): ``"cpu"`` is the numba engine, ``"cuda"`` the
+numba-cuda kernels on a GPU (``md.cuda``), ``"auto"`` the best one available here (cuda where
+a GPU is present, never numba's CUDA simulator).
 """
 
 from __future__ import annotations
@@ -13,8 +14,10 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, ClassVar, Protocol, runtime_checkable
 
 from shearjam.errors import ConfigError
+from shearjam.md.cuda.backend import CudaBackend
 
 if TYPE_CHECKING:
+    from shearjam.config import RunConfig
     from shearjam.md.state import EngineState
 
 
@@ -69,9 +72,12 @@ class CpuBackend:
         return True
 
 
-#: backends by name; ``"auto"`` picks the first available in ``AUTO_ORDER``
-BACKENDS: dict[str, type] = {"cpu": CpuBackend}
-AUTO_ORDER = ("cpu",)
+#: backends by name; ``"auto"`` picks the first available in ``AUTO_ORDER``. A backend class
+#: has ``available()`` (it runs here for real: what "auto" and the tests' fixture use) and may
+#: have ``usable()`` (it can run when named, e.g. cuda in numba's simulator) and
+#: ``unavailable_reason()`` (the message when it cannot).
+BACKENDS: dict[str, type] = {"cpu": CpuBackend, "cuda": CudaBackend}
+AUTO_ORDER = ("cuda", "cpu")
 #: what ``EngineSettings.backend`` accepts
 BACKEND_CHOICES = ("auto", *BACKENDS)
 
@@ -88,7 +94,17 @@ def get_backend(name: str) -> Backend:
     if name not in BACKENDS:
         raise ConfigError(f"backend = {name!r} is not one of {', '.join(BACKEND_CHOICES)}")
     cls = BACKENDS[name]
-    if not cls.available():
-        raise ConfigError(f"backend {name!r} is not available on this machine; available: "
+    if not getattr(cls, "usable", cls.available)():
+        why = cls.unavailable_reason() if hasattr(cls, "unavailable_reason") else \
+            "it cannot run on this machine"
+        raise ConfigError(f"backend {name!r} is not available: {why}; available: "
                           f"{', '.join(available_backends())}")
     return cls()
+
+
+def check_backend(name: str, cfg: RunConfig | None = None) -> None:
+    """Raise ConfigError now (before any work) when backend ``name`` cannot run here, or
+    cannot run ``cfg`` (a backend's ``check_config``)."""
+    backend = get_backend(name)
+    if cfg is not None and hasattr(backend, "check_config"):
+        backend.check_config(cfg)

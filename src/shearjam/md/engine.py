@@ -25,7 +25,7 @@ from shearjam.config import EngineSettings, RunConfig, check_memory, check_real
 from shearjam.errors import BlowUpError, ConfigError, Interrupted
 from shearjam.md import checkpoint as ckpt
 from shearjam.md import integrator as itg
-from shearjam.md.backend import get_backend
+from shearjam.md.backend import check_backend, get_backend
 from shearjam.md.contact import law_for
 from shearjam.md.forces import N_PAIR_MEASURES, PairOutput, Pairs
 from shearjam.md.geometry import n_image_codes
@@ -51,6 +51,7 @@ def initial_state(cfg: RunConfig, settings: EngineSettings | None = None,
     """
     settings = EngineSettings() if settings is None else settings
     settings.check_for(cfg)
+    check_backend(settings.backend, cfg)  # before the packing: a missing GPU fails at once
     packing = random_packing(cfg) if packing is None else packing
     sched = Schedule.for_config(cfg, settings.max_records) if schedule is None else schedule
     n, d = cfg.n, cfg.dim
@@ -163,12 +164,17 @@ def _step_chunk(state: EngineState, nsteps: int) -> None:
             _build_growing(state, state.step + 1)
             mid_step = True
             continue
-        step = state.step
-        raise BlowUpError(
-            f"the run blew up at step {step} (strain {cfg.rate * cfg.dt * step:.4g}): "
-            f"{_BLOWUP_CAUSES[status]}. Likely cause: the time step dt = {cfg.dt} is too large "
-            f"for the contact stiffness k = {cfg.k} (contact time ~ pi sqrt(m/2k)); lower dt or k"
-        )
+        raise blowup_error(cfg, status, state.step)
+
+
+def blowup_error(cfg: RunConfig, status: int, step: int) -> BlowUpError:
+    """The error of a run that blew up at ``step`` with ``integrator.STATUS_*`` ``status``
+    (shared by the backends)."""
+    return BlowUpError(
+        f"the run blew up at step {step} (strain {cfg.rate * cfg.dt * step:.4g}): "
+        f"{_BLOWUP_CAUSES[status]}. Likely cause: the time step dt = {cfg.dt} is too large "
+        f"for the contact stiffness k = {cfg.k} (contact time ~ pi sqrt(m/2k)); lower dt or k"
+    )
 
 
 class _SignalTrap:

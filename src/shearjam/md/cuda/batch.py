@@ -1,0 +1,325 @@
+"""Many systems side by side on one GPU: one launch advances all of them by a step.
+
+A ``Batch`` takes host ``EngineState``s of one dimension (any N, phi, rate, seed, dynamics,
+schedule), packs their particles one after the other into device arrays, and keeps each
+system's parameters and bookkeeping in its own rows (``kernels``: sysi, sysf, istate,
+fstate, acc, records). ``advance`` gives each system its own number of steps; a system that
+reaches its target (or blows up) goes inactive and the others go on. ``sync`` writes one
+system's arrays back into its EngineState in the CPU engine's layout (half lists included),
+so that checkpoints, results and the CPU backend read it as their own.
+
+No array travels to the host during the steps of an ``advance``: the host only enqueues the
+launches; it reads the small per-system table at the end, to see which systems finished,
+blew up or need larger lists (then the arrays grow and those systems redo the list build of
+their step, ``kernels.S_REDO``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from shearjam.config import EngineSettings, RunConfig
+from shearjam.errors import ConfigError
+from shearjam.md import integrator as itg
+from shearjam.md.cuda import cuda_module, lists
+from shearjam.md.cuda.laws import CUDA_LAWS
+from shearjam.md.geometry import n_image_codes
+from shearjam.md.sllod import drag_factors, drift_factors, kick_factors
+from shearjam.md.state import EngineState
+
+
+def check_supported(cfg: RunConfig) -> None:
+    """Refuse, naming the option, what the cuda backend does not implement."""
+    from shearjam.md.contact import DEFAULT_LAW, law_for
+
+    name = getattr(cfg, "contact_law", DEFAULT_LAW)
+    law = law_for(cfg)
+    if name not in CUDA_LAWS or getattr(law, "HISTORY_WIDTH", 0) > 0:
+        raise ConfigError(f"contact_law = {name!r} is not implemented by the cuda backend "
+                          f"(it has: {', '.join(CUDA_LAWS)}; laws with per-pair history are "
+                          "CPU only); use --backend cpu")
+    if cfg.exclude_rattlers:
+        raise ConfigError("exclude_rattlers = true is not implemented by the cuda backend "
+                          "(the rattler-free Z is computed on the CPU only); use "
+                          "--backend cpu or exclude_rattlers = false")
+
+
+def n_cells(cfg: RunConfig, settings: EngineSettings, box: float) -> int:
+    """Cells per axis of the cell list, as ``neighbors.build_neighbors`` picks them."""
+    return int(box // (max(cfg.diameters) + settings.skin))
+
+
+def bytes_per_system(cfg: RunConfig, settings: EngineSettings, records: int) -> int:
+    """Device memory of one system in a batch (an estimate with the initial list sizes)."""
+    from shearjam.md.cuda.kernels import n_parts
+    from shearjam.md.neighbors import neighbor_capacity
+
+    d, n = cfg.dim, cfg.n
+    row = 2 * neighbor_capacity(d, cfg.number_density, max(cfg.diameters), settings.skin) + 8
+    per_particle = 8 * (5 * d + 2 + n_parts(d)) + 4 + 2 * row * 5 + 8
+    box = cfg.box_length
+    ncell = max(1, n_cells(cfg, settings, box)) ** d
+    cells = ncell * 4 * (1 + _cell_capacity(n, ncell))
+    obs = itg.n_observables(d, bath=True)
+    return n * per_particle + cells + 8 * records * (obs + 1) + 4096
+
+
+def _cell_capacity(n: int, cells: int) -> int:
+    """Room per cell: generous for the density fluctuations of a packing (it grows when a
+    build finds a fuller cell)."""
+    return int(3 * n / max(cells, 1)) + 8
+
+
+class Batch:
+    """Systems advanced together on the GPU (see the module docstring).
+
+    states: host states of one dimension, each at any step of its schedule (new, or loaded
+    from a checkpoint of either backend). They are copied to the device here; they are only
+    written again by ``sync``.
+    """
+
+    def __init__(self, states: Sequence[EngineState]):
+        from shearjam.md.contact import law_for
+        from shearjam.md.cuda import kernels as K
+        from shearjam.md.engine import _temperature_bound
+
+        if not states:
+            raise ConfigError("a batch needs at least one system")
+        dims = {st.config.dim for st in states}
+        if len(dims) != 1:
+            raise ConfigError(f"the systems of a batch must share one dimension, got "
+                              f"dims {sorted(dims)}")
+        for st in states:
+            check_supported(st.config)
+        self.cuda = cuda_module()
+        self.states = list(states)
+        self.dim = d = dims.pop()
+        nsys = len(states)
+        sizes = np.array([st.config.n for st in states], np.int64)
+        self.starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+        self.n_total = int(sizes.sum())
+        self.nobs = itg.n_observables(d, bath=True)  # room for every system's columns
+
+        sysi = np.zeros((nsys, K.N_SYSI), np.int64)
+        sysf = np.zeros((nsys, K.N_SYSF))
+        chunk_lo, chunk_hi, chunk_sys = [], [], []
+        cell_base = 0
+        cell_room = 1
+        nrec = max(st.records.shape[0] for st in states)
+        records = np.full((nsys, max(nrec, 1), self.nobs), np.nan)
+        record_steps = np.zeros((nsys, max(nrec, 1)), np.int64)
+        acc = np.zeros((nsys, self.nobs))
+        rows, cols, codes, near_rows, near_cols, near_codes = [], [], [], [], [], []
+        for s, st in enumerate(states):
+            cfg, eng = st.config, st.settings
+            n, start = cfg.n, int(self.starts[s])
+            ncell = n_cells(cfg, eng, st.box)
+            ncells = ncell**d if ncell >= 3 else 0
+            par = law_for(cfg).params(cfg)
+            sysi[s, [K.S_START, K.S_N, K.S_NCELL, K.S_CELL_BASE]] = start, n, ncell, cell_base
+            sysi[s, [K.S_CHUNK_BASE, K.S_NCHUNK]] = len(chunk_lo), math.ceil(n / K.CHUNK)
+            sysi[s, [K.S_SAMPLE_EVERY, K.S_PER_RECORD]] = (st.schedule.sample_every,
+                                                          st.schedule.per_record)
+            sysi[s, K.S_DYNAMICS] = itg.DYNAMICS_CODES[cfg.dynamics]
+            sysi[s, K.S_TANGENTIAL] = bool(cfg.tangential_damping)
+            sysi[s, K.S_CLAMP] = bool(par.clamp)
+            sysi[s, K.S_NOBS] = st.acc.shape[0]
+            sysi[s, K.S_NREC] = st.records.shape[0]
+            volume = 1.0
+            for _ in range(d):  # box**D as the CPU kernel multiplies it
+                volume *= st.box
+            sysf[s, :K.G_WRAP] = (st.box, cfg.dt, cfg.rate, cfg.mass, cfg.zeta, par.k,
+                                  par.eta, par.expo, eng.skin, eng.near_skin,
+                                  float(st.diam.max()), _temperature_bound(cfg), volume)
+            sysf[s, K.G_KICK:K.G_KICK + 3] = kick_factors(0.5 * cfg.dt, cfg.rate, 1.0 / cfg.mass)
+            sysf[s, K.G_DRAG:K.G_DRAG + 4] = drag_factors(0.5 * cfg.dt, cfg.rate,
+                                                          1.0 / cfg.mass, cfg.zeta)
+            sysf[s, K.G_DRIFT:K.G_DRIFT + 4] = drift_factors(cfg.dt, cfg.rate, st.box)
+            for lo in range(0, n, K.CHUNK):
+                chunk_lo.append(start + lo)
+                chunk_hi.append(start + min(n, lo + K.CHUNK))
+                chunk_sys.append(s)
+            cell_base += ncells
+            if ncells:
+                cell_room = max(cell_room, _cell_capacity(n, ncells))
+            records[s, :st.records.shape[0], :st.acc.shape[0]] = st.records
+            record_steps[s, :st.records.shape[0]] = st.record_steps
+            acc[s, :st.acc.shape[0]] = st.acc
+            count = st.outer_count
+            i = np.repeat(np.arange(n), count)
+            j = np.concatenate([st.outer_nbr[r, :count[r]] for r in range(n)]) if n else i
+            img = np.concatenate([st.outer_image[r, :count[r]] for r in range(n)]) if n else i
+            for out, pairs in (((rows, cols, codes), (i, j, img)),
+                               ((near_rows, near_cols, near_codes), st.pairs())):
+                r, c, k = lists.to_full(*(np.asarray(a) for a in pairs), d)
+                out[0].append(r + start)
+                out[1].append(c + start)
+                out[2].append(k)
+        full_rows = np.concatenate(rows)
+        capacity = int(np.bincount(full_rows, minlength=self.n_total).max(initial=0) * 1.5) + 8
+        self.capacity = capacity
+        cuda = self.cuda
+        self.x = cuda.to_device(np.concatenate([st.x for st in states]))
+        self.u = cuda.to_device(np.concatenate([st.u for st in states]))
+        self.f = cuda.to_device(np.concatenate([st.f for st in states]))
+        self.upred = cuda.to_device(np.concatenate([st.upred for st in states]))
+        self.x_ref = cuda.to_device(np.concatenate([st.x_ref for st in states]))
+        self.diam = cuda.to_device(np.concatenate([st.diam for st in states]))
+        self.sys_of = cuda.to_device(np.repeat(np.arange(nsys, dtype=np.int32), sizes))
+        self.d2 = cuda.device_array(self.n_total)
+        self.part = cuda.device_array((self.n_total, K.n_parts(d)))
+        self.chunk_lo = cuda.to_device(np.array(chunk_lo, np.int64))
+        self.chunk_hi = cuda.to_device(np.array(chunk_hi, np.int64))
+        self.chunk_sys = cuda.to_device(np.array(chunk_sys, np.int32))
+        self.chunk_d2 = cuda.device_array(len(chunk_lo))
+        self.chunk_part = cuda.device_array((len(chunk_lo), K.n_parts(d)))
+        self.sysi = cuda.to_device(sysi)
+        self.sysf = cuda.to_device(sysf)
+        self.istate = cuda.to_device(np.stack([st.istate for st in states]))
+        self.fstate = cuda.to_device(np.stack([st.fstate for st in states]))
+        self.acc = cuda.to_device(acc)
+        self.records = cuda.to_device(records)
+        self.record_steps = cuda.to_device(record_steps)
+        self.shifts = cuda.device_array((nsys, n_image_codes(d), d))
+        self.cell_count = cuda.to_device(np.zeros(max(cell_base, 1), np.int32))
+        self.cell_members = cuda.device_array((max(cell_base, 1), cell_room), np.int32)
+        self._lists = {}
+        for key, parts in (("verlet", (full_rows, np.concatenate(cols), np.concatenate(codes))),
+                           ("near", (np.concatenate(near_rows), np.concatenate(near_cols),
+                                     np.concatenate(near_codes)))):
+            nbr, image, count = lists.pack_rows(self.n_total, *parts, capacity)
+            self._lists[key] = [cuda.to_device(nbr), cuda.to_device(image),
+                                cuda.to_device(count)]
+        self.nchunks = len(chunk_lo)
+        self.nsys = nsys
+
+    # -- stepping ---------------------------------------------------------------------------
+    def _step(self) -> None:
+        """Enqueue the launches of one step of every active system."""
+        from shearjam.md.cuda import kernels as K
+
+        n, c, s = self.n_total, self.nchunks, self.nsys
+        vnbr, vimg, vcount = self._lists["verlet"]
+        nnbr, nimg, ncount = self._lists["near"]
+        K.launch(K.drift, n)(self.x, self.u, self.f, self.upred, self.x_ref, self.d2,
+                             self.sys_of, self.sysi, self.sysf, self.istate)
+        K.launch(K.chunk_max, c)(self.d2, self.chunk_lo, self.chunk_hi, self.chunk_d2)
+        K.launch(K.decide, s)(self.sysi, self.sysf, self.istate, self.fstate, self.chunk_d2,
+                              self.shifts, self.cell_count)
+        K.launch(lists.bin_particles, n)(self.x, self.sys_of, self.sysi, self.sysf,
+                                         self.cell_count, self.cell_members)
+        K.launch(lists.build_verlet, n)(self.x, self.diam, self.sys_of, self.sysi, self.sysf,
+                                        self.cell_count, self.cell_members, vnbr, vimg, vcount)
+        K.launch(lists.build_near, n)(self.x, self.x_ref, self.diam, self.sys_of, self.sysi,
+                                      self.sysf, self.shifts, vnbr, vimg, vcount, nnbr, nimg,
+                                      ncount)
+        K.launch(K.forces, n)(self.x, self.u, self.f, self.upred, self.diam, self.sys_of,
+                              self.sysi, self.sysf, self.shifts, nnbr, nimg, ncount, self.part)
+        K.launch(K.chunk_sum, c)(self.part, self.chunk_lo, self.chunk_hi, self.chunk_sys,
+                                 self.sysi, self.chunk_part)
+        K.launch(K.finish, s)(self.sysi, self.sysf, self.istate, self.acc, self.records,
+                              self.record_steps, self.chunk_part, self.dim)
+
+    def advance(self, nsteps: Sequence[int]) -> np.ndarray:
+        """Advance system s by nsteps[s] steps (0: leave it), all in the same launches; the
+        host states' step counts (istate[I_STEP]) follow, the rest waits for ``sync``.
+        Returns the STATUS_* of each system (a blown-up system stays at its failing step
+        and is not advanced again)."""
+        from shearjam.md.cuda import kernels as K
+
+        if len(nsteps) != self.nsys:
+            raise ValueError(f"nsteps must have one entry per system ({self.nsys}), got "
+                             f"{len(nsteps)}")
+        sysi = self.sysi.copy_to_host()
+        steps = self.istate.copy_to_host()[:, itg.I_STEP]
+        go = (np.asarray(nsteps, np.int64) > 0) & (sysi[:, K.S_STATUS] == itg.STATUS_OK)
+        sysi[:, K.S_TARGET] = steps + np.asarray(nsteps, np.int64)
+        sysi[:, K.S_ACTIVE] = go
+        self.sysi.copy_to_device(sysi)
+        while go.any():
+            for _ in range(int((sysi[go, K.S_TARGET] - steps[go]).max())):
+                self._step()
+            sysi = self.sysi.copy_to_host()
+            steps = self.istate.copy_to_host()[:, itg.I_STEP]
+            go = sysi[:, K.S_STATUS] == itg.STATUS_OVERFLOW
+            if go.any():
+                self._grow(sysi, go)
+        for st, step in zip(self.states, steps, strict=True):  # the driver loops on it
+            st.istate[itg.I_STEP] = step
+        return sysi[:, K.S_STATUS].copy()
+
+    def _grow(self, sysi: np.ndarray, overflowed: np.ndarray) -> None:
+        """Larger list rows and cells for the sizes the failed builds needed (contents kept),
+        then those systems redo the list builds of their step."""
+        from shearjam.md.cuda import kernels as K
+
+        cuda = self.cuda
+        need = int(sysi[overflowed, K.S_NEED_CAP].max())
+        if need > self.capacity:
+            self.capacity = int(need * 1.5) + 8
+            for key in ("verlet", "near"):
+                old = self._lists[key]
+                for q in (0, 1):
+                    host = old[q].copy_to_host()
+                    grown = np.zeros((host.shape[0], self.capacity), host.dtype)
+                    grown[:, :host.shape[1]] = host
+                    old[q] = cuda.to_device(grown)
+        need_cell = int(sysi[overflowed, K.S_NEED_CELL].max())
+        if need_cell > self.cell_members.shape[1]:
+            self.cell_members = cuda.device_array((self.cell_members.shape[0],
+                                                   int(need_cell * 1.5) + 4), np.int32)
+        sysi[overflowed, K.S_STATUS] = itg.STATUS_OK
+        sysi[overflowed, K.S_ACTIVE] = 1
+        sysi[overflowed, K.S_REDO] = 1
+        sysi[overflowed, K.S_OVERFLOW] = 0
+        self.sysi.copy_to_device(sysi)
+
+    # -- back to the host -------------------------------------------------------------------
+    def sync(self, systems: Sequence[int] | None = None) -> None:
+        """Write systems (default: all) back into their EngineStates, in the CPU layout."""
+        host = {name: getattr(self, name).copy_to_host()
+                for name in ("x", "u", "f", "upred", "x_ref", "istate", "fstate", "acc",
+                             "records", "record_steps")}
+        for key in ("verlet", "near"):
+            for q, arr in enumerate(self._lists[key]):
+                host[f"{key}{q}"] = arr.copy_to_host()
+        for s in range(self.nsys) if systems is None else systems:
+            self._fill(s, host)
+
+    def _fill(self, s: int, host: dict[str, np.ndarray]) -> None:
+        st = self.states[s]
+        n, start = st.config.n, int(self.starts[s])
+        part = slice(start, start + n)
+        for name in ("x", "u", "f", "upred", "x_ref"):
+            getattr(st, name)[:] = host[name][part]
+        st.istate[:] = host["istate"][s]
+        st.fstate[:] = host["fstate"][s]
+        st.acc[:] = host["acc"][s, :st.acc.shape[0]]
+        st.records[:] = host["records"][s, :st.records.shape[0], :st.acc.shape[0]]
+        st.record_steps[:] = host["record_steps"][s, :st.records.shape[0]]
+        i, j, code = lists.to_half(host["verlet0"][part], host["verlet1"][part],
+                                   host["verlet2"][part], start)
+        count = np.bincount(i, minlength=n).astype(np.int32)
+        width = max(st.outer_nbr.shape[1], int(count.max(initial=0)))
+        if width > st.outer_nbr.shape[1]:
+            st.outer_nbr = np.zeros((n, width), st.outer_nbr.dtype)
+            st.outer_image = np.zeros((n, width), np.uint8)
+        slot = np.arange(i.size) - np.concatenate([[0], np.cumsum(count)[:-1]])[i]
+        st.outer_nbr[i, slot] = j
+        st.outer_image[i, slot] = code
+        st.outer_count[:] = count
+        pi, pj, pcode = lists.to_half(host["near0"][part], host["near1"][part],
+                                      host["near2"][part], start)
+        room = max(st.pair_i.size, i.size)  # the CPU's rebuilds need room for every pair
+        if room > st.pair_i.size:
+            st.pair_i = np.empty(room, st.pair_i.dtype)
+            st.pair_j = np.empty(room, st.pair_j.dtype)
+            st.pair_image = np.empty(room, np.uint8)
+        st.pair_i[:pi.size] = pi
+        st.pair_j[:pi.size] = pj
+        st.pair_image[:pi.size] = pcode
+        st.istate[itg.I_NPAIRS] = pi.size
+        st.istate[itg.I_MAXCOUNT] = int(count.max(initial=0))
