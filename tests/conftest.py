@@ -1,8 +1,17 @@
-"""Shared fixtures: hand-made states for analytic checks, and the dimensions under test."""
+"""Shared fixtures: hand-made states for analytic checks, and the dimensions under test.
+
+The cuda backend's tests (test_cuda.py) run in numba's CUDA simulator unless
+NUMBA_ENABLE_CUDASIM is set otherwise (0 on a GPU machine: the real device). The simulator is
+never an available backend, so the ``backend`` fixture and "auto" stay on real hardware.
+"""
 
 from __future__ import annotations
 
-import numpy as np
+import os
+
+os.environ.setdefault("NUMBA_ENABLE_CUDASIM", "1")
+
+import numpy as np  # noqa: E402
 import pytest
 
 from shearjam.config import RunConfig

@@ -1,0 +1,271 @@
+"""The cuda backend (``md.cuda``) against the numpy references and the CPU backend.
+
+These run on every machine: conftest.py sets NUMBA_ENABLE_CUDASIM=1 unless it is set, so
+numba's CUDA simulator executes the kernels (pure Python threads: tiny systems, N <= 64, and
+a few hundred steps). On a GPU machine, ``NUMBA_ENABLE_CUDASIM=0 pytest tests/test_cuda.py``
+runs the same tests on the device (benchmarks/device_check.sh). The references are the CPU
+backend and the contact law's numpy ``reference``, never the cuda path itself.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from shearjam.config import EngineSettings, RunConfig
+from shearjam.errors import ConfigError
+from shearjam.md import checkpoint
+from shearjam.md import integrator as itg
+from shearjam.md.backend import BACKENDS, available_backends, get_backend
+from shearjam.md.contact import power_law, reference_totals
+from shearjam.md.engine import initial_state, run_state, start_backend
+from shearjam.md.geometry import minimum_image, shift_table, wrap_positions
+from shearjam.md.initial import Packing
+
+cuda_pkg = pytest.importorskip("shearjam.md.cuda")
+pytestmark = pytest.mark.skipif(not BACKENDS["cuda"].usable(),
+                                reason="no GPU and NUMBA_ENABLE_CUDASIM is off")
+
+CPU = EngineSettings(backend="cpu")
+CUDA = EngineSettings(backend="cuda")
+
+
+def _on(state, settings: EngineSettings):
+    """A deep copy of ``state`` handed to the backend of ``settings``."""
+    out = copy.deepcopy(state)
+    out.settings = settings
+    start_backend(out)
+    return out
+
+
+def _assert_same_run(a, b, *, atol: float = 1e-11) -> None:
+    """Two runs agree to rounding: same bookkeeping (list builds, records), same wrapped
+    positions, velocities, forces and records to ``atol``."""
+    for st in (a, b):
+        st.backend.sync(st)
+    np.testing.assert_array_equal(a.istate[[itg.I_STEP, itg.I_BUILD, itg.I_RECORD,
+                                            itg.I_NEAR_BUILD]],
+                                  b.istate[[itg.I_STEP, itg.I_BUILD, itg.I_RECORD,
+                                            itg.I_NEAR_BUILD]])
+    dx = a.wrapped_positions() - b.wrapped_positions()
+    dx -= a.box * np.round(dx / a.box)  # (a coordinate at 0 on one side and L on the other)
+    assert np.abs(dx).max() < atol
+    np.testing.assert_allclose(a.u, b.u, rtol=0, atol=atol)
+    np.testing.assert_allclose(a.f, b.f, rtol=0, atol=1e3 * atol)
+    r = int(a.istate[itg.I_RECORD])
+    np.testing.assert_allclose(a.records[:r], b.records[:r], rtol=1e-8, atol=1e-14)
+    np.testing.assert_array_equal(a.record_steps, b.record_steps)
+
+
+# -- the kernels against the numpy reference ---------------------------------------------------
+def _overlapping_state(dim: int, n: int, phi: float, rate: float, **law) -> object:
+    """Random positions (overlapping, no FIRE) in a box with a Lees-Edwards offset, random
+    velocities: many contacts, some across every boundary."""
+    cfg = RunConfig(dim=dim, n=n, phi=phi, rate=rate, sample_every=1, **law)
+    rng = np.random.default_rng(7 + dim)
+    box = cfg.box_length
+    diam = np.repeat(np.array(cfg.diameters), n // len(cfg.diameters))
+    packing = Packing(rng.uniform(0, box, (n, dim)), diam, box, 0, 0.0)
+    state = initial_state(cfg, CPU, packing=packing, velocities=rng.normal(0, 0.1, (n, dim)))
+    state.upred[:] = state.u
+    return state
+
+
+def _device_forces(state, offset: float):
+    """Run the list builds and the force kernel of ``md.cuda`` once on the wrapped positions
+    of ``state`` at Lees-Edwards offset ``offset``: (forces [N, D], per-particle parts,
+    Verlet rows (nbr, image, count), short rows)."""
+    from shearjam.md.cuda import kernels as K
+    from shearjam.md.cuda import lists as L
+    from shearjam.md.cuda.batch import Batch
+
+    b = Batch([state])
+    sysi = b.sysi.copy_to_host()
+    sysi[0, [K.S_ACTIVE, K.S_NEAR, K.S_VERLET, K.S_MEASURE]] = 1
+    b.sysi.copy_to_device(sysi)
+    sysf = b.sysf.copy_to_host()
+    sysf[0, K.G_WRAP] = offset
+    b.sysf.copy_to_device(sysf)
+    b.shifts.copy_to_device(shift_table(state.box, offset, state.config.dim)[None])
+    vnbr, vimg, vcount = b._lists["verlet"]
+    nnbr, nimg, ncount = b._lists["near"]
+    n = b.n_total
+    K.launch(L.bin_particles, n)(b.x, b.sys_of, b.sysi, b.sysf, b.cell_count, b.cell_members)
+    K.launch(L.build_verlet, n)(b.x, b.diam, b.sys_of, b.sysi, b.sysf, b.cell_count,
+                                b.cell_members, vnbr, vimg, vcount)
+    K.launch(L.build_near, n)(b.x, b.x_ref, b.diam, b.sys_of, b.sysi, b.sysf, b.shifts, vnbr,
+                              vimg, vcount, nnbr, nimg, ncount)
+    K.launch(K.forces, n)(b.x, b.u, b.f, b.upred, b.diam, b.sys_of, b.sysi, b.sysf, b.shifts,
+                          nnbr, nimg, ncount, b.part)
+    assert b.sysi.copy_to_host()[0, K.S_OVERFLOW] == 0
+    host = [a.copy_to_host() for a in (vnbr, vimg, vcount, nnbr, nimg, ncount)]
+    return b.f.copy_to_host(), b.part.copy_to_host(), host[:3], host[3:]
+
+
+@pytest.mark.parametrize("dim, law", [
+    (2, {}),
+    (3, {"delta": 1.5, "clamp": True, "tangential_damping": True}),
+    (4, {"delta": 2.5}),  # a box of 2 cells per axis: the brute-force build
+], ids=["D2-linear", "D3-hertz-clamp-tangential", "D4-power-brute"])
+def test_forces_virial_and_lists_match_the_numpy_reference(dim: int, law: dict) -> None:
+    from shearjam.md.cuda import kernels as K
+
+    n = 64
+    state = _overlapping_state(dim, n, {2: 0.9, 3: 0.7, 4: 0.3}[dim], 0.3, **law)
+    cfg, box = state.config, state.box
+    offset = 0.37 * box
+    x = state.x.copy()
+    wrap_positions(x, box, offset, dim)
+    state.x[:] = x
+    f, part, verlet, near = _device_forces(state, offset)
+
+    # lists: every pair closer than sigma + skin, each with the minimum image
+    i, j = np.triu_indices(n, 1)
+    rij = minimum_image(x, i, j, box, offset)
+    sigma = 0.5 * (state.diam[i] + state.diam[j])
+    within = np.einsum("ma,ma->m", rij, rij) < (sigma + state.settings.skin) ** 2
+    expect = {(a, b) for a, b in zip(i[within], j[within], strict=True)}
+    expect |= {(b, a) for a, b in expect}
+    nbr, image, count = verlet
+    table = shift_table(box, offset, dim)
+    got = set()
+    for a in range(n):
+        row = nbr[a, :count[a]]
+        assert np.all(np.diff(row) > 0), "rows are sorted by neighbour"
+        for m, b in enumerate(row):
+            got.add((a, int(b)))
+            np.testing.assert_allclose(x[a] - x[b] + table[image[a, m]],
+                                       minimum_image(x, np.array([a]), np.array([b]), box,
+                                                     offset)[0], atol=1e-12)
+    assert got == expect and len(expect) > n
+    near_nbr, _, near_count = near
+    close = np.einsum("ma,ma->m", rij, rij) < (sigma + state.settings.near_skin) ** 2
+    assert sum(int(c) for c in near_count) == 2 * int(close.sum())
+    assert all(set(near_nbr[a, :near_count[a]]) <= set(nbr[a, :count[a]]) for a in range(n))
+
+    par = power_law.params(cfg)
+    ref = reference_totals(power_law, par, cfg.tangential_damping, state.upred, state.diam,
+                           i, j, rij, cfg.rate)
+    assert ref.contacts > n // 2
+    scale = np.abs(ref.forces).max()
+    np.testing.assert_allclose(f, ref.forces, rtol=0, atol=1e-12 * scale)
+    virial = part[:, K.P_VIR:K.P_VIR + dim * dim].sum(axis=0).reshape(dim, dim)
+    np.testing.assert_allclose(virial, ref.virial, rtol=1e-12, atol=1e-14)
+    assert part[:, K.P_CONTACTS].sum() == ref.contacts
+    np.testing.assert_allclose(part[:, K.P_DIS].sum(), ref.dissipation, rtol=1e-12)
+    np.testing.assert_allclose(part[:, K.P_EPOT].sum(), ref.energy, rtol=1e-12)
+    np.testing.assert_allclose(part[:, K.P_VXY].sum(), ref.virial[0, 1], rtol=1e-12)
+    np.testing.assert_allclose(f.sum(axis=0), 0.0, atol=1e-13 * scale * n)
+
+
+# -- trajectories against the CPU backend ------------------------------------------------------
+@pytest.mark.parametrize("cfg", [
+    RunConfig(dim=2, n=32, phi=0.86, rate=0.05, equil_strain=0.1, strain=1.0, sample_every=7),
+    RunConfig(dim=3, n=32, phi=0.66, rate=0.05, equil_strain=0.1, strain=1.0, sample_every=5,
+              dynamics="drag", zeta=0.5, delta=1.5),
+    RunConfig(dim=2, n=24, phi=0.84, rate=0.05, equil_strain=0.1, strain=1.0, sample_every=5,
+              dynamics="overdamped", eta=0.0),
+], ids=["D2-inertial", "D3-drag-hertz", "D2-overdamped"])
+def test_a_trajectory_matches_the_cpu_backend_to_rounding(cfg: RunConfig) -> None:
+    """150 steps at a high rate: both lists are rebuilt (and the positions wrapped) several
+    times on the way, at the same steps as on the CPU."""
+    start = initial_state(cfg, CPU)
+    cpu, gpu = _on(start, CPU), _on(start, CUDA)
+    assert gpu.backend.name == "cuda"
+    for st in (cpu, gpu):
+        run_state(st, stop_after_steps=150)
+    _assert_same_run(cpu, gpu)
+    assert cpu.istate[itg.I_BUILD] > 0 and cpu.istate[itg.I_RECORD] >= 2
+
+
+def test_a_checkpoint_resumes_on_either_backend(tmp_path) -> None:
+    """cuda -> checkpoint -> cpu, and cpu -> checkpoint -> cuda, end where a CPU run of the
+    same steps ends (to rounding); cuda -> checkpoint -> cuda ends bit for bit where the
+    uninterrupted cuda run does."""
+    cfg = RunConfig(dim=2, n=32, phi=0.85, rate=0.05, equil_strain=0.1, strain=1.0,
+                    sample_every=6)
+    start = initial_state(cfg, CPU)
+    whole_cpu, whole_gpu = _on(start, CPU), _on(start, CUDA)
+    for st in (whole_cpu, whole_gpu):
+        run_state(st, stop_after_steps=120)
+    for first, second, name in ((CUDA, CPU, "g2c"), (CPU, CUDA, "c2g"), (CUDA, CUDA, "g2g")):
+        st = _on(start, first)
+        run_state(st, stop_after_steps=70)
+        st.backend.sync(st)
+        checkpoint.write(st, tmp_path / name)
+        resumed = checkpoint.load(tmp_path / name, cfg, second)
+        start_backend(resumed)
+        assert resumed.backend.name == second.backend
+        run_state(resumed, stop_after_steps=50)
+        _assert_same_run(resumed, whole_cpu)
+        if name == "g2g":
+            resumed.backend.sync(resumed)
+            whole_gpu.backend.sync(whole_gpu)
+            for key in ("x", "u", "f", "acc", "records", "istate"):
+                np.testing.assert_array_equal(getattr(resumed, key), getattr(whole_gpu, key),
+                                              err_msg=key)
+
+
+# -- batches ----------------------------------------------------------------------------------
+def test_a_batch_of_mixed_systems_equals_the_systems_run_one_by_one() -> None:
+    """Different N, phi, rate, seed, dynamics and step counts in one batch; the shortest
+    leaves the batch early and the others go on; each ends bit for bit as when alone."""
+    from shearjam.md.cuda.batch import Batch
+
+    cfgs = [RunConfig(dim=2, n=32, phi=0.86, rate=0.05, equil_strain=0.1, strain=1.0,
+                      sample_every=7),
+            RunConfig(dim=2, n=48, phi=0.80, rate=0.03, seed=3, equil_strain=0.1, strain=1.0,
+                      sample_every=5, dynamics="drag"),
+            RunConfig(dim=2, n=16, phi=0.84, rate=0.08, seed=5, equil_strain=0.1, strain=1.0,
+                      sample_every=4, dynamics="overdamped", eta=0.0)]
+    steps = [90, 40, 120]
+    starts = [initial_state(c, CPU) for c in cfgs]
+    together = [copy.deepcopy(s) for s in starts]
+    batch = Batch(together)
+    assert list(batch.advance(steps)) == [itg.STATUS_OK] * 3
+    batch.sync()
+    for start, alone_steps, mixed in zip(starts, steps, together, strict=True):
+        alone = _on(start, CUDA)
+        run_state(alone, stop_after_steps=alone_steps)
+        alone.backend.sync(alone)
+        assert mixed.step == alone.step == alone_steps
+        for key in ("x", "u", "f", "acc", "records", "record_steps", "istate", "outer_count"):
+            np.testing.assert_array_equal(getattr(mixed, key), getattr(alone, key),
+                                          err_msg=key)
+
+
+def test_full_cells_grow_and_the_build_is_redone() -> None:
+    """With room for one particle per cell the first Verlet build overflows: the cells grow,
+    the system redoes its build, and the run still matches the CPU."""
+    from shearjam.md.cuda.batch import Batch
+
+    cfg = RunConfig(dim=2, n=64, phi=0.86, rate=0.08, equil_strain=0.1, strain=1.0)
+    start = initial_state(cfg, CPU)
+    cpu, gpu = _on(start, CPU), copy.deepcopy(start)
+    batch = Batch([gpu])
+    batch.cell_members = batch.cuda.device_array((batch.cell_members.shape[0], 1), np.int32)
+    assert batch.advance([60])[0] == itg.STATUS_OK
+    assert batch.cell_members.shape[1] > 1
+    batch.sync()
+    run_state(cpu, stop_after_steps=60)
+    assert gpu.istate[itg.I_BUILD] > 0
+    _assert_same_run(cpu, gpu)
+
+
+# -- refusals ---------------------------------------------------------------------------------
+def test_the_simulator_is_never_auto_and_unsupported_options_are_refused() -> None:
+    assert "cuda" not in available_backends() or not cuda_pkg.simulated()
+    if cuda_pkg.simulated():
+        assert get_backend("auto").name == "cpu"
+    with pytest.raises(ConfigError, match="exclude_rattlers"):
+        initial_state(RunConfig(dim=2, n=32, phi=0.8, exclude_rattlers=True), CUDA)
+
+
+def test_without_gpu_or_simulator_cuda_fails_at_once_with_a_clear_message(monkeypatch) -> None:
+    monkeypatch.setenv("NUMBA_ENABLE_CUDASIM", "0")
+    if cuda_pkg.gpu_present():
+        pytest.skip("a GPU is present")
+    with pytest.raises(ConfigError, match="backend 'cuda' is not available: no CUDA GPU"):
+        initial_state(RunConfig(dim=2, n=32, phi=0.8), CUDA)
