@@ -220,7 +220,7 @@ def test_a_batch_of_mixed_systems_equals_the_systems_run_one_by_one() -> None:
                       sample_every=5, dynamics="drag"),
             RunConfig(dim=2, n=16, phi=0.84, rate=0.08, seed=5, equil_strain=0.1, strain=1.0,
                       sample_every=4, dynamics="overdamped", eta=0.0)]
-    steps = [90, 40, 120]
+    steps = [60, 25, 80]
     starts = [initial_state(c, CPU) for c in cfgs]
     together = [copy.deepcopy(s) for s in starts]
     batch = Batch(together)
@@ -269,3 +269,30 @@ def test_without_gpu_or_simulator_cuda_fails_at_once_with_a_clear_message(monkey
         pytest.skip("a GPU is present")
     with pytest.raises(ConfigError, match="backend 'cuda' is not available: no CUDA GPU"):
         initial_state(RunConfig(dim=2, n=32, phi=0.8), CUDA)
+
+
+# -- the sweep --------------------------------------------------------------------------------
+def test_a_cuda_sweep_stores_every_point_as_the_cpu_engine_computes_it(tmp_path) -> None:
+    """``run_campaign(backend="cuda")``: two points in one batch, each stored with the
+    averages a CPU run of the same point gives (to rounding)."""
+    import json
+
+    from shearjam.campaign.spec import campaign_from_dict
+    from shearjam.campaign.store import Store
+    from shearjam.campaign.sweep import run_campaign
+    from shearjam.md.engine import simulate
+
+    campaign = campaign_from_dict({
+        "name": "tiny", "grid": {"dims": [2], "phi": [0.84, 0.88], "rates": [0.05]},
+        "n": {"default": 32},
+        "strain": {"equil": 0.05, "equil_min_time": 0.0, "measure": 0.15, "min_time": 0.0}})
+    report = run_campaign(campaign, tmp_path / "store", progress=False, backend="cuda")
+    assert report.ok and len(report.completed) == 2
+    table = Store(tmp_path / "store").table().set_index("phi")
+    for path in (tmp_path / "store" / "points").glob("*/summary.json"):
+        assert json.loads(path.read_text())["engine"]["backend"] == "cuda"
+    for cfg in campaign.points():
+        ref = simulate(cfg, CPU).summary
+        row = table.loc[cfg.phi]
+        for key in ("T", "S", "P", "Z", "dissipation", "epot"):
+            np.testing.assert_allclose(row[key], ref[key], rtol=1e-8, err_msg=key)

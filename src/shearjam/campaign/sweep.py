@@ -504,7 +504,8 @@ def _sigterm_as_interrupt() -> Any:
 def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | None = None,
                  scheduler: Any = None, dry_run: bool = False, progress: bool | str = True,
                  *, engine: EngineFn | None = None,
-                 ns_per_particle_step: Mapping[int, float] | None = None) -> SweepReport:
+                 ns_per_particle_step: Mapping[int, float] | None = None,
+                 backend: str | None = None) -> SweepReport:
     """Run every point of ``campaign`` not yet in ``store``; return a SweepReport.
 
     workers: local worker processes (default: all cores); ignored with ``scheduler``.
@@ -515,6 +516,9 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
     engine: ``engine(config, checkpoint_dir) -> result`` with ``.summary`` and
         ``.save(dir)``; default ``run_point`` (the real engine, single-threaded). It must be
         picklable (a module-level function) as it is sent to the workers.
+    backend: replaces the campaign's engine setting ``backend``; "cuda" (or "auto" where a
+        GPU is present) runs the points in batches on this machine's GPU instead of worker
+        processes (``md.cuda.sweep``), one dimension per batch.
     Raises Interrupted after Ctrl-C/SIGTERM (finished points are kept; rerun to go on) and
     StoreError if another sweep holds the store.
     """
@@ -526,6 +530,16 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
                                 or workers < 1):
         raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
     n_workers = workers or default_workers()
+    settings = campaign.settings if backend is None else campaign.settings.replace(
+        backend=backend)
+    on_gpu = False
+    if not dry_run:
+        from shearjam.md.backend import get_backend
+
+        on_gpu = get_backend(settings.backend).name == "cuda"  # (a missing GPU fails here)
+        if on_gpu and (scheduler is not None or engine is not None):
+            raise ConfigError("the cuda backend runs the points on this machine's GPU; it "
+                              "takes neither a scheduler nor an engine hook")
     configs = campaign.points()
     report = SweepReport(campaign=campaign.name, store=st.path, total=len(configs),
                          workers=0 if scheduler is not None else n_workers)
@@ -544,7 +558,7 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
     if engine_fn is _DEFAULT_RUN_POINT:
         if importlib.util.find_spec("shearjam.md.engine") is None:
             raise ShearjamError("the MD engine (shearjam.md.engine) is not available")
-        engine_fn = functools.partial(run_point, settings=campaign.settings)
+        engine_fn = functools.partial(run_point, settings=settings)
 
     opened_here = not st.locked
     if opened_here:
@@ -574,7 +588,9 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
                     collector = _Collector(st, report, display)
                     try:
                         with _sigterm_as_interrupt():
-                            if client is not None:
+                            if on_gpu:
+                                _run_gpu(todo, st, settings, collector)
+                            elif client is not None:
                                 _run_dask(client, todo, st, engine_fn, collector)
                             else:
                                 _run_local(todo, st, engine_fn, collector,
@@ -597,6 +613,35 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
             st.close()
     report.wall_s = time.monotonic() - t_start
     return report
+
+
+def _run_gpu(todo: list[_Task], store: Store, settings: EngineSettings,
+             collector: _Collector) -> None:
+    """The points in batches on the GPU (``md.cuda.sweep``); each finished one is stored as
+    it completes, as a worker's result would be."""
+    from shearjam.md.cuda.sweep import run_batches
+
+    def stored(k: int, outcome: Any, wall_s: float) -> None:
+        task = todo[k]
+        info = {"host": socket.gethostname(), "worker_pid": os.getpid(), "wall_s": wall_s,
+                "checkpointed": True, "backend": "cuda"}
+        if isinstance(outcome, Exception):
+            collector.handle(task, PointFailure(task.pid, f"{type(outcome).__name__}: "
+                                                f"{outcome}", info=info))
+            return
+        with tempfile.TemporaryDirectory(prefix=f"shearjam-{task.pid}-") as tmp:
+            outcome.save(Path(tmp))
+            files = {path.relative_to(tmp).as_posix(): path.read_bytes()
+                     for path in sorted(Path(tmp).rglob("*")) if path.is_file()}
+        collector.handle(task, PointOutput(task.pid, _jsonable(dict(outcome.summary)), files,
+                                           info))
+
+    dirs = []
+    for task in todo:
+        path = store.checkpoint_dir(task.pid)
+        path.mkdir(parents=True, exist_ok=True)
+        dirs.append(path)
+    run_batches([t.config for t in todo], settings, dirs, stored)
 
 
 def _client(scheduler: Any) -> tuple[Any, bool]:

@@ -32,7 +32,7 @@ DEFAULTS: dict[str, Any] = {
     "near_skin": 0.01, "max_records": 20000,
 }
 #: options --resume takes (the run's own configuration and files are fixed)
-RESUME_OPTIONS = ("threads", "checkpoint_every", "checkpoint_strain", "trajectory_every",
+RESUME_OPTIONS = ("threads", "backend", "checkpoint_every", "checkpoint_strain", "trajectory_every",
                   "json")
 DEFAULT_CHECKPOINT_EVERY = 300.0
 
@@ -42,7 +42,8 @@ writes into any directory, replacing the run there); it is locked while the run 
 (a second run on it is refused). Rerunning the same command continues an interrupted run
 from its checkpoint; DIR/run.json says "complete" once every result file is written.
 --resume DIR continues the run stored in DIR with its stored configuration and options;
-only --threads, --checkpoint-every, --checkpoint-strain and --json may be given with it.
+only --threads, --backend, --checkpoint-every, --checkpoint-strain and --json may be given
+with it (a checkpoint of either backend resumes on either).
 
 exit status: 0 done (or already finished), 2 bad input, an unusable --out or a damaged
 file (the message names it), 3 interrupted by SIGINT/SIGTERM (the checkpoint is kept:
@@ -97,6 +98,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     engine = p.add_argument_group("engine settings (speed only, not physics)")
     engine.add_argument("--threads", type=int, default=1,
                         help="threads for the kernels (default 1)")
+    engine.add_argument("--backend", choices=("auto", "cpu", "cuda"), default=None,
+                        help="what advances the run: cpu (numba, the default), cuda (a GPU) "
+                        "or auto (cuda where a GPU is present)")
     engine.add_argument("--skin", type=float, default=None,
                         help="Verlet-list skin (default 0.2)")
     engine.add_argument("--near-skin", type=float, default=None,
@@ -144,7 +148,8 @@ def settings_from_args(args: argparse.Namespace) -> EngineSettings:
     v = {name: (getattr(args, name) if getattr(args, name, None) is not None else DEFAULTS[name])
          for name in ("skin", "near_skin", "max_records")}
     return EngineSettings(skin=v["skin"], near_skin=v["near_skin"],
-                          max_records=v["max_records"], threads=args.threads)
+                          max_records=v["max_records"], threads=args.threads,
+                          backend=args.backend or "cpu")
 
 
 def _check_run_options(args: argparse.Namespace) -> None:
@@ -164,6 +169,7 @@ def _check_run_options(args: argparse.Namespace) -> None:
 
 def handle(args: argparse.Namespace) -> int:
     from shearjam.config import check_memory
+    from shearjam.md.backend import check_backend
 
     _check_run_options(args)
     if args.resume is not None:
@@ -173,6 +179,7 @@ def handle(args: argparse.Namespace) -> int:
     settings = settings_from_args(args)
     settings.check_for(cfg)
     check_memory(cfg, settings)
+    check_backend(settings.backend, cfg)
     if args.out is None:
         if args.trajectory_every is not None:
             raise ConfigError("--trajectory-every needs --out DIR (the trajectory goes there)")
@@ -250,7 +257,8 @@ def _resume(args: argparse.Namespace) -> int:
         flags = ", ".join("--" + name.replace("_", "-") for name in fixed)
         raise ConfigError(
             f"--resume {args.resume} continues the run stored there with its own configuration "
-            f"and files; it takes only --threads, --checkpoint-every, --checkpoint-strain, "
+            f"and files; it takes only --threads, --backend, --checkpoint-every, "
+            f"--checkpoint-strain, "
             f"--trajectory-every (unchanged) and --json, not {flags}; start a new run with "
             "--out instead")
     rd = RunDir(args.resume)
@@ -260,7 +268,7 @@ def _resume(args: argparse.Namespace) -> int:
         marker = rd.marker()
         if marker is not None and marker["status"] == "complete":
             return _already_finished(rd, args)
-        settings = EngineSettings(threads=args.threads or 1)
+        settings = EngineSettings(threads=args.threads or 1, backend=args.backend or "cpu")
         if (rd.checkpoint_dir / checkpoint.FILENAME).is_file():
             cfg = checkpoint.load_config(rd.checkpoint_dir)
         elif marker is not None:
@@ -270,10 +278,13 @@ def _resume(args: argparse.Namespace) -> int:
             with contextlib.suppress(ConfigError, TypeError, ValueError):
                 settings = EngineSettings.from_dict(
                     {**((marker.get("options") or {}).get("settings") or {}),
-                     "threads": args.threads or 1})
+                     "threads": args.threads or 1, "backend": args.backend or "cpu"})
         else:
             raise RunDirError(f"--resume {rd.path}: no run to continue there (no run.json and "
                               "no checkpoint); start one with --out")
+        from shearjam.md.backend import check_backend
+
+        check_backend(settings.backend, cfg)
         return _execute(rd, cfg, settings, _options(args, _stored_options(rd)), args)
 
 

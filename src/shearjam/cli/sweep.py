@@ -40,6 +40,9 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
                         help="address of a running Dask scheduler (tcp://host:8786) to send "
                              "the points to instead of local workers")
+    parser.add_argument("--backend", choices=("auto", "cpu", "cuda"), default=None,
+                        help="what runs the points (default: the campaign's engine setting, "
+                             "cpu): cuda packs them into batches on this machine's GPU")
     parser.add_argument("--dry-run", action="store_true",
                         help="list the runs (id, D, phi, rate, N, steps) and the estimated "
                              "cost in core-hours; write nothing")
@@ -108,7 +111,7 @@ def handler(args: argparse.Namespace) -> int:
 
     try:
         report = run_campaign(campaign, store, workers=args.workers, scheduler=args.scheduler,
-                              progress=True)
+                              progress=True, backend=args.backend)
     except Interrupted as exc:
         print(f"shearjam sweep: {exc}", file=sys.stderr)
         return 130
