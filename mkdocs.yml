@@ -45,6 +45,7 @@ nav:
   - Campaigns and clusters:
       - Campaigns and stores: campaigns.md
       - Running on a cluster: cluster.md
+      - The GPU (cuda) backend: cuda.md
   - Python API reference:
       - Overview (package shearjam): api/index.md
       - shearjam.config: api/config.md

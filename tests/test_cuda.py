@@ -162,20 +162,20 @@ def test_forces_virial_and_lists_match_the_numpy_reference(dim: int, law: dict) 
 
 # -- trajectories against the CPU backend ------------------------------------------------------
 @pytest.mark.parametrize("cfg", [
-    RunConfig(dim=2, n=32, phi=0.86, rate=0.05, equil_strain=0.1, strain=1.0, sample_every=7),
-    RunConfig(dim=3, n=32, phi=0.66, rate=0.05, equil_strain=0.1, strain=1.0, sample_every=5,
+    RunConfig(dim=2, n=32, phi=0.86, rate=0.08, equil_strain=0.1, strain=1.0, sample_every=7),
+    RunConfig(dim=3, n=32, phi=0.66, rate=0.08, equil_strain=0.1, strain=1.0, sample_every=5,
               dynamics="drag", zeta=0.5, delta=1.5),
-    RunConfig(dim=2, n=24, phi=0.84, rate=0.05, equil_strain=0.1, strain=1.0, sample_every=5,
+    RunConfig(dim=2, n=24, phi=0.84, rate=0.08, equil_strain=0.1, strain=1.0, sample_every=5,
               dynamics="overdamped", eta=0.0),
 ], ids=["D2-inertial", "D3-drag-hertz", "D2-overdamped"])
 def test_a_trajectory_matches_the_cpu_backend_to_rounding(cfg: RunConfig) -> None:
-    """150 steps at a high rate: both lists are rebuilt (and the positions wrapped) several
+    """100 steps at a high rate: both lists are rebuilt (and the positions wrapped) several
     times on the way, at the same steps as on the CPU."""
     start = initial_state(cfg, CPU)
     cpu, gpu = _on(start, CPU), _on(start, CUDA)
     assert gpu.backend.name == "cuda"
     for st in (cpu, gpu):
-        run_state(st, stop_after_steps=150)
+        run_state(st, stop_after_steps=100)
     _assert_same_run(cpu, gpu)
     assert cpu.istate[itg.I_BUILD] > 0 and cpu.istate[itg.I_RECORD] >= 2
 
@@ -184,21 +184,21 @@ def test_a_checkpoint_resumes_on_either_backend(tmp_path) -> None:
     """cuda -> checkpoint -> cpu, and cpu -> checkpoint -> cuda, end where a CPU run of the
     same steps ends (to rounding); cuda -> checkpoint -> cuda ends bit for bit where the
     uninterrupted cuda run does."""
-    cfg = RunConfig(dim=2, n=32, phi=0.85, rate=0.05, equil_strain=0.1, strain=1.0,
+    cfg = RunConfig(dim=2, n=32, phi=0.85, rate=0.08, equil_strain=0.1, strain=1.0,
                     sample_every=6)
     start = initial_state(cfg, CPU)
     whole_cpu, whole_gpu = _on(start, CPU), _on(start, CUDA)
     for st in (whole_cpu, whole_gpu):
-        run_state(st, stop_after_steps=120)
+        run_state(st, stop_after_steps=90)
     for first, second, name in ((CUDA, CPU, "g2c"), (CPU, CUDA, "c2g"), (CUDA, CUDA, "g2g")):
         st = _on(start, first)
-        run_state(st, stop_after_steps=70)
+        run_state(st, stop_after_steps=50)
         st.backend.sync(st)
         checkpoint.write(st, tmp_path / name)
         resumed = checkpoint.load(tmp_path / name, cfg, second)
         start_backend(resumed)
         assert resumed.backend.name == second.backend
-        run_state(resumed, stop_after_steps=50)
+        run_state(resumed, stop_after_steps=40)
         _assert_same_run(resumed, whole_cpu)
         if name == "g2g":
             resumed.backend.sync(resumed)
@@ -220,7 +220,7 @@ def test_a_batch_of_mixed_systems_equals_the_systems_run_one_by_one() -> None:
                       sample_every=5, dynamics="drag"),
             RunConfig(dim=2, n=16, phi=0.84, rate=0.08, seed=5, equil_strain=0.1, strain=1.0,
                       sample_every=4, dynamics="overdamped", eta=0.0)]
-    steps = [60, 25, 80]
+    steps = [50, 20, 60]
     starts = [initial_state(c, CPU) for c in cfgs]
     together = [copy.deepcopy(s) for s in starts]
     batch = Batch(together)
@@ -241,15 +241,16 @@ def test_full_cells_grow_and_the_build_is_redone() -> None:
     the system redoes its build, and the run still matches the CPU."""
     from shearjam.md.cuda.batch import Batch
 
-    cfg = RunConfig(dim=2, n=64, phi=0.86, rate=0.08, equil_strain=0.1, strain=1.0)
+    cfg = RunConfig(dim=2, n=64, phi=0.86, rate=0.1, equil_strain=0.1, strain=1.0)
     start = initial_state(cfg, CPU)
     cpu, gpu = _on(start, CPU), copy.deepcopy(start)
     batch = Batch([gpu])
     batch.cell_members = batch.cuda.device_array((batch.cell_members.shape[0], 1), np.int32)
-    assert batch.advance([60])[0] == itg.STATUS_OK
+    batch._plan()  # (the launches take the new array)
+    assert batch.advance([45])[0] == itg.STATUS_OK
     assert batch.cell_members.shape[1] > 1
     batch.sync()
-    run_state(cpu, stop_after_steps=60)
+    run_state(cpu, stop_after_steps=45)
     assert gpu.istate[itg.I_BUILD] > 0
     _assert_same_run(cpu, gpu)
 
@@ -276,6 +277,8 @@ def test_a_cuda_sweep_stores_every_point_as_the_cpu_engine_computes_it(tmp_path)
     """``run_campaign(backend="cuda")``: two points in one batch, each stored with the
     averages a CPU run of the same point gives (to rounding)."""
     import json
+
+    pytest.importorskip("gsd")  # (stored results hold a final_state.gsd)
 
     from shearjam.campaign.spec import campaign_from_dict
     from shearjam.campaign.store import Store

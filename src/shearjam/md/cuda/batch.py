@@ -120,7 +120,7 @@ class Batch:
             ncells = ncell**d if ncell >= 3 else 0
             par = law_for(cfg).params(cfg)
             sysi[s, [K.S_START, K.S_N, K.S_NCELL, K.S_CELL_BASE]] = start, n, ncell, cell_base
-            sysi[s, [K.S_CHUNK_BASE, K.S_NCHUNK]] = len(chunk_lo), math.ceil(n / K.CHUNK)
+            sysi[s, K.S_CHUNK_BASE] = len(chunk_lo)
             sysi[s, [K.S_SAMPLE_EVERY, K.S_PER_RECORD]] = (st.schedule.sample_every,
                                                           st.schedule.per_record)
             sysi[s, K.S_DYNAMICS] = itg.DYNAMICS_CODES[cfg.dynamics]
@@ -138,9 +138,11 @@ class Batch:
             sysf[s, K.G_DRAG:K.G_DRAG + 4] = drag_factors(0.5 * cfg.dt, cfg.rate,
                                                           1.0 / cfg.mass, cfg.zeta)
             sysf[s, K.G_DRIFT:K.G_DRIFT + 4] = drift_factors(cfg.dt, cfg.rate, st.box)
-            for lo in range(0, n, K.CHUNK):
+            width = K.chunk_width(n)
+            sysi[s, K.S_NCHUNK] = math.ceil(n / width)
+            for lo in range(0, n, width):
                 chunk_lo.append(start + lo)
-                chunk_hi.append(start + min(n, lo + K.CHUNK))
+                chunk_hi.append(start + min(n, lo + width))
                 chunk_sys.append(s)
             cell_base += ncells
             if ncells:
@@ -148,10 +150,9 @@ class Batch:
             records[s, :st.records.shape[0], :st.acc.shape[0]] = st.records
             record_steps[s, :st.records.shape[0]] = st.record_steps
             acc[s, :st.acc.shape[0]] = st.acc
-            count = st.outer_count
-            i = np.repeat(np.arange(n), count)
-            j = np.concatenate([st.outer_nbr[r, :count[r]] for r in range(n)]) if n else i
-            img = np.concatenate([st.outer_image[r, :count[r]] for r in range(n)]) if n else i
+            listed = np.arange(st.outer_nbr.shape[1])[None, :] < st.outer_count[:, None]
+            i = np.repeat(np.arange(n), st.outer_count)  # (row-major: the same order)
+            j, img = st.outer_nbr[listed], st.outer_image[listed]
             for out, pairs in (((rows, cols, codes), (i, j, img)),
                                ((near_rows, near_cols, near_codes), st.pairs())):
                 r, c, k = lists.to_full(*(np.asarray(a) for a in pairs), d)
@@ -195,33 +196,43 @@ class Batch:
                                 cuda.to_device(count)]
         self.nchunks = len(chunk_lo)
         self.nsys = nsys
+        self._plan()
 
-    # -- stepping ---------------------------------------------------------------------------
-    def _step(self) -> None:
-        """Enqueue the launches of one step of every active system."""
+    def _plan(self) -> None:
+        """The launches of one step, configured once (again after the arrays grow)."""
         from shearjam.md.cuda import kernels as K
 
         n, c, s = self.n_total, self.nchunks, self.nsys
         vnbr, vimg, vcount = self._lists["verlet"]
         nnbr, nimg, ncount = self._lists["near"]
-        K.launch(K.drift, n)(self.x, self.u, self.f, self.upred, self.x_ref, self.d2,
-                             self.sys_of, self.sysi, self.sysf, self.istate)
-        K.launch(K.chunk_max, c)(self.d2, self.chunk_lo, self.chunk_hi, self.chunk_d2)
-        K.launch(K.decide, s)(self.sysi, self.sysf, self.istate, self.fstate, self.chunk_d2,
-                              self.shifts, self.cell_count)
-        K.launch(lists.bin_particles, n)(self.x, self.sys_of, self.sysi, self.sysf,
-                                         self.cell_count, self.cell_members)
-        K.launch(lists.build_verlet, n)(self.x, self.diam, self.sys_of, self.sysi, self.sysf,
-                                        self.cell_count, self.cell_members, vnbr, vimg, vcount)
-        K.launch(lists.build_near, n)(self.x, self.x_ref, self.diam, self.sys_of, self.sysi,
-                                      self.sysf, self.shifts, vnbr, vimg, vcount, nnbr, nimg,
-                                      ncount)
-        K.launch(K.forces, n)(self.x, self.u, self.f, self.upred, self.diam, self.sys_of,
-                              self.sysi, self.sysf, self.shifts, nnbr, nimg, ncount, self.part)
-        K.launch(K.chunk_sum, c)(self.part, self.chunk_lo, self.chunk_hi, self.chunk_sys,
-                                 self.sysi, self.chunk_part)
-        K.launch(K.finish, s)(self.sysi, self.sysf, self.istate, self.acc, self.records,
-                              self.record_steps, self.chunk_part, self.dim)
+        self._launches = [
+            (K.launch(K.drift, n), (self.x, self.u, self.f, self.upred, self.x_ref, self.d2,
+                                    self.sys_of, self.sysi, self.sysf, self.istate)),
+            (K.launch(K.chunk_max, c), (self.d2, self.chunk_lo, self.chunk_hi, self.chunk_d2)),
+            (K.launch(K.decide, s), (self.sysi, self.sysf, self.istate, self.fstate,
+                                     self.chunk_d2, self.shifts, self.cell_count)),
+            (K.launch(lists.bin_particles, n), (self.x, self.sys_of, self.sysi, self.sysf,
+                                                self.cell_count, self.cell_members)),
+            (K.launch(lists.build_verlet, n), (self.x, self.diam, self.sys_of, self.sysi,
+                                               self.sysf, self.cell_count, self.cell_members,
+                                               vnbr, vimg, vcount)),
+            (K.launch(lists.build_near, n), (self.x, self.x_ref, self.diam, self.sys_of,
+                                             self.sysi, self.sysf, self.shifts, vnbr, vimg,
+                                             vcount, nnbr, nimg, ncount)),
+            (K.launch(K.forces, n), (self.x, self.u, self.f, self.upred, self.diam,
+                                     self.sys_of, self.sysi, self.sysf, self.shifts, nnbr,
+                                     nimg, ncount, self.part)),
+            (K.launch(K.chunk_sum, c), (self.part, self.chunk_lo, self.chunk_hi,
+                                        self.chunk_sys, self.sysi, self.chunk_part)),
+            (K.launch(K.finish, s), (self.sysi, self.sysf, self.istate, self.acc, self.records,
+                                     self.record_steps, self.chunk_part, self.dim)),
+        ]
+
+    # -- stepping ---------------------------------------------------------------------------
+    def _step(self) -> None:
+        """Enqueue the launches of one step of every active system (``kernels``)."""
+        for kernel, args in self._launches:
+            kernel(*args)
 
     def advance(self, nsteps: Sequence[int]) -> np.ndarray:
         """Advance system s by nsteps[s] steps (0: leave it), all in the same launches; the
@@ -271,6 +282,7 @@ class Batch:
         if need_cell > self.cell_members.shape[1]:
             self.cell_members = cuda.device_array((self.cell_members.shape[0],
                                                    int(need_cell * 1.5) + 4), np.int32)
+        self._plan()
         sysi[overflowed, K.S_STATUS] = itg.STATUS_OK
         sysi[overflowed, K.S_ACTIVE] = 1
         sysi[overflowed, K.S_REDO] = 1

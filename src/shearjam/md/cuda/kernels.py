@@ -26,8 +26,9 @@ One step is this sequence of launches (``batch.Batch._step``), with no copy to t
    into the open record exactly as ``integrator.advance`` does; records, blow-up checks, the
    step count.
 
-Reductions go through chunks of ``CHUNK`` consecutive particles of one system (one thread
-each) and then one thread per system: a fixed order, no shared-memory barriers.
+Reductions go through chunks of about sqrt(N) consecutive particles of one system (one
+thread each, ``chunk_width``) and then one thread per system: a fixed order, no
+shared-memory barriers (which numba's simulator, the tests' device, runs very slowly).
 """
 
 from __future__ import annotations
@@ -99,7 +100,7 @@ P_MAXOV = 6  # largest overlap / contact distance (a maximum, not a sum)
 P_VIR = 7  # virial [D, D] of its pairs at P_VIR + a D + b, then the kinetic u_a u_b
 N_EVERY_STEP = 4  # parts summed at every step; the rest on measurements only
 
-#: particles per chunk of the reductions
+#: least particles per chunk of the reductions
 CHUNK = 64
 #: threads per block of the kernels (the simulator runs a Python thread for each: fewer)
 BLOCK = 8 if simulated() else 128
@@ -108,6 +109,12 @@ BLOCK = 8 if simulated() else 128
 def n_parts(dim: int) -> int:
     """Columns of the per-particle parts: the scalars, the virial and the kinetic tensor."""
     return P_VIR + 2 * dim * dim
+
+
+def chunk_width(n: int) -> int:
+    """Particles per chunk for a system of n: about sqrt(n), so that the two sequential
+    levels of a reduction (a chunk, then the chunks of a system) are equally long."""
+    return max(CHUNK, math.isqrt(max(n - 1, 0)) + 1)
 
 
 def launch(kernel, n: int):
