@@ -45,16 +45,16 @@ run() {  # run NAME SECONDS COMMAND...: log to $out/NAME.log, keep going on fail
 'numpy', numpy.__version__, 'gpu', cuda.is_available(), cuda.get_current_device().name)"
 } 2>&1 | tee "$out/env.log"
 if [ "$stage" = all ] || [ "$stage" = tests ]; then
-    run tests 210 python3 -m pytest -q -x -p no:cacheprovider tests/test_cuda.py \
+    run tests 240 python3 -m pytest -q -x -p no:cacheprovider tests/test_cuda.py \
         tests/test_backends.py
 fi
 if [ "$stage" = all ] || [ "$stage" = stats ]; then
-    run stats 170 python3 benchmarks/cuda_device_check.py stats --json "$out/stats.json"
+    run stats 160 python3 benchmarks/cuda_device_check.py stats --json "$out/stats.json"
 fi
 if [ "$stage" = all ] || [ "$stage" = resume ]; then
     run resume 40 python3 benchmarks/cuda_device_check.py resume --json "$out/resume.json"
 fi
 if [ "$stage" = all ] || [ "$stage" = bench ]; then
-    run bench 150 python3 benchmarks/bench_cuda.py --cpu-threads 1 16 --json "$out/bench.json"
+    run bench 120 python3 benchmarks/bench_cuda.py --cpu-threads 1 16 --json "$out/bench.json"
 fi
 exit $status

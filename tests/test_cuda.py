@@ -299,3 +299,26 @@ def test_a_cuda_sweep_stores_every_point_as_the_cpu_engine_computes_it(tmp_path)
         row = table.loc[cfg.phi]
         for key in ("T", "S", "P", "Z", "dissipation", "epot"):
             np.testing.assert_allclose(row[key], ref[key], rtol=1e-8, err_msg=key)
+
+
+def test_shearjam_run_backend_cuda_runs_or_refuses_at_once(tmp_path) -> None:
+    """``shearjam run --backend cuda``: a run in the simulator whose JSON names the backend;
+    with neither GPU nor simulator, exit status 2 and the reason, before any work."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    args = [sys.executable, "-m", "shearjam.cli", "run", "--backend", "cuda", "--n", "32",
+            "--phi", "0.85", "--rate", "0.05", "--equil-strain", "0.05", "--strain", "0.1",
+            "--json"]
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
+    if cuda_pkg.simulated():
+        done = subprocess.run(args, capture_output=True, text=True, timeout=300, env=env)
+        assert done.returncode == 0, done.stderr
+        assert json.loads(done.stdout)["steps"] > 0
+    if not cuda_pkg.gpu_present():
+        env["NUMBA_ENABLE_CUDASIM"] = "0"
+        refused = subprocess.run(args, capture_output=True, text=True, timeout=300, env=env)
+        assert refused.returncode == 2
+        assert "backend 'cuda' is not available: no CUDA GPU was found" in refused.stderr

@@ -123,6 +123,19 @@ def launch(kernel, n: int):
 
 
 @cuda.jit(device=True)
+def fmax(a, b):
+    """The larger of two floats (spelled out: the builtin max of numba's CUDA target
+    does not compile everywhere)."""
+    return a if a >= b else b
+
+
+@cuda.jit(device=True)
+def imin(a, b):
+    """The smaller of two integers (as ``fmax``)."""
+    return a if a <= b else b
+
+
+@cuda.jit(device=True)
 def kick_xy(ux, uy, fx, fy, sysf, s, dynamics):
     """(u_x, u_y) after a half kick (``sllod.kick``, with DRAG ``sllod.kick_drag``)."""
     if dynamics == itg.DYN_DRAG:
@@ -216,7 +229,7 @@ def chunk_max(d2, chunk_lo, chunk_hi, out):
         return
     m = 0.0
     for i in range(chunk_lo[c], chunk_hi[c]):
-        m = max(m, d2[i])
+        m = fmax(m, d2[i])
     out[c] = m
 
 
@@ -238,7 +251,7 @@ def decide(sysi, sysf, istate, fstate, chunk_d2, shifts, cell_count):
         top = 0.0
         base = sysi[s, S_CHUNK_BASE]
         for c in range(base, base + sysi[s, S_NCHUNK]):
-            top = max(top, chunk_d2[c])
+            top = fmax(top, chunk_d2[c])
         moved = math.sqrt(top)
         since_near = (step + 1 - istate[s, itg.I_NEAR_BUILD]) * dt
         near = 0
@@ -345,7 +358,7 @@ def forces(x, u, f, upred, diam, sys_of, sysi, sysf, shifts, near_nbr, near_imag
                         vir[a * dim + b] += dr[a] * fij[b]
                 contacts += 1.0
                 epot += f_el * overlap / (expo + 1.0)
-                max_ratio = max(max_ratio, overlap / sig)
+                max_ratio = fmax(max_ratio, overlap / sig)
     for a in range(dim):
         f[i, a] = fi[a]
     part[i, P_DIS] = dissipation
@@ -396,7 +409,7 @@ def chunk_sum(part, chunk_lo, chunk_hi, chunk_sys, sysi, out):
     for q in range(ncol):
         v = 0.0
         for i in range(chunk_lo[c], chunk_hi[c]):
-            v = max(v, part[i, q]) if q == P_MAXOV else v + part[i, q]
+            v = fmax(v, part[i, q]) if q == P_MAXOV else v + part[i, q]
         out[c, q] = v
 
 
@@ -423,7 +436,7 @@ def finish(sysi, sysf, istate, acc, records, record_steps, chunk_part, dim):
     for c in range(base, base + sysi[s, S_NCHUNK]):
         for q in range(ncol):
             v = chunk_part[c, q]
-            sums[q] = max(sums[q], v) if q == P_MAXOV else sums[q] + v
+            sums[q] = fmax(sums[q], v) if q == P_MAXOV else sums[q] + v
     dynamics = sysi[s, S_DYNAMICS]
     mass = sysf[s, G_MASS]
     zeta = sysf[s, G_ZETA]

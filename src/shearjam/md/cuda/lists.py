@@ -39,6 +39,7 @@ from shearjam.md.cuda.kernels import (
     S_OVERFLOW,
     S_START,
     S_VERLET,
+    imin,
 )
 from shearjam.md.geometry import N_X_IMAGES
 
@@ -134,7 +135,7 @@ def bin_particles(x, sys_of, sysi, sysf, cell_count, cell_members):
     c = 0
     mult = 1
     for a in range(dim):
-        c += min(int(x[i, a] * inv_width), ncell - 1) * mult
+        c += imin(int(x[i, a] * inv_width), ncell - 1) * mult
         mult *= ncell
     cell = sysi[s, S_CELL_BASE] + c
     slot = cuda.atomic.add(cell_count, cell, 1)
@@ -190,7 +191,7 @@ def build_verlet(x, diam, sys_of, sysi, sysf, cell_count, cell_members, nbr, ima
         inv_width = ncell / box
         home = cuda.local.array(4, dtype=np.int64)
         for a in range(dim):
-            home[a] = min(int(x[i, a] * inv_width), ncell - 1)
+            home[a] = imin(int(x[i, a] * inv_width), ncell - 1)
         base_cell = sysi[s, S_CELL_BASE]
         ncombo = 1
         for _ in range(1, dim):
@@ -211,10 +212,10 @@ def build_verlet(x, diam, sys_of, sysi, sysf, cell_count, cell_members, nbr, ima
             if y_row < 0 or y_row >= ncell:  # seen through the shifted image
                 xc = x[i, 0] + (offset if y_row < 0 else -offset)
                 xc -= box * math.floor(xc / box)
-                cx = min(int(xc * inv_width), ncell - 1)
+                cx = imin(int(xc * inv_width), ncell - 1)
             for ox in range(-1, 2):
                 cell = base_cell + row + _wrap_cell(cx + ox, ncell)
-                members = min(cell_count[cell], cell_members.shape[1])
+                members = imin(cell_count[cell], cell_members.shape[1])
                 for p in range(members):
                     j = cell_members[cell, p]
                     if j != i:
