@@ -93,7 +93,7 @@ def _prepare(cfg: RunConfig, settings: EngineSettings, ckpt_dir: Path | None):
     state = checkpoint.load(ckpt_dir, cfg, cpu) if ckpt_dir is not None else None
     if state is None:
         state = initial_state(cfg, cpu)
-    state.settings = settings
+    state.settings = state.settings.replace(backend=settings.backend)  # (a checkpoint's skins)
     state.backend = None
     return state
 
