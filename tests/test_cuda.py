@@ -302,8 +302,8 @@ def test_a_cuda_sweep_stores_every_point_as_the_cpu_engine_computes_it(tmp_path)
 
 
 def test_shearjam_run_backend_cuda_runs_or_refuses_at_once(tmp_path) -> None:
-    """``shearjam run --backend cuda``: a run in the simulator whose JSON names the backend;
-    with neither GPU nor simulator, exit status 2 and the reason, before any work."""
+    """``shearjam run --backend cuda``: a run (simulator or GPU) that ends; with neither GPU
+    nor simulator, exit status 2 and the reason, before any work."""
     import json
     import os
     import subprocess
@@ -313,7 +313,7 @@ def test_shearjam_run_backend_cuda_runs_or_refuses_at_once(tmp_path) -> None:
             "--phi", "0.85", "--rate", "0.05", "--equil-strain", "0.05", "--strain", "0.1",
             "--json"]
     env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
-    if cuda_pkg.simulated():
+    if cuda_pkg.simulated() or cuda_pkg.gpu_present():
         done = subprocess.run(args, capture_output=True, text=True, timeout=300, env=env)
         assert done.returncode == 0, done.stderr
         assert json.loads(done.stdout)["steps"] > 0
