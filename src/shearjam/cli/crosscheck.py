@@ -1,0 +1,106 @@
+"""``shearjam crosscheck lammps``: one state point in shearjam and in LAMMPS, side by side."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from shearjam.cli.run import _diameters
+
+HELP = "run one state point in shearjam and in LAMMPS and compare T, S, P, Z"
+
+EPILOG = """\
+The LAMMPS run starts from shearjam's initial packing for the same configuration and seed
+and uses the same model and units (docs/crosscheck.md: the command mapping and where the
+two integrators differ). Running it needs the optional extra: pip install 'shearjam[lammps]'.
+--write-only DIR writes the data file and input deck only (run them with
+'cd DIR && lmp -in in.shearjam'; the series goes to DIR/lammps_series.txt).
+Options LAMMPS cannot reproduce (D = 4, Delta other than 1 and 1.5, clamp, tangential
+damping, a bath, rattler removal) are refused, naming the option.
+
+exit status: 0 done, 2 bad input, LAMMPS not installed or LAMMPS failed, 130 interrupted.
+"""
+EXIT_STATUS = EPILOG.rpartition("exit status: ")[2].strip()
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    top = sub.add_parser("crosscheck", help="compare shearjam with another MD code",
+                         description="Compare shearjam with another molecular dynamics code.",
+                         epilog=f"exit status: {EXIT_STATUS}")
+    codes = top.add_subparsers(dest="code", metavar="CODE", required=True)
+    p = codes.add_parser("lammps", help=HELP, description=HELP, epilog=EPILOG,
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--dim", type=int, default=None, help="dimension D (2 or 3; default 2)")
+    p.add_argument("--n", type=int, default=None, help="number of particles (default 1000)")
+    p.add_argument("--phi", type=float, default=None, help="volume fraction (default 0.80)")
+    p.add_argument("--rate", type=float, default=None, help="shear rate gammadot (default 1e-4)")
+    p.add_argument("--delta", type=float, default=None,
+                   help="contact exponent: 1 linear (default) or 1.5 Hertz")
+    p.add_argument("--k", type=float, default=None, help="spring constant (default 1)")
+    p.add_argument("--eta", type=float, default=None, help="dashpot coefficient (default 1)")
+    p.add_argument("--dt", type=float, default=None, help="time step (default 0.05)")
+    p.add_argument("--equil-strain", type=float, default=None,
+                   help="transient strain discarded (default max(1, 200 rate))")
+    p.add_argument("--strain", type=float, default=None,
+                   help="measured strain (default max(2, 500 rate))")
+    p.add_argument("--sample-every", type=int, default=None,
+                   help="steps between measurements (default 10)")
+    p.add_argument("--seed", type=int, default=None, help="seed of the initial packing")
+    p.add_argument("--diameters", type=_diameters, default=None,
+                   help="custom mixture diameters, e.g. 1.0,1.4")
+    p.add_argument("--fractions", type=_diameters, default=None,
+                   help="number fractions of the custom mixture, e.g. 0.5,0.5")
+    # accepted so that the refusal can name them, like every other shearjam option
+    p.add_argument("--clamp", action="store_true", default=None, help=argparse.SUPPRESS)
+    p.add_argument("--tangential-damping", action="store_true", default=None,
+                   help=argparse.SUPPRESS)
+    p.add_argument("--exclude-rattlers", action="store_true", default=None,
+                   help=argparse.SUPPRESS)
+    p.add_argument("--dynamics", choices=("inertial", "drag", "overdamped"), default=None,
+                   help=argparse.SUPPRESS)
+    p.add_argument("--zeta", type=float, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--lammps-dt", type=float, default=None,
+                   help="LAMMPS's time step, at most --dt (default: the same as --dt)")
+    p.add_argument("--threads", type=int, default=1,
+                   help="threads of the shearjam run (default 1; LAMMPS runs serially)")
+    p.add_argument("--dir", type=Path, default=None,
+                   help="directory for the LAMMPS files (default: a new temporary one, kept)")
+    p.add_argument("--write-only", type=Path, default=None, metavar="DIR",
+                   help="only write the LAMMPS data file and deck into DIR, run nothing")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    p.set_defaults(func=handle)
+
+
+def handle(args: argparse.Namespace) -> int:
+    import tempfile
+
+    from shearjam.cli.run import config_from_args
+    from shearjam.config import EngineSettings
+    from shearjam.crosscheck import lammps
+    from shearjam.errors import ConfigError
+
+    cfg = config_from_args(args)
+    lammps.check_mappable(cfg)
+    if args.write_only is not None:
+        if args.dir is not None:
+            raise ConfigError("--write-only DIR and --dir are exclusive: give one")
+        inputs = lammps.write_inputs(cfg, args.write_only, args.lammps_dt)
+        if args.json:
+            print(json.dumps({"data": str(inputs.data), "deck": str(inputs.deck),
+                              "series": str(inputs.series), "lammps_dt": inputs.dt}))
+        else:
+            print(f"wrote {inputs.data} and {inputs.deck}; run them with: "
+                  f"cd {inputs.directory} && lmp -in {inputs.deck.name}")
+        return 0
+    settings = EngineSettings(threads=args.threads)
+    directory = args.dir or Path(tempfile.mkdtemp(prefix="shearjam-lammps-"))
+    comparison = lammps.compare(cfg, directory, lammps_dt=args.lammps_dt, settings=settings,
+                                progress=not args.json)
+    if args.json:
+        print(json.dumps(comparison.to_dict()))
+    else:
+        print(comparison.table())
+        print(f"  LAMMPS files in {directory}", file=sys.stderr)
+    return 0

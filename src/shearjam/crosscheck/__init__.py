@@ -1,0 +1,1 @@
+"""Cross-checks of shearjam against other simulation codes (``crosscheck.lammps``)."""
