@@ -182,15 +182,13 @@ def read_data(path: Path) -> dict[str, np.ndarray | float]:
             "positions": atoms[:, 4:7], "velocities": vel[:, 1:4]}
 
 
-def deck_text(cfg: RunConfig, dt: float, equil_steps: int, measure_steps: int,
-              sample_every: int) -> str:
-    """The LAMMPS input deck: read the data file, shear for ``equil_steps`` steps of
-    ``dt``, then for ``measure_steps`` steps writing T, S, P, Z every ``sample_every``
-    steps to SERIES_FILE (instantaneous values, as shearjam's measurements)."""
+def setup_commands(cfg: RunConfig, dt: float) -> list[str]:
+    """The LAMMPS commands that read DATA_FILE and define the model, the shear, the
+    integrator and the computes ``tpec`` (T), ``ppec`` (pressure tensor with the peculiar
+    kinetic part) and the variables ``S`` and ``Z``; nothing is run yet."""
     d, n = cfg.dim, cfg.n
     plane = ["fix plane all enforce2d"] if d == 2 else []
-    thermo = max(1, (equil_steps + measure_steps) // 20)
-    lines = [
+    return [
         f"# shearjam {__version__} cross-check: D = {d}, N = {n}, phi = {cfg.phi!r}, "
         f"rate = {cfg.rate!r}, Delta = {cfg.delta!r}, k = {cfg.k!r}, eta = {cfg.eta!r}, "
         f"m = {cfg.mass!r}, seed = {cfg.seed}",
@@ -222,7 +220,17 @@ def deck_text(cfg: RunConfig, dt: float, equil_steps: int, measure_steps: int,
         f"variable Z equal c_ncontacts/{n}",
         "thermo_style custom step c_tpec v_S c_ppec v_Z",
         "thermo_modify norm no",
-        f"thermo {thermo}",
+    ]
+
+
+def deck_text(cfg: RunConfig, dt: float, equil_steps: int, measure_steps: int,
+              sample_every: int) -> str:
+    """The LAMMPS input deck: ``setup_commands``, then shear for ``equil_steps`` steps of
+    ``dt``, then for ``measure_steps`` steps writing T, S, P, Z every ``sample_every``
+    steps to SERIES_FILE (instantaneous values, as shearjam's measurements)."""
+    lines = [
+        *setup_commands(cfg, dt),
+        f"thermo {max(1, (equil_steps + measure_steps) // 20)}",
         f"run {equil_steps}",
         f"fix series all ave/time {sample_every} 1 {sample_every} c_tpec v_S c_ppec v_Z "
         f"file {SERIES_FILE} format ' %.17g'",

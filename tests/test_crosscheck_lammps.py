@@ -1,0 +1,265 @@
+"""The LAMMPS cross-check (``crosscheck.lammps``, docs/crosscheck.md).
+
+The deck writer is checked without LAMMPS: the data file holds shearjam's initial state
+exactly, the deck the right model. With the optional extra installed (``shearjam[lammps]``),
+LAMMPS itself is checked: forces of the initial state equal shearjam's, a head-on collision
+has the analytic restitution and contact time, and a small sheared system has the same
+T, S, P, Z within errors.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import re
+
+import numpy as np
+import pytest
+
+from shearjam.cli import main
+from shearjam.config import RunConfig
+from shearjam.crosscheck import lammps as L
+from shearjam.errors import ConfigError
+from shearjam.md.engine import initial_state
+
+
+def _has_lammps() -> bool:
+    try:
+        L.import_lammps()
+    except L.LammpsUnavailable:
+        return False
+    return True
+
+
+needs_lammps = pytest.mark.skipif(not _has_lammps(), reason="the optional extra "
+                                  "shearjam[lammps] is not installed")
+
+
+@pytest.mark.parametrize("cfg", [
+    RunConfig(dim=2, n=64, phi=0.86, rate=1e-2, seed=3),
+    RunConfig(dim=3, n=64, phi=0.66, rate=1e-2, seed=1, diameters=(1.0, 1.4),
+              fractions=(0.5, 0.5), dt=0.02),
+], ids=["D2", "D3-bidisperse"])
+def test_data_file_is_shearjams_initial_state(tmp_path, cfg):
+    inputs = L.write_inputs(cfg, tmp_path)
+    data = L.read_data(inputs.data)
+    state = initial_state(cfg)
+    d = cfg.dim
+    assert data["box"] == state.box
+    np.testing.assert_array_equal(data["positions"][:, :d], state.x)
+    np.testing.assert_array_equal(data["diameters"], state.diam)
+    # one atom type per species, in the order of cfg.diameters
+    np.testing.assert_array_equal(np.asarray(cfg.diameters)[data["types"] - 1], state.diam)
+    # lab velocities on the streaming profile (zero at y = 0): peculiar velocities zero
+    expected_v = np.zeros((cfg.n, 3))
+    expected_v[:, 0] = cfg.rate * state.x[:, 1]
+    np.testing.assert_array_equal(data["velocities"], expected_v)
+    if d == 2:
+        assert np.all(data["positions"][:, 2] == 0.0)
+
+
+def _coeffs(cfg: RunConfig) -> dict[tuple[int, int], tuple[str, float, float, str]]:
+    out = {}
+    for line in L.pair_coeff_lines(cfg):
+        words = line.split()
+        out[int(words[1]), int(words[2])] = (words[3], float(words[4]), float(words[5]),
+                                             " ".join(words[6:]))
+    return out
+
+
+def test_pair_coefficients_linear():
+    cfg = RunConfig(dim=2, n=64, phi=0.8, k=2.5, eta=0.7)
+    coeffs = _coeffs(cfg)
+    assert set(coeffs) == {(i, j) for i in range(1, 5) for j in range(i, 5)}
+    for model, kn, eta, rest in coeffs.values():
+        assert (model, kn, eta) == ("hooke", 2.5, 0.7)
+        assert rest == "tangential linear_nohistory 0.0 0.0 damping velocity"
+
+
+def test_pair_coefficients_hertz():
+    # LAMMPS: F = k_N sqrt(R_eff) delta^1.5, so k_N sqrt(R_eff) must be shearjam's k
+    cfg = RunConfig(dim=2, n=64, phi=0.8, delta=1.5, k=3.0, eta=0.5)
+    radii = 0.5 * np.asarray(cfg.diameters)
+    for (i, j), (model, kn, eta, rest) in _coeffs(cfg).items():
+        r_eff = radii[i - 1] * radii[j - 1] / (radii[i - 1] + radii[j - 1])
+        assert model == "hertz" and eta == 0.5 and "damping velocity" in rest
+        assert kn * math.sqrt(r_eff) == pytest.approx(3.0, rel=1e-15)
+
+
+def test_deck_maps_shear_observables_and_schedule(tmp_path):
+    cfg = RunConfig(dim=2, n=64, phi=0.8, rate=2e-3, equil_strain=0.5, strain=1.0)
+    inputs = L.write_inputs(cfg, tmp_path)
+    deck = inputs.deck.read_text().splitlines()
+    for command in ("dimension 2", "atom_style sphere", "comm_modify vel yes",
+                    "set group all mass 1.0", "fix shear all deform 1 xy erate 0.002 remap v "
+                    "flip yes", "fix integrate all nve", "fix plane all enforce2d",
+                    "compute tpec all temp/deform", "compute_modify tpec extra/dof 0",
+                    "compute ppec all pressure tpec", "variable S equal -c_ppec[4]",
+                    "variable Z equal c_ncontacts/64", "timestep 0.05"):
+        assert command in deck, command
+    runs = [int(line.split()[1]) for line in deck if line.startswith("run ")]
+    assert runs == [cfg.equil_steps, math.ceil(cfg.measure_steps / 10) * 10]
+    # a smaller LAMMPS step keeps the strains and the time between measurements
+    fine = L.write_inputs(cfg, tmp_path / "fine", dt=0.025)
+    assert (fine.equil_steps, fine.measure_steps) == (2 * inputs.equil_steps,
+                                                     2 * inputs.measure_steps)
+    assert "fix series all ave/time 20 1 20" in fine.deck.read_text()
+    d3 = L.write_inputs(cfg.replace(dim=3, phi=0.6), tmp_path / "d3").deck.read_text()
+    assert "enforce2d" not in d3 and "dimension 3" in d3
+
+
+@pytest.mark.parametrize(("change", "named"), [
+    ({"dim": 4, "phi": 0.4}, "dim = 4"), ({"delta": 2.0}, "delta = 2.0"),
+    ({"clamp": True}, "clamp"), ({"tangential_damping": True}, "tangential_damping"),
+    ({"dynamics": "drag", "zeta": 0.5}, "dynamics = 'drag'"),
+    ({"exclude_rattlers": True}, "exclude_rattlers"), ({"rate": 0.0}, "rate = 0"),
+])
+def test_unmappable_options_are_refused_by_name(tmp_path, change, named):
+    cfg = RunConfig(dim=2, n=64, phi=0.8, rate=1e-2).replace(**change)
+    with pytest.raises(ConfigError, match=re.escape(named)):
+        L.write_inputs(cfg, tmp_path)
+    assert not any(tmp_path.iterdir())
+
+
+def test_lammps_dt_must_not_exceed_shearjams(tmp_path):
+    cfg = RunConfig(dim=2, n=64, phi=0.8, rate=1e-2)
+    with pytest.raises(ConfigError, match="LAMMPS time step"):
+        L.write_inputs(cfg, tmp_path, dt=0.1)
+
+
+def test_cli_write_only_and_refusal(tmp_path, capsys):
+    out = tmp_path / "deck"
+    assert main(["crosscheck", "lammps", "--n", "64", "--phi", "0.8", "--rate", "1e-2",
+                 "--write-only", str(out)]) == 0
+    assert (out / L.DATA_FILE).is_file() and (out / L.DECK_FILE).is_file()
+    assert "lmp -in in.shearjam" in capsys.readouterr().out
+    assert main(["crosscheck", "lammps", "--dim", "4", "--n", "64", "--phi", "0.4",
+                 "--write-only", str(tmp_path / "d4")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot map dim = 4" in err and "Traceback" not in err
+
+
+# -- with LAMMPS ---------------------------------------------------------------------------
+def _lammps(directory, commands: list[str]):
+    """A LAMMPS instance that has run ``commands`` in ``directory`` (closed by the caller)."""
+    lammps = L.import_lammps()
+    with contextlib.chdir(directory):
+        lmp = lammps.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+        lmp.commands_list(commands)
+    return lmp
+
+
+def _atoms(lmp, name: str, dim: int) -> np.ndarray:
+    """Per-atom array ``name`` in atom-ID order, first ``dim`` columns."""
+    n = lmp.extract_global("nlocal")  # the arrays may go on with ghost atoms
+    ids = np.array(lmp.numpy.extract_atom("id"))[:n].copy()
+    values = np.array(lmp.numpy.extract_atom(name))[:n, :dim].copy()
+    return values[np.argsort(ids)]
+
+
+@needs_lammps
+@pytest.mark.parametrize(("dim", "phi", "delta"), [(2, 0.90, 1.0), (2, 0.90, 1.5),
+                                                   (3, 0.72, 1.0)])
+def test_initial_forces_equal_shearjams(tmp_path, dim, phi, delta):
+    # a jammed packing sheared at t = 0: spring and dashpot (with the streaming velocity,
+    # also across the Lees-Edwards boundary) of every contact, exactly the same law. The
+    # forces are LAMMPS's of step 0 of a 'run 1' (dumped in its setup): at 'run 0' fix
+    # deform sets no rate, and ghost atoms across y then lack the velocity jump rate L
+    cfg = RunConfig(dim=dim, n=64, phi=phi, rate=0.05, delta=delta, k=2.0, eta=0.5, dt=0.02)
+    inputs = L.write_inputs(cfg, tmp_path)
+    state = initial_state(cfg)
+    lmp = _lammps(tmp_path, [*L.setup_commands(cfg, inputs.dt), "run 0"])
+    try:
+        z_lammps = lmp.extract_variable("Z")
+        with contextlib.chdir(tmp_path):
+            lmp.commands_list(["dump f all custom 1 forces.txt id fx fy fz",
+                               "dump_modify f format float %.17g sort id", "run 1"])
+    finally:
+        lmp.close()
+    lines = (tmp_path / "forces.txt").read_text().splitlines()
+    first = lines.index("ITEM: ATOMS id fx fy fz") + 1
+    frame = np.array([line.split() for line in lines[first:first + cfg.n]], float)
+    np.testing.assert_array_equal(frame[:, 0], np.arange(1, cfg.n + 1))
+    scale = np.abs(state.f).max()
+    assert scale > 1e-3  # jammed: the check is not trivial
+    np.testing.assert_allclose(frame[:, 1:1 + dim], state.f, rtol=0, atol=1e-10 * scale)
+    # Z: pairs with delta > 0, counted directly (no tilt at t = 0: plain minimum image)
+    sep = state.x[:, None, :] - state.x[None, :, :]
+    sep -= state.box * np.round(sep / state.box)
+    overlap = 0.5 * (state.diam[:, None] + state.diam[None, :]) - np.linalg.norm(sep, axis=2)
+    np.fill_diagonal(overlap, -1.0)
+    assert z_lammps == (overlap > 0).sum() / cfg.n > dim  # jammed: more than D contacts each
+
+
+def _two_body_commands(tmp_path, cfg: RunConfig, gap: float, speed: float) -> list[str]:
+    """Two spheres (types 1 and 2) approaching head-on along x, no shear."""
+    box = cfg.box_length
+    pos = np.full((2, cfg.dim), 0.5 * box)
+    diam = np.asarray(cfg.diameters)
+    contact = 0.5 * diam.sum()
+    pos[0, 0] -= 0.5 * (contact + gap)
+    pos[1, 0] += 0.5 * (contact + gap)
+    vel = np.zeros((2, cfg.dim))
+    vel[0, 0], vel[1, 0] = speed / 2, -speed / 2
+    L.write_data(tmp_path / L.DATA_FILE, cfg, pos, diam, box, vel)
+    return L.setup_commands(cfg, cfg.dt)
+
+
+@needs_lammps
+def test_head_on_collision_restitution(tmp_path):
+    # m = k = eta = 1: delta(t) = delta0' e^-t sin t, restitution e^-pi (docs/model.md 3.4);
+    # the dashpot sees the half-step velocity in LAMMPS: an O(dt) error, 1e-3 at dt = 2.5e-4,
+    # 1e-4 at dt = 1e-4 (docs/crosscheck.md)
+    cfg = RunConfig(dim=2, n=2, phi=0.005, rate=0.0, diameters=(1.0, 1.0),
+                    fractions=(0.5, 0.5), dt=1e-4)
+    commands = _two_body_commands(tmp_path, cfg, gap=0.01, speed=0.1)
+    lmp = _lammps(tmp_path, [*commands, f"run {int(5.0 / cfg.dt)}"])
+    try:
+        v = _atoms(lmp, "v", 2)
+    finally:
+        lmp.close()
+    e = (v[1, 0] - v[0, 0]) / 0.1
+    assert e == pytest.approx(math.exp(-math.pi), rel=1e-3)
+    assert v[0, 0] + v[1, 0] == pytest.approx(0.0, abs=1e-15)
+
+
+@needs_lammps
+def test_hertz_contact_time_unequal_spheres(tmp_path):
+    # eta = 0, Delta = 3/2, diameters 0.7 and 1.0: the contact time of mu delta'' = -k delta^1.5
+    # is that of shearjam's law only if k_N = k / sqrt(R_eff) is right for this pair
+    v, mu, k, delta = 0.2, 0.5, 1.0, 1.5
+    p = 1.0 / (delta + 1.0)
+    dmax = ((delta + 1.0) * mu * v * v / (2 * k)) ** p
+    t_c = 2 * dmax / v * math.sqrt(math.pi) * math.gamma(1 + p) / math.gamma(0.5 + p)
+    cfg = RunConfig(dim=2, n=2, phi=0.005, rate=0.0, diameters=(0.7, 1.0),
+                    fractions=(0.5, 0.5), delta=delta, eta=0.0, dt=1e-3)
+    gap = 0.02
+    commands = _two_body_commands(tmp_path, cfg, gap=gap, speed=v)
+    lmp = _lammps(tmp_path, [*commands, "compute c all contact/atom",
+                             "compute nc all reduce sum c_c", "variable touching equal c_nc",
+                             "run 0"])
+    try:
+        steps, touching = 0, []
+        while steps * cfg.dt < gap / v + 1.5 * t_c:
+            lmp.command("run 10 pre no post no")
+            steps += 10
+            touching.append(lmp.extract_variable("touching") > 0)
+        vel = _atoms(lmp, "v", 2)
+    finally:
+        lmp.close()
+    touching = np.array(touching)
+    duration = touching.sum() * 10 * cfg.dt
+    assert duration == pytest.approx(t_c, abs=2 * 10 * cfg.dt)
+    assert (vel[1, 0] - vel[0, 0]) / v == pytest.approx(1.0, abs=1e-4)  # elastic
+
+
+@needs_lammps
+def test_small_sheared_system_agrees(tmp_path):
+    cfg = RunConfig(dim=2, n=128, phi=0.82, rate=1e-2, equil_strain=2.0, strain=20.0)
+    comparison = L.compare(cfg, tmp_path)
+    z = comparison.z_scores()
+    assert comparison.shearjam["S"].mean > 0 and comparison.lammps["S"].mean > 0
+    for key in L.OBSERVABLES:
+        assert abs(z[key]) < 3.5, (key, comparison.table())
+        # the comparison has resolving power: errors of a few per cent at most
+        assert comparison.lammps[key].err < 0.05 * abs(comparison.lammps[key].mean), key
