@@ -59,6 +59,8 @@ nav:
       - shearjam.analysis.collapse: api/collapse.md
       - shearjam.analysis.fits: api/fits.md
       - shearjam.analysis.plots: api/plots.md
+      - shearjam.crosscheck.lammps: api/crosscheck.md
+  - Cross-check with LAMMPS: crosscheck.md
   - Validation: validation.md
   - How to cite: citing.md
 

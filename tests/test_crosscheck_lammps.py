@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import re
 
 import numpy as np
@@ -22,17 +23,21 @@ from shearjam.crosscheck import lammps as L
 from shearjam.errors import ConfigError
 from shearjam.md.engine import initial_state
 
+#: set (CI does) to make the LAMMPS tests fail, not skip, where LAMMPS cannot be loaded
+REQUIRE_ENV = "SHEARJAM_REQUIRE_LAMMPS"
+
 
 def _has_lammps() -> bool:
     try:
         L.import_lammps()
     except L.LammpsUnavailable:
-        return False
+        return bool(os.environ.get(REQUIRE_ENV))  # required: run, and fail on the import
     return True
 
 
 needs_lammps = pytest.mark.skipif(not _has_lammps(), reason="the optional extra "
-                                  "shearjam[lammps] is not installed")
+                                  f"shearjam[lammps] is not installed (set {REQUIRE_ENV}=1 "
+                                  "to fail instead)")
 
 
 @pytest.mark.parametrize("cfg", [
@@ -98,7 +103,11 @@ def test_deck_maps_shear_observables_and_schedule(tmp_path):
                     "variable Z equal c_ncontacts/64", "timestep 0.05"):
         assert command in deck, command
     runs = [int(line.split()[1]) for line in deck if line.startswith("run ")]
-    assert runs == [cfg.equil_steps, math.ceil(cfg.measure_steps / 10) * 10]
+    measure = math.ceil(cfg.measure_steps / 10) * 10
+    assert runs == [cfg.equil_steps + measure]
+    series = next(line for line in deck if line.startswith("fix series"))
+    assert series.startswith("fix series all ave/time 10 1 10 c_tpec v_S c_ppec v_Z "
+                             f"start {cfg.equil_steps + 1} ")
     # a smaller LAMMPS step keeps the strains and the time between measurements
     fine = L.write_inputs(cfg, tmp_path / "fine", dt=0.025)
     assert (fine.equil_steps, fine.measure_steps) == (2 * inputs.equil_steps,

@@ -225,16 +225,20 @@ def setup_commands(cfg: RunConfig, dt: float) -> list[str]:
 
 def deck_text(cfg: RunConfig, dt: float, equil_steps: int, measure_steps: int,
               sample_every: int) -> str:
-    """The LAMMPS input deck: ``setup_commands``, then shear for ``equil_steps`` steps of
-    ``dt``, then for ``measure_steps`` steps writing T, S, P, Z every ``sample_every``
-    steps to SERIES_FILE (instantaneous values, as shearjam's measurements)."""
+    """The LAMMPS input deck: ``setup_commands``, then one run of ``equil_steps`` +
+    ``measure_steps`` steps of ``dt`` that writes T, S, P, Z every ``sample_every`` steps of
+    the measured phase to SERIES_FILE (instantaneous values, as shearjam's measurements).
+
+    One run command, not two: the setup of every run recomputes the forces, with the
+    dashpot at the full-step velocities instead of those of the step (and with no shear
+    rate at all for a 'run 0', see docs/crosscheck.md).
+    """
     lines = [
         *setup_commands(cfg, dt),
         f"thermo {max(1, (equil_steps + measure_steps) // 20)}",
-        f"run {equil_steps}",
         f"fix series all ave/time {sample_every} 1 {sample_every} c_tpec v_S c_ppec v_Z "
-        f"file {SERIES_FILE} format ' %.17g'",
-        f"run {measure_steps}",
+        f"start {equil_steps + 1} file {SERIES_FILE} format ' %.17g'",
+        f"run {equil_steps + measure_steps}",
     ]
     return "\n".join(lines) + "\n"
 
@@ -391,7 +395,9 @@ class Comparison:
         z = self.z_scores()
         rows = {key: {"shearjam": self.shearjam[key].mean,
                       "shearjam_err": self.shearjam[key].err,
+                      "shearjam_converged": self.shearjam[key].converged,
                       "lammps": self.lammps[key].mean, "lammps_err": self.lammps[key].err,
+                      "lammps_converged": self.lammps[key].converged,
                       "z": z[key]} for key in OBSERVABLES}
         return {"config": self.config.to_dict(), "observables": rows,
                 "shearjam_wall_s": self.shearjam_wall_s, "lammps_wall_s": self.lammps_wall_s,
@@ -410,6 +416,9 @@ class Comparison:
             lines.append(f"  {key:3s} {_pm(a):>24s} {_pm(b):>24s} {z[key]:+7.2f}")
         lines.append(f"  wall time: shearjam {self.shearjam_wall_s:.1f} s, "
                      f"LAMMPS {self.lammps_wall_s:.1f} s")
+        if not all(e.converged for est in (self.shearjam, self.lammps) for e in est.values()):
+            lines.append("  note: some blocking errors did not reach a plateau (lower bounds); "
+                         "measure a longer strain")
         return "\n".join(lines)
 
 
