@@ -81,6 +81,14 @@ def test_pair_coefficients_linear():
         assert rest == "tangential linear_nohistory 0.0 0.0 damping velocity"
 
 
+def test_pair_coefficients_clamp():
+    cfg = RunConfig(dim=2, n=64, phi=0.8, clamp=True)
+    assert all(line.endswith("damping velocity limit_damping")
+               for line in L.pair_coeff_lines(cfg))
+    assert not any("limit_damping" in line for line in L.pair_coeff_lines(cfg.replace(
+        clamp=False)))
+
+
 def test_pair_coefficients_hertz():
     # LAMMPS: F = k_N sqrt(R_eff) delta^1.5, so k_N sqrt(R_eff) must be shearjam's k
     cfg = RunConfig(dim=2, n=64, phi=0.8, delta=1.5, k=3.0, eta=0.5)
@@ -119,7 +127,7 @@ def test_deck_maps_shear_observables_and_schedule(tmp_path):
 
 @pytest.mark.parametrize(("change", "named"), [
     ({"dim": 4, "phi": 0.4}, "dim = 4"), ({"delta": 2.0}, "delta = 2.0"),
-    ({"clamp": True}, "clamp"), ({"tangential_damping": True}, "tangential_damping"),
+    ({"tangential_damping": True}, "tangential_damping"),
     ({"dynamics": "drag", "zeta": 0.5}, "dynamics = 'drag'"),
     ({"exclude_rattlers": True}, "exclude_rattlers"), ({"rate": 0.0}, "rate = 0"),
 ])
@@ -167,16 +175,20 @@ def _atoms(lmp, name: str, dim: int) -> np.ndarray:
 
 
 @needs_lammps
-@pytest.mark.parametrize(("dim", "phi", "delta"), [(2, 0.90, 1.0), (2, 0.90, 1.5),
-                                                   (3, 0.72, 1.0)])
-def test_initial_forces_equal_shearjams(tmp_path, dim, phi, delta):
+@pytest.mark.parametrize(("dim", "phi", "delta", "clamp"), [
+    (2, 0.90, 1.0, False), (2, 0.90, 1.5, False), (3, 0.72, 1.0, False), (2, 0.90, 1.0, True),
+    (3, 0.72, 1.5, True)])
+def test_initial_forces_equal_shearjams(tmp_path, dim, phi, delta, clamp):
     # a jammed packing sheared at t = 0: spring and dashpot (with the streaming velocity,
     # also across the Lees-Edwards boundary) of every contact, exactly the same law. The
     # forces are LAMMPS's of step 0 of a 'run 1' (dumped in its setup): at 'run 0' fix
     # deform sets no rate, and ghost atoms across y then lack the velocity jump rate L
-    cfg = RunConfig(dim=dim, n=64, phi=phi, rate=0.05, delta=delta, k=2.0, eta=0.5, dt=0.02)
+    cfg = RunConfig(dim=dim, n=64, phi=phi, rate=0.05, delta=delta, k=2.0, eta=0.5, dt=0.02,
+                    clamp=clamp)
     inputs = L.write_inputs(cfg, tmp_path)
     state = initial_state(cfg)
+    if clamp:  # the clamp acts on some contacts here: the check covers it
+        assert np.abs(state.f - initial_state(cfg.replace(clamp=False)).f).max() > 1e-6
     lmp = _lammps(tmp_path, [*L.setup_commands(cfg, inputs.dt), "run 0"])
     try:
         z_lammps = lmp.extract_variable("Z")
@@ -230,6 +242,20 @@ def test_head_on_collision_restitution(tmp_path):
     e = (v[1, 0] - v[0, 0]) / 0.1
     assert e == pytest.approx(math.exp(-math.pi), rel=1e-3)
     assert v[0, 0] + v[1, 0] == pytest.approx(0.0, abs=1e-15)
+
+
+@needs_lammps
+def test_clamped_collision_restitution(tmp_path):
+    # clamp (limit_damping): the force vanishes at t = pi/2 and stays zero, e = e^(-pi/2)
+    cfg = RunConfig(dim=2, n=2, phi=0.005, rate=0.0, diameters=(1.0, 1.0),
+                    fractions=(0.5, 0.5), dt=1e-4, clamp=True)
+    commands = _two_body_commands(tmp_path, cfg, gap=0.01, speed=0.1)
+    lmp = _lammps(tmp_path, [*commands, f"run {int(5.0 / cfg.dt)}"])
+    try:
+        v = _atoms(lmp, "v", 2)
+    finally:
+        lmp.close()
+    assert (v[1, 0] - v[0, 0]) / 0.1 == pytest.approx(math.exp(-math.pi / 2), rel=1e-3)
 
 
 @needs_lammps

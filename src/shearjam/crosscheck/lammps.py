@@ -9,7 +9,7 @@ command mapping):
 - contact force: ``pair_style granular`` with ``hooke k eta`` (Delta = 1) or
   ``hertz k/sqrt(R_eff) eta`` per pair of species (Delta = 3/2: LAMMPS's Hertz law is
   k_N sqrt(R_eff) delta^(3/2)), ``damping velocity`` (the constant dashpot eta), no
-  tangential force (``tangential linear_nohistory 0 0``);
+  tangential force (``tangential linear_nohistory 0 0``), ``limit_damping`` for the clamp;
 - Lees-Edwards boundaries and the SLLOD equations: a triclinic box tilted by ``fix deform
   xy erate rate remap v``, ``fix nve`` on the lab velocities, which start on the streaming
   profile. For planar shear the SLLOD equations written with the lab velocity
@@ -76,9 +76,6 @@ def check_mappable(cfg: RunConfig) -> None:
     if cfg.delta not in MAPPED_DELTAS:
         refused.append(f"delta = {cfg.delta!r} (LAMMPS's granular normal models give "
                        "Delta = 1, hooke, and Delta = 1.5, hertz, only)")
-    if cfg.clamp:
-        refused.append("clamp = true (pair_style granular has no clamp of the total normal "
-                       "force at zero in this LAMMPS version)")
     if cfg.tangential_damping:
         refused.append("tangential_damping = true (LAMMPS's tangential dashpot is capped by "
                        "Coulomb friction and acts on the contact-point velocity with "
@@ -107,7 +104,8 @@ def pair_coeff_lines(cfg: RunConfig) -> list[str]:
 
     Delta = 1: F_n = k delta - eta v_n exactly (``hooke``). Delta = 3/2: LAMMPS's ``hertz``
     force is k_N sqrt(R_eff) delta^(3/2) with R_eff = R_i R_j / (R_i + R_j) (radii), so
-    k_N = k / sqrt(R_eff) per pair of species gives shearjam's k delta^(3/2).
+    k_N = k / sqrt(R_eff) per pair of species gives shearjam's k delta^(3/2). The clamp
+    max(k delta^Delta - eta g_n, 0) is LAMMPS's ``limit_damping``.
     """
     radii = [0.5 * d for d in cfg.diameters]
     lines = []
@@ -119,7 +117,8 @@ def pair_coeff_lines(cfg: RunConfig) -> list[str]:
             else:
                 model, kn = "hertz", cfg.k / math.sqrt(ri * rj / (ri + rj))
             lines.append(f"pair_coeff {i + 1} {j + 1} {model} {kn!r} {cfg.eta!r} "
-                         "tangential linear_nohistory 0.0 0.0 damping velocity")
+                         "tangential linear_nohistory 0.0 0.0 damping velocity"
+                         + (" limit_damping" if cfg.clamp else ""))
     return lines
 
 
