@@ -16,11 +16,13 @@ import re
 
 import numpy as np
 import pytest
+from conftest import power_law_forces
 
 from shearjam.cli import main
 from shearjam.config import RunConfig
 from shearjam.crosscheck import lammps as L
 from shearjam.errors import ConfigError
+from shearjam.md.contact import law_for
 from shearjam.md.engine import initial_state
 
 #: set (CI does) to make the LAMMPS tests fail, not skip, where LAMMPS cannot be loaded
@@ -79,6 +81,8 @@ def test_pair_coefficients_linear():
     for model, kn, eta, rest in coeffs.values():
         assert (model, kn, eta) == ("hooke", 2.5, 0.7)
         assert rest == "tangential linear_nohistory 0.0 0.0 damping velocity"
+    for _, _, _, rest in _coeffs(cfg.replace(tangential_damping=True)).values():
+        assert rest == "tangential linear_nohistory 1.0 1e+20 damping velocity"
 
 
 def test_pair_coefficients_clamp():
@@ -127,7 +131,7 @@ def test_deck_maps_shear_observables_and_schedule(tmp_path):
 
 @pytest.mark.parametrize(("change", "named"), [
     ({"dim": 4, "phi": 0.4}, "dim = 4"), ({"delta": 2.0}, "delta = 2.0"),
-    ({"tangential_damping": True}, "tangential_damping"),
+    ({"tangential_damping": True, "clamp": True}, "clamp = true with tangential_damping"),
     ({"dynamics": "drag", "zeta": 0.5}, "dynamics = 'drag'"),
     ({"exclude_rattlers": True}, "exclude_rattlers"), ({"rate": 0.0}, "rate = 0"),
 ])
@@ -175,26 +179,30 @@ def _atoms(lmp, name: str, dim: int) -> np.ndarray:
 
 
 @needs_lammps
-@pytest.mark.parametrize(("dim", "phi", "delta", "clamp"), [
-    (2, 0.90, 1.0, False), (2, 0.90, 1.5, False), (3, 0.72, 1.0, False), (2, 0.90, 1.0, True),
-    (3, 0.72, 1.5, True)])
-def test_initial_forces_equal_shearjams(tmp_path, dim, phi, delta, clamp):
+@pytest.mark.parametrize(("dim", "phi", "delta", "option"), [
+    (2, 0.90, 1.0, None), (2, 0.90, 1.5, None), (3, 0.72, 1.0, None), (2, 0.90, 1.0, "clamp"),
+    (3, 0.72, 1.5, "clamp"), (2, 0.90, 1.0, "tangential_damping"),
+    (3, 0.72, 1.5, "tangential_damping")])
+def test_initial_forces_equal_shearjams(tmp_path, dim, phi, delta, option):
     # a jammed packing sheared at t = 0: spring and dashpot (with the streaming velocity,
     # also across the Lees-Edwards boundary) of every contact, exactly the same law. The
     # forces are LAMMPS's of step 0 of a 'run 1' (dumped in its setup): at 'run 0' fix
     # deform sets no rate, and ghost atoms across y then lack the velocity jump rate L
     cfg = RunConfig(dim=dim, n=64, phi=phi, rate=0.05, delta=delta, k=2.0, eta=0.5, dt=0.02,
-                    clamp=clamp)
+                    **({option: True} if option else {}))
     inputs = L.write_inputs(cfg, tmp_path)
     state = initial_state(cfg)
-    if clamp:  # the clamp acts on some contacts here: the check covers it
-        assert np.abs(state.f - initial_state(cfg.replace(clamp=False)).f).max() > 1e-6
+    if option:  # the option changes some contact forces here: the check covers it
+        plain = initial_state(cfg.replace(**{option: False})).f
+        assert np.abs(state.f - plain).max() > 1e-3 * np.abs(plain).max()
     lmp = _lammps(tmp_path, [*L.setup_commands(cfg, inputs.dt), "run 0"])
     try:
         z_lammps = lmp.extract_variable("Z")
         with contextlib.chdir(tmp_path):
             lmp.commands_list(["dump f all custom 1 forces.txt id fx fy fz",
-                               "dump_modify f format float %.17g sort id", "run 1"])
+                               "dump_modify f format float %.17g sort id",
+                               "fix p0 all ave/time 1 1 1 c_ppec[*] file pressure.txt "
+                               "format ' %.17g'", "run 1"])
     finally:
         lmp.close()
     lines = (tmp_path / "forces.txt").read_text().splitlines()
@@ -204,6 +212,19 @@ def test_initial_forces_equal_shearjams(tmp_path, dim, phi, delta, clamp):
     scale = np.abs(state.f).max()
     assert scale > 1e-3  # jammed: the check is not trivial
     np.testing.assert_allclose(frame[:, 1:1 + dim], state.f, rtol=0, atol=1e-10 * scale)
+    # pressure tensor at t = 0 (u = 0: contact part only) against shearjam's virial
+    # sum_{i<j} r_ij,a F_ij,b / V: the sign of S = -P_xy, and with tangential damping the
+    # component sum r_x F_y of the asymmetric tensor
+    _, (virial, _, _) = power_law_forces(state.x, state.u, state.diam, state.pairs(),
+                                         state.image_shifts(), cfg.rate,
+                                         law_for(cfg).params(cfg), cfg.tangential_damping)
+    p0 = np.loadtxt(tmp_path / "pressure.txt", ndmin=2)[0]
+    assert p0[0] == 0  # the step
+    lammps_p = {(0, 0): p0[1], (1, 1): p0[2], (0, 1): p0[4]}  # pxx pyy pzz pxy pxz pyz
+    for (a, b), value in lammps_p.items():
+        assert value * state.box**dim == pytest.approx(virial[a, b], rel=1e-10, abs=1e-14)
+    if option == "tangential_damping":
+        assert abs(virial[0, 1] - virial[1, 0]) > 1e-3 * abs(virial[0, 1])  # not symmetric
     # Z: pairs with delta > 0, counted directly (no tilt at t = 0: plain minimum image)
     sep = state.x[:, None, :] - state.x[None, :, :]
     sep -= state.box * np.round(sep / state.box)

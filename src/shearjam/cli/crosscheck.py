@@ -17,8 +17,8 @@ and uses the same model and units (docs/crosscheck.md: the command mapping and w
 two integrators differ). Running it needs the optional extra: pip install 'shearjam[lammps]'.
 --write-only DIR writes the data file and input deck only (run them with
 'cd DIR && lmp -in in.shearjam'; the series goes to DIR/lammps_series.txt).
-Options LAMMPS cannot reproduce (D = 4, Delta other than 1 and 1.5, tangential damping,
-a bath, rattler removal) are refused, naming the option.
+Options LAMMPS cannot reproduce (D = 4, Delta other than 1 and 1.5, the clamp together
+with tangential damping, a bath, rattler removal) are refused, naming the option.
 
 exit status: 0 done, 2 bad input, LAMMPS not installed or LAMMPS failed, 130 interrupted.
 """
@@ -54,9 +54,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="number fractions of the custom mixture, e.g. 0.5,0.5")
     p.add_argument("--clamp", action="store_true", default=None,
                    help="clamp the normal force at zero (LAMMPS: limit_damping)")
-    # accepted so that the refusal can name them, like every other shearjam option
     p.add_argument("--tangential-damping", action="store_true", default=None,
-                   help=argparse.SUPPRESS)
+                   help="dashpot on the full relative velocity (LAMMPS: tangential "
+                   "linear_nohistory 1 1e20)")
+    # accepted so that the refusal can name them, like every other shearjam option
     p.add_argument("--exclude-rattlers", action="store_true", default=None,
                    help=argparse.SUPPRESS)
     p.add_argument("--dynamics", choices=("inertial", "drag", "overdamped"), default=None,

@@ -9,7 +9,8 @@ command mapping):
 - contact force: ``pair_style granular`` with ``hooke k eta`` (Delta = 1) or
   ``hertz k/sqrt(R_eff) eta`` per pair of species (Delta = 3/2: LAMMPS's Hertz law is
   k_N sqrt(R_eff) delta^(3/2)), ``damping velocity`` (the constant dashpot eta), no
-  tangential force (``tangential linear_nohistory 0 0``), ``limit_damping`` for the clamp;
+  tangential force (``tangential linear_nohistory 0 0``; with tangential damping
+  ``linear_nohistory 1 1e20``), ``limit_damping`` for the clamp;
 - Lees-Edwards boundaries and the SLLOD equations: a triclinic box tilted by ``fix deform
   xy erate rate remap v``, ``fix nve`` on the lab velocities, which start on the streaming
   profile. For planar shear the SLLOD equations written with the lab velocity
@@ -56,6 +57,8 @@ OBSERVABLES = ("T", "S", "P", "Z")
 LAMMPS_SKIN = 0.2
 #: contact exponents with an exact LAMMPS normal model: 1 (hooke) and 3/2 (hertz)
 MAPPED_DELTAS = (1.0, 1.5)
+#: friction coefficient of the tangential dashpot: a Coulomb cap mu |F_n| that never binds
+TANGENTIAL_MU = 1e20
 #: how to get the optional dependency
 INSTALL_HINT = "pip install 'shearjam[lammps]' (the PyPI packages lammps and mpich)"
 
@@ -76,10 +79,9 @@ def check_mappable(cfg: RunConfig) -> None:
     if cfg.delta not in MAPPED_DELTAS:
         refused.append(f"delta = {cfg.delta!r} (LAMMPS's granular normal models give "
                        "Delta = 1, hooke, and Delta = 1.5, hertz, only)")
-    if cfg.tangential_damping:
-        refused.append("tangential_damping = true (LAMMPS's tangential dashpot is capped by "
-                       "Coulomb friction and acts on the contact-point velocity with "
-                       "rotations; no exact equivalent)")
+    if cfg.tangential_damping and cfg.clamp:
+        refused.append("clamp = true with tangential_damping = true (LAMMPS caps the "
+                       "tangential dashpot by mu |F_n|, which is zero where the clamp acts)")
     if cfg.dynamics != "inertial":
         refused.append(f"dynamics = {cfg.dynamics!r} (the bath drag of shearjam acts on the "
                        "peculiar velocity; fix viscous drags the lab velocity)")
@@ -105,8 +107,12 @@ def pair_coeff_lines(cfg: RunConfig) -> list[str]:
     Delta = 1: F_n = k delta - eta v_n exactly (``hooke``). Delta = 3/2: LAMMPS's ``hertz``
     force is k_N sqrt(R_eff) delta^(3/2) with R_eff = R_i R_j / (R_i + R_j) (radii), so
     k_N = k / sqrt(R_eff) per pair of species gives shearjam's k delta^(3/2). The clamp
-    max(k delta^Delta - eta g_n, 0) is LAMMPS's ``limit_damping``.
+    max(k delta^Delta - eta g_n, 0) is LAMMPS's ``limit_damping``. Tangential damping,
+    -eta g_t, is ``linear_nohistory`` with damping multiplier 1 and a Coulomb cap mu |F_n|
+    that never binds (mu = TANGENTIAL_MU); with ``fix nve`` the particles do not rotate, so
+    the contact-point velocity is g_t.
     """
+    tangential = (f"1.0 {TANGENTIAL_MU!r}" if cfg.tangential_damping else "0.0 0.0")
     radii = [0.5 * d for d in cfg.diameters]
     lines = []
     for i, ri in enumerate(radii):
@@ -117,7 +123,7 @@ def pair_coeff_lines(cfg: RunConfig) -> list[str]:
             else:
                 model, kn = "hertz", cfg.k / math.sqrt(ri * rj / (ri + rj))
             lines.append(f"pair_coeff {i + 1} {j + 1} {model} {kn!r} {cfg.eta!r} "
-                         "tangential linear_nohistory 0.0 0.0 damping velocity"
+                         f"tangential linear_nohistory {tangential} damping velocity"
                          + (" limit_damping" if cfg.clamp else ""))
     return lines
 
