@@ -68,7 +68,7 @@ class LammpsUnavailable(ShearjamError):
 
 
 class LammpsFailed(ShearjamError):
-    """LAMMPS stopped with an error; the message holds its last log lines."""
+    """LAMMPS stopped with an error; the message holds it and the path of the log."""
 
 
 def check_mappable(cfg: RunConfig) -> None:
@@ -132,10 +132,10 @@ def write_data(path: Path, cfg: RunConfig, positions: np.ndarray, diameters: np.
                box: float, velocities: np.ndarray) -> None:
     """A LAMMPS data file (``atom_style sphere``, triclinic box with zero tilt).
 
-    Numbers are written with 17 significant digits, so LAMMPS reads exactly the float64
-    values of shearjam. The density column is a placeholder: the deck sets every mass to
-    ``cfg.mass`` with ``set group all mass`` (shearjam's masses do not depend on diameter).
-    velocities are lab-frame [N, D].
+    Numbers are written as the shortest decimals that read back as the same float64
+    (``repr``), so LAMMPS reads exactly the values of shearjam. The density column is a
+    placeholder: the deck sets every mass to ``cfg.mass`` with ``set group all mass``
+    (shearjam's masses do not depend on diameter). velocities are lab-frame [N, D].
     """
     n, d = positions.shape
     types = species_of(cfg, diameters)
