@@ -59,7 +59,10 @@ nav:
       - shearjam.analysis.collapse: api/collapse.md
       - shearjam.analysis.fits: api/fits.md
       - shearjam.analysis.plots: api/plots.md
-  - Validation: validation.md
+      - shearjam.analysis.report: api/report.md
+  - Validation:
+      - The validation campaign: validation.md
+      - Validation report: report/report.md
   - How to cite: citing.md
 
 markdown_extensions:

@@ -706,7 +706,7 @@ def fit_viscosity(df: pd.DataFrame, dim: int = 2, phi_j: float | None = None,
     if len(pts) < 4:
         raise InsufficientDataError(
             f"viscosity fit for dim = {dim} needs >= 4 volume fractions below phi_J with a "
-            f"rate-independent S/rate^2; found {len(pts)}"
+            f"rate-independent S/rate^{power}; found {len(pts)}"
         )
     phi, y = pts["phi"].to_numpy(float), pts["value"].to_numpy(float)
     dlog = pts["err"].to_numpy(float) / y

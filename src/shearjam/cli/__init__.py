@@ -21,7 +21,8 @@ from shearjam import _signals
 from shearjam._version import __version__
 
 #: Sub-command modules; each defines ``register(subparsers)`` that sets ``func(args) -> int``.
-COMMANDS = ("run", "sweep", "analyze", "plot", "exponents", "demo", "snapshot", "store")
+COMMANDS = ("run", "sweep", "analyze", "report", "plot", "exponents", "demo", "snapshot",
+            "store")
 
 EXIT_OK = 0
 EXIT_FAILED = 1

@@ -1,0 +1,622 @@
+"""The validation report: the paper's tests applied to committed result tables, as one page.
+
+``build_report(results, out)`` reads every ``*.csv`` summary table in ``results`` (one row
+per finished state point, as ``validation/export.py`` writes them), splits the rows into data
+sets of one dynamics, one contact exponent Delta, one mixture and one dimension, and for each
+data set runs what its rows allow:
+
+- Fig. 1 of the paper (collapse of T, S, omega at the paper's phi_J, exponents and
+  amplitudes) in the paper's rate window and over all rates, with the collapse quality of the
+  theory's values next to free fits (``fit_collapse``);
+- the fit-window study: free-fit phi_J and exponents against the largest rate admitted to
+  the fit, and against the largest |Phi| admitted, with bootstrap errors, next to the
+  theory's and Hatano's exponents;
+- the Bagnold coefficient S/rate^2 below phi_J: beta free, beta fixed at the theory's, and
+  with a correction-to-scaling term (``fit_bagnold_corrected``);
+- the amplitudes of T, S and omega at phi_J against the paper's;
+- for overdamped data (Olsson & Teitel's model): the Newtonian viscosity S/rate, phi_J and
+  beta against the literature.
+
+It writes ``report.md`` (a Markdown page: every number and figure names the rows it used),
+``report.json`` (every number), ``fit_window.csv`` and the figures (PNG) into ``out``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from shearjam._version import __version__
+from shearjam.analysis import plots
+from shearjam.analysis.collapse import (
+    MODELS,
+    InsufficientDataError,
+    ModelFit,
+    _fit_model,
+    collapse_quality,
+    fit_collapse,
+    fit_viscosity,
+)
+from shearjam.analysis.fits import clean_table, load_table
+from shearjam.analysis.theory import (
+    PAPER_AMPLITUDES,
+    PHI_J,
+    THEORY_CLASS,
+    derived_exponents,
+    exponents,
+    scale,
+)
+from shearjam.errors import ConfigError
+from shearjam.jsonable import to_jsonable
+
+#: The paper's shear-rate window per dimension (its Figs. 1-3).
+PAPER_WINDOW: dict[int, tuple[float, float]] = {2: (5e-7, 5e-5), 3: (5e-7, 5e-5),
+                                                4: (5e-6, 5e-4)}
+#: Hatano's exponents (3D linear springs, rates above ~1e-4), as the paper quotes them.
+HATANO = {"x_phi": 2.5, "x_gamma": 1.3, "y_phi": 1.2, "y_gamma": 0.57}
+#: Vagberg, Olsson & Teitel, PRE 93, 052902 (2016): Bagnold beta with a correction term.
+BETA_VOT = (5.0, 0.4)
+#: Olsson & Teitel, PRL 99, 178001 (2007) and the same group's later estimates (overdamped).
+OT_PHI_J_2007 = 0.8415
+OT_PHI_J_LATER = (0.8433, 0.8435)
+OT_BETA_LATER = (2.6, 2.8)
+#: exponent of the correction-to-scaling term of ``fit_bagnold_corrected``
+CORRECTION_OMEGA = 1.0
+#: rows within this |Phi| of the paper's phi_J count as "at phi_J" for the amplitudes
+AT_PHI_J = 1e-4
+
+
+def _corrected_power(phi: np.ndarray, p: dict[str, float]) -> np.ndarray:
+    x = np.abs(p["phi_J"] - phi)
+    return p["B"] * x ** (-p["beta"]) * (1.0 + p["c"] * x ** p["omega"])
+
+
+MODELS["power_corrected"] = (_corrected_power,
+                             "B |phi_J - phi|^-beta (1 + c |phi_J - phi|^omega)")
+
+
+def fit_bagnold_corrected(points: pd.DataFrame, phi_j: float,
+                          omega: float = CORRECTION_OMEGA) -> ModelFit:
+    """B |Phi|^-beta (1 + c |Phi|^omega) fitted to Bagnold points (columns phi, value, err, as
+    ``ViscosityFit.points``) with phi_J fixed (too few points to free it as well) and omega
+    fixed; B, beta and c free. Needs 4 points."""
+    if len(points) < 4:
+        raise InsufficientDataError(
+            f"the corrected Bagnold fit needs >= 4 points below phi_J; found {len(points)}")
+    phi, y = points["phi"].to_numpy(float), points["value"].to_numpy(float)
+    dlog = points["err"].to_numpy(float) / y
+    b0 = float(np.median(y * (phi_j - phi) ** 4.0))
+    xmax = float(np.max(phi_j - phi))
+    return _fit_model("power_corrected", phi, y, dlog,
+                      {"B": b0, "beta": 4.0, "c": 0.0, "phi_J": phi_j, "omega": omega},
+                      {"phi_J": phi_j, "omega": omega},
+                      {"beta": (0.0, 50.0), "c": (-0.999 / xmax**omega, 1e6)}, {"beta": 4.0})
+
+
+# --- data sets -----------------------------------------------------------------------------------
+
+@dataclass
+class DataSet:
+    """The rows of one dynamics, Delta, mixture and dimension, and where they came from."""
+
+    dynamics: str
+    delta: float
+    mixture: str
+    dim: int
+    rows: pd.DataFrame
+
+    @property
+    def key(self) -> str:
+        """A file-name-safe name, e.g. ``inertial-delta1-D2-paper``."""
+        mix = ("paper" if self.is_paper_mixture
+               else "mix" + "_".join(re.findall(r"[0-9.]+", self.mixture)))
+        return f"{self.dynamics}-delta{self.delta:g}-D{self.dim}-{mix}"
+
+    @property
+    def is_paper_mixture(self) -> bool:
+        return self.mixture == "[0.7, 0.8, 0.9, 1.0]"
+
+    @property
+    def paper_model(self) -> bool:
+        """The paper's model: inertial, its mixture (its phi_J holds only for that)."""
+        return (THEORY_CLASS[self.dynamics] == "inertial" and self.is_paper_mixture
+                and self.dim in PHI_J)
+
+    def provenance(self, rows: pd.DataFrame | None = None) -> str:
+        """Which rows: count, campaigns, N, rates, phis, versions."""
+        r = self.rows if rows is None else rows
+        if len(r) == 0:
+            return "no rows"
+        camps = ", ".join(sorted(pd.unique(r["campaign"])))
+        ns = ", ".join(str(int(n)) for n in sorted(pd.unique(r["n"])))
+        vers = (", ".join(sorted(str(v) for v in pd.unique(r["version"])))
+                if "version" in r else "unknown")
+        return (f"{len(r)} rows of {camps}; N = {ns}; rates {r['rate'].min():.3g} .. "
+                f"{r['rate'].max():.3g} ({r['rate'].nunique()} values); {r['phi'].nunique()} "
+                f"phi in {r['phi'].min():.5g} .. {r['phi'].max():.5g}; shearjam {vers}")
+
+
+def load_results(results: str | Path) -> pd.DataFrame:
+    """Every ``*.csv`` table in the folder ``results``, one frame, with a ``campaign`` column
+    (the file stem). A folder without tables is a ConfigError."""
+    folder = Path(results)
+    if not folder.is_dir():
+        raise ConfigError(f"results folder {folder} does not exist")
+    files = sorted(folder.glob("*.csv"))
+    if not files:
+        raise ConfigError(f"results folder {folder} holds no .csv tables")
+    frames = []
+    for f in files:
+        df = load_table(f)
+        if len(df):
+            frames.append(clean_table(df).assign(campaign=f.stem))
+    if not frames:
+        raise ConfigError(f"the tables in {folder} have no rows")
+    return pd.concat(frames, ignore_index=True)
+
+
+def split_datasets(df: pd.DataFrame) -> list[DataSet]:
+    """The rows grouped by dynamics, Delta, mixture (diameters) and dimension."""
+    df = df.copy()
+    df["dynamics"] = df["dynamics"].fillna("inertial") if "dynamics" in df else "inertial"
+    df["delta"] = df["delta"].fillna(1.0) if "delta" in df else 1.0
+    df["diameters"] = df["diameters"].astype(str) if "diameters" in df else "[0.7, 0.8, 0.9, 1.0]"
+    sets = []
+    for (dyn, delta, mix, dim), rows in df.groupby(["dynamics", "delta", "diameters", "dim"]):
+        sets.append(DataSet(str(dyn), float(delta), str(mix), int(dim),
+                            rows.reset_index(drop=True)))
+    return sets
+
+
+# --- the analyses --------------------------------------------------------------------------------
+
+def _window(rows: pd.DataFrame, dim: int) -> pd.DataFrame:
+    lo, hi = PAPER_WINDOW[dim]
+    return rows[(rows["rate"] >= lo * (1 - 1e-9)) & (rows["rate"] <= hi * (1 + 1e-9))]
+
+
+def _try(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> tuple[Any, str | None]:
+    try:
+        return fn(*args, **kwargs), None
+    except (InsufficientDataError, ConfigError) as exc:
+        return None, str(exc)
+
+
+def collapse_table(ds: DataSet, n_bootstrap: int, seed: int) -> list[dict[str, Any]]:
+    """Theory collapse quality and free fit, for T, S, omega, in the paper window and over
+    all rates. One dict per (window, quantity)."""
+    out = []
+    for label, rows in (("paper window", _window(ds.rows, ds.dim)), ("all rates", ds.rows)):
+        for q in ("T", "S", "omega"):
+            entry: dict[str, Any] = {"window": label, "quantity": q, "rows": len(rows)}
+            th, why = _try(collapse_quality, rows, q, ds.dim)
+            entry["quality_theory"] = th.per_point if th is not None else math.nan
+            fit, why_fit = _try(fit_collapse, rows, q, ds.dim, n_bootstrap=n_bootstrap,
+                                seed=seed)
+            if fit is None:
+                entry["skipped"] = why_fit or why
+            else:
+                entry.update(fit=fit.params, errors=fit.errors, quality_fit=fit.quality,
+                             n_points=fit.n_points)
+            out.append(entry)
+    return out
+
+
+def fit_window_study(rows: pd.DataFrame, dim: int, quantities: Sequence[str] = ("T", "S"),
+                     n_bootstrap: int = 20, seed: int = 0, min_rates: int = 3,
+                     min_phis_per_side: int = 3,
+                     phi_limits: Sequence[float] = (0.005, 0.01, 0.02, 0.03)) -> pd.DataFrame:
+    """Free collapse fits on nested windows of the data.
+
+    'rate_max': rows with rate <= each data rate (from the min_rates-th lowest up);
+    'phi_max': rows with |phi - paper phi_J| <= each of phi_limits. One row per (window kind,
+    limit, quantity) with the fitted phi_J, alpha, |Phi| and rate exponents, their bootstrap
+    errors, the fit's chi2/dof and the theory's collapse quality on the same rows. Windows
+    with too few points, or with fewer than min_phis_per_side volume fractions on either side
+    of the paper's phi_J (phi_J cannot be located between two curves: the fit puts it next
+    to one of them and the exponents follow), are left out.
+    """
+    phi_j = PHI_J[dim]
+    rates = np.sort(pd.unique(rows["rate"]))
+    windows: list[tuple[str, float, pd.DataFrame]] = [
+        ("rate_max", float(r), rows[rows["rate"] <= r * (1 + 1e-9)])
+        for r in rates[max(min_rates - 1, 0):]]
+    windows += [("phi_max", float(p), rows[np.abs(rows["phi"] - phi_j) <= p + 1e-12])
+                for p in phi_limits]
+    out = []
+    for kind, limit, sub in windows:
+        phis = pd.unique(sub["phi"]) - phi_j
+        if min((phis < -AT_PHI_J).sum(), (phis > AT_PHI_J).sum()) < min_phis_per_side:
+            continue
+        for q in quantities:
+            fit, _ = _try(fit_collapse, sub, q, dim, n_bootstrap=n_bootstrap, seed=seed)
+            if fit is None:
+                continue
+            th, _ = _try(collapse_quality, sub, q, dim)
+            row = {"window": kind, "limit": limit, "quantity": q, "rows": len(sub),
+                   "n_points": fit.n_points, "quality": fit.quality,
+                   "quality_theory": th.per_point if th is not None else math.nan}
+            for name, value in fit.params.items():
+                row[name] = value
+                row[f"{name}_err"] = fit.errors.get(name, math.nan)
+            out.append(row)
+    return pd.DataFrame(out)
+
+
+def amplitudes_at_phi_j(ds: DataSet) -> list[dict[str, Any]]:
+    """T / rate^x_gamma, S / rate^y_gamma, omega / rate^z_gamma at phi = phi_J (paper's),
+    per rate in the paper window, against A t_D^x_gamma etc. of the paper's amplitudes (the
+    critical branch of a scaling function normalised to x^x_gamma as x -> infinity)."""
+    exps = exponents(ds.delta)
+    amp = PAPER_AMPLITUDES[ds.dim]
+    at = _window(ds.rows, ds.dim)
+    at = at[np.abs(at["phi"] - PHI_J[ds.dim]) < AT_PHI_J].sort_values("rate")
+    out = []
+    for q, col in (("T", "T"), ("S", "S"), ("omega", "omega")):
+        _, b = exps.of(q)
+        c, A = amp.of(q)
+        paper = A * c**b
+        for _, r in at.iterrows():
+            value = r[col] / r["rate"] ** b
+            err = r.get(f"{col}_err", math.nan) / r["rate"] ** b
+            out.append({"quantity": q, "rate": float(r["rate"]), "value": float(value),
+                        "err": float(err), "paper": paper, "ratio": float(value / paper)})
+    return out
+
+
+def bagnold(ds: DataSet) -> dict[str, Any]:
+    """The viscosity fits of ``fit_viscosity`` plus the corrected fit, as plain numbers."""
+    vf, why = _try(fit_viscosity, ds.rows, ds.dim)
+    if vf is None:
+        return {"skipped": why}
+    out: dict[str, Any] = {"points": vf.points.to_dict(orient="list"), "models": {}}
+    for name, m in vf.models.items():
+        out["models"][name] = m.to_dict()
+    corr, why = _try(fit_bagnold_corrected, vf.points, PHI_J[ds.dim])
+    out["models"]["power_corrected"] = corr.to_dict() if corr is not None else {"skipped": why}
+    out["fit"] = vf
+    return out
+
+
+def newtonian(ds: DataSet) -> dict[str, Any]:
+    """Overdamped data: S/rate as rate -> 0 below jamming, fitted with phi_J free."""
+    top = float(ds.rows["phi"].max())
+    vf, why = _try(fit_viscosity, ds.rows, ds.dim, phi_j=top + 1e-6)
+    if vf is None:
+        return {"skipped": why}
+    return {"points": vf.points.to_dict(orient="list"),
+            "models": {k: vf.models[k].to_dict() for k in ("power", "inverse")},
+            "fit": vf}
+
+
+# --- figures -------------------------------------------------------------------------------------
+
+_THEORY_NAMES = {"phi_J": r"$\phi_J$", "alpha": r"$\alpha$", "x_phi": r"$x_\Phi$",
+                 "y_phi": r"$y_\Phi$", "x_gamma": r"$x_\gamma$", "y_gamma": r"$y_\gamma$"}
+
+
+def window_figure(study: pd.DataFrame, kind: str, dim: int, delta: float) -> Any:
+    """Fitted phi_J, alpha and |Phi| exponents against the window limit, with the theory's
+    (solid) and Hatano's (dashed) values."""
+    exps = exponents(delta).as_dict()
+    panels = [("phi_J", ("T", "S")), ("alpha", ("T", "S")), ("x_phi", ("T",)),
+              ("y_phi", ("S",))]
+    fig, axes = plots.new_figure(ncols=4, width=3.6, height=3.4)
+    sub = study[study["window"] == kind].sort_values("limit")
+    hatano = {**HATANO, "alpha": None}
+    for ax, (name, quantities) in zip(axes, panels, strict=True):
+        for q, color in zip(quantities, ("C0", "C3"), strict=False):
+            g = sub[sub["quantity"] == q]
+            if name not in g or not len(g):
+                continue
+            err = g[f"{name}_err"].fillna(0.0)
+            ax.plot(g["limit"], g[name], "o-", color=color, ms=4, label=f"fit of {q}")
+            ax.fill_between(g["limit"], g[name] - err, g[name] + err, color=color, alpha=0.2)
+        ref = PHI_J[dim] if name == "phi_J" else exps.get(name)
+        if ref is not None:
+            ax.axhline(ref, color="k", lw=1.0, label="paper / theory")
+        if hatano.get(name) is not None:
+            ax.axhline(hatano[name], color="k", ls="--", lw=1.0, label="Hatano")
+        ax.set_xscale("log")
+        ax.set_xlabel(r"largest $\dot\gamma$ in the fit" if kind == "rate_max"
+                      else r"largest $|\Phi|$ in the fit")
+        ax.set_title(_THEORY_NAMES[name], fontsize=10)
+        if name == "phi_J":
+            ax.ticklabel_format(axis="y", useOffset=False)
+        ax.legend(fontsize=7)
+    what = "rate" if kind == "rate_max" else "|Phi|"
+    fig.suptitle(f"Fit-window study ({what}), D = {dim}, Delta = {delta:g}: free collapse fits "
+                 "with bootstrap bands", fontsize=10)
+    return fig
+
+
+# --- the page -----------------------------------------------------------------------------------
+
+def _pm(value: float, err: float | None = None, digits: int = 3) -> str:
+    if value is None or not np.isfinite(value):
+        return "–"
+    if err is None or not np.isfinite(err):
+        return f"{value:.{digits}g}"
+    return f"{value:.{digits}g} ± {err:.2g}"
+
+
+def _model_line(m: dict[str, Any], name: str) -> str:
+    if "skipped" in m:
+        return f"| {name} | skipped: {m['skipped']} | | |"
+    p, e = m["params"], m["errors"]
+    beta = _pm(p.get("beta"), e.get("beta")) if "beta" in p else "–"
+    pj = _pm(p.get("phi_J", p.get("phi_c")), e.get("phi_J", e.get("phi_c")), 5)
+    return f"| {name} | {beta} | {pj} | {m['chi2_per_dof']:.3g} ({m['dof']} dof) |"
+
+
+@dataclass
+class Report:
+    """What ``build_report`` made: the page, the numbers and the files."""
+
+    page: str
+    numbers: dict[str, Any]
+    files: list[Path]
+    seconds: float
+
+
+def _closer(value: float, err: float, theory: float, hatano: float | None) -> str:
+    """Distances of a fitted value from the theory's and Hatano's, in standard errors."""
+    err = err if np.isfinite(err) and err > 0 else math.nan
+    text = f"{(value - theory) / err:+.1f} σ from the theory"
+    if hatano is not None:
+        text += f", {(value - hatano) / err:+.1f} σ from Hatano"
+    return text
+
+
+def _verdict(table: list[dict[str, Any]], exps: Any) -> list[str]:
+    """In words: the free fits in the paper's window against the theory and Hatano."""
+    hatano_alpha = {"T": HATANO["x_phi"] / HATANO["x_gamma"],
+                    "S": HATANO["y_phi"] / HATANO["y_gamma"]}
+    out = ["**In short** (free collapse fits in the paper's rate window, against the theory "
+           "and against Hatano's exponents; bootstrap errors):", ""]
+    for e in table:
+        if e["window"] != "paper window" or "fit" not in e:
+            continue
+        q = e["quantity"]
+        name = {"T": "x_phi", "S": "y_phi", "omega": "z_phi"}[q]
+        f, r = e["fit"], e["errors"]
+        out.append(f"- {q}: {name} = {_pm(f[name], r[name])} "
+                   f"({_closer(f[name], r[name], getattr(exps, name), HATANO.get(name))}); "
+                   f"α = {_pm(f['alpha'], r['alpha'])} "
+                   f"({_closer(f['alpha'], r['alpha'], exps.alpha, hatano_alpha.get(q))}); "
+                   f"φ_J = {_pm(f['phi_J'], r['phi_J'], 5)}; collapse quality "
+                   f"{_pm(e['quality_fit'])} (free) against {_pm(e['quality_theory'])} "
+                   "(theory).")
+    if len(out) == 2:
+        return []
+    return [*out, ""]
+
+
+def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
+                      numbers: dict[str, Any], files: list[Path]) -> list[str]:
+    exps = exponents(ds.delta)
+    dd = derived_exponents(exps)
+    lines = [f"## D = {ds.dim}, Δ = {ds.delta:g}, inertial (the paper's model)", "",
+             f"Rows: {ds.provenance()}.", ""]
+    win = _window(ds.rows, ds.dim)
+    lo, hi = PAPER_WINDOW[ds.dim]
+    lines += [f"The paper's rate window for D = {ds.dim} is {lo:g} .. {hi:g}; "
+              f"{ds.provenance(win)}.", ""]
+    # Fig. 1 in the window (if any rows) and over all rates
+    lines += ["### Fig. 1: collapse at the paper's φ_J, exponents and amplitudes", ""]
+    for label, rows, stem in (("paper window", win, "window"), ("all rates", ds.rows, "all")):
+        if len(rows) == 0:
+            lines += [f"- {label}: no rows yet.", ""]
+            continue
+        scaled = scale(rows)
+        figs = []
+        for q in ("T", "S", "omega"):
+            name = f"{ds.key}-collapse-{stem}-{q}"
+            files += plots.save_figure(plots.collapse_figure(scaled, q, exps), out, name,
+                                       ("png",))
+            figs.append(f"![{q}, {label}](figures/{name}.png){{ width=32% }}")
+        lines += [f"**{label}** ({ds.provenance(rows)}):", "", " ".join(figs), ""]
+    table = collapse_table(ds, n_bootstrap, seed)
+    numbers["collapse"] = table
+    lines[4:4] = _verdict(table, exps)
+    lines += ["Collapse quality (Houdayer-Hartmann χ² per overlapping point, 1 is a perfect "
+              "collapse within errors) at the theory's values and for a free fit of φ_J, α and "
+              "the |Φ| exponent:", "",
+              "| window | quantity | rows | quality, theory | quality, free fit | free φ_J "
+              "| free α | free |Φ| exponent |",
+              "|---|---|---|---|---|---|---|---|"]
+    for e in table:
+        if "fit" not in e:
+            lines.append(f"| {e['window']} | {e['quantity']} | {e['rows']} | "
+                         f"{_pm(e['quality_theory'])} | skipped | | | |")
+            continue
+        f, r = e["fit"], e["errors"]
+        key = {"T": "x_phi", "S": "y_phi", "omega": "z_phi"}[e["quantity"]]
+        lines.append(f"| {e['window']} | {e['quantity']} | {e['rows']} | "
+                     f"{_pm(e['quality_theory'])} | {_pm(e['quality_fit'])} | "
+                     f"{_pm(f['phi_J'], r['phi_J'], 5)} | {_pm(f['alpha'], r['alpha'])} | "
+                     f"{key} = {_pm(f[key], r[key])} |")
+    lines += ["", f"Theory (Δ = {ds.delta:g}): x_Φ = {exps.x_phi:.3g}, y_Φ = {exps.y_phi:.3g}, "
+              f"z_Φ = {exps.z_phi:.3g}, α = {exps.alpha:.3g}, φ_J = {PHI_J[ds.dim]}. Hatano: "
+              "x_Φ = 2.5, x_γ = 1.3 (α = 1.92), y_Φ = 1.2, y_γ = 0.57 (α = 2.11).", ""]
+
+    # fit-window study
+    study = fit_window_study(ds.rows, ds.dim, n_bootstrap=n_bootstrap, seed=seed)
+    numbers["fit_window"] = study.to_dict(orient="records")
+    lines += ["### Fit-window study", "",
+              "Free collapse fits of T and S on nested windows of the rows above: all rates up "
+              "to a largest one, and all |Φ| up to a largest one (bootstrap bands: one "
+              "standard deviation). If the paper's argument holds, the fits move from "
+              "Hatano's set towards the theory's as the largest rate falls.", ""]
+    if len(study):
+        study.to_csv(out / f"{ds.key}-fit_window.csv", index=False)
+        files.append(out / f"{ds.key}-fit_window.csv")
+        for kind in ("rate_max", "phi_max"):
+            if (study["window"] == kind).any():
+                name = f"{ds.key}-fit-window-{kind}"
+                files += plots.save_figure(window_figure(study, kind, ds.dim, ds.delta), out,
+                                           name, ("png",))
+                lines += [f"![fit window {kind}](figures/{name}.png)", ""]
+        lines += ["| window | limit | quantity | points | φ_J | α | |Φ| exponent | rate "
+                  "exponent | quality fit / theory |", "|---|---|---|---|---|---|---|---|---|"]
+        for _, r in study.iterrows():
+            a, b = ("x_phi", "x_gamma") if r["quantity"] == "T" else ("y_phi", "y_gamma")
+            lines.append(f"| {r['window']} | {r['limit']:.3g} | {r['quantity']} | "
+                         f"{int(r['n_points'])} | {_pm(r['phi_J'], r['phi_J_err'], 5)} | "
+                         f"{_pm(r['alpha'], r['alpha_err'])} | {_pm(r[a], r[a + '_err'])} | "
+                         f"{_pm(r[b], r[b + '_err'])} | {_pm(r['quality'])} / "
+                         f"{_pm(r['quality_theory'])} |")
+        lines.append("")
+    else:
+        lines += ["Not enough rows for any window yet.", ""]
+
+    # Bagnold
+    lines += ["### Fig. 2: the Bagnold coefficient S/γ̇² below φ_J", ""]
+    bag = bagnold(ds)
+    if "skipped" in bag:
+        lines += [f"Skipped: {bag['skipped']}.", ""]
+        numbers["bagnold"] = bag
+    else:
+        vf = bag.pop("fit")
+        numbers["bagnold"] = bag
+        fa, fb = plots.viscosity_figures(ds.rows, ds.dim, vf)
+        for fig, suffix in ((fa, "a"), (fb, "b")):
+            name = f"{ds.key}-viscosity-{suffix}"
+            files += plots.save_figure(fig, out, name, ("png",))
+        pts = vf.points
+        lines += [f"Points: the rate → 0 plateau of S/γ̇² at {len(pts)} φ below φ_J "
+                  f"({', '.join(f'{p:.5g}' for p in pts['phi'])}; lowest rates "
+                  f"{', '.join(f'{r:.2g}' for r in pts['rate'])}).", "",
+                  f"![viscosity a](figures/{ds.key}-viscosity-a.png){{ width=48% }} "
+                  f"![viscosity b](figures/{ds.key}-viscosity-b.png){{ width=48% }}", "",
+                  "| model | β | φ_J (or φ_c) | χ²/dof |", "|---|---|---|---|"]
+        for name in ("power", "power_beta4", "power_corrected", "inverse"):
+            lines.append(_model_line(bag["models"][name], name))
+        lines += ["", f"Theory: β = {-dd['bagnold_viscosity']:.3g} (the paper's 4 for Δ = 1). "
+                  f"Vågberg, Olsson & Teitel (2016), with a correction-to-scaling term: "
+                  f"β = {BETA_VOT[0]} ± {BETA_VOT[1]}. `power_corrected` is "
+                  f"B|Φ|^-β(1 + c|Φ|^{CORRECTION_OMEGA:g}) with φ_J fixed at the paper's.", ""]
+
+    # amplitudes
+    amps = amplitudes_at_phi_j(ds)
+    numbers["amplitudes"] = amps
+    lines += ["### Amplitudes at φ_J", ""]
+    if amps:
+        lines += ["At φ = φ_J the scaling forms reduce to T = A_T (t_D γ̇)^{x_γ}, "
+                  "S = A_S (s_D γ̇)^{y_γ}, ω = A_ω (w_D γ̇)^{z_γ} when the scaling functions "
+                  "tend to x^p with unit prefactor (the normalisation shearjam's figures "
+                  "draw). Measured X/γ̇^p against the paper's amplitude combination:", "",
+                  "| quantity | rate | measured X/γ̇^p | paper | ratio |", "|---|---|---|---|---|"]
+        for a in amps:
+            lines.append(f"| {a['quantity']} | {a['rate']:.3g} | {_pm(a['value'], a['err'])} | "
+                         f"{a['paper']:.3g} | {a['ratio']:.3g} |")
+        lines.append("")
+    else:
+        lines += ["No rows at φ = φ_J in the paper's window yet.", ""]
+    return lines
+
+
+def _overdamped_section(ds: DataSet, numbers: dict[str, Any], out: Path,
+                        files: list[Path]) -> list[str]:
+    lines = [f"## D = {ds.dim}, overdamped, diameters {ds.mixture} (Olsson & Teitel's model)",
+             "", f"Rows: {ds.provenance()}.", ""]
+    res = newtonian(ds)
+    if "skipped" in res:
+        numbers["newtonian"] = res
+        return [*lines, f"Skipped: {res['skipped']}.", ""]
+    vf = res.pop("fit")
+    numbers["newtonian"] = res
+    pts = vf.points
+    fig, (ax,) = plots.new_figure()
+    rows = ds.rows
+    for color, rate in zip(plots._colors(rows["rate"].nunique(), "plasma"),
+                           sorted(pd.unique(rows["rate"]), reverse=True), strict=True):
+        g = rows[rows["rate"] == rate].sort_values("phi")
+        ax.errorbar(g["phi"], g["S"] / g["rate"], yerr=g["S_err"] / g["rate"], fmt="o-",
+                    color=color, ms=4, capsize=2, lw=0.8, label=rf"$\dot\gamma$ = {rate:.2g}")
+    power = vf.models["power"]
+    phis = np.linspace(float(rows["phi"].min()), float(pts["phi"].max()), 80)
+    ax.plot(phis, power.predict(phis), "k-", lw=1.2,
+            label=rf"fit $B(\phi_J-\phi)^{{-\beta}}$, $\beta$ = {power.params['beta']:.3g}")
+    ax.set_yscale("log")
+    ax.set_xlabel(r"$\phi$")
+    ax.set_ylabel(r"$S/\dot\gamma$")
+    ax.set_title(f"Newtonian viscosity, overdamped, D = {ds.dim}", fontsize=10)
+    ax.legend(fontsize=8)
+    name = f"{ds.key}-newtonian"
+    files += plots.save_figure(fig, out, name, ("png",))
+    lines += [f"Points: the rate → 0 plateau of S/γ̇ at {len(pts)} φ "
+              f"({', '.join(f'{p:.4g}' for p in pts['phi'])}).", "",
+              f"![newtonian viscosity](figures/{name}.png)", "",
+              "| model | β | φ_J (or φ_c) | χ²/dof |", "|---|---|---|---|"]
+    for key in ("power", "inverse"):
+        lines.append(_model_line(res["models"][key], key))
+    lines += ["", f"Literature: φ_J ≈ {OT_PHI_J_2007} (Olsson & Teitel 2007), later "
+              f"{OT_PHI_J_LATER[0]}–{OT_PHI_J_LATER[1]} with β ≈ {OT_BETA_LATER[0]}–"
+              f"{OT_BETA_LATER[1]} (the same group). The theory does not fix β for this "
+              "dynamics (docs: model, section 12).", ""]
+    return lines
+
+
+def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 20,
+                 seed: int = 0) -> Report:
+    """Analyse every table in ``results`` and write the report into ``out``.
+
+    out/report.md (the page; figures referenced as figures/<name>.png), out/report.json,
+    out/figures/*.png, out/figures/<data set>-fit_window.csv. n_bootstrap: bootstrap replicas
+    per collapse fit (the errors' precision; the run time grows with it).
+    """
+    if n_bootstrap < 2:
+        raise ConfigError(f"n_bootstrap must be >= 2 (errors need two replicas), got "
+                          f"{n_bootstrap}")
+    t0 = time.perf_counter()
+    df = load_results(results)
+    out = Path(out)
+    figdir = out / "figures"
+    figdir.mkdir(parents=True, exist_ok=True)
+    files: list[Path] = []
+    numbers: dict[str, Any] = {"shearjam_version": __version__, "n_bootstrap": n_bootstrap,
+                               "seed": seed, "datasets": {}}
+    campaigns = df.groupby("campaign").agg(rows=("phi", "size"), dim=("dim", "first"),
+                                           rate_min=("rate", "min"), rate_max=("rate", "max"))
+    lines = ["# Validation report", "",
+             f"Made by `shearjam report` (shearjam {__version__}) from the {len(df)} rows of "
+             f"{len(campaigns)} committed result tables in `validation/results/`; bootstrap "
+             f"replicas per fit: {n_bootstrap}. Do not edit: rerun the command.", "",
+             "| table | rows | D | rates |", "|---|---|---|---|"]
+    for name, c in campaigns.iterrows():
+        lines.append(f"| `{name}` | {int(c['rows'])} | {int(c['dim'])} | {c['rate_min']:.2g} .. "
+                     f"{c['rate_max']:.2g} |")
+    lines.append("")
+    for ds in split_datasets(df):
+        numbers["datasets"][ds.key] = entry = {"provenance": ds.provenance()}
+        if ds.paper_model:
+            lines += _inertial_section(ds, figdir, n_bootstrap, seed, entry, files)
+        elif THEORY_CLASS[ds.dynamics] == "overdamped":
+            lines += _overdamped_section(ds, entry, figdir, files)
+        else:
+            lines += [f"## {ds.key}", "", f"Rows: {ds.provenance()}. No analysis: the paper's "
+                      "φ_J is known only for its own mixture.", ""]
+    missing = [f"D = {d}" for d in (2, 3, 4)
+               if not any(ds.paper_model and ds.dim == d for ds in split_datasets(df))]
+    if missing:
+        lines += ["## Not yet in the tables", "",
+                  f"No rows of the paper's model for {', '.join(missing)} yet; their campaigns "
+                  "are in `validation/campaigns/` and run in priority order.", ""]
+    seconds = time.perf_counter() - t0
+    numbers["seconds"] = seconds
+    page = "\n".join(lines)
+    (out / "report.md").write_text(page)
+    (out / "report.json").write_text(json.dumps(to_jsonable(numbers), indent=1,
+                                                allow_nan=True))
+    files += [out / "report.md", out / "report.json"]
+    return Report(page, numbers, files, seconds)

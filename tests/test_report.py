@@ -1,0 +1,105 @@
+"""The validation report: its analyses recover known inputs, and it rebuilds from the
+committed tables."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from shearjam.analysis.report import (
+    build_report,
+    fit_bagnold_corrected,
+    fit_window_study,
+    load_results,
+    split_datasets,
+)
+from shearjam.analysis.theory import PHI_J, exponents, synthetic_table
+from shearjam.cli import main
+from shearjam.errors import ConfigError
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def synthetic_results(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A results folder with one table made from the paper's scaling forms (2 % noise)."""
+    folder = tmp_path_factory.mktemp("results")
+    table = synthetic_table(dim=2, noise=0.02, seed=3).assign(version="synthetic")
+    table.to_csv(folder / "synthetic-2d.csv", index=False)
+    return folder
+
+
+def test_fit_window_recovers_the_input_exponents(synthetic_results: Path) -> None:
+    df = load_results(synthetic_results)
+    study = fit_window_study(df, 2, n_bootstrap=8, seed=1)
+    exps = exponents(1.0)
+    assert set(study["window"]) == {"rate_max", "phi_max"}
+    for _, row in study.iterrows():
+        phi_name = "x_phi" if row["quantity"] == "T" else "y_phi"
+        target = exps.x_phi if row["quantity"] == "T" else exps.y_phi
+        # the crossover function of synthetic data is not the true one only in shape, so the
+        # fit must find the input exponents and phi_J, within errors plus a small bias
+        assert abs(row[phi_name] - target) < 4 * row[f"{phi_name}_err"] + 0.1, row.to_dict()
+        assert abs(row["alpha"] - exps.alpha) < 4 * row["alpha_err"] + 0.1, row.to_dict()
+        assert abs(row["phi_J"] - PHI_J[2]) < 4 * row["phi_J_err"] + 5e-4, row.to_dict()
+
+
+def test_corrected_bagnold_fit_recovers_beta_and_correction() -> None:
+    phi_j, beta, c = 0.84285, 4.6, -8.0
+    absphi = np.array([0.002, 0.004, 0.008, 0.015, 0.025, 0.04])
+    value = 3e-3 * absphi**-beta * (1 + c * absphi)
+    pts = pd.DataFrame({"phi": phi_j - absphi, "value": value, "err": 1e-3 * value})
+    fit = fit_bagnold_corrected(pts, phi_j)
+    assert fit.params["beta"] == pytest.approx(beta, abs=1e-3)
+    assert fit.params["c"] == pytest.approx(c, rel=1e-3)
+    assert fit.chi2 < 1e-6
+
+
+def test_corrected_bagnold_fit_needs_four_points() -> None:
+    pts = pd.DataFrame({"phi": [0.80, 0.82, 0.83], "value": [1.0, 2.0, 4.0],
+                        "err": [0.1, 0.1, 0.1]})
+    with pytest.raises(ConfigError, match=">= 4 points"):
+        fit_bagnold_corrected(pts, 0.84285)
+
+
+def test_report_page_from_synthetic_tables(synthetic_results: Path, tmp_path: Path) -> None:
+    report = build_report(synthetic_results, tmp_path / "out", n_bootstrap=4)
+    page = (tmp_path / "out" / "report.md").read_text()
+    for heading in ("## D = 2, Δ = 1, inertial", "### Fig. 1", "### Fit-window study",
+                    "### Fig. 2", "### Amplitudes at φ_J", "## Not yet in the tables"):
+        assert heading in page
+    # every figure the page shows exists
+    for ref in [line.split("](")[1].split(")")[0] for line in page.splitlines()
+                if line.startswith("![")]:
+        assert (tmp_path / "out" / ref).is_file(), ref
+    assert report.numbers["datasets"]["inertial-delta1-D2-paper"]["collapse"]
+    # the synthetic data follow the theory, so its values collapse them (Fig. 1)
+    entries = report.numbers["datasets"]["inertial-delta1-D2-paper"]["collapse"]
+    qualities = [e["quality_theory"] for e in entries if e["window"] == "paper window"]
+    assert all(q < 3 for q in qualities), qualities
+
+
+def test_report_rebuilds_from_the_committed_tables(tmp_path: Path) -> None:
+    results = REPO / "validation" / "results"
+    tables = sorted(results.glob("*.csv"))
+    assert tables, "the validation results are committed"
+    n_rows = sum(len(pd.read_csv(t)) for t in tables)
+    assert main(["report", "--results", str(results), "--out", str(tmp_path),
+                 "--bootstrap", "2"]) == 0
+    page = (tmp_path / "report.md").read_text()
+    assert f"from the {n_rows} rows of {len(tables)} committed result tables" in page
+    sets = {ds.key for ds in split_datasets(load_results(results))}
+    assert "inertial-delta1-D2-paper" in sets
+
+
+def test_report_bad_input(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="does not exist"):
+        build_report(tmp_path / "missing", tmp_path / "out")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ConfigError, match="no .csv tables"):
+        build_report(tmp_path / "empty", tmp_path / "out")
+    with pytest.raises(ConfigError, match="n_bootstrap must be >= 2"):
+        build_report(tmp_path / "empty", tmp_path / "out", n_bootstrap=1)
