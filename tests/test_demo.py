@@ -14,7 +14,10 @@ def test_demo_quick_end_to_end(tmp_path, capsys):
     assert main(["demo", "--quick", "--out", str(tmp_path), "--workers", "2",
                  "--bootstrap", "5"]) == 0
     text = capsys.readouterr().out
-    assert "fitted phi_J" in text and "theory" in text
+    assert "joint T, S, omega collapse fit, all rates:" in text and "phi_J = " in text
+    assert "theory" in text
+    # the quick grid has no rate in the paper's window, and the summary says so
+    assert "paper's window only (0 points): no points at rates <= 5e-05" in text
     analysis = tmp_path / "analysis"
     fits = json.loads((analysis / "fits.json").read_text())
     assert fits["n_rows"] == len(demo_campaign(quick=True))

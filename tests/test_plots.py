@@ -61,6 +61,20 @@ def test_collapse_figure_axes_and_legend(table):
     assert "jammed $x$" in t_labels and any("1.2" in label for label in t_labels)
 
 
+def test_collapse_guides_follow_the_dynamics():
+    """Overdamped data: the unjammed guide is Newtonian (S_- ~ x, omega_- ~ 1), not Bagnold."""
+    exps = exponents(1.0, "overdamped", beta=2.7)
+    rates = np.geomspace(1e-6, 1e-3, 5)
+    scaled = scale(synthetic_table(dim=2, rates=rates, exps=exps, dynamics="overdamped"),
+                   exps=exps)
+    labels = [t.get_text() for t in plots.collapse_figure(
+        scaled, "S", exps, "overdamped").axes[0].get_legend().get_texts()]
+    assert "Newtonian $x$" in labels and not any("Bagnold" in lb for lb in labels)
+    inertial = [t.get_text() for t in plots.collapse_figure(
+        scaled, "S", exps).axes[0].get_legend().get_texts()]
+    assert "Bagnold $x^{2}$" in inertial
+
+
 def test_viscosity_figures(table, tmp_path):
     fit = fit_viscosity(table, dim=2)
     fig_a, fig_b = plots.viscosity_figures(table, 2, fit)

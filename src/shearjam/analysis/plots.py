@@ -31,6 +31,7 @@ from shearjam.analysis.collapse import (
 from shearjam.analysis.theory import (
     PHI_J,
     QUANTITIES,
+    THEORY_CLASS,
     Amplitudes,
     Exponents,
     derived_exponents,
@@ -39,6 +40,8 @@ from shearjam.analysis.theory import (
     scale,
     scaling_limits,
     table_delta,
+    table_dynamics,
+    table_exponents,
 )
 from shearjam.errors import ConfigError
 
@@ -127,9 +130,11 @@ def _power_label(power: float) -> str:
 
 # --- Fig. 1: collapse --------------------------------------------------------------------------
 
-def collapse_figure(scaled: pd.DataFrame, quantity: str, exps: Exponents) -> Figure:
+def collapse_figure(scaled: pd.DataFrame, quantity: str, exps: Exponents,
+                    dynamics: str = "inertial") -> Figure:
     """Fig. 1: scaled quantity ('T', 'S' or 'omega') of every (D, phi) curve, log-log, with the
-    guide lines of the scaling limits: Bagnold (dotted), jammed (dashed), critical (solid).
+    guide lines of the scaling limits of ``dynamics``: unjammed (dotted: Bagnold, or Newtonian
+    for overdamped and drag dynamics), jammed (dashed), critical (solid).
 
     scaled: a table from ``theory.scale``.
     """
@@ -148,9 +153,10 @@ def collapse_figure(scaled: pd.DataFrame, quantity: str, exps: Exponents) -> Fig
         ax.plot(g[xcol], g[ycol], marker=_MARKERS.get(int(dim), "D"), ms=4, lw=0.6,
                 color=color, mfc=color if jammed else "none", label=f"({int(dim)}, {phi:.4g})")
     if len(data):
-        lim = scaling_limits(exps)[quantity]
+        lim = scaling_limits(exps, dynamics)[quantity]
         x0, x1 = float(data[xcol].min()), float(data[xcol].max())
-        _guide(ax, x0, min(x1, 1.0), lim["-"], ":", f"Bagnold {_power_label(lim['-'])}")
+        flow = "Bagnold" if THEORY_CLASS[dynamics] == "inertial" else "Newtonian"
+        _guide(ax, x0, min(x1, 1.0), lim["-"], ":", f"{flow} {_power_label(lim['-'])}")
         _guide(ax, x0, min(x1, 1.0), lim["+"], "--", f"jammed {_power_label(lim['+'])}")
         _guide(ax, max(x0, 1.0), x1, lim["inf"], "-", f"critical {_power_label(lim['inf'])}")
         ax.set_xscale("log")
@@ -189,13 +195,14 @@ def plot_collapse(df: pd.DataFrame, out_dir: str | Path,
     """
     data = _known_dims(df, phi_j)
     scaled = scale(data, phi_j=phi_j, exps=exps, amplitudes=amplitudes)
-    guide_exps = exps or exponents(table_delta(data))
+    dynamics = table_dynamics(data)
+    guide_exps = exps or table_exponents(data)
     paths: list[Path] = []
     for q in quantities:
         if q not in df.columns:
             continue
-        paths += save_figure(collapse_figure(scaled, q, guide_exps), out_dir, f"collapse_{q}",
-                             formats)
+        paths += save_figure(collapse_figure(scaled, q, guide_exps, dynamics), out_dir,
+                             f"collapse_{q}", formats)
     return paths
 
 

@@ -13,11 +13,13 @@ import math
 from pathlib import Path
 from typing import Any
 
+from shearjam.analysis.collapse import fit_collapse
 from shearjam.analysis.fits import analyze_table
 from shearjam.analysis.theory import PHI_J, exponents
 from shearjam.campaign.spec import Campaign, example_path, load_campaign, loads_campaign
 from shearjam.campaign.store import Store
 from shearjam.campaign.sweep import run_campaign
+from shearjam.errors import ConfigError
 
 #: A tiny grid for a check in seconds: same shape as the demo, high rates, N = 128.
 QUICK_CAMPAIGN = """
@@ -49,9 +51,24 @@ def run_demo(out: str | Path = "demo-output", workers: int | None = None, quick:
     report = run_campaign(campaign, store, workers=workers, progress=progress)
     table = store.table()
     fits = analyze_table(table, out / "analysis", n_bootstrap=n_bootstrap)
+    fits["paper_window"] = paper_window_fit(table, n_bootstrap)
     text = summary_text(campaign, report, fits, out)
     (out / "analysis" / "demo_summary.txt").write_text(text)
     return text, fits
+
+
+def paper_window_fit(table: Any, n_bootstrap: int) -> dict[str, Any]:
+    """The joint T, S, omega collapse fit of the rows in the paper's rate window only (the
+    paper's own argument: its exponents show at low rates); {'skipped': why} without enough
+    rows there."""
+    rows = table[(table["dim"] == 2) & (table["rate"] <= PAPER_RATES[1] * (1 + 1e-9))]
+    if len(rows) == 0:
+        return {"skipped": f"no points at rates <= {PAPER_RATES[1]:g}", "rows": 0}
+    try:
+        fit = fit_collapse(rows, ("T", "S", "omega"), dim=2, n_bootstrap=n_bootstrap)
+    except ConfigError as exc:  # InsufficientDataError included
+        return {"skipped": str(exc), "rows": len(rows)}
+    return {**fit.to_dict(), "rows": len(rows)}
 
 
 def _pm(value: Any, err: Any) -> str:
@@ -68,27 +85,34 @@ def summary_text(campaign: Campaign, report: Any, fits: dict[str, Any], out: Pat
              f"({len(report.completed)} run now, {report.already_done} already in the store, "
              f"{len(report.failed)} failed)"]
     joint = fits.get("collapse", {}).get("2", {}).get("joint", {})
-    if "params" in joint:
-        p, e = joint["params"], joint["errors"]
-        lines.append(f"fitted phi_J = {_pm(p.get('phi_J'), e.get('phi_J'))}   "
-                     f"(paper: {PHI_J[2]})")
-        lines.append(f"fitted x_Phi/x_gamma = {_pm(p.get('alpha'), e.get('alpha'))}   "
-                     f"(theory: {exps.alpha:g})")
-        for key, theory in (("x_phi", exps.x_phi), ("y_phi", exps.y_phi),
-                            ("z_phi", exps.z_phi)):
-            if key in p:
-                lines.append(f"fitted {key} = {_pm(p[key], e.get(key))}   (theory: {theory:g})")
-    else:
-        lines.append(f"joint collapse fit: {joint.get('skipped', 'not available')}")
-    if "quality" in joint and "quality_theory" in joint:
-        lines.append(f"collapse quality (chi2 per dof): free fit {joint['quality']:.3g}, "
-                     f"paper's values {joint['quality_theory']:.3g}")
+    lines += _fit_lines("joint T, S, omega collapse fit, all rates", joint, exps)
+    if "paper_window" in fits:
+        lines += _fit_lines(f"the same fit, rates in the paper's window only "
+                            f"({fits['paper_window'].get('rows', 0)} points)",
+                            fits["paper_window"], exps)
     visc = fits.get("viscosity", {}).get("2", {})
     if "preferred" in visc:
         lines.append(f"Bagnold viscosity: preferred model '{visc['preferred']}'")
     lines += regime_text([c.rate for c in campaign.points() if c.dim == 2])
     lines.append(f"figures, fits.json/fits.csv and summary.txt: {out / 'analysis'}")
     return "\n".join(lines)
+
+
+def _fit_lines(title: str, joint: dict[str, Any], exps: Any) -> list[str]:
+    if "params" not in joint:
+        return [f"{title}: {joint.get('skipped', 'not available')}"]
+    p, e = joint["params"], joint["errors"]
+    lines = [f"{title}:",
+             f"  phi_J = {_pm(p.get('phi_J'), e.get('phi_J'))}   (paper: {PHI_J[2]})",
+             f"  alpha = x_Phi/x_gamma = {_pm(p.get('alpha'), e.get('alpha'))}   "
+             f"(theory: {exps.alpha:g})"]
+    for key, theory in (("x_phi", exps.x_phi), ("y_phi", exps.y_phi), ("z_phi", exps.z_phi)):
+        if key in p:
+            lines.append(f"  {key} = {_pm(p[key], e.get(key))}   (theory: {theory:g})")
+    if "quality" in joint and "quality_theory" in joint:
+        lines.append(f"  collapse quality (chi2 per dof): free fit {joint['quality']:.3g}, "
+                     f"paper's values {joint['quality_theory']:.3g}")
+    return lines
 
 
 #: the paper's shear-rate window in 2D and 3D, and the rate above which it says the fits give
@@ -105,11 +129,12 @@ def regime_text(rates: list[float]) -> list[str]:
     above = sum(r > PAPER_RATES[1] for r in rates) / len(rates)
     text = [f"regime: rates {lo:.3g} .. {hi:.3g}; the paper's window is "
             f"{PAPER_RATES[0]:g} .. {PAPER_RATES[1]:g}"]
-    if above > 0.5:
+    if above > 0:
         text.append(
             f"  {above:.0%} of the points lie above it: at rates above about {HATANO_RATE:g} "
             "the paper expects fits near Hatano's exponents (x_Phi = 2.5, y_Phi = 1.2) rather "
             "than its own (3, 1), and the collapse with the paper's values to be poor; this "
             "says where the data are, not that the code or the paper is wrong.")
-    text.append("  the paper's regime, with lower rates: docs/validation.md and validation/")
+    text.append("  the paper's regime at N = 1000 down to lower rates, with the fit-window study: "
+                "the validation report (docs/report/report.md, rebuilt by `shearjam report`)")
     return text

@@ -9,8 +9,9 @@ from pathlib import Path
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "demo", help="run the demo campaign and produce the scaling collapse and fits",
-        description="Sweep a reduced 2D campaign (N = 512, 9 phi around phi_J, rates 3e-5..3e-3;"
-        " about 10 core-minutes), then fit phi_J and the exponents and draw the paper's "
+        description="Sweep a reduced 2D campaign (N = 512, 8 phi at and around phi_J, rates "
+        "3e-6..1e-3; 0.49 core-hours, about 15 minutes on 2 cores), then fit phi_J and the "
+        "exponents over all rates and in the paper's rate window, and draw the paper's "
         "figures. Rerunning continues where it stopped.",
         epilog="exit status: 0 done (failed points, if any, are listed), 2 bad input or an "
         "unusable output directory, 130 interrupted (rerun to continue).",
