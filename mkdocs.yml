@@ -59,9 +59,12 @@ nav:
       - shearjam.analysis.collapse: api/collapse.md
       - shearjam.analysis.fits: api/fits.md
       - shearjam.analysis.plots: api/plots.md
+      - shearjam.analysis.report: api/report.md
       - shearjam.crosscheck.lammps: api/crosscheck.md
   - Cross-check with LAMMPS: crosscheck.md
-  - Validation: validation.md
+  - Validation:
+      - The validation campaign: validation.md
+      - Validation report: report/report.md
   - How to cite: citing.md
 
 markdown_extensions:
