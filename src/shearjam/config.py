@@ -24,6 +24,11 @@ MIN_SKIN = 0.01
 #: The equations of motion (docs/model.md, "Dynamics"): SLLOD without a bath (the paper's),
 #: SLLOD with a background drag -zeta u_i, and the massless limit u_i = F_i / zeta.
 DYNAMICS = ("inertial", "drag", "overdamped")
+#: The contact laws (``md.contact.LAWS``): the frictionless spring-dashpot of the paper, and
+#: the same normal law with a Cundall-Strack tangential spring-dashpot and a Coulomb limit.
+CONTACT_LAWS = ("power_law", "frictional")
+#: Defaults of the friction parameters, which a frictionless run must leave as they are.
+FRICTION_DEFAULTS = {"mu": 0.5, "kt": 0.5, "eta_t": 0.5}
 
 
 def sphere_volume(dim: int, diameter: float) -> float:
@@ -104,6 +109,25 @@ def max_overdamped_time_step(k: float, zeta: float, delta: float, dim: int) -> f
     return zeta / (8.0 * dim * stiffness)
 
 
+def moment_of_inertia_factor(dim: int) -> float:
+    """I / (m d^2) of a uniform disk (D = 2: m r^2 / 2) or solid sphere (D = 3: 2 m r^2 / 5),
+    r = d / 2: 1/8 and 1/10."""
+    return {2: 1.0 / 8.0, 3: 1.0 / 10.0}[dim]
+
+
+def max_friction_time_step(kt: float, eta_t: float, mass: float, dim: int) -> float:
+    """Largest dt the tangential spring-dashpot allows [time] (docs/model.md, "Friction").
+
+    A contact point slides with the effective mass m_t = m / (2 (1 + m r^2 / I)) of the pair
+    (m/6 for disks, m/7 for spheres: rolling makes the tangential mode stiffer than the
+    normal one); the bound is a tenth of the half period pi sqrt(m_t / kt) and half of the
+    dashpot's stability limit m_t / eta_t, as ``max_time_step`` for the normal mode.
+    """
+    m_t = mass / (2.0 * (1.0 + 0.25 / moment_of_inertia_factor(dim)))
+    damping = 0.5 * m_t / eta_t if eta_t > 0 else math.inf
+    return min(math.pi * math.sqrt(m_t / kt) / 10.0, damping)
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """The physics of one state point: the model, its options and the measurement protocol;
@@ -133,6 +157,12 @@ class RunConfig:
             massless limit: u_i = F_i / zeta; needs eta = 0 and mass = 1).
         zeta: drag coefficient of the background bath [mass / time], > 0; used by "drag"
             and "overdamped" only (must stay 1 with "inertial").
+        contact_law: "power_law" (frictionless, the paper's) or "frictional" (Cundall-Strack
+            tangential spring-dashpot with a Coulomb limit, rotations; D = 2, 3, inertial
+            dynamics only).
+        mu: Coulomb friction coefficient, |F_t| <= mu |F_n|, >= 0 ("frictional" only).
+        kt: tangential spring constant [force / length], > 0 ("frictional" only).
+        eta_t: tangential dashpot coefficient [mass / time], >= 0 ("frictional" only).
 
     Every field is physics or measurement protocol: all of them, defaults included, make up
     the identity of a state point (``campaign.spec.point_id``). How the engine computes it
@@ -159,6 +189,10 @@ class RunConfig:
     exclude_rattlers: bool = False
     dynamics: str = "inertial"
     zeta: float = 1.0
+    contact_law: str = "power_law"
+    mu: float = FRICTION_DEFAULTS["mu"]
+    kt: float = FRICTION_DEFAULTS["kt"]
+    eta_t: float = FRICTION_DEFAULTS["eta_t"]
     _validated: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -177,6 +211,7 @@ class RunConfig:
             set_(self, name, _check_bool(name, getattr(self, name)))
         self._check_mixture()
         self._check_dynamics()
+        self._check_friction()
         if self.dynamics == "overdamped":
             dt_max = max_overdamped_time_step(self.k, self.zeta, self.delta, self.dim)
             dt = check_real("dt", self.dt, 0.0, None, lo_open=True)
@@ -189,6 +224,9 @@ class RunConfig:
             set_(self, "dt", dt)
         else:
             dt_max = max_time_step(self.k, self.mass, self.eta, self.delta)
+            if self.contact_law == "frictional":
+                dt_max = min(dt_max, max_friction_time_step(self.kt, self.eta_t, self.mass,
+                                                            self.dim))
             set_(self, "dt", check_real("dt", self.dt, 0.0, dt_max, lo_open=True))
         eq = default_equil_strain(self) if self.equil_strain is None else self.equil_strain
         meas = default_strain(self) if self.strain is None else self.strain
@@ -231,6 +269,37 @@ class RunConfig:
                     f"{', '.join(bad)}: it needs mass = 1 (the mass only enters T, as 1), "
                     "eta = 0 (a pair dashpot would make u_i implicit) and no clamp or "
                     "tangential damping (dashpot options)")
+
+    def _check_friction(self) -> None:
+        """The contact law, its friction parameters, and the combinations it refuses."""
+        set_ = object.__setattr__
+        if self.contact_law not in CONTACT_LAWS:
+            raise ConfigError(f"contact_law must be one of {', '.join(CONTACT_LAWS)}, got "
+                              f"{self.contact_law!r}")
+        set_(self, "mu", check_real("mu", self.mu, 0.0, None))
+        set_(self, "kt", check_real("kt", self.kt, 0.0, None, lo_open=True))
+        set_(self, "eta_t", check_real("eta_t", self.eta_t, 0.0, None))
+        if self.contact_law == "power_law":
+            changed = [f"{name} = {getattr(self, name)!r}"
+                       for name, value in FRICTION_DEFAULTS.items() if getattr(self, name) != value]
+            if changed:
+                raise ConfigError(
+                    f"{', '.join(changed)} has no effect with contact_law = 'power_law' "
+                    "(frictionless); leave mu, kt, eta_t at their defaults "
+                    f"({', '.join(f'{k} = {v}' for k, v in FRICTION_DEFAULTS.items())}) or "
+                    "choose contact_law = 'frictional'")
+            return
+        bad = [f"{name} = {value!r}" for name, value, ok in (
+            ("dim", self.dim, self.dim in (2, 3)),
+            ("dynamics", self.dynamics, self.dynamics == "inertial"),
+            ("tangential_damping", self.tangential_damping, not self.tangential_damping))
+            if not ok]
+        if bad:
+            raise ConfigError(
+                f"contact_law = 'frictional' refuses {', '.join(bad)}: friction (with the "
+                "rotations of the particles) is implemented for dim 2 and 3, with dynamics = "
+                "'inertial', and has its own tangential dashpot eta_t in place of "
+                "tangential_damping")
 
     def _check_mixture(self) -> None:
         set_ = object.__setattr__
@@ -391,7 +460,13 @@ class EngineSettings:
                               f"got {self.backend!r}")
 
     def check_for(self, cfg: RunConfig) -> None:
-        """Refuse settings that cannot run ``cfg``: a skin too wide for its box."""
+        """Refuse settings that cannot run ``cfg``: a skin too wide for its box, threads or
+        a backend other than the CPU one for friction."""
+        if cfg.contact_law == "frictional" and (self.threads != 1 or self.backend != "cpu"
+                                                and self.backend != "auto"):
+            raise ConfigError(
+                f"contact_law = 'frictional' runs on one CPU thread (threads = 1, backend "
+                f"'cpu' or 'auto'), got threads = {self.threads}, backend = {self.backend!r}")
         if cfg.box_length < 2.0 * (max(cfg.diameters) + self.skin):
             raise ConfigError(
                 f"skin = {self.skin} is too wide for the box of n = {cfg.n}, phi = {cfg.phi} in "

@@ -91,6 +91,12 @@ ADDED_FIELDS: dict[str, Any] = {
     # issue 10: the equations of motion; "inertial" (no bath) is the physics before them
     "dynamics": "inertial",
     "zeta": 1.0,
+    # issue 10 part 2: friction; the frictionless law is the physics before it (mu, kt,
+    # eta_t have no effect there and must stay at these values)
+    "contact_law": "power_law",
+    "mu": 0.5,
+    "kt": 0.5,
+    "eta_t": 0.5,
 }
 
 

@@ -9,6 +9,11 @@ read only when both match this version's; anything else is refused with a messag
 reinterpreted. Files of shearjam 0.1 carry no schema (schema 1): they are read when this
 version's layout is still the one 0.1 had (``LAYOUT_0_1``), their single configuration split
 into physics and engine settings.
+
+A frictional run (``md.friction``) adds its arrays (``friction.FRICTION_ARRAYS``: angular
+velocities, torques, the tangential spring of each Verlet entry) and the layout of its record
+columns (``friction_layout``); frictionless checkpoints are as before, so those of earlier
+versions still load. A frictional checkpoint whose friction layout differs is refused.
 """
 
 from __future__ import annotations
@@ -57,6 +62,10 @@ def write(state: EngineState, directory: str | Path) -> Path:
         "schedule": vars(state.schedule), "fire_iterations": state.fire_iterations,
         "wall_s": state.wall_s, "timed_steps": state.timed_steps,
     }
+    if state.frictional:
+        from shearjam.md import friction
+
+        meta["friction_layout"] = friction.layout()
     try:
         with open(tmp, "wb") as fh:
             np.savez(fh, meta=np.array(json.dumps(meta)), **state.arrays())
@@ -84,12 +93,24 @@ def load(directory: str | Path | None, config: RunConfig,
         return None
     meta, arrays = _read(path)
     _check_schema(path, meta)
-    if set(arrays) != set(STATE_ARRAYS):
+    saved, saved_settings = _configs(meta, path)
+    frictional = saved.contact_law == "frictional"
+    if frictional:
+        from shearjam.md import friction
+
+        names = STATE_ARRAYS + friction.FRICTION_ARRAYS
+        if meta.get("friction_layout") != friction.layout():
+            raise ShearjamError(
+                f"checkpoint {path} was written by shearjam {meta.get('version', '?')}, whose "
+                f"frictional records are laid out differently from this version's "
+                f"({__version__}); it cannot be resumed: remove it to start the run over")
+    else:
+        names = STATE_ARRAYS
+    if set(arrays) != set(names):
         raise ShearjamError(
             f"checkpoint {path} was written by shearjam {meta.get('version', '?')}, whose "
             f"engine state differs from this version's ({__version__}); it cannot be resumed: "
             "remove it to start the run over")
-    saved, saved_settings = _configs(meta, path)
     _check_arrays(path, meta, saved, arrays)
     if saved != config:
         raise ShearjamError(
@@ -154,7 +175,13 @@ def _check_arrays(path: Path, meta: dict, cfg: RunConfig, arrays: dict[str, np.n
         n_records = total // block
     except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
         raise _damaged(path, f"its schedule is unreadable: {exc}") from None
-    nobs = itg.n_observables(d)
+    frictional = cfg.contact_law == "frictional"
+    if frictional:
+        from shearjam.md import friction
+
+        nobs = friction.n_observables(d)
+    else:
+        nobs = itg.n_observables(d, bath=cfg.dynamics != "inertial")
     want = {"x": (n, d), "u": (n, d), "f": (n, d), "upred": (n, d), "x_ref": (n, d),
             "diam": (n,), "outer_count": (n,), "istate": (itg.N_ISTATE,),
             "fstate": (itg.N_FSTATE,), "acc": (nobs,), "records": (n_records, nobs),
@@ -165,6 +192,12 @@ def _check_arrays(path: Path, meta: dict, cfg: RunConfig, arrays: dict[str, np.n
     nbr = arrays["outer_nbr"]
     if nbr.ndim != 2 or nbr.shape[0] != n or arrays["outer_image"].shape != nbr.shape:
         raise _damaged(path, "its neighbour list does not fit the configuration")
+    if frictional:
+        r = friction.rotation_components(d)
+        for name, shape in (("omega", (n, r)), ("omega_pred", (n, r)), ("torque", (n, r)),
+                            ("history", (n, nbr.shape[1], d))):
+            if arrays[name].shape != shape:
+                raise _damaged(path, f"{name} has shape {arrays[name].shape}, not {shape}")
     if not (arrays["pair_i"].shape == arrays["pair_j"].shape == arrays["pair_image"].shape) \
             or arrays["pair_i"].ndim != 1:
         raise _damaged(path, "its pair list is inconsistent")

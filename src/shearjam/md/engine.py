@@ -24,6 +24,7 @@ from shearjam import _signals
 from shearjam.config import EngineSettings, RunConfig, check_memory, check_real
 from shearjam.errors import BlowUpError, ConfigError, Interrupted
 from shearjam.md import checkpoint as ckpt
+from shearjam.md import friction as fr
 from shearjam.md import integrator as itg
 from shearjam.md.backend import get_backend
 from shearjam.md.contact import law_for
@@ -54,7 +55,9 @@ def initial_state(cfg: RunConfig, settings: EngineSettings | None = None,
     packing = random_packing(cfg) if packing is None else packing
     sched = Schedule.for_config(cfg, settings.max_records) if schedule is None else schedule
     n, d = cfg.n, cfg.dim
-    nobs = itg.n_observables(d, bath=cfg.dynamics != "inertial")
+    frictional = cfg.contact_law == "frictional"
+    nobs = (fr.n_observables(d) if frictional
+            else itg.n_observables(d, bath=cfg.dynamics != "inertial"))
     capacity = neighbor_capacity(d, cfg.number_density, float(packing.diameters.max()),
                                  settings.skin)
     state = EngineState(
@@ -69,13 +72,23 @@ def initial_state(cfg: RunConfig, settings: EngineSettings | None = None,
         acc=np.zeros(nobs), records=np.full((sched.n_records, nobs), np.nan),
         record_steps=np.zeros(sched.n_records, np.int64), fire_iterations=packing.fire_iterations,
     )
+    if frictional:  # at rest, no springs yet
+        r = fr.rotation_components(d)
+        state.omega, state.omega_pred, state.torque = (np.zeros((n, r)) for _ in range(3))
+        state.history = np.zeros((n, capacity, d))
     _build_growing(state, state.step)
     _ensure_scratch(state, 1)
     s = state.scratch
-    for_config(cfg).pair_forces(
-        state.x, state.u, state.diam, Pairs(*state.pairs()), state.image_shifts(), cfg.rate,
-        law_for(cfg).params(cfg), state.f, False,
-        PairOutput(s["virial"], s["pair_measures"], s["contacts"]))
+    out = PairOutput(s["virial"], s["pair_measures"], s["contacts"])
+    par = law_for(cfg).params(cfg)
+    if frictional:
+        fr.compiled(d).forces(state.x, state.u, state.upred, _rotation(state), state.diam,
+                              state.outer_nbr, state.outer_image, state.outer_count,
+                              state.image_shifts(), cfg.rate, cfg.dt, par, state.f, False, out,
+                              np.zeros(fr.N_FM))
+    else:
+        for_config(cfg).pair_forces(state.x, state.u, state.diam, Pairs(*state.pairs()),
+                                    state.image_shifts(), cfg.rate, par, state.f, False, out)
     if cfg.dynamics == "overdamped":  # massless: the velocities follow from the forces
         state.u[:] = state.f / cfg.zeta
     start_backend(state)
@@ -104,9 +117,28 @@ def _ensure_scratch(state: EngineState, threads: int) -> None:
         _build_growing(state, state.step)
 
 
-def _build_growing(state: EngineState, step: int) -> None:
+def _rotation(state: EngineState) -> fr.Rotation:
+    """The rotational state and contact history of a frictional run, as the kernels take it."""
+    return fr.Rotation(state.omega, state.omega_pred, state.torque, state.inertia(),
+                       state.history)
+
+
+def _saved_lists(state: EngineState) -> fr.Saved:
+    """Room for the Verlet list and history before a rebuild (``friction.Saved``), of the
+    lists' present shapes."""
+    saved = state.scratch.get("saved")
+    if saved is None or saved.history.shape != state.history.shape:
+        saved = fr.Saved(np.empty_like(state.outer_nbr), np.empty_like(state.outer_count),
+                         np.empty_like(state.history))
+        state.scratch["saved"] = saved
+    return saved
+
+
+def _build_growing(state: EngineState, step: int, saved: fr.Saved | None = None) -> None:
     """Wrap the positions at ``step`` into the box and build both lists
-    (``integrator.rebuild_lists``), enlarging their arrays until they fit."""
+    (``integrator.rebuild_lists``), enlarging their arrays until they fit. A frictional
+    run's history follows the list: its pairs take their springs from ``saved`` (the list
+    before the build, ``friction.carry_history``), or keep none without it (a new run)."""
     cfg, eng = state.config, state.settings
     rebuild = compiled(cfg.dim).rebuild_lists
     flow = itg.StepParams(cfg.dt, cfg.rate, cfg.mass, state.box)
@@ -119,6 +151,12 @@ def _build_growing(state: EngineState, step: int) -> None:
         lists = grow_lists(lists)
         (state.outer_nbr, state.outer_image, state.outer_count, state.pair_i, state.pair_j,
          state.pair_image) = lists[:6]
+    if state.frictional:
+        if state.history.shape[1] != state.outer_nbr.shape[1]:
+            state.history = np.zeros((cfg.n, state.outer_nbr.shape[1], cfg.dim))
+        if saved is not None:
+            fr.carry_history(saved.nbr, saved.count, saved.history, state.outer_nbr,
+                             state.outer_count, state.history)
 
 
 def _temperature_bound(cfg: RunConfig) -> float:
@@ -140,7 +178,7 @@ _BLOWUP_CAUSES = {
 
 def _step_chunk(state: EngineState, nsteps: int) -> None:
     cfg, eng, s = state.config, state.settings, state.scratch
-    advance = for_config(cfg).advance
+    advance = None if state.frictional else for_config(cfg).advance
     par = law_for(cfg).params(cfg)
     flow = itg.StepParams(cfg.dt, cfg.rate, cfg.mass, state.box, cfg.zeta)
     skins = itg.Skins(eng.skin, eng.near_skin)
@@ -150,17 +188,29 @@ def _step_chunk(state: EngineState, nsteps: int) -> None:
                           *s["buffers"])
     mid_step = False
     target = state.step + nsteps
+    frictional = state.frictional
+    if frictional:
+        advance_fr = fr.compiled(cfg.dim).advance
+        fmeas = np.zeros(fr.N_FM)
     while state.step < target:
-        status = advance(
-            itg.Particles(state.x, state.u, state.f, state.upred, state.x_ref, state.diam),
-            Lists(*state.lists()), par, flow, skins, sampling, target - state.step,
-            itg.Book(state.istate, state.fstate, state.acc, state.records, state.record_steps),
-            scratch, mid_step)
+        particles = itg.Particles(state.x, state.u, state.f, state.upred, state.x_ref,
+                                  state.diam)
+        book = itg.Book(state.istate, state.fstate, state.acc, state.records,
+                        state.record_steps)
+        saved = _saved_lists(state) if frictional else None
+        if frictional:
+            status = advance_fr(particles, Lists(*state.lists()), _rotation(state), saved, par,
+                                flow, skins, sampling, target - state.step, book, scratch,
+                                fmeas, mid_step)
+        else:
+            status = advance(particles, Lists(*state.lists()), par, flow, skins, sampling,
+                             target - state.step, book, scratch, mid_step)
         if status == itg.STATUS_OK:
             return
         if status == itg.STATUS_OVERFLOW:
-            # the kernel drifted to step + 1 and reset the bookkeeping; only the list is missing
-            _build_growing(state, state.step + 1)
+            # the kernel drifted to step + 1 and reset the bookkeeping; only the list is
+            # missing (and with friction the springs, carried from the list it saved)
+            _build_growing(state, state.step + 1, saved)
             mid_step = True
             continue
         step = state.step

@@ -2,7 +2,10 @@
 
 Derived per record (docs/model.md, "Observables"): S = -P_xy, P = tr(P_ab)/D, power input
 gammadot S V, omega = gammadot S / (n T). Averages use the records after the transient;
-omega and the energy balance are ratios of means with linearised blocking errors. With a
+omega and the energy balance are ratios of means with linearised blocking errors. Frictional
+runs also give the fraction of sliding contacts (``sliding_fraction``) and the mean angular
+velocity about z (``omega_z``, to compare with the vorticity -gammadot/2), and their power is
+-gammadot V P_yx integrated at every step. With a
 bath (dynamics "drag", "overdamped") the records also hold the bath dissipation
 zeta sum |u_i|^2 (``bath_dissipation``), and the energy balance compares the power with the
 total dissipation, pair plus bath.
@@ -46,6 +49,14 @@ def time_series(state: EngineState) -> dict[str, np.ndarray]:
     extra = {}
     if cfg.dynamics != "inertial":
         extra["bath_dissipation"] = rec[:, itg.obs_bath(d)]
+    if cfg.contact_law == "frictional":
+        # friction: the power -gammadot V P_yx is integrated at every step (md.friction)
+        from shearjam.md import friction as fr
+
+        col = fr.obs_friction(d)
+        power = rec[:, col + fr.FR_POWER]
+        extra["sliding_fraction"] = rec[:, col + fr.FR_SLIDING]
+        extra["omega_z"] = rec[:, col + fr.FR_OMEGA]
     return {
         "step": steps,
         "time": time,
@@ -72,8 +83,10 @@ def summarize(state: EngineState, wall_total: float) -> RunResult:
     steady = ~ts["transient"]
     est: dict[str, Estimate] = {}
     bath = cfg.dynamics != "inertial"
+    frictional = cfg.contact_law == "frictional"
     for key in ("T", "S", "P", "Z", "dissipation", "power", "epot") + (
-            ("bath_dissipation",) if bath else ()):
+            ("bath_dissipation",) if bath else ()) + (
+            ("sliding_fraction", "omega_z") if frictional else ()):
         est[key] = block_estimate(ts[key][steady])
     if cfg.exclude_rattlers:
         est["Z_nr"] = block_estimate(ts["Z_nr"][steady])
@@ -90,6 +103,9 @@ def summarize(state: EngineState, wall_total: float) -> RunResult:
     }
     if bath:
         summary.update({"dynamics": cfg.dynamics, "zeta": cfg.zeta})
+    if frictional:
+        summary.update({"contact_law": cfg.contact_law, "mu": cfg.mu, "kt": cfg.kt,
+                        "eta_t": cfg.eta_t})
     for key, e in est.items():
         summary[key] = e.mean
         summary[f"{key}_err"] = e.err

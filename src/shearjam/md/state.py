@@ -79,6 +79,13 @@ class EngineState:
     acc: np.ndarray  # open record accumulator [n_observables]
     records: np.ndarray  # [n_records, n_observables]
     record_steps: np.ndarray  # step at the end of each record [n_records]
+    # frictional runs only (``md.friction``; None otherwise): angular velocities, predicted
+    # ones and torques [N, R] (R = 1 in D = 2, 3 in D = 3), the tangential spring of each
+    # Verlet entry [N, capacity, D]
+    omega: np.ndarray | None = None
+    omega_pred: np.ndarray | None = None
+    torque: np.ndarray | None = None
+    history: np.ndarray | None = None
     fire_iterations: int = 0
     wall_s: float = 0.0  # timed stepping wall time so far, all sessions of the run
     timed_steps: int = 0  # steps in wall_s (the first chunk of a session compiles: not timed)
@@ -89,8 +96,25 @@ class EngineState:
     def step(self) -> int:
         return int(self.istate[itg.I_STEP])
 
+    @property
+    def frictional(self) -> bool:
+        """Whether the run has rotations and contact history (``md.friction``)."""
+        return self.config.contact_law == "frictional"
+
+    def array_names(self) -> tuple[str, ...]:
+        """The names of the arrays that make up this state (checkpoints save them)."""
+        from shearjam.md.friction import FRICTION_ARRAYS
+
+        return STATE_ARRAYS + (FRICTION_ARRAYS if self.frictional else ())
+
     def arrays(self) -> dict[str, np.ndarray]:
-        return {name: getattr(self, name) for name in STATE_ARRAYS}
+        return {name: getattr(self, name) for name in self.array_names()}
+
+    def inertia(self) -> np.ndarray:
+        """Moments of inertia I_i = c m d_i^2 [N] (c: ``config.moment_of_inertia_factor``)."""
+        from shearjam.config import moment_of_inertia_factor
+
+        return moment_of_inertia_factor(self.config.dim) * self.config.mass * self.diam**2
 
     def lists(self) -> tuple[np.ndarray, ...]:
         """The Verlet list, the room for the short list and the bounds of its parts for the

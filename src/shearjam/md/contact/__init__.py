@@ -12,8 +12,11 @@ A law module provides
 - ``reference(par, rij, g, sigma, tangential)``, the same law in numpy over M contacts;
 - ``stiffness(par)`` at unit overlap (time-step bound), ``elastic_force`` and
   ``elastic_energy`` in numpy;
-- ``HISTORY_WIDTH``, the float64 values it keeps per pair between steps (0: none; a law with
-  a tangential spring would need them carried over list rebuilds).
+- ``HISTORY_WIDTH``, the float64 values it keeps per pair between steps (0: none). A law
+  with history (``frictional``: a tangential spring) has no ``pair``, ``reference`` or
+  ``tangential`` option: its kernel ``pair_history`` needs the contact's history and the
+  rotations, and runs in the force loop of ``md.friction``, which keeps the history with the
+  contact across list rebuilds.
 
 The force loop calls the generic ``pair_force`` and ``pair_energy`` below; numba resolves
 them by the class of the parameter record to the law's kernels and inlines them, so a new law
@@ -28,14 +31,14 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numba.extending import overload
 
-from shearjam.md.contact import power_law
+from shearjam.md.contact import frictional, power_law
 
 if TYPE_CHECKING:
     from shearjam.config import RunConfig
 
 #: the registered laws by name
-LAWS: dict[str, ModuleType] = {"power_law": power_law}
-#: the law of a configuration that names none (RunConfig has no law field yet)
+LAWS: dict[str, ModuleType] = {"power_law": power_law, "frictional": frictional}
+#: the law of a configuration that names none (``RunConfig.contact_law``'s default)
 DEFAULT_LAW = "power_law"
 
 

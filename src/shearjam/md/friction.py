@@ -1,0 +1,475 @@
+"""Frictional runs: rotations, contact history and their integration (docs/model.md,
+"Friction"), for D = 2 and 3 and inertial SLLOD dynamics.
+
+Particles carry a lab-frame angular velocity omega [N, R] (R = 1 in D = 2, the z component;
+R = 3 in D = 3) and moment of inertia I_i = c m d_i^2 (c = 1/8 disk, 1/10 solid sphere). The
+surfaces of a pair at the contact point move relative to each other with
+
+    g_c = g_ij - (a_i omega_i + a_j omega_j) x n,       a_i = d_i / 2,
+
+g_ij the lab-frame relative velocity of the centres (Lees-Edwards jump included). The
+tangential force F_t on i gives the torques tau_i = -a_i n x F_t and tau_j = -a_j n x F_t, so
+that F_ij . g_ij + tau_i . omega_i + tau_j . omega_j = F_ij . g_c: the contact's power on the
+relative surface motion, which is what the energy identity needs.
+
+The step is the one of ``integrator`` (kick, drift, forces at the predicted velocities,
+kick), with I d omega / dt = tau kicked alongside u (no SLLOD term: the streaming is a
+translation). The tangential spring of each contact lives in ``history`` [N, capacity, D],
+aligned with the Verlet list (entry m of row i is the pair (i, nbr[i, m])); the force loop
+reads the Verlet list, so the short-list rebuilds do not touch it. At a Verlet rebuild the
+old list is kept (``Saved``) and every new entry takes the spring of the same pair (i, j)
+from it (``carry_history``), so it survives rebuilds and reordering. A listed pair that is
+not in contact has its spring zeroed by the force loop.
+
+Records: the inertial layout, then at ``obs_friction(D)`` the fraction of sliding contacts
+(FR_SLIDING), the mean angular velocity about z (FR_OMEGA; -gammadot/2 in a rigidly rotating
+flow), both measured, and the power of the shear -gammadot V P_yx (FR_POWER), integrated at
+every step like S and the dissipation.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import numba
+import numpy as np
+from numba import njit
+
+from shearjam.md._intrinsics import stack_vector
+from shearjam.md.contact.frictional import pair_energy, pair_history
+from shearjam.md.forces import M_CONTACTS, M_DISSIPATION, M_EPOT, M_MAX_OVERLAP, M_VIRIAL_XY, Pairs
+from shearjam.md.forces import rattler_free_contacts as _rattler_free
+from shearjam.md.geometry import image_shifts, n_image_codes
+from shearjam.md.integrator import (
+    DYN_INERTIAL,
+    F_MOVED,
+    I_ACC,
+    I_BUILD,
+    I_NEAR_BUILD,
+    I_NPAIRS,
+    I_RECORD,
+    I_STEP,
+    MAX_OVERLAP_RATIO,
+    OBS_DIS,
+    OBS_EPOT,
+    OBS_MAX_OVERLAP,
+    OBS_P,
+    OBS_S,
+    OBS_T,
+    OBS_Z,
+    OBS_ZNR,
+    STATUS_HOT,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STATUS_OVERFLOW,
+    STATUS_OVERLAP,
+    _kick,
+    _kick_drift,
+    list_offset,
+    rebuild_lists,
+)
+from shearjam.md.neighbors import needs_rebuild
+from shearjam.md.sllod import drag_factors, drift_factors, kick_factors
+
+# columns after the pressure tensor, from obs_friction(D)
+FR_SLIDING = 0  # fraction of the contacts that slide (measured; 0 without contacts)
+FR_OMEGA = 1  # mean angular velocity about z [1/time] (measured)
+FR_POWER = 2  # power of the shear -gammadot V P_yx [energy / time], every step
+N_FR = 3
+
+# friction measures of the force loop: fmeas[...]
+FM_SLIDING = 0  # number of sliding contacts
+FM_VIRIAL_YX = 1  # sum_{i<j} y_ij F_ij,x
+FM_TANGENTIAL_ENERGY = 2  # sum kt |xi|^2 / 2
+N_FM = 3
+
+#: the per-particle and per-pair arrays a frictional EngineState adds (checkpoints save them)
+FRICTION_ARRAYS = ("omega", "omega_pred", "torque", "history")
+
+
+def obs_friction(dim: int) -> int:
+    """First friction column of the records."""
+    return OBS_P + dim * dim
+
+
+def n_observables(dim: int) -> int:
+    """Columns of the records of a frictional run."""
+    return obs_friction(dim) + N_FR
+
+
+def rotation_components(dim: int) -> int:
+    """Components of an angular velocity: 1 in D = 2 (about z), 3 in D = 3."""
+    if dim not in (2, 3):
+        raise ValueError(f"rotations need dim 2 or 3, got {dim}")
+    return 1 if dim == 2 else 3
+
+
+def layout() -> dict[str, int]:
+    """The friction index tables (FR_*, N_FR), as checkpoints record them."""
+    return {"FR_SLIDING": FR_SLIDING, "FR_OMEGA": FR_OMEGA, "FR_POWER": FR_POWER, "N_FR": N_FR}
+
+
+class Rotation(NamedTuple):
+    """Rotational state and contact history: omega, omega_pred (predicted, for the
+    dashpots), torque [N, R] (1/time, 1/time, force length), inertia [N] (mass length^2),
+    history [N, capacity, D] (the tangential spring of each Verlet entry, length)."""
+
+    omega: np.ndarray
+    omega_pred: np.ndarray
+    torque: np.ndarray
+    inertia: np.ndarray
+    history: np.ndarray
+
+
+class Saved(NamedTuple):
+    """The Verlet list and history before a rebuild: nbr [N, capacity] uint32,
+    count [N] int32, history [N, capacity, D]."""
+
+    nbr: np.ndarray
+    count: np.ndarray
+    history: np.ndarray
+
+
+@njit(cache=True, error_model="numpy")
+def carry_history(old_nbr, old_count, old_hist, nbr, count, hist):
+    """Give each entry (i, nbr[i, m]) of the new Verlet list the spring of the same pair in
+    the old list (a search of the old row i; rows hold j > i), zero for new pairs."""
+    n = nbr.shape[0]
+    cap = nbr.shape[1]
+    d = hist.shape[2]
+    for i in range(n):
+        for m in range(min(count[i], cap)):
+            j = nbr[i, m]
+            for a in range(d):
+                hist[i, m, a] = 0.0
+            for q in range(min(old_count[i], old_nbr.shape[1])):
+                if old_nbr[i, q] == j:
+                    for a in range(d):
+                        hist[i, m, a] = old_hist[i, q, a]
+                    break
+
+
+@njit(cache=True, error_model="numpy")
+def save_lists(nbr, count, hist, saved):
+    """Copy the Verlet list and its history into ``saved`` (same shapes)."""
+    saved.nbr[:, :] = nbr
+    saved.count[:] = count
+    saved.history[:, :, :] = hist
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def _surface_velocity(g, us, ws, i, j, rate, dr, nvec, ai, aj, dim):
+    """g[D] = relative surface velocity at the contact from the peculiar velocities us
+    (flat [N D]) and angular velocities ws (flat [N R])."""
+    for a in range(dim):
+        g[a] = us[i * dim + a] - us[j * dim + a]
+    g[0] += rate * dr[1]  # the shear flow's velocity difference
+    if dim == 2:
+        w = ai * ws[i] + aj * ws[j]
+        g[0] += w * nvec[1]
+        g[1] -= w * nvec[0]
+    else:
+        w0 = ai * ws[3 * i] + aj * ws[3 * j]
+        w1 = ai * ws[3 * i + 1] + aj * ws[3 * j + 1]
+        w2 = ai * ws[3 * i + 2] + aj * ws[3 * j + 2]
+        g[0] -= w1 * nvec[2] - w2 * nvec[1]
+        g[1] -= w2 * nvec[0] - w0 * nvec[2]
+        g[2] -= w0 * nvec[1] - w1 * nvec[0]
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def frictional_forces(x, u, upred, rot, diam, nbr, image, count, shifts, rate, dt, par, f,
+                      measure, out, fmeas, dim):
+    """Overwrite f [N, D] and rot.torque [N, R] with the contact forces and torques of every
+    pair of the Verlet list (nbr, image [N, capacity], count [N]), updating the springs in
+    rot.history. u, rot.omega are the half-step velocities (they advance the springs),
+    upred, rot.omega_pred the predicted ones (the dashpots); ``dt`` [time] the step.
+
+    out (``forces.PairOutput``) gets what ``forces.pair_forces`` gives it (the elastic
+    energy including kt |xi|^2 / 2, the dissipation including the friction's), fmeas [N_FM]
+    the friction measures (FM_*). ``measure`` and ``dim`` are literal.
+    """
+    numba.literally(measure)
+    numba.literally(dim)
+    omega, omega_pred, torque, inertia, hist = rot
+    n = x.shape[0]
+    cap = nbr.shape[1]
+    xs = x.reshape(x.size)
+    us = u.reshape(u.size)
+    ups = upred.reshape(upred.size)
+    ws = omega.reshape(omega.size)
+    wps = omega_pred.reshape(omega_pred.size)
+    fs = f.reshape(f.size)
+    hs = hist.reshape(hist.size)
+    table = shifts.reshape(shifts.size)
+    dr = stack_vector(dim)
+    nvec = stack_vector(dim)
+    gh = stack_vector(dim)
+    gp = stack_vector(dim)
+    vt = stack_vector(dim)
+    ft = stack_vector(dim)
+    fij = stack_vector(dim)
+    f[:, :] = 0.0
+    torque[:, :] = 0.0
+    meas = out.measures
+    meas[:] = 0.0
+    fmeas[:] = 0.0
+    if measure:
+        out.virial[:, :] = 0.0
+        out.contacts[:] = 0
+    dissipation = 0.0
+    virial_xy = 0.0
+    virial_yx = 0.0
+    n_contacts = 0.0
+    n_sliding = 0.0
+    epot = 0.0
+    etan = 0.0
+    max_ratio = 0.0
+    for i in range(n):
+        for m in range(count[i]):
+            j = nbr[i, m]
+            base = (i * cap + m) * dim
+            rc = image[i, m] * dim
+            sig = 0.5 * (diam[i] + diam[j])
+            r2 = 0.0
+            for a in range(dim):
+                dr[a] = xs[i * dim + a] - xs[j * dim + a] + table[rc + a]
+                r2 += dr[a] * dr[a]
+            if r2 >= sig * sig:
+                # an open contact forgets its spring, and the spring's energy is lost
+                s2 = 0.0
+                for a in range(dim):
+                    s2 += hs[base + a] * hs[base + a]
+                    hs[base + a] = 0.0
+                dissipation += 0.5 * par.kt * s2 / dt
+                continue
+            r = np.sqrt(r2)
+            inv_r = 1.0 / r
+            overlap = sig - r
+            for a in range(dim):
+                nvec[a] = dr[a] * inv_r
+            ai = 0.5 * diam[i]
+            aj = 0.5 * diam[j]
+            _surface_velocity(gh, us, ws, i, j, rate, dr, nvec, ai, aj, dim)
+            _surface_velocity(gp, ups, wps, i, j, rate, dr, nvec, ai, aj, dim)
+            f_el, lost, sliding, u_t = pair_history(par, nvec, overlap, gh, gp, hs, base, vt,
+                                                     ft, fij, dt, dim)
+            for a in range(dim):
+                fs[i * dim + a] += fij[a]
+                fs[j * dim + a] -= fij[a]
+            # torques -a n x F_t on both
+            if dim == 2:
+                c = nvec[0] * ft[1] - nvec[1] * ft[0]
+                torque[i, 0] -= ai * c
+                torque[j, 0] -= aj * c
+            else:
+                c0 = nvec[1] * ft[2] - nvec[2] * ft[1]
+                c1 = nvec[2] * ft[0] - nvec[0] * ft[2]
+                c2 = nvec[0] * ft[1] - nvec[1] * ft[0]
+                torque[i, 0] -= ai * c0
+                torque[i, 1] -= ai * c1
+                torque[i, 2] -= ai * c2
+                torque[j, 0] -= aj * c0
+                torque[j, 1] -= aj * c1
+                torque[j, 2] -= aj * c2
+            dissipation += lost
+            virial_xy += dr[0] * fij[1]
+            virial_yx += dr[1] * fij[0]
+            if measure:
+                for a in range(dim):
+                    for b in range(dim):
+                        out.virial[a, b] += dr[a] * fij[b]
+                n_contacts += 1.0
+                n_sliding += 1.0 if sliding else 0.0
+                epot += pair_energy(par, overlap, f_el) + u_t
+                etan += u_t
+                max_ratio = max(max_ratio, overlap / sig)
+                out.contacts[i] += 1
+                out.contacts[j] += 1
+    meas[M_DISSIPATION] = dissipation
+    meas[M_VIRIAL_XY] = virial_xy
+    fmeas[FM_VIRIAL_YX] = virial_yx
+    if measure:
+        meas[M_CONTACTS] = n_contacts
+        meas[M_EPOT] = epot
+        meas[M_MAX_OVERLAP] = max_ratio
+        fmeas[FM_SLIDING] = n_sliding
+        fmeas[FM_TANGENTIAL_ENERGY] = etan
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _kick_rotation(omega, torque, inertia, h, pred):
+    """omega += h tau / I; with pred (an array [N, R]) also pred = omega + h tau / I after
+    the kick (the predicted angular velocity). Returns sum_i I_i omega_i^2 (after)."""
+    kin = 0.0
+    for i in range(omega.shape[0]):
+        s = h / inertia[i]
+        for a in range(omega.shape[1]):
+            w = omega[i, a] + s * torque[i, a]
+            omega[i, a] = w
+            if pred.shape[0] > 0:
+                pred[i, a] = w + s * torque[i, a]
+            kin += inertia[i] * w * w
+    return kin
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def advance(particles, lists, rot, saved, par, flow, skins, sampling, nsteps, book, scratch,
+            fmeas, mid_step, dim):
+    """Advance a frictional run by up to ``nsteps`` steps in place; returns a STATUS_* code.
+
+    Arguments as ``integrator.advance`` (one thread, inertial dynamics), with ``rot``
+    (``Rotation``), ``saved`` (``Saved``, room for the list before a Verlet rebuild) and
+    fmeas [N_FM]. On STATUS_OVERFLOW ``saved`` holds the list before the failed rebuild:
+    grow the lists, build them, ``carry_history`` from ``saved``, and call again with
+    ``mid_step=True``.
+    """
+    numba.literally(dim)
+    x, u, f, upred, x_ref, diam = particles
+    omega, omega_pred, torque, inertia, hist = rot
+    istate, fstate, acc, records, record_steps = book
+    out, _vbuf, _mbuf = scratch
+    virial, pair_measures, contacts = out
+    dt, rate, mass, box, zeta = flow.dt, flow.rate, flow.mass, flow.box, flow.zeta
+    sample_every, per_record, exclude_rattlers, t_max = sampling
+    n = x.shape[0]
+    d = dim
+    skin, near_skin = skins
+    h = 0.5 * dt
+    kick_f = kick_factors(h, rate, 1.0 / mass)
+    drag_f = drag_factors(h, rate, 1.0 / mass, zeta)
+    drift_f = drift_factors(dt, rate, box)
+    no_pred = np.empty((0, omega.shape[1]))
+    fr = OBS_P + d * d
+    dmax = diam.max()
+    volume = box**d
+    shifts = np.empty((n_image_codes(d), d))
+    kinetic = np.empty((d, d))
+    done = 0
+    while done < nsteps:
+        step = istate[I_STEP]
+        rebuilt = False
+        if not mid_step:
+            since_near = (step + 1 - istate[I_NEAR_BUILD]) * dt
+            sheared = rate * since_near
+            max_d2 = _kick_drift(x, u, f, upred, kick_f, drag_f, drift_f, x_ref, sheared,
+                                 DYN_INERTIAL, d)
+            _kick_rotation(omega, torque, inertia, h, omega_pred)
+            moved = np.sqrt(max_d2)
+            if needs_rebuild(moved, rate, since_near, dmax, near_skin, 0.0):
+                moved += fstate[F_MOVED]
+                fstate[F_MOVED] = moved
+                verlet = needs_rebuild(moved, rate, (step + 1 - istate[I_BUILD]) * dt, dmax,
+                                       skin, near_skin)
+                if verlet:
+                    save_lists(lists.outer_nbr, lists.outer_count, hist, saved)
+                if not rebuild_lists(x, x_ref, diam, lists, flow, skins, step + 1, verlet,
+                                     istate, fstate, shifts, d):
+                    return STATUS_OVERFLOW
+                if verlet:
+                    carry_history(saved.nbr, saved.count, saved.history, lists.outer_nbr,
+                                  lists.outer_count, hist)
+                rebuilt = True
+        if not rebuilt:
+            image_shifts(box, list_offset(step + 1, istate[I_BUILD], dt, rate, box), shifts,
+                         d)
+        mid_step = False
+        measure = (step + 1) % sample_every == 0
+        if measure:
+            frictional_forces(x, u, upred, rot, diam, lists.outer_nbr, lists.outer_image,
+                              lists.outer_count, shifts, rate, dt, par, f, True, out, fmeas, d)
+        else:
+            frictional_forces(x, u, upred, rot, diam, lists.outer_nbr, lists.outer_image,
+                              lists.outer_count, shifts, rate, dt, par, f, False, out, fmeas, d)
+        istate[I_STEP] = step + 1
+        done += 1
+        if measure:
+            kxy, _u2 = _kick(u, f, kick_f, drag_f, kinetic, True, 1, DYN_INERTIAL, d)
+        else:
+            kxy, _u2 = _kick(u, f, kick_f, drag_f, kinetic, False, 1, DYN_INERTIAL, d)
+        _kick_rotation(omega, torque, inertia, h, no_pred)
+        acc[OBS_DIS] += pair_measures[M_DISSIPATION]
+        acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
+        acc[fr + FR_POWER] -= rate * (mass * kxy + fmeas[FM_VIRIAL_YX])
+        if measure:
+            kin = 0.0
+            for a in range(d):
+                kin += mass * kinetic[a, a]
+                for b in range(d):
+                    acc[OBS_P + a * d + b] += (mass * kinetic[a, b] + virial[a, b]) / volume
+            temp = kin / (d * n)
+            acc[OBS_T] += temp
+            nc = pair_measures[M_CONTACTS]
+            acc[OBS_Z] += 2.0 * nc / n
+            acc[OBS_EPOT] += pair_measures[M_EPOT] / n
+            acc[OBS_MAX_OVERLAP] += pair_measures[M_MAX_OVERLAP]
+            acc[fr + FR_SLIDING] += fmeas[FM_SLIDING] / nc if nc > 0 else 0.0
+            wz = 0.0
+            for i in range(n):
+                wz += omega[i, omega.shape[1] - 1]
+            acc[fr + FR_OMEGA] += wz / n
+            if exclude_rattlers:
+                npairs = istate[I_NPAIRS]  # the short list holds every contact
+                c, kept = _rattler_free(x, diam, Pairs(lists.pair_i[:npairs],
+                                                       lists.pair_j[:npairs],
+                                                       lists.pair_image[:npairs]),
+                                        shifts, contacts, d)
+                acc[OBS_ZNR] += 2.0 * c / kept if kept > 0 else 0.0
+            else:
+                acc[OBS_ZNR] = np.nan
+            istate[I_ACC] += 1
+            if not np.isfinite(temp) or not np.isfinite(pair_measures[M_DISSIPATION]):
+                return STATUS_NONFINITE
+            if pair_measures[M_MAX_OVERLAP] > MAX_OVERLAP_RATIO:
+                return STATUS_OVERLAP
+            if temp > t_max:
+                return STATUS_HOT
+            if istate[I_ACC] == per_record:
+                r = istate[I_RECORD]
+                if r < records.shape[0]:
+                    for q in range(acc.shape[0]):
+                        every_step = q == OBS_DIS or q == OBS_S or q == fr + FR_POWER
+                        records[r, q] = acc[q] / (per_record * (sample_every if every_step
+                                                                else 1))
+                    record_steps[r] = step + 1
+                    istate[I_RECORD] = r + 1
+                acc[:] = 0.0
+                istate[I_ACC] = 0
+    return STATUS_OK
+
+
+_OPTIONS = {"cache": True, "error_model": "numpy", "fastmath": {"contract"}}
+
+
+class FrictionKernels(NamedTuple):
+    """Entry points of the frictional kernels for one D (arguments as the inner kernels'
+    without ``dim``)."""
+
+    advance: object
+    forces: object
+
+
+@functools.cache
+def compiled(dim: int) -> FrictionKernels:
+    """The frictional kernels for D = ``dim`` (2 or 3), closures over D as in ``kernels``."""
+    rotation_components(dim)
+    D = int(dim)  # noqa: N806
+
+    @njit(**_OPTIONS)
+    def advance_d(particles, lists, rot, saved, par, flow, skins, sampling, nsteps, book,
+                  scratch, fmeas, mid_step):
+        return advance(particles, lists, rot, saved, par, flow, skins, sampling, nsteps, book,
+                       scratch, fmeas, mid_step, D)
+
+    @njit(**_OPTIONS)
+    def forces_d(x, u, upred, rot, diam, nbr, image, count, shifts, rate, dt, par, f, measure,
+                 out, fmeas):
+        if measure:
+            frictional_forces(x, u, upred, rot, diam, nbr, image, count, shifts, rate, dt, par,
+                              f, True, out, fmeas, D)
+        else:
+            frictional_forces(x, u, upred, rot, diam, nbr, image, count, shifts, rate, dt, par,
+                              f, False, out, fmeas, D)
+
+    return FrictionKernels(advance_d, forces_d)
