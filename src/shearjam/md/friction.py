@@ -5,11 +5,12 @@ Particles carry a lab-frame angular velocity omega [N, R] (R = 1 in D = 2, the z
 R = 3 in D = 3) and moment of inertia I_i = c m d_i^2 (c = 1/8 disk, 1/10 solid sphere). The
 surfaces of a pair at the contact point move relative to each other with
 
-    g_c = g_ij - (a_i omega_i + a_j omega_j) x n,       a_i = d_i / 2,
+    g_c = g_ij - (a_i omega_i + a_j omega_j) x n,       a_i = (d_i - delta) / 2,
 
 g_ij the lab-frame relative velocity of the centres (Lees-Edwards jump included). The
-tangential force F_t on i gives the torques tau_i = -a_i n x F_t and tau_j = -a_j n x F_t, so
-that F_ij . g_ij + tau_i . omega_i + tau_j . omega_j = F_ij . g_c: the contact's power on the
+tangential force F_t on i gives the torques tau_i = -a_i n x F_t and tau_j = -a_j n x F_t
+(the lever arms reach the middle of the overlap: a_i + a_j = r, and the total angular
+momentum is conserved), so that F_ij . g_ij + tau_i . omega_i + tau_j . omega_j = F_ij . g_c: the contact's power on the
 relative surface motion, which is what the energy identity needs.
 
 The step is the one of ``integrator`` (kick, drift, forces at the predicted velocities,
@@ -249,8 +250,10 @@ def frictional_forces(x, u, upred, rot, diam, nbr, image, count, shifts, rate, d
             overlap = sig - r
             for a in range(dim):
                 nvec[a] = dr[a] * inv_r
-            ai = 0.5 * diam[i]
-            aj = 0.5 * diam[j]
+            # lever arms to the middle of the overlap: a_i + a_j = r, so that the torques
+            # conserve the angular momentum (with d_i / 2 it would leak as delta n x F_t)
+            ai = 0.5 * (diam[i] - overlap)
+            aj = 0.5 * (diam[j] - overlap)
             _surface_velocity(gh, us, ws, i, j, rate, dr, nvec, ai, aj, dim)
             _surface_velocity(gp, ups, wps, i, j, rate, dr, nvec, ai, aj, dim)
             f_el, lost, sliding, u_t = pair_history(par, nvec, overlap, gh, gp, hs, base, vt,
