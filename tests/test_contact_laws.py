@@ -18,7 +18,9 @@ from shearjam.md.geometry import minimum_image, shift_table
 from shearjam.md.kernels import compiled
 from shearjam.md.neighbors import neighbor_pairs
 
-OPTIONS = list(itertools.product(contact.LAWS, (False, True), (False, True), (1.0, 1.5, 2.5)))
+#: the laws without history (those with it run in md.friction's loop: tests/test_friction.py)
+PLAIN = [name for name, law in contact.LAWS.items() if law.HISTORY_WIDTH == 0]
+OPTIONS = list(itertools.product(PLAIN, (False, True), (False, True), (1.0, 1.5, 2.5)))
 
 
 def compiled_totals(par, tangential, x, u, diam, pairs, box, offset, rate):
@@ -65,7 +67,7 @@ def test_kernel_matches_reference(name, clamp, tangential, delta, dim, seed, fra
     assert ref.dissipation >= -1e-12 * abs(ref.dissipation)  # the dashpot only takes energy
 
 
-@pytest.mark.parametrize("name", sorted(contact.LAWS))
+@pytest.mark.parametrize("name", PLAIN)
 def test_law_hooks(name):
     law = contact.LAWS[name]
     cfg = RunConfig(dim=2, n=64, phi=0.5, delta=1.5, k=2.0)

@@ -33,7 +33,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
 from shearjam.config import RunConfig, sphere_volume
-from shearjam.errors import ConfigError, DamagedFileError
+from shearjam.errors import ConfigError, DamagedFileError, ShearjamError
 from shearjam.md.geometry import minimum_image
 
 #: Allowed values of ``color_by`` and the colour-bar label of each.
@@ -264,6 +264,11 @@ def contact_forces(conf: Configuration) -> Contacts:
 
     cfg = _run_config(conf)
     law = law_for(cfg)
+    if law.HISTORY_WIDTH > 0:
+        raise ShearjamError(
+            f"contact forces of contact_law = {cfg.contact_law!r} depend on the tangential "
+            "springs and rotations of the run, which a configuration file does not store; "
+            "only frictionless runs can be analysed contact by contact")
     x, diam, box = conf.positions, conf.diameters, conf.box
     pair_i, pair_j, _ = neighbor_pairs(x, diam, box, conf.offset, 0.05 * float(diam.min()))
     i, j = pair_i.astype(np.int64), pair_j.astype(np.int64)

@@ -17,6 +17,8 @@ A campaign file looks like this (every key is optional unless marked *required*)
     rates = [5e-7, 5e-6, 5e-5]     # required: shear rates, a plain list or a table D -> list
     replicas = 1                   # independent seeds seed_offset .. seed_offset + replicas - 1
     seed_offset = 0
+    mu = [0.0, 0.1, 1.0]           # friction coefficients: each point of the grid for each,
+                                   # with contact_law = "frictional" (then not in [engine])
 
     [n]                            # particle number N of each state point
     default = 2000                 # required
@@ -72,7 +74,7 @@ MAX_REPLICAS = 1000
 MAX_POINTS = 100_000
 
 _TOP_KEYS = {"name", "description", "grid", "n", "strain", "engine"}
-_GRID_KEYS = {"dims", "phi", "Phi", "phi_J", "rates", "replicas", "seed_offset"}
+_GRID_KEYS = {"dims", "phi", "Phi", "phi_J", "rates", "replicas", "seed_offset", "mu"}
 _N_KEYS = {"default", "near_jamming", "near_window"}
 _STRAIN_DEFAULTS = {"equil": 1.0, "equil_min_time": 200.0, "measure": 2.0, "min_time": 500.0}
 _NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
@@ -141,8 +143,9 @@ _LEGACY_DEFAULTS: dict[str, Any] = {
 
 def point_label(config: RunConfig) -> str:
     """Human label, e.g. ``D2-phi0.8428-rate5e-07-N4000-s0``."""
+    friction = f"-mu{config.mu:g}" if config.contact_law == "frictional" else ""
     return (f"D{config.dim}-phi{config.phi:g}-rate{config.rate:.3g}-N{config.n}"
-            f"-s{config.seed}")
+            f"-s{config.seed}{friction}")
 
 
 # -- the campaign -------------------------------------------------------------------------
@@ -163,7 +166,7 @@ class Campaign:
     spec: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     def points(self) -> list[RunConfig]:
-        """Every state point of the grid, in file order (D, phi, rate, seed)."""
+        """Every state point of the grid, in file order (D, mu, phi, rate, seed)."""
         return list(self.configs)
 
     def ids(self) -> list[str]:
@@ -442,9 +445,20 @@ def campaign_from_dict(data: Mapping[str, Any]) -> Campaign:
     except ConfigError as exc:
         raise ConfigError(f"engine.{exc}") from None
 
+    # friction coefficients: the grid once for each (frictional), or once as [engine] says
+    if "mu" in grid:
+        mus = _real_list(lambda v, p: _real(v, p, 0.0, 1e6))(grid["mu"], "grid.mu")
+        for key in ("mu", "contact_law"):
+            if key in engine:
+                raise ConfigError(f"engine.{key}: grid.mu sets the friction of every point "
+                                  f"(contact_law = 'frictional'); leave {key} out of [engine]")
+        variants = [{"contact_law": "frictional", "mu": m} for m in mus]
+    else:
+        variants = [{}]
+
     configs: list[RunConfig] = []
     ids: dict[str, str] = {}
-    for d in dims:
+    for d, variant in ((d, v) for d in dims for v in variants):
         count = len(phis[d]) * len(rates[d]) * replicas
         if len(configs) + count > MAX_POINTS:
             raise ConfigError(f"the grid has more than {MAX_POINTS} points; split it")
@@ -454,7 +468,7 @@ def campaign_from_dict(data: Mapping[str, Any]) -> Campaign:
             for rate in rates[d]:
                 for seed in range(seed_offset, seed_offset + replicas):
                     params = dict(
-                        engine, dim=d, n=n, phi=phi, rate=rate, seed=seed,
+                        engine, **variant, dim=d, n=n, phi=phi, rate=rate, seed=seed,
                         equil_strain=max(strain["equil"][d], strain["equil_min_time"][d] * rate),
                         strain=max(strain["measure"][d], strain["min_time"][d] * rate),
                     )

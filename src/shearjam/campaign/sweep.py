@@ -42,6 +42,10 @@ from shearjam.errors import ConfigError, Interrupted, ShearjamError, StoreError
 #: or pass ``ns_per_particle_step=`` to ``run_campaign``/``plan_campaign``. A store with
 #: finished points gives measured values (``measured_speed``), which a dry run prefers.
 NS_PER_PARTICLE_STEP: dict[int, float] = {2: 15.0, 3: 27.0, 4: 46.0}
+#: Frictional runs (``md.friction``) cost this many times a frictionless one: their force
+#: loop reads the whole Verlet list and carries the springs and rotations
+#: (benchmarks/bench_engine.py --mu 1, same machine).
+FRICTION_COST_FACTOR = 3.0
 
 #: Seconds the workers get to write a checkpoint after an interrupt before they are killed.
 INTERRUPT_GRACE_S = 30.0
@@ -95,8 +99,10 @@ def ns_per_particle_step(dim: int, table: Mapping[int, float] | None = None) -> 
 
 
 def point_cost_s(config: RunConfig, table: Mapping[int, float] | None = None) -> float:
-    """Estimated single-core seconds: n * total_steps * ns_per_particle_step(dim)."""
-    return config.n * config.total_steps * ns_per_particle_step(config.dim, table) * 1e-9
+    """Estimated single-core seconds: n * total_steps * ns_per_particle_step(dim), times
+    ``FRICTION_COST_FACTOR`` for frictional contacts."""
+    factor = FRICTION_COST_FACTOR if config.contact_law == "frictional" else 1.0
+    return config.n * config.total_steps * ns_per_particle_step(config.dim, table) * 1e-9 * factor
 
 
 def measured_speed(store: Store) -> dict[int, float]:

@@ -28,7 +28,8 @@ DEFAULTS: dict[str, Any] = {
     "dim": 2, "n": 1000, "phi": 0.80, "rate": 1e-4, "delta": 1.0, "k": 1.0, "eta": 1.0,
     "dt": 0.05, "equil_strain": None, "strain": None, "sample_every": 10, "seed": 0,
     "diameters": None, "fractions": None, "clamp": False, "tangential_damping": False,
-    "exclude_rattlers": False, "dynamics": "inertial", "zeta": 1.0, "skin": 0.2,
+    "exclude_rattlers": False, "dynamics": "inertial", "zeta": 1.0,
+    "contact_law": "power_law", "mu": 0.5, "kt": 0.5, "eta_t": 0.5, "skin": 0.2,
     "near_skin": 0.01, "max_records": 20000,
 }
 #: options --resume takes (the run's own configuration and files are fixed)
@@ -94,6 +95,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="equations of motion: inertial (default), drag (a force -zeta u on "
                    "every particle) or overdamped (u = F/zeta; needs --eta 0)")
     p.add_argument("--zeta", type=float, default=None, help="drag coefficient (default 1)")
+    p.add_argument("--contact-law", choices=("power_law", "frictional"), default=None,
+                   help="power_law (frictionless, default) or frictional (Cundall-Strack "
+                   "tangential spring-dashpot with Coulomb limit and rotations; D = 2, 3)")
+    p.add_argument("--mu", type=float, default=None,
+                   help="friction coefficient, >= 0 (frictional; default 0.5)")
+    p.add_argument("--kt", type=float, default=None,
+                   help="tangential spring constant, > 0 (frictional; default 0.5)")
+    p.add_argument("--eta-t", type=float, default=None,
+                   help="tangential dashpot coefficient, >= 0 (frictional; default 0.5)")
     engine = p.add_argument_group("engine settings (speed only, not physics)")
     engine.add_argument("--threads", type=int, default=1,
                         help="threads for the kernels (default 1)")
@@ -132,7 +142,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     fields = {name: v[name] for name in (
         "dim", "n", "phi", "rate", "delta", "k", "eta", "dt", "equil_strain", "strain",
         "sample_every", "seed", "clamp", "tangential_damping", "exclude_rattlers", "dynamics",
-        "zeta")}
+        "zeta", "contact_law", "mu", "kt", "eta_t")}
     if (v["diameters"] is None) != (v["fractions"] is None):
         raise ConfigError("--diameters and --fractions must be given together")
     if v["diameters"] is not None:
@@ -368,7 +378,14 @@ def _print_table(s: dict, out: Path | None) -> None:
     for key in ("T", "S", "P", "Z", "omega", "mu"):
         n_eff = s["n_eff"].get(key, float("nan"))
         print(f"  {key:6s} = {s[key]:.6g} +- {s[key + '_err']:.2g}   (n_eff {n_eff:.0f})")
-    print(f"  energy balance <rate S V>/<Dis> - 1 = {s['energy_balance']:+.3%}")
+    if s.get("contact_law") == "frictional":
+        print(f"  friction mu = {s['friction_mu']:g}: sliding fraction = "
+              f"{s['sliding_fraction']:.4g} +- {s['sliding_fraction_err']:.2g}, mean spin "
+              f"omega_z = {s['omega_z']:.4g} +- {s['omega_z_err']:.2g} (vorticity/2 = "
+              f"{-s['rate'] / 2:.4g})")
+        print(f"  energy balance <-rate P_yx V>/<Dis> - 1 = {s['energy_balance']:+.3%}")
+    else:
+        print(f"  energy balance <rate S V>/<Dis> - 1 = {s['energy_balance']:+.3%}")
     print(f"  {s['steps']} steps in {s['wall_s']:.1f} s, "
           f"{s['ns_per_particle_step']:.1f} ns per particle-step")
     if not s["errors_converged"]:

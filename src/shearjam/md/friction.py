@@ -10,8 +10,8 @@ surfaces of a pair at the contact point move relative to each other with
 g_ij the lab-frame relative velocity of the centres (Lees-Edwards jump included). The
 tangential force F_t on i gives the torques tau_i = -a_i n x F_t and tau_j = -a_j n x F_t
 (the lever arms reach the middle of the overlap: a_i + a_j = r, and the total angular
-momentum is conserved), so that F_ij . g_ij + tau_i . omega_i + tau_j . omega_j = F_ij . g_c: the contact's power on the
-relative surface motion, which is what the energy identity needs.
+momentum is conserved), so that F_ij . g_ij + tau_i . omega_i + tau_j . omega_j = F_ij . g_c:
+the contact's power on the relative surface motion, which is what the energy identity needs.
 
 The step is the one of ``integrator`` (kick, drift, forces at the predicted velocities,
 kick), with I d omega / dt = tau kicked alongside u (no SLLOD term: the streaming is a

@@ -104,7 +104,9 @@ def summarize(state: EngineState, wall_total: float) -> RunResult:
     if bath:
         summary.update({"dynamics": cfg.dynamics, "zeta": cfg.zeta})
     if frictional:
-        summary.update({"contact_law": cfg.contact_law, "mu": cfg.mu, "kt": cfg.kt,
+        # (the summary's "mu" is the viscosity S / rate; the friction coefficient is in
+        # "config" and here as "friction_mu")
+        summary.update({"contact_law": cfg.contact_law, "friction_mu": cfg.mu, "kt": cfg.kt,
                         "eta_t": cfg.eta_t})
     for key, e in est.items():
         summary[key] = e.mean
