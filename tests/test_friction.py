@@ -297,3 +297,60 @@ def test_frictionless_ids_are_unchanged():
         {k: v for k, v in RunConfig().to_dict().items()
          if k not in ("contact_law", "mu", "kt", "eta_t")})
     assert point_id(RunConfig(contact_law="frictional")) != point_id(RunConfig())
+
+
+def test_campaign_grid_over_mu():
+    from shearjam.campaign.spec import loads_campaign
+
+    text = """
+name = "f"
+[grid]
+dims = [2]
+mu = [0.0, 1.0]
+phi = [0.78, 0.80]
+rates = [1e-3]
+[n]
+default = 64
+[engine]
+kt = 1.0
+"""
+    camp = loads_campaign(text)
+    assert len(camp) == 4 and len(set(camp.ids())) == 4
+    assert {(c.contact_law, c.mu, c.kt) for c in camp.points()} == {
+        ("frictional", 0.0, 1.0), ("frictional", 1.0, 1.0)}
+    assert camp.label(camp.points()[-1]).endswith("-mu1")
+    with pytest.raises(ConfigError, match="engine.mu"):
+        loads_campaign(text.replace("kt = 1.0", "mu = 0.3"))
+    with pytest.raises(ConfigError, match=r"grid.mu\[0\]"):
+        loads_campaign(text.replace("mu = [0.0, 1.0]", "mu = [-1.0]"))
+
+
+def test_cli_run_refuses_friction_in_4d(capsys):
+    from shearjam.cli import main
+
+    code = main(["run", "--dim", "4", "--n", "64", "--contact-law", "frictional"])
+    assert code == 2
+    assert "dim = 4" in capsys.readouterr().err
+
+
+def test_flow_exponent_and_jamming_estimate():
+    # synthetic flow curves S = rate^n(phi) with n falling linearly from 2 to 0 across
+    # phi = 0.76 .. 0.84: the exponent is read back and crosses 0.4 at phi = 0.824
+    import pandas as pd
+
+    from shearjam.analysis.friction import flow_exponents, jamming_from_flow_exponent
+    from shearjam.analysis.theory import table_friction
+
+    phis = np.linspace(0.76, 0.84, 5)
+    rows = [{"dim": 2, "phi": p, "rate": r, "S": r ** (2 - 25 * (p - 0.76)),
+             "contact_law": "frictional", "friction_mu": 1.0}
+            for p in phis for r in (1e-4, 1e-3)]
+    df = pd.DataFrame(rows)
+    expo = flow_exponents(df, 2)
+    np.testing.assert_allclose(expo["n"], 2 - 25 * (expo["phi"] - 0.76), atol=1e-12)
+    est = jamming_from_flow_exponent(df, 2, crossing=0.4)
+    assert est["phi_J"].iloc[0] == pytest.approx(0.76 + 1.6 / 25, abs=1e-12)
+    assert table_friction(df) == 1.0
+    mixed = pd.concat([df, df.assign(friction_mu=0.1)])
+    with pytest.raises(ConfigError, match="mixes contact laws"):
+        flow_exponents(mixed, 2)

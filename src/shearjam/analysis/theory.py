@@ -342,8 +342,30 @@ def phi_j_for(dim: int, phi_j: float | dict[int, float] | None = None) -> float:
     return float(value)
 
 
+def table_friction(df: pd.DataFrame) -> float | None:
+    """The single friction coefficient of a table: None for frictionless rows (no
+    'contact_law' column, or "power_law"), else the 'friction_mu' of its frictional rows.
+    A table that mixes laws or friction coefficients is refused: the scaling forms hold at
+    fixed mu, each with its own phi_J."""
+    if "contact_law" not in df.columns or len(df) == 0:
+        return None
+    law = df["contact_law"].fillna("power_law").astype(str)
+    frictional = law == "frictional"
+    if not frictional.any():
+        return None
+    mus = sorted(set(df.loc[frictional, "friction_mu"].astype(float)))
+    if not frictional.all() or len(mus) > 1:
+        kinds = (["frictionless"] if not frictional.all() else []) + [f"mu = {m:g}" for m in mus]
+        raise ConfigError(f"the table mixes contact laws ({', '.join(kinds)}); select one "
+                          "friction coefficient (column friction_mu) before analysing")
+    return mus[0]
+
+
 def table_delta(df: pd.DataFrame) -> float:
-    """The single force-law exponent Delta of a table (1 when it has no 'delta' column)."""
+    """The single force-law exponent Delta of a table (1 when it has no 'delta' column).
+    Every analysis reads Delta here, so this also refuses a table that mixes contact laws
+    (``table_friction``)."""
+    table_friction(df)
     if "delta" not in df.columns or len(df) == 0:
         return 1.0
     values = np.unique(df["delta"].dropna().to_numpy(dtype=float))
