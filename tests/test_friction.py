@@ -159,7 +159,7 @@ def test_energy_identity_in_steady_shear(dim, phi):
     col = fr.obs_friction(dim)
     power = rec[:, col + fr.FR_POWER].sum() * 10 * cfg.dt
     lost = rec[:, 1].sum() * 10 * cfg.dt
-    assert 0.1 < rec[:, col + fr.FR_SLIDING].mean() < 0.9 or dim == 3
+    assert 0.0 < rec[:, col + fr.FR_SLIDING].mean() < 1.0  # both kinds of contact
     assert e1 - e0 == pytest.approx(power - lost, abs=5e-3 * lost)
     result = simulate(cfg.replace(equil_strain=4.0, strain=8.0))
     assert abs(result.energy_balance) < 0.02 + 2 * result.energy_balance_err
@@ -224,15 +224,23 @@ def test_resumed_frictional_run_is_identical(tmp_path):
         assert resumed[key] == reference[key], key
 
 
-def test_checkpoint_without_friction_arrays_is_refused(tmp_path):
+def test_frictional_checkpoint_of_another_layout_is_refused(tmp_path):
+    import json
+
+    from shearjam.errors import ShearjamError
+
     cfg = RunConfig(dim=2, n=64, phi=0.6, rate=2e-3, contact_law="frictional",
                     equil_strain=0.1, strain=0.1)
-    state = initial_state(cfg)
-    path = checkpoint.write(state, tmp_path)
+    path = checkpoint.write(initial_state(cfg), tmp_path)
     with np.load(path) as data:
-        kept = {k: data[k] for k in data.files if k != "history"}
-    np.savez(path, **kept)
-    with pytest.raises(Exception, match="engine state differs"):
+        saved = {k: data[k] for k in data.files}
+    np.savez(path, **{k: v for k, v in saved.items() if k != "history"})
+    with pytest.raises(ShearjamError, match="engine state differs"):
+        checkpoint.load(tmp_path, cfg)
+    meta = json.loads(str(saved["meta"]))
+    meta["friction_layout"]["FR_POWER"] = 7
+    np.savez(path, **{**saved, "meta": np.array(json.dumps(meta))})
+    with pytest.raises(ShearjamError, match="laid out differently"):
         checkpoint.load(tmp_path, cfg)
 
 

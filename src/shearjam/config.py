@@ -462,8 +462,8 @@ class EngineSettings:
     def check_for(self, cfg: RunConfig) -> None:
         """Refuse settings that cannot run ``cfg``: a skin too wide for its box, threads or
         a backend other than the CPU one for friction."""
-        if cfg.contact_law == "frictional" and (self.threads != 1 or self.backend != "cpu"
-                                                and self.backend != "auto"):
+        if cfg.contact_law == "frictional" and (self.threads != 1
+                                                or self.backend not in ("cpu", "auto")):
             raise ConfigError(
                 f"contact_law = 'frictional' runs on one CPU thread (threads = 1, backend "
                 f"'cpu' or 'auto'), got threads = {self.threads}, backend = {self.backend!r}")
