@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from shearjam.campaign.spec import ID_SCHEMA, canonical_json, point_id
+from shearjam.campaign.spec import ADDED_FIELDS, ID_SCHEMA, canonical_json, point_id
 from shearjam.config import RunConfig, max_overdamped_time_step
 from shearjam.errors import ConfigError
 from shearjam.md.engine import Schedule, _step_chunk, initial_state, simulate
@@ -21,14 +21,15 @@ from shearjam.md.initial import Packing
 def test_default_dynamics_keeps_every_old_id():
     """The ids of schema 2 from before the fields existed: hashed without them."""
     for cfg in (RunConfig(), RunConfig(dim=3, n=512, phi=0.64, rate=1e-5, delta=1.5)):
-        old = {k: v for k, v in cfg.to_dict().items() if k not in ("dynamics", "zeta")}
+        # a config of before has none of the fields added since (dynamics, zeta, friction)
+        old = {k: v for k, v in cfg.to_dict().items() if k not in ADDED_FIELDS}
         old["id_schema"] = ID_SCHEMA
         text = json.dumps(old, sort_keys=True, separators=(",", ":"), allow_nan=True)
         assert canonical_json(cfg) == text
         assert point_id(cfg) == hashlib.sha256(text.encode()).hexdigest()[:12]
         # a stored config of before (no such keys) is the same point
         assert point_id({k: v for k, v in cfg.to_dict().items()
-                         if k not in ("dynamics", "zeta")}) == point_id(cfg)
+                         if k not in ADDED_FIELDS}) == point_id(cfg)
     base = RunConfig()
     ids = {point_id(base), point_id(base.replace(dynamics="drag")),
            point_id(base.replace(dynamics="drag", zeta=0.5)),

@@ -106,13 +106,16 @@ def point_cost_s(config: RunConfig, table: Mapping[int, float] | None = None) ->
 
 
 def measured_speed(store: Store) -> dict[int, float]:
-    """Median ``ns_per_particle_step`` per dimension of the finished points of a store."""
+    """Median ``ns_per_particle_step`` per dimension of the finished frictionless points of a
+    store (frictional ones are costed from it with ``FRICTION_COST_FACTOR``)."""
     try:
         df = store.table()
     except (StoreError, OSError):
         return {}
     if df.empty or "ns_per_particle_step" not in df.columns or "dim" not in df.columns:
         return {}
+    if "contact_law" in df.columns:
+        df = df[df["contact_law"].fillna("power_law") != "frictional"]
     out = {}
     for dim, group in df.groupby("dim"):
         values = [float(v) for v in group["ns_per_particle_step"]
