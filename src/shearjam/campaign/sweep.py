@@ -42,10 +42,11 @@ from shearjam.errors import ConfigError, Interrupted, ShearjamError, StoreError
 #: or pass ``ns_per_particle_step=`` to ``run_campaign``/``plan_campaign``. A store with
 #: finished points gives measured values (``measured_speed``), which a dry run prefers.
 NS_PER_PARTICLE_STEP: dict[int, float] = {2: 15.0, 3: 27.0, 4: 46.0}
-#: Frictional runs (``md.friction``) cost this many times a frictionless one: their force
-#: loop reads the whole Verlet list and carries the springs and rotations
-#: (benchmarks/bench_engine.py --mu 1, same machine).
-FRICTION_COST_FACTOR = 3.0
+#: Frictional runs (``md.friction``) cost this many times a frictionless one, by dimension:
+#: their force loop reads the whole Verlet list and carries the springs and rotations
+#: (benchmarks/bench_engine.py --mu 1 against the frictionless run, N = 4000 near phi_J, the
+#: same shared 2-core machine: 65 against 16 ns in 2D, 250 against 28 in 3D).
+FRICTION_COST_FACTOR: dict[int, float] = {2: 4.0, 3: 9.0}
 
 #: Seconds the workers get to write a checkpoint after an interrupt before they are killed.
 INTERRUPT_GRACE_S = 30.0
@@ -100,8 +101,8 @@ def ns_per_particle_step(dim: int, table: Mapping[int, float] | None = None) -> 
 
 def point_cost_s(config: RunConfig, table: Mapping[int, float] | None = None) -> float:
     """Estimated single-core seconds: n * total_steps * ns_per_particle_step(dim), times
-    ``FRICTION_COST_FACTOR`` for frictional contacts."""
-    factor = FRICTION_COST_FACTOR if config.contact_law == "frictional" else 1.0
+    ``FRICTION_COST_FACTOR[dim]`` for frictional contacts."""
+    factor = FRICTION_COST_FACTOR[config.dim] if config.contact_law == "frictional" else 1.0
     return config.n * config.total_steps * ns_per_particle_step(config.dim, table) * 1e-9 * factor
 
 
