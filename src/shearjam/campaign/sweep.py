@@ -45,8 +45,9 @@ NS_PER_PARTICLE_STEP: dict[int, float] = {2: 15.0, 3: 27.0, 4: 46.0}
 #: Frictional runs (``md.friction``) cost this many times a frictionless one, by dimension:
 #: their force loop reads the whole Verlet list and carries the springs and rotations
 #: (benchmarks/bench_engine.py --mu 1 against the frictionless run, N = 4000 near phi_J, the
-#: same shared 2-core machine: 65 against 16 ns in 2D, 250 against 28 in 3D).
-FRICTION_COST_FACTOR: dict[int, float] = {2: 4.0, 3: 9.0}
+#: same shared 2-core machine, best of the runs: 54 against 15 ns in 2D, 128 against 27 in
+#: 3D).
+FRICTION_COST_FACTOR: dict[int, float] = {2: 4.0, 3: 5.0}
 
 #: Seconds the workers get to write a checkpoint after an interrupt before they are killed.
 INTERRUPT_GRACE_S = 30.0
