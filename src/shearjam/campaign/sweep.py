@@ -42,6 +42,12 @@ from shearjam.errors import ConfigError, Interrupted, ShearjamError, StoreError
 #: or pass ``ns_per_particle_step=`` to ``run_campaign``/``plan_campaign``. A store with
 #: finished points gives measured values (``measured_speed``), which a dry run prefers.
 NS_PER_PARTICLE_STEP: dict[int, float] = {2: 15.0, 3: 27.0, 4: 46.0}
+#: Frictional runs (``md.friction``) cost this many times a frictionless one, by dimension:
+#: their force loop reads the whole Verlet list and carries the springs and rotations
+#: (benchmarks/bench_engine.py --mu 1 against the frictionless run, N = 4000 near phi_J, the
+#: same shared 2-core machine, best of the runs: 54 against 15 ns in 2D, 128 against 27 in
+#: 3D).
+FRICTION_COST_FACTOR: dict[int, float] = {2: 4.0, 3: 5.0}
 
 #: Seconds the workers get to write a checkpoint after an interrupt before they are killed.
 INTERRUPT_GRACE_S = 30.0
@@ -95,18 +101,23 @@ def ns_per_particle_step(dim: int, table: Mapping[int, float] | None = None) -> 
 
 
 def point_cost_s(config: RunConfig, table: Mapping[int, float] | None = None) -> float:
-    """Estimated single-core seconds: n * total_steps * ns_per_particle_step(dim)."""
-    return config.n * config.total_steps * ns_per_particle_step(config.dim, table) * 1e-9
+    """Estimated single-core seconds: n * total_steps * ns_per_particle_step(dim), times
+    ``FRICTION_COST_FACTOR[dim]`` for frictional contacts."""
+    factor = FRICTION_COST_FACTOR[config.dim] if config.contact_law == "frictional" else 1.0
+    return config.n * config.total_steps * ns_per_particle_step(config.dim, table) * 1e-9 * factor
 
 
 def measured_speed(store: Store) -> dict[int, float]:
-    """Median ``ns_per_particle_step`` per dimension of the finished points of a store."""
+    """Median ``ns_per_particle_step`` per dimension of the finished frictionless points of a
+    store (frictional ones are costed from it with ``FRICTION_COST_FACTOR``)."""
     try:
         df = store.table()
     except (StoreError, OSError):
         return {}
     if df.empty or "ns_per_particle_step" not in df.columns or "dim" not in df.columns:
         return {}
+    if "contact_law" in df.columns:
+        df = df[df["contact_law"].fillna("power_law") != "frictional"]
     out = {}
     for dim, group in df.groupby("dim"):
         values = [float(v) for v in group["ns_per_particle_step"]
