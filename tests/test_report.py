@@ -91,8 +91,15 @@ def test_report_rebuilds_from_the_committed_tables(tmp_path: Path) -> None:
                  "--bootstrap", "2"]) == 0
     page = (tmp_path / "report.md").read_text()
     assert f"from the {n_rows} rows of {len(tables)} committed result tables" in page
-    sets = {ds.key for ds in split_datasets(load_results(results))}
-    assert "inertial-delta1-D2-paper" in sets
+    sets = {ds.key: ds for ds in split_datasets(load_results(results))}
+    # the paper's data set holds the frictionless inertial rows of the paper's mixture only:
+    # frictional rows (any mu) and the overdamped bidisperse rows are data sets of their own
+    paper = sets["inertial-delta1-D2-paper"]
+    assert set(paper.rows["campaign"]) == {t.stem for t in tables if t.stem.startswith("v01-")}
+    assert len(paper.rows) == sum(len(pd.read_csv(t)) for t in tables if t.stem.startswith("v01-"))
+    frictional = [ds for ds in sets.values() if ds.law != "frictionless"]
+    assert {ds.law for ds in frictional} >= {"mu0", "mu0.1", "mu1"}
+    assert "## D = 2, frictional grains" in page
 
 
 def test_report_bad_input(tmp_path: Path) -> None:

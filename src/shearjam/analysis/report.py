@@ -73,6 +73,13 @@ OT_BETA_LATER = (2.6, 2.8)
 CORRECTION_OMEGA = 1.0
 #: rows within this |Phi| of the paper's phi_J count as "at phi_J" for the amplitudes
 AT_PHI_J = 1e-4
+#: the contact-law key of frictionless rows
+FRICTIONLESS = "frictionless"
+#: flow exponent d ln S / d ln rate at which the frictional phi_J estimate is read (the
+#: paper's critical y_gamma = 2/5 for linear springs)
+FLOW_CROSSING = 0.4
+#: 2D literature range of phi_J for friction coefficients of order one
+PHI_J_FRICTION_2D = (0.77, 0.80)
 
 
 def _corrected_power(phi: np.ndarray, p: dict[str, float]) -> np.ndarray:
@@ -113,13 +120,16 @@ class DataSet:
     mixture: str
     dim: int
     rows: pd.DataFrame
+    #: "frictionless", or "mu<value>" for the frictional law with that coefficient
+    law: str = FRICTIONLESS
 
     @property
     def key(self) -> str:
         """A file-name-safe name, e.g. ``inertial-delta1-D2-paper``."""
         mix = ("paper" if self.is_paper_mixture
                else "mix" + "_".join(re.findall(r"[0-9.]+", self.mixture)))
-        return f"{self.dynamics}-delta{self.delta:g}-D{self.dim}-{mix}"
+        law = "" if self.law == FRICTIONLESS else f"-{self.law}"
+        return f"{self.dynamics}-delta{self.delta:g}-D{self.dim}-{mix}{law}"
 
     @property
     def is_paper_mixture(self) -> bool:
@@ -129,7 +139,7 @@ class DataSet:
     def paper_model(self) -> bool:
         """The paper's model: inertial, its mixture (its phi_J holds only for that)."""
         return (THEORY_CLASS[self.dynamics] == "inertial" and self.is_paper_mixture
-                and self.dim in PHI_J)
+                and self.dim in PHI_J and self.law == FRICTIONLESS)
 
     def provenance(self, rows: pd.DataFrame | None = None) -> str:
         """Which rows: count, campaigns, N, rates, phis, versions."""
@@ -164,16 +174,28 @@ def load_results(results: str | Path) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
+def _law_keys(df: pd.DataFrame) -> pd.Series:
+    if "contact_law" not in df:
+        return pd.Series(FRICTIONLESS, index=df.index)
+    frictional = df["contact_law"].fillna("power_law").astype(str) == "frictional"
+    mu = df["friction_mu"] if "friction_mu" in df else pd.Series(np.nan, index=df.index)
+    return pd.Series(np.where(frictional, [f"mu{m:g}" for m in mu], FRICTIONLESS),
+                     index=df.index)
+
+
 def split_datasets(df: pd.DataFrame) -> list[DataSet]:
-    """The rows grouped by dynamics, Delta, mixture (diameters) and dimension."""
+    """The rows grouped by dynamics, Delta, mixture (diameters), dimension and contact law
+    (frictionless, or frictional with one friction coefficient)."""
     df = df.copy()
     df["dynamics"] = df["dynamics"].fillna("inertial") if "dynamics" in df else "inertial"
     df["delta"] = df["delta"].fillna(1.0) if "delta" in df else 1.0
     df["diameters"] = df["diameters"].astype(str) if "diameters" in df else "[0.7, 0.8, 0.9, 1.0]"
+    df["_law"] = _law_keys(df)
     sets = []
-    for (dyn, delta, mix, dim), rows in df.groupby(["dynamics", "delta", "diameters", "dim"]):
+    for (dyn, delta, mix, dim, law), rows in df.groupby(
+            ["dynamics", "delta", "diameters", "dim", "_law"]):
         sets.append(DataSet(str(dyn), float(delta), str(mix), int(dim),
-                            rows.reset_index(drop=True)))
+                            rows.drop(columns="_law").reset_index(drop=True), str(law)))
     return sets
 
 
@@ -567,6 +589,55 @@ def _overdamped_section(ds: DataSet, numbers: dict[str, Any], out: Path,
     return lines
 
 
+def _friction_section(sets: list[DataSet], numbers: dict[str, Any], out: Path,
+                      files: list[Path]) -> list[str]:
+    """Frictional data sets of one dimension: flow curves per mu, the flow-exponent phi_J
+    estimate per mu and rate, sliding fractions and spins."""
+    from shearjam.analysis.friction import jamming_from_flow_exponent
+
+    dim = sets[0].dim
+    lines = [f"## D = {dim}, frictional grains (Cundall-Strack with a Coulomb limit)", ""]
+    fig, axes = plots.new_figure(ncols=len(sets), width=4.2, height=3.8)
+    rows_out = []
+    for ax, ds in zip(axes, sets, strict=True):
+        mu = float(ds.rows["friction_mu"].iloc[0])
+        lines.append(f"- μ = {mu:g}: {ds.provenance()}.")
+        phis = sorted(pd.unique(ds.rows["phi"]))
+        for color, phi in zip(plots._colors(len(phis)), phis, strict=True):
+            g = ds.rows[(ds.rows["phi"] == phi) & (ds.rows["S"] > 0)].sort_values("rate")
+            ax.errorbar(g["rate"], g["S"], yerr=g["S_err"], fmt="o-", ms=3, lw=0.8,
+                        color=color, label=f"$\\phi$ = {phi:.4g}")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(plots.RATE_LABEL)
+        ax.set_ylabel("$S$")
+        ax.set_title(f"$\\mu$ = {mu:g}", fontsize=10)
+        ax.legend(fontsize=5, ncol=2)
+        est = jamming_from_flow_exponent(ds.rows, dim, FLOW_CROSSING)
+        for _, r in est.iterrows():
+            rows_out.append({"mu": mu, "rate": float(r["rate"]), "phi_J": float(r["phi_J"])})
+        spin = (ds.rows["omega_z"] / (-ds.rows["rate"] / 2)) if "omega_z" in ds.rows else None
+        if spin is not None and mu > 0:
+            lines.append(f"  mean spin / vorticity ⟨ω_z⟩/(−γ̇/2) = {spin.min():.3g} .. "
+                         f"{spin.max():.3g}; sliding fraction "
+                         f"{ds.rows['sliding_fraction'].min():.2g} .. "
+                         f"{ds.rows['sliding_fraction'].max():.2g}.")
+    name = f"friction-D{dim}-flow-curves"
+    files += plots.save_figure(fig, out, name, ("png",))
+    numbers["friction_phi_j"] = rows_out
+    lines += ["", f"![flow curves](figures/{name}.png)", "",
+              f"φ_J estimate: the lowest φ at which the flow exponent d ln S / d ln γ̇ between "
+              f"neighbouring rates falls through {FLOW_CROSSING:g} (linear interpolation in φ;"
+              " `shearjam.analysis.friction`). A finite-rate estimate: it approaches φ_J from "
+              "above as the rates go down.", "",
+              "| μ | rate (geometric mean of the pair) | φ_J estimate |", "|---|---|---|"]
+    for r in rows_out:
+        lines.append(f"| {r['mu']:g} | {r['rate']:.3g} | {_pm(r['phi_J'], None, 4)} |")
+    lines += ["", f"Literature (2D, μ of order one): φ_J ≈ {PHI_J_FRICTION_2D[0]}–"
+              f"{PHI_J_FRICTION_2D[1]}, well below the frictionless {PHI_J[2]}.", ""]
+    return lines
+
+
 def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 20,
                  seed: int = 0) -> Report:
     """Analyse every table in ``results`` and write the report into ``out``.
@@ -597,7 +668,12 @@ def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 20,
         lines.append(f"| `{name}` | {int(c['rows'])} | {int(c['dim'])} | {c['rate_min']:.2g} .. "
                      f"{c['rate_max']:.2g} |")
     lines.append("")
-    for ds in split_datasets(df):
+    datasets = split_datasets(df)
+    frictional: dict[int, list[DataSet]] = {}
+    for ds in datasets:
+        if ds.law != FRICTIONLESS:
+            frictional.setdefault(ds.dim, []).append(ds)
+            continue
         numbers["datasets"][ds.key] = entry = {"provenance": ds.provenance()}
         if ds.paper_model:
             lines += _inertial_section(ds, figdir, n_bootstrap, seed, entry, files)
@@ -606,8 +682,12 @@ def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 20,
         else:
             lines += [f"## {ds.key}", "", f"Rows: {ds.provenance()}. No analysis: the paper's "
                       "φ_J is known only for its own mixture.", ""]
+    for dim, sets in sorted(frictional.items()):
+        entry = numbers["datasets"][f"friction-D{dim}"] = {
+            "provenance": [ds.provenance() for ds in sets]}
+        lines += _friction_section(sets, entry, figdir, files)
     missing = [f"D = {d}" for d in (2, 3, 4)
-               if not any(ds.paper_model and ds.dim == d for ds in split_datasets(df))]
+               if not any(ds.paper_model and ds.dim == d for ds in datasets)]
     if missing:
         lines += ["## Not yet in the tables", "",
                   f"No rows of the paper's model for {', '.join(missing)} yet; their campaigns "
