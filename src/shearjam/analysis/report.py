@@ -315,9 +315,16 @@ def newtonian(ds: DataSet) -> dict[str, Any]:
     vf, why = _try(fit_viscosity, ds.rows, ds.dim, phi_j=top + 1e-6)
     if vf is None:
         return {"skipped": why}
-    return {"points": vf.points.to_dict(orient="list"),
-            "models": {k: vf.models[k].to_dict() for k in ("power", "inverse")},
-            "fit": vf}
+    models = {k: vf.models[k].to_dict() for k in ("power", "inverse")}
+    pts = vf.points
+    phi, y = pts["phi"].to_numpy(float), pts["value"].to_numpy(float)
+    pj = float(np.mean(OT_PHI_J_LATER))
+    if pj > phi.max():
+        fixed = _fit_model("power", phi, y, pts["err"].to_numpy(float) / y,
+                           {"B": float(np.median(y * (pj - phi) ** 2)), "beta": 2.0,
+                            "phi_J": pj}, {"phi_J": pj}, {"beta": (0.0, 50.0)}, {})
+        models[f"power, phi_J = {pj:g}"] = fixed.to_dict()
+    return {"points": pts.to_dict(orient="list"), "models": models, "fit": vf}
 
 
 # --- figures -------------------------------------------------------------------------------------
@@ -580,12 +587,16 @@ def _overdamped_section(ds: DataSet, numbers: dict[str, Any], out: Path,
               f"({', '.join(f'{p:.4g}' for p in pts['phi'])}).", "",
               f"![newtonian viscosity](figures/{name}.png)", "",
               "| model | β | φ_J (or φ_c) | χ²/dof |", "|---|---|---|---|"]
-    for key in ("power", "inverse"):
-        lines.append(_model_line(res["models"][key], key))
+    for key, model in res["models"].items():
+        lines.append(_model_line(model, key))
+    gap = float(np.mean(OT_PHI_J_LATER)) - float(pts["phi"].max())
     lines += ["", f"Literature: φ_J ≈ {OT_PHI_J_2007} (Olsson & Teitel 2007), later "
               f"{OT_PHI_J_LATER[0]}–{OT_PHI_J_LATER[1]} with β ≈ {OT_BETA_LATER[0]}–"
               f"{OT_BETA_LATER[1]} (the same group). The theory does not fix β for this "
-              "dynamics (docs: model, section 12).", ""]
+              "dynamics (docs: model, section 12). The plateau points here end "
+              f"{gap:.3g} below φ_J ≈ {np.mean(OT_PHI_J_LATER):g}: a β fitted that far from "
+              "φ_J is an effective exponent, and the literature's larger values come from "
+              "points closer to φ_J, with corrections to scaling.", ""]
     return lines
 
 
