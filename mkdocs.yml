@@ -60,7 +60,12 @@ nav:
       - shearjam.analysis.collapse: api/collapse.md
       - shearjam.analysis.fits: api/fits.md
       - shearjam.analysis.plots: api/plots.md
-  - Validation: validation.md
+      - shearjam.analysis.report: api/report.md
+      - shearjam.crosscheck.lammps: api/crosscheck.md
+  - Cross-check with LAMMPS: crosscheck.md
+  - Validation:
+      - The validation campaign: validation.md
+      - Validation report: report/report.md
   - How to cite: citing.md
 
 markdown_extensions:

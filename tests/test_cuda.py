@@ -262,6 +262,8 @@ def test_the_simulator_is_never_auto_and_unsupported_options_are_refused() -> No
         assert get_backend("auto").name == "cpu"
     with pytest.raises(ConfigError, match="exclude_rattlers"):
         initial_state(RunConfig(dim=2, n=32, phi=0.8, exclude_rattlers=True), CUDA)
+    with pytest.raises(ConfigError, match="contact_law = 'frictional'"):
+        initial_state(RunConfig(dim=2, n=32, phi=0.8, contact_law="frictional"), CUDA)
 
 
 def test_without_gpu_or_simulator_cuda_fails_at_once_with_a_clear_message(monkeypatch) -> None:
