@@ -14,6 +14,7 @@ from shearjam.analysis.report import (
     fit_bagnold_corrected,
     fit_window_study,
     load_results,
+    rate_exponents_at_phi_j,
     split_datasets,
 )
 from shearjam.analysis.theory import PHI_J, exponents, synthetic_table
@@ -45,6 +46,23 @@ def test_fit_window_recovers_the_input_exponents(synthetic_results: Path) -> Non
         assert abs(row[phi_name] - target) < 4 * row[f"{phi_name}_err"] + 0.1, row.to_dict()
         assert abs(row["alpha"] - exps.alpha) < 4 * row["alpha_err"] + 0.1, row.to_dict()
         assert abs(row["phi_J"] - PHI_J[2]) < 4 * row["phi_J_err"] + 5e-4, row.to_dict()
+
+
+def test_rate_exponents_at_phi_j_recover_the_critical_branch() -> None:
+    """At phi = phi_J the scaling forms are pure powers of the rate, X ~ rate^x_gamma etc."""
+    exps = exponents(1.0)
+    rng = np.random.default_rng(5)
+    rates = np.geomspace(5e-7, 5e-5, 6)
+    rows = {"dim": 2, "n": 1000, "phi": PHI_J[2], "rate": rates, "delta": 1.0,
+            "campaign": "synthetic", "version": "synthetic"}
+    for q, (_, b) in (("T", exps.of("T")), ("S", exps.of("S")), ("omega", exps.of("omega"))):
+        rows[q] = 0.03 * rates**b * np.exp(0.01 * rng.standard_normal(len(rates)))
+        rows[f"{q}_err"] = 0.01 * rows[q]
+    (ds,) = split_datasets(pd.DataFrame(rows))
+    fitted = {r["quantity"]: r for r in rate_exponents_at_phi_j(ds)}
+    for q in ("T", "S", "omega"):
+        assert abs(fitted[q]["exponent"] - exps.of(q)[1]) < 4 * fitted[q]["err"]
+        assert fitted[q]["err"] < 0.02
 
 
 def test_corrected_bagnold_fit_recovers_beta_and_correction() -> None:

@@ -295,6 +295,31 @@ def amplitudes_at_phi_j(ds: DataSet) -> list[dict[str, Any]]:
     return out
 
 
+def rate_exponents_at_phi_j(ds: DataSet) -> list[dict[str, Any]]:
+    """The rate exponents x_gamma, y_gamma, z_gamma measured directly at phi = phi_J (paper's)
+    in the paper window: weighted straight-line fits of log X against log rate (needs 3
+    rates), with the standard error of the slope (scaled by sqrt(chi2/dof) where above 1)."""
+    exps = exponents(ds.delta)
+    at = _window(ds.rows, ds.dim)
+    at = at[np.abs(at["phi"] - PHI_J[ds.dim]) < AT_PHI_J]
+    out = []
+    if at["rate"].nunique() < 3:
+        return out
+    hatano = {"T": HATANO["x_gamma"], "S": HATANO["y_gamma"], "omega": None}
+    for q in ("T", "S", "omega"):
+        g = at[(at[q] > 0) & np.isfinite(at[f"{q}_err"])]
+        x, y = np.log(g["rate"].to_numpy(float)), np.log(g[q].to_numpy(float))
+        w = g[q].to_numpy(float) / g[f"{q}_err"].to_numpy(float)  # 1 / error of log X
+        coef, cov = np.polyfit(x, y, 1, w=w, cov="unscaled")
+        chi2 = float(np.sum((w * (y - np.polyval(coef, x))) ** 2))
+        dof = len(x) - 2
+        err = math.sqrt(cov[0, 0] * max(1.0, chi2 / dof if dof > 0 else 1.0))
+        out.append({"quantity": q, "exponent": float(coef[0]), "err": err,
+                    "theory": exps.of(q)[1], "hatano": hatano[q], "n_rates": len(x),
+                    "chi2_per_dof": chi2 / dof if dof > 0 else math.nan})
+    return out
+
+
 def bagnold(ds: DataSet) -> dict[str, Any]:
     """The viscosity fits of ``fit_viscosity`` plus the corrected fit, as plain numbers."""
     vf, why = _try(fit_viscosity, ds.rows, ds.dim)
@@ -456,7 +481,14 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
         lines += [f"**{label}** ({ds.provenance(rows)}):", "", " ".join(figs), ""]
     table = collapse_table(ds, n_bootstrap, seed)
     numbers["collapse"] = table
-    lines[4:4] = _verdict(table, exps)
+    verdict = _verdict(table, exps)
+    slopes = rate_exponents_at_phi_j(ds)
+    if slopes:
+        verdict[-1:-1] = ["- At φ_J itself, the rate exponents fitted directly: " + "; ".join(
+            f"{r['quantity']}: {_pm(r['exponent'], r['err'])} "
+            f"({_closer(r['exponent'], r['err'], r['theory'], r['hatano'])})"
+            for r in slopes) + "."]
+    lines[4:4] = verdict
     lines += ["Collapse quality (Houdayer-Hartmann χ² per overlapping point, 1 is a perfect "
               "collapse within errors) at the theory's values and for a free fit of φ_J, α and "
               "the |Φ| exponent:", "",
@@ -549,6 +581,19 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
             lines.append(f"| {a['quantity']} | {a['rate']:.3g} | {_pm(a['value'], a['err'])} | "
                          f"{a['paper']:.3g} | {a['ratio']:.3g} |")
         lines.append("")
+        slopes = rate_exponents_at_phi_j(ds)
+        numbers["rate_exponents_at_phi_j"] = slopes
+        if slopes:
+            lines += ["The rate exponents at φ_J directly (straight-line fits of log X against "
+                      f"log γ̇ over the {slopes[0]['n_rates']} rates above), against the "
+                      "theory's and Hatano's:", "",
+                      "| quantity | fitted exponent | theory | Hatano | χ²/dof |",
+                      "|---|---|---|---|---|"]
+            for r in slopes:
+                lines.append(f"| {r['quantity']} | {_pm(r['exponent'], r['err'])} | "
+                             f"{r['theory']:.3g} | {_pm(r['hatano'])} | "
+                             f"{_pm(r['chi2_per_dof'])} |")
+            lines.append("")
     else:
         lines += ["No rows at φ = φ_J in the paper's window yet.", ""]
     return lines
