@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from shearjam.cli.run import _diameters
+from shearjam.cli.run import add_state_point_options
 
 HELP = "run one state point in shearjam and in LAMMPS and compare T, S, P, Z"
 
@@ -32,26 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     codes = top.add_subparsers(dest="code", metavar="CODE", required=True)
     p = codes.add_parser("lammps", help=HELP, description=HELP, epilog=EPILOG,
                          formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--dim", type=int, default=None, help="dimension D (2 or 3; default 2)")
-    p.add_argument("--n", type=int, default=None, help="number of particles (default 1000)")
-    p.add_argument("--phi", type=float, default=None, help="volume fraction (default 0.80)")
-    p.add_argument("--rate", type=float, default=None, help="shear rate gammadot (default 1e-4)")
-    p.add_argument("--delta", type=float, default=None,
-                   help="contact exponent: 1 linear (default) or 1.5 Hertz")
-    p.add_argument("--k", type=float, default=None, help="spring constant (default 1)")
-    p.add_argument("--eta", type=float, default=None, help="dashpot coefficient (default 1)")
-    p.add_argument("--dt", type=float, default=None, help="time step (default 0.05)")
-    p.add_argument("--equil-strain", type=float, default=None,
-                   help="transient strain discarded (default max(1, 200 rate))")
-    p.add_argument("--strain", type=float, default=None,
-                   help="measured strain (default max(2, 500 rate))")
-    p.add_argument("--sample-every", type=int, default=None,
-                   help="steps between measurements (default 10)")
-    p.add_argument("--seed", type=int, default=None, help="seed of the initial packing")
-    p.add_argument("--diameters", type=_diameters, default=None,
-                   help="custom mixture diameters, e.g. 1.0,1.4")
-    p.add_argument("--fractions", type=_diameters, default=None,
-                   help="number fractions of the custom mixture, e.g. 0.5,0.5")
+    add_state_point_options(p, dims="2 or 3",
+                            delta_help="contact exponent: 1 linear (default) or 1.5 Hertz")
     p.add_argument("--clamp", action="store_true", default=None,
                    help="clamp the normal force at zero (LAMMPS: limit_damping)")
     p.add_argument("--tangential-damping", action="store_true", default=None,

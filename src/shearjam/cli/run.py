@@ -60,19 +60,16 @@ def _diameters(text: str) -> tuple[float, ...]:
             from None
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "run", help="simulate one state point and print its steady-state averages",
-        description="Shear N frictionless spheres at volume fraction phi and shear rate rate; "
-        "print T, S, P, Z, omega with blocking errors and the energy balance.",
-        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("--dim", type=int, default=None, help="dimension D (2, 3 or 4; default 2)")
+def add_state_point_options(p: argparse.ArgumentParser, dims: str,
+                            delta_help: str = "contact exponent: 1 linear (default), 1.5 Hertz"
+                            ) -> None:
+    """The options of one state point's geometry, contact law, time step and strains
+    (shared by ``run`` and ``crosscheck``); each defaults to None = the RunConfig default."""
+    p.add_argument("--dim", type=int, default=None, help=f"dimension D ({dims}; default 2)")
     p.add_argument("--n", type=int, default=None, help="number of particles (default 1000)")
     p.add_argument("--phi", type=float, default=None, help="volume fraction (default 0.80)")
     p.add_argument("--rate", type=float, default=None, help="shear rate gammadot (default 1e-4)")
-    p.add_argument("--delta", type=float, default=None,
-                   help="contact exponent: 1 linear (default), 1.5 Hertz")
+    p.add_argument("--delta", type=float, default=None, help=delta_help)
     p.add_argument("--k", type=float, default=None, help="spring constant (default 1)")
     p.add_argument("--eta", type=float, default=None, help="dashpot coefficient (default 1)")
     p.add_argument("--dt", type=float, default=None, help="time step (default 0.05)")
@@ -86,6 +83,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="custom mixture diameters, e.g. 1.0,1.4")
     p.add_argument("--fractions", type=_diameters, default=None,
                    help="number fractions of the custom mixture, e.g. 0.5,0.5")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "run", help="simulate one state point and print its steady-state averages",
+        description="Shear N frictionless spheres at volume fraction phi and shear rate rate; "
+        "print T, S, P, Z, omega with blocking errors and the energy balance.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_state_point_options(p, dims="2, 3 or 4")
     p.add_argument("--clamp", action="store_true", default=None,
                    help="clamp the normal force at zero")
     p.add_argument("--tangential-damping", action="store_true", default=None,
