@@ -753,6 +753,6 @@ def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 20,
     page = "\n".join(lines)
     (out / "report.md").write_text(page)
     (out / "report.json").write_text(json.dumps(to_jsonable(numbers), indent=1,
-                                                allow_nan=True))
+                                                allow_nan=False))
     files += [out / "report.md", out / "report.json"]
     return Report(page, numbers, files, seconds)
