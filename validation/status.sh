@@ -15,3 +15,10 @@ for toml in "$HERE"/campaigns/p*.toml; do
   nfail=$(ls "$store/failed" 2>/dev/null | wc -l)
   [ "$nfail" -gt 0 ] && echo "  failed points: $nfail (see $store/failed/)"
 done
+# the campaigns beyond the paper's model (Olsson-Teitel, friction) run on a newer engine and
+# store under their own names (stores/<file stem>.store)
+SJ_NEW=${SHEARJAM_NEW:-/work/main/.venv/bin/shearjam}
+for toml in "$HERE"/campaigns/ot-*.toml "$HERE"/campaigns/friction-*.toml; do
+  store="$HERE/stores/$(basename "$toml" .toml).store"
+  (cd /tmp && "$SJ_NEW" sweep "$toml" --dry-run --workers 1 --store "$store" | sed -n '1,2p')
+done
