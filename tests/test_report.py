@@ -100,6 +100,20 @@ def test_report_page_from_synthetic_tables(synthetic_results: Path, tmp_path: Pa
     assert all(q < 3 for q in qualities), qualities
 
 
+def test_hertz_data_are_compared_with_the_general_delta_theory(tmp_path: Path) -> None:
+    """Delta = 3/2: the theory's exponents for that Delta, no Hatano (linear springs) and no
+    paper amplitudes (given for Delta = 1 only)."""
+    folder = tmp_path / "results"
+    folder.mkdir()
+    synthetic_table(dim=2, delta=1.5, noise=0.02, seed=2).assign(version="s").to_csv(
+        folder / "hertz.csv", index=False)
+    page = build_report(folder, tmp_path / "out", n_bootstrap=3).page
+    section = page.split("## D = 2, Δ = 1.5, inertial")[1]
+    exps = exponents(1.5)
+    assert f"x_Φ = {exps.x_phi:.3g}" in section and "Hatano" not in section
+    assert "The paper gives amplitudes for Δ = 1 only" in section
+
+
 def test_report_rebuilds_from_the_committed_tables(tmp_path: Path) -> None:
     results = REPO / "validation" / "results"
     tables = sorted(results.glob("*.csv"))

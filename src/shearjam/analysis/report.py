@@ -63,6 +63,11 @@ PAPER_WINDOW: dict[int, tuple[float, float]] = {2: (5e-7, 5e-5), 3: (5e-7, 5e-5)
                                                 4: (5e-6, 5e-4)}
 #: Hatano's exponents (3D linear springs, rates above ~1e-4), as the paper quotes them.
 HATANO = {"x_phi": 2.5, "x_gamma": 1.3, "y_phi": 1.2, "y_gamma": 0.57}
+
+
+def hatano_for(delta: float) -> dict[str, float]:
+    """Hatano's exponents where they apply (linear springs, Delta = 1), else none."""
+    return dict(HATANO) if delta == 1.0 else {}
 #: Vagberg, Olsson & Teitel, PRE 93, 052902 (2016): Bagnold beta with a correction term.
 BETA_VOT = (5.0, 0.4)
 #: Olsson & Teitel, PRL 99, 178001 (2007) and the same group's later estimates (overdamped).
@@ -305,7 +310,8 @@ def rate_exponents_at_phi_j(ds: DataSet) -> list[dict[str, Any]]:
     out = []
     if at["rate"].nunique() < 3:
         return out
-    hatano = {"T": HATANO["x_gamma"], "S": HATANO["y_gamma"], "omega": None}
+    hat = hatano_for(ds.delta)
+    hatano = {"T": hat.get("x_gamma"), "S": hat.get("y_gamma"), "omega": None}
     for q in ("T", "S", "omega"):
         g = at[(at[q] > 0) & np.isfinite(at[f"{q}_err"])]
         x, y = np.log(g["rate"].to_numpy(float)), np.log(g[q].to_numpy(float))
@@ -366,7 +372,7 @@ def window_figure(study: pd.DataFrame, kind: str, dim: int, delta: float) -> Any
               ("y_phi", ("S",))]
     fig, axes = plots.new_figure(ncols=4, width=3.6, height=3.4)
     sub = study[study["window"] == kind].sort_values("limit")
-    hatano = {**HATANO, "alpha": None}
+    hatano = {**hatano_for(delta), "alpha": None}
     for ax, (name, quantities) in zip(axes, panels, strict=True):
         for q, color in zip(quantities, ("C0", "C3"), strict=False):
             g = sub[sub["quantity"] == q]
@@ -431,12 +437,15 @@ def _closer(value: float, err: float, theory: float, hatano: float | None) -> st
     return text
 
 
-def _verdict(table: list[dict[str, Any]], exps: Any) -> list[str]:
-    """In words: the free fits in the paper's window against the theory and Hatano."""
-    hatano_alpha = {"T": HATANO["x_phi"] / HATANO["x_gamma"],
-                    "S": HATANO["y_phi"] / HATANO["y_gamma"]}
-    out = ["**In short** (free collapse fits in the paper's rate window, against the theory "
-           "and against Hatano's exponents; bootstrap errors):", ""]
+def _verdict(table: list[dict[str, Any]], exps: Any, delta: float) -> list[str]:
+    """In words: the free fits in the paper's window against the theory and (linear springs)
+    Hatano."""
+    hat = hatano_for(delta)
+    hatano_alpha = ({"T": hat["x_phi"] / hat["x_gamma"], "S": hat["y_phi"] / hat["y_gamma"]}
+                    if hat else {})
+    against = "the theory and Hatano's exponents" if hat else "the theory"
+    out = [f"**In short** (free collapse fits in the paper's rate window, against {against}; "
+           "bootstrap errors):", ""]
     for e in table:
         if e["window"] != "paper window" or "fit" not in e:
             continue
@@ -444,7 +453,7 @@ def _verdict(table: list[dict[str, Any]], exps: Any) -> list[str]:
         name = {"T": "x_phi", "S": "y_phi", "omega": "z_phi"}[q]
         f, r = e["fit"], e["errors"]
         out.append(f"- {q}: {name} = {_pm(f[name], r[name])} "
-                   f"({_closer(f[name], r[name], getattr(exps, name), HATANO.get(name))}); "
+                   f"({_closer(f[name], r[name], getattr(exps, name), hat.get(name))}); "
                    f"α = {_pm(f['alpha'], r['alpha'])} "
                    f"({_closer(f['alpha'], r['alpha'], exps.alpha, hatano_alpha.get(q))}); "
                    f"φ_J = {_pm(f['phi_J'], r['phi_J'], 5)}; collapse quality "
@@ -481,7 +490,7 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
         lines += [f"**{label}** ({ds.provenance(rows)}):", "", " ".join(figs), ""]
     table = collapse_table(ds, n_bootstrap, seed)
     numbers["collapse"] = table
-    verdict = _verdict(table, exps)
+    verdict = _verdict(table, exps, ds.delta)
     slopes = rate_exponents_at_phi_j(ds)
     if slopes:
         verdict[-1:-1] = ["- At φ_J itself, the rate exponents fitted directly: " + "; ".join(
@@ -506,9 +515,11 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                      f"{_pm(e['quality_theory'])} | {_pm(e['quality_fit'])} | "
                      f"{_pm(f['phi_J'], r['phi_J'], 5)} | {_pm(f['alpha'], r['alpha'])} | "
                      f"{key} = {_pm(f[key], r[key])} |")
+    hatano_text = (" Hatano (linear springs): x_Φ = 2.5, x_γ = 1.3 (α = 1.92), y_Φ = 1.2, "
+                   "y_γ = 0.57 (α = 2.11)." if hatano_for(ds.delta) else "")
     lines += ["", f"Theory (Δ = {ds.delta:g}): x_Φ = {exps.x_phi:.3g}, y_Φ = {exps.y_phi:.3g}, "
-              f"z_Φ = {exps.z_phi:.3g}, α = {exps.alpha:.3g}, φ_J = {PHI_J[ds.dim]}. Hatano: "
-              "x_Φ = 2.5, x_γ = 1.3 (α = 1.92), y_Φ = 1.2, y_γ = 0.57 (α = 2.11).", ""]
+              f"z_Φ = {exps.z_phi:.3g}, α = {exps.alpha:.3g}, φ_J = {PHI_J[ds.dim]}."
+              f"{hatano_text}", ""]
 
     # fit-window study
     study = fit_window_study(ds.rows, ds.dim, n_bootstrap=n_bootstrap, seed=seed)
@@ -516,8 +527,9 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
     lines += ["### Fit-window study", "",
               "Free collapse fits of T and S on nested windows of the rows above: all rates up "
               "to a largest one, and all |Φ| up to a largest one (bootstrap bands: one "
-              "standard deviation). If the paper's argument holds, the fits move from "
-              "Hatano's set towards the theory's as the largest rate falls.", ""]
+              "standard deviation). If the paper's argument holds, the fits move "
+              + ("from Hatano's set " if hatano_for(ds.delta) else "")
+              + "towards the theory's values as the largest rate falls.", ""]
     if len(study):
         study.to_csv(out / f"{ds.key}-fit_window.csv", index=False)
         files.append(out / f"{ds.key}-fit_window.csv")
@@ -567,10 +579,13 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                   f"β = {BETA_VOT[0]} ± {BETA_VOT[1]}. `power_corrected` is "
                   f"B|Φ|^-β(1 + c|Φ|^{CORRECTION_OMEGA:g}) with φ_J fixed at the paper's.", ""]
 
-    # amplitudes
-    amps = amplitudes_at_phi_j(ds)
+    # amplitudes (the paper's table is for linear springs)
+    amps = amplitudes_at_phi_j(ds) if ds.delta == 1.0 else []
     numbers["amplitudes"] = amps
     lines += ["### Amplitudes at φ_J", ""]
+    if ds.delta != 1.0:
+        lines += [f"The paper gives amplitudes for Δ = 1 only; none to compare at Δ = "
+                  f"{ds.delta:g}.", ""]
     if amps:
         lines += ["At φ = φ_J the scaling forms reduce to T = A_T (t_D γ̇)^{x_γ}, "
                   "S = A_S (s_D γ̇)^{y_γ}, ω = A_ω (w_D γ̇)^{z_γ} when the scaling functions "
@@ -581,21 +596,21 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
             lines.append(f"| {a['quantity']} | {a['rate']:.3g} | {_pm(a['value'], a['err'])} | "
                          f"{a['paper']:.3g} | {a['ratio']:.3g} |")
         lines.append("")
-        slopes = rate_exponents_at_phi_j(ds)
-        numbers["rate_exponents_at_phi_j"] = slopes
-        if slopes:
-            lines += ["The rate exponents at φ_J directly (straight-line fits of log X against "
-                      f"log γ̇ over the {slopes[0]['n_rates']} rates above), against the "
-                      "theory's and Hatano's:", "",
-                      "| quantity | fitted exponent | theory | Hatano | χ²/dof |",
-                      "|---|---|---|---|---|"]
-            for r in slopes:
-                lines.append(f"| {r['quantity']} | {_pm(r['exponent'], r['err'])} | "
-                             f"{r['theory']:.3g} | {_pm(r['hatano'])} | "
-                             f"{_pm(r['chi2_per_dof'])} |")
-            lines.append("")
-    else:
+    elif ds.delta == 1.0:
         lines += ["No rows at φ = φ_J in the paper's window yet.", ""]
+    slopes = rate_exponents_at_phi_j(ds)
+    numbers["rate_exponents_at_phi_j"] = slopes
+    if slopes:
+        lines += ["The rate exponents at φ_J directly (straight-line fits of log X against "
+                  f"log γ̇ over the {slopes[0]['n_rates']} rates of the paper's window at "
+                  "φ = φ_J), against the theory's and Hatano's (linear springs only):", "",
+                  "| quantity | fitted exponent | theory | Hatano | χ²/dof |",
+                  "|---|---|---|---|---|"]
+        for r in slopes:
+            lines.append(f"| {r['quantity']} | {_pm(r['exponent'], r['err'])} | "
+                         f"{r['theory']:.3g} | {_pm(r['hatano'])} | "
+                         f"{_pm(r['chi2_per_dof'])} |")
+        lines.append("")
     return lines
 
 
