@@ -468,7 +468,9 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                       numbers: dict[str, Any], files: list[Path]) -> list[str]:
     exps = exponents(ds.delta)
     dd = derived_exponents(exps)
-    lines = [f"## D = {ds.dim}, Δ = {ds.delta:g}, inertial (the paper's model)", "",
+    model = ("the paper's model" if ds.delta == 1.0
+             else "the paper's model with this contact exponent")
+    lines = [f"## D = {ds.dim}, Δ = {ds.delta:g}, inertial ({model})", "",
              f"Rows: {ds.provenance()}.", ""]
     win = _window(ds.rows, ds.dim)
     lo, hi = PAPER_WINDOW[ds.dim]
