@@ -127,8 +127,11 @@ def test_report_rebuilds_from_the_committed_tables(tmp_path: Path) -> None:
     # the paper's data set holds the frictionless inertial rows of the paper's mixture only:
     # frictional rows (any mu) and the overdamped bidisperse rows are data sets of their own
     paper = sets["inertial-delta1-D2-paper"]
-    assert set(paper.rows["campaign"]) == {t.stem for t in tables if t.stem.startswith("v01-")}
-    assert len(paper.rows) == sum(len(pd.read_csv(t)) for t in tables if t.stem.startswith("v01-"))
+    linear_2d = {t.stem: pd.read_csv(t) for t in tables if t.stem.startswith("v01-")}
+    linear_2d = {k: v for k, v in linear_2d.items()
+                 if set(v["delta"]) == {1.0} and set(v["dim"]) == {2}}
+    assert set(paper.rows["campaign"]) == set(linear_2d)
+    assert len(paper.rows) == sum(len(v) for v in linear_2d.values())
     frictional = [ds for ds in sets.values() if ds.law != "frictionless"]
     assert {ds.law for ds in frictional} >= {"mu0", "mu0.1", "mu1"}
     assert "## D = 2, frictional grains" in page
