@@ -15,6 +15,7 @@ from typing import Any
 
 from shearjam.analysis.collapse import fit_collapse
 from shearjam.analysis.fits import analyze_table
+from shearjam.analysis.report import PAPER_WINDOW
 from shearjam.analysis.theory import PHI_J, exponents
 from shearjam.campaign.spec import Campaign, example_path, load_campaign, loads_campaign
 from shearjam.campaign.store import Store
@@ -117,7 +118,7 @@ def _fit_lines(title: str, joint: dict[str, Any], exps: Any) -> list[str]:
 
 #: the paper's shear-rate window in 2D and 3D, and the rate above which it says the fits give
 #: Hatano's exponents (x_Phi = 2.5, x_gamma = 1.3, y_Phi = 1.2, y_gamma = 0.57) instead
-PAPER_RATES = (5e-7, 5e-5)
+PAPER_RATES = PAPER_WINDOW[2]
 HATANO_RATE = 1e-4
 
 
