@@ -46,6 +46,7 @@ nav:
       - Campaigns and stores: campaigns.md
       - Running on a cluster: cluster.md
       - The GPU (cuda) backend: cuda.md
+      - Rate ramps (hysteresis): ramp.md
   - Python API reference:
       - Overview (package shearjam): api/index.md
       - shearjam.config: api/config.md
@@ -56,6 +57,7 @@ nav:
       - shearjam.campaign.spec: api/spec.md
       - shearjam.campaign.store: api/store.md
       - shearjam.campaign.sweep: api/sweep.md
+      - shearjam.ramp: api/ramp.md
       - shearjam.analysis.theory: api/theory.md
       - shearjam.analysis.collapse: api/collapse.md
       - shearjam.analysis.fits: api/fits.md

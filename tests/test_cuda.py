@@ -20,7 +20,7 @@ from shearjam.md import checkpoint
 from shearjam.md import integrator as itg
 from shearjam.md.backend import BACKENDS, available_backends, get_backend
 from shearjam.md.contact import power_law, reference_totals
-from shearjam.md.engine import initial_state, run_state, start_backend
+from shearjam.md.engine import continue_state, initial_state, run_state, start_backend
 from shearjam.md.geometry import minimum_image, shift_table, wrap_positions
 from shearjam.md.initial import Packing
 
@@ -207,6 +207,22 @@ def test_a_checkpoint_resumes_on_either_backend(tmp_path) -> None:
                 np.testing.assert_array_equal(getattr(resumed, key), getattr(whole_gpu, key),
                                               err_msg=key)
 
+
+
+def test_a_continued_run_with_a_lees_edwards_offset_matches_the_cpu_backend() -> None:
+    """A run continued from another one's final state starts at strain0 != 0 (an offset
+    already there): the device kernels read it as the CPU does."""
+    cfg = RunConfig(dim=2, n=32, phi=0.85, rate=0.08, equil_strain=0.1, strain=1.0,
+                    sample_every=6)
+    first = initial_state(cfg, CPU)
+    run_state(first, stop_after_steps=37)
+    start = continue_state(first, cfg.replace(rate=0.05), CPU)
+    assert 0.1 < start.strain0 < 0.2
+    cpu, gpu = _on(start, CPU), _on(start, CUDA)
+    for st in (cpu, gpu):
+        run_state(st, stop_after_steps=80)
+    _assert_same_run(cpu, gpu)
+    assert cpu.istate[itg.I_BUILD] > 0
 
 # -- batches ----------------------------------------------------------------------------------
 def test_a_batch_of_mixed_systems_equals_the_systems_run_one_by_one() -> None:

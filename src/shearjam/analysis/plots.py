@@ -405,6 +405,50 @@ def plot_raw(df: pd.DataFrame, out_dir: str | Path,
     return paths
 
 
+
+# --- rate ramps ----------------------------------------------------------------------------------
+
+_BRANCH_STYLE = {"down": ("v-", "C0", "rate going down"), "up": ("^-", "C3", "rate going up")}
+
+
+def flow_curve_figure(table: pd.DataFrame, title: str = "") -> Figure:
+    """The flow curve of a rate ramp (``ramp.flow_table``): S, S/gammadot^2 and T against the
+    rate, the stages joined in the order they ran, down and up branches apart; the band of
+    the record-by-record stress (5 % to 95 %) shows where the flow is intermittent."""
+    fig, axes = new_figure(ncols=3, width=4.4, height=4.0)
+    t = table.sort_values("stage")
+    second = t.loc[t["stage"] == 1, "branch"]
+    branch = t["branch"].replace("start", second.iloc[0] if len(second) else "down")
+    columns = (("S", "shear stress $S$"), ("bagnold", r"$S/\dot\gamma^2$"),
+               ("T", "granular temperature $T$"))
+    for ax, (col, name) in zip(axes, columns, strict=True):
+        for key, (fmt, color, label) in _BRANCH_STYLE.items():
+            # a branch joins the stage it set out from, so the curve has no gaps
+            rows = t[(branch == key) | (branch.shift(-1) == key)]
+            if rows.empty:
+                continue
+            err = rows[f"{col}_err"] if f"{col}_err" in rows else (
+                rows["S_err"] / rows["rate"] ** 2 if col == "bagnold" else None)
+            _errorbar(ax, rows["rate"], rows[col], err, fmt=fmt, color=color, label=label)
+            if col == "S" and {"S_q05", "S_q95"} <= set(rows.columns):
+                ax.fill_between(rows["rate"], rows["S_q05"], rows["S_q95"], color=color,
+                                alpha=0.12, lw=0)
+        if ax.has_data():
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+        ax.set_xlabel(RATE_LABEL)
+        ax.set_title(name, fontsize=10)
+    axes[0].set_ylabel("$S$ (band: 5-95 % of the records)")
+    _legend(axes[0])
+    fig.suptitle(title or "Flow curve of a rate ramp")
+    return fig
+
+
+def plot_flow_curve(table: pd.DataFrame, out_dir: str | Path, title: str = "",
+                    formats: Sequence[str] = FORMATS) -> list[Path]:
+    """``flow_curve_figure`` saved as out_dir/flowcurve.<format>."""
+    return save_figure(flow_curve_figure(table, title), out_dir, "flowcurve", formats)
+
 #: The figure sets by name, as ``shearjam plot --which`` knows them.
 PLOTS: dict[str, Callable[..., list[Path]]] = {
     "collapse": plot_collapse, "viscosity": plot_viscosity, "omega": plot_omega, "raw": plot_raw,

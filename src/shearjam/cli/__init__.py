@@ -21,7 +21,7 @@ from shearjam import _signals
 from shearjam._version import __version__
 
 #: Sub-command modules; each defines ``register(subparsers)`` that sets ``func(args) -> int``.
-COMMANDS = ("run", "sweep", "analyze", "report", "plot", "exponents", "demo", "snapshot",
+COMMANDS = ("run", "ramp", "sweep", "analyze", "report", "plot", "exponents", "demo", "snapshot",
             "store", "crosscheck")
 
 EXIT_OK = 0

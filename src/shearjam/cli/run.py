@@ -61,14 +61,17 @@ def _diameters(text: str) -> tuple[float, ...]:
 
 
 def add_state_point_options(p: argparse.ArgumentParser, dims: str,
-                            delta_help: str = "contact exponent: 1 linear (default), 1.5 Hertz"
-                            ) -> None:
+                            delta_help: str = "contact exponent: 1 linear (default), 1.5 Hertz",
+                            rate: bool = True) -> None:
     """The options of one state point's geometry, contact law, time step and strains
-    (shared by ``run`` and ``crosscheck``); each defaults to None = the RunConfig default."""
+    (shared by ``run``, ``ramp`` and ``crosscheck``; ``ramp`` has its rates instead of
+    ``--rate``); each defaults to None = the RunConfig default."""
     p.add_argument("--dim", type=int, default=None, help=f"dimension D ({dims}; default 2)")
     p.add_argument("--n", type=int, default=None, help="number of particles (default 1000)")
     p.add_argument("--phi", type=float, default=None, help="volume fraction (default 0.80)")
-    p.add_argument("--rate", type=float, default=None, help="shear rate gammadot (default 1e-4)")
+    if rate:
+        p.add_argument("--rate", type=float, default=None,
+                       help="shear rate gammadot (default 1e-4)")
     p.add_argument("--delta", type=float, default=None, help=delta_help)
     p.add_argument("--k", type=float, default=None, help="spring constant (default 1)")
     p.add_argument("--eta", type=float, default=None, help="dashpot coefficient (default 1)")
@@ -85,14 +88,9 @@ def add_state_point_options(p: argparse.ArgumentParser, dims: str,
                    help="number fractions of the custom mixture, e.g. 0.5,0.5")
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "run", help="simulate one state point and print its steady-state averages",
-        description="Shear N frictionless spheres at volume fraction phi and shear rate rate; "
-        "print T, S, P, Z, omega with blocking errors and the energy balance.",
-        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    add_state_point_options(p, dims="2, 3 or 4")
+def add_model_options(p: argparse.ArgumentParser) -> None:
+    """The options of the model beyond the state point: force options, dynamics, friction
+    (shared by ``run`` and ``ramp``)."""
     p.add_argument("--clamp", action="store_true", default=None,
                    help="clamp the normal force at zero")
     p.add_argument("--tangential-damping", action="store_true", default=None,
@@ -112,6 +110,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="tangential spring constant, > 0 (frictional; default 0.5)")
     p.add_argument("--eta-t", type=float, default=None,
                    help="tangential dashpot coefficient, >= 0 (frictional; default 0.5)")
+
+
+def add_engine_options(p: argparse.ArgumentParser) -> None:
+    """The engine settings, which change speed and not physics (``run``, ``ramp``)."""
     engine = p.add_argument_group("engine settings (speed only, not physics)")
     engine.add_argument("--threads", type=int, default=1,
                         help="threads for the kernels (default 1)")
@@ -124,6 +126,18 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="skin of the short list the forces read (default 0.01)")
     engine.add_argument("--max-records", type=int, default=None,
                         help="most time-series records of the measured strain (default 20000)")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "run", help="simulate one state point and print its steady-state averages",
+        description="Shear N frictionless spheres at volume fraction phi and shear rate rate; "
+        "print T, S, P, Z, omega with blocking errors and the energy balance.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_state_point_options(p, dims="2, 3 or 4")
+    add_model_options(p)
+    add_engine_options(p)
     p.add_argument("--out", type=Path, default=None,
                    help="directory for summary.json, timeseries.h5 and the final configuration")
     p.add_argument("--resume", type=Path, default=None, metavar="DIR",

@@ -60,7 +60,7 @@ def write(state: EngineState, directory: str | Path) -> Path:
         "config": state.config.to_dict(), "settings": state.settings.to_dict(),
         "version": __version__, "box": state.box,
         "schedule": vars(state.schedule), "fire_iterations": state.fire_iterations,
-        "wall_s": state.wall_s, "timed_steps": state.timed_steps,
+        "wall_s": state.wall_s, "timed_steps": state.timed_steps, "strain0": state.strain0,
     }
     if state.frictional:
         from shearjam.md import friction
@@ -125,6 +125,7 @@ def load(directory: str | Path | None, config: RunConfig,
                             schedule=Schedule(**meta["schedule"]), box=float(meta["box"]),
                             fire_iterations=int(meta["fire_iterations"]),
                             wall_s=float(meta["wall_s"]), timed_steps=int(meta["timed_steps"]),
+                            strain0=float(meta.get("strain0", 0.0)),  # absent before 0.2
                             **arrays)
     except (KeyError, TypeError, ValueError) as exc:
         raise _damaged(path, f"its metadata is incomplete: {exc}") from None

@@ -96,6 +96,72 @@ def initial_state(cfg: RunConfig, settings: EngineSettings | None = None,
     return state
 
 
+#: what a continued run may change: the shear rate and the run's lengths and sampling
+CONTINUABLE_FIELDS = ("rate", "equil_strain", "strain", "sample_every")
+
+
+def check_continuable(previous: RunConfig, config: RunConfig) -> None:
+    """Refuse to continue ``previous`` as ``config`` when they differ in more than
+    ``CONTINUABLE_FIELDS`` (same particles, box, contact law and dynamics)."""
+    old, new = previous.to_dict(), config.to_dict()
+    changed = sorted(k for k in set(old) | set(new)
+                     if k not in CONTINUABLE_FIELDS and old.get(k) != new.get(k))
+    if changed:
+        raise ConfigError(
+            f"a run can continue another one only with a new {', '.join(CONTINUABLE_FIELDS)}; "
+            f"these differ: " + ", ".join(f"{k} ({old.get(k)!r} -> {new.get(k)!r})"
+                                          for k in changed))
+
+
+def continue_state(previous: EngineState, config: RunConfig,
+                   settings: EngineSettings | None = None) -> EngineState:
+    """A new run of ``config`` that starts where ``previous`` stands (a finished run, or one
+    stopped anywhere): the same positions, peculiar velocities u [N, D], forces, spins and
+    contact springs, and the Lees-Edwards offset reached (kept as ``strain0``), with step,
+    records and schedule new. ``config`` may differ from ``previous.config`` only in
+    ``CONTINUABLE_FIELDS``: a change of rate keeps the peculiar velocities, so the streaming
+    profile gammadot y e_x switches to the new rate at once (SLLOD's own start-up of shear).
+
+    The forces of the last step are kept rather than recomputed: a frictional force call
+    also advances the springs, and at an unchanged rate the continuation then takes exactly
+    the steps of the uninterrupted run (up to the order of the pairs after the list rebuild).
+    """
+    check_continuable(previous.config, config)
+    settings = previous.settings if settings is None else settings
+    settings.check_for(config)
+    check_backend(settings.backend, config)
+    if previous.backend is not None:
+        previous.backend.sync(previous)
+    old = previous.config
+    strain = previous.strain0 + old.rate * old.dt * previous.step
+    sched = Schedule.for_config(config, settings.max_records)
+    nobs = previous.acc.shape[0]
+    n, d = config.n, config.dim
+    capacity = previous.outer_nbr.shape[1]
+    state = EngineState(
+        config=config, settings=settings, schedule=sched, box=previous.box,
+        x=previous.wrapped_positions(), u=previous.u.copy(), f=previous.f.copy(),
+        upred=previous.upred.copy(), x_ref=np.zeros((n, d)), diam=previous.diam.copy(),
+        outer_nbr=np.empty((n, capacity), NBR_DTYPE),
+        outer_image=np.empty((n, capacity), np.uint8), outer_count=np.zeros(n, np.int32),
+        pair_i=np.empty(0, NBR_DTYPE), pair_j=np.empty(0, NBR_DTYPE),
+        pair_image=np.empty(0, np.uint8), istate=np.zeros(itg.N_ISTATE, np.int64),
+        fstate=np.zeros(itg.N_FSTATE), acc=np.zeros(nobs),
+        records=np.full((sched.n_records, nobs), np.nan),
+        record_steps=np.zeros(sched.n_records, np.int64), strain0=strain - math.floor(strain),
+    )
+    saved = None
+    if state.frictional:
+        state.omega, state.omega_pred, state.torque = (
+            getattr(previous, name).copy() for name in ("omega", "omega_pred", "torque"))
+        state.history = np.zeros((n, capacity, d))
+        saved = fr.Saved(previous.outer_nbr, previous.outer_count, previous.history)
+    _build_growing(state, 0, saved)
+    _ensure_scratch(state, 1)
+    start_backend(state)
+    return state
+
+
 def start_backend(state: EngineState) -> None:
     """Hand ``state`` to the backend its settings name (``md.backend``)."""
     state.backend = get_backend(state.settings.backend)
@@ -142,7 +208,7 @@ def _build_growing(state: EngineState, step: int, saved: fr.Saved | None = None)
     before the build, ``friction.carry_history``), or keep none without it (a new run)."""
     cfg, eng = state.config, state.settings
     rebuild = compiled(cfg.dim).rebuild_lists
-    flow = itg.StepParams(cfg.dt, cfg.rate, cfg.mass, state.box)
+    flow = state.flow()
     skins = itg.Skins(eng.skin, eng.near_skin)
     shifts = np.empty((n_image_codes(cfg.dim), cfg.dim))
     lists = Lists(*state.lists())
@@ -181,7 +247,7 @@ def _step_chunk(state: EngineState, nsteps: int) -> None:
     cfg, eng, s = state.config, state.settings, state.scratch
     advance = None if state.frictional else for_config(cfg).advance
     par = law_for(cfg).params(cfg)
-    flow = itg.StepParams(cfg.dt, cfg.rate, cfg.mass, state.box, cfg.zeta)
+    flow = state.flow()
     skins = itg.Skins(eng.skin, eng.near_skin)
     sampling = itg.Sampling(state.schedule.sample_every, state.schedule.per_record,
                             cfg.exclude_rattlers, _temperature_bound(cfg))

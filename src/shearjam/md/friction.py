@@ -375,8 +375,8 @@ def advance(particles, lists, rot, saved, par, flow, skins, sampling, nsteps, bo
                                   lists.outer_count, hist)
                 rebuilt = True
         if not rebuilt:
-            image_shifts(box, list_offset(step + 1, istate[I_BUILD], dt, rate, box), shifts,
-                         d)
+            image_shifts(box, list_offset(step + 1, istate[I_BUILD], dt, rate, box,
+                                          flow.strain0), shifts, d)
         mid_step = False
         measure = (step + 1) % sample_every == 0
         if measure:

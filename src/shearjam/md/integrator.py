@@ -141,6 +141,7 @@ class StepParams(NamedTuple):
     mass: float
     box: float
     zeta: float = 1.0
+    strain0: float = 0.0  # strain at step 0 (``offset_at``), in [0, 1)
 
 
 class Skins(NamedTuple):
@@ -409,17 +410,19 @@ def _kick_kick_drift_threaded(x, u, f, upred, kick_f, drag_f, drift_f, x_ref, sh
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def offset_at(step, dt, rate, box):
-    """Lees-Edwards offset after ``step`` steps; the strain is rebuilt from the integer step."""
-    s = rate * dt * step * box
+def offset_at(step, dt, rate, box, strain0):
+    """Lees-Edwards offset after ``step`` steps of a run whose shear started at strain
+    ``strain0`` (0 for a fresh packing; a run continued from another one's final state starts
+    where that one ended). The strain is rebuilt from the integer step."""
+    s = (strain0 + rate * dt * step) * box
     return s - box * np.floor(s / box)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def list_offset(step, build_step, dt, rate, box):
+def list_offset(step, build_step, dt, rate, box, strain0):
     """Offset seen by the image codes of a list built at ``build_step``: the offset at the
     build, then counted on without the modulo (positions are unwrapped since the build)."""
-    return offset_at(build_step, dt, rate, box) + rate * dt * box * (step - build_step)
+    return offset_at(build_step, dt, rate, box, strain0) + rate * dt * box * (step - build_step)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
@@ -438,7 +441,7 @@ def rebuild_lists(x, x_ref, diam, lists, flow, skins, step, verlet, istate, fsta
     skin, near_skin = skins
     dt, rate, box = flow.dt, flow.rate, flow.box
     if verlet:
-        offset = offset_at(step, dt, rate, box)
+        offset = offset_at(step, dt, rate, box, flow.strain0)
         wrap_positions(x, box, offset, dim)
         istate[I_BUILD] = step
         istate[I_MAXCOUNT] = build_neighbors(x, diam, box, offset, skin, outer_nbr,
@@ -448,7 +451,8 @@ def rebuild_lists(x, x_ref, diam, lists, flow, skins, step, verlet, istate, fsta
             return False
     x_ref[:, :] = x
     istate[I_NEAR_BUILD] = step
-    image_shifts(box, list_offset(step, istate[I_BUILD], dt, rate, box), shifts, dim)
+    image_shifts(box, list_offset(step, istate[I_BUILD], dt, rate, box, flow.strain0),
+                 shifts, dim)
     if segments.shape[0] > 3:  # laid out for the threads of ``forces.thread_forces``
         istate[I_NPAIRS] = build_near_owned(x, diam, outer_nbr, outer_image, outer_count,
                                             shifts, near_skin, all_i, all_j, all_image,
@@ -538,8 +542,8 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
                     return STATUS_OVERFLOW
                 rebuilt = True
         if not rebuilt:  # (a rebuild leaves this step's image table in shifts)
-            image_shifts(box, list_offset(step + 1, istate[I_BUILD], dt, rate, box), shifts,
-                         d)
+            image_shifts(box, list_offset(step + 1, istate[I_BUILD], dt, rate, box,
+                                          flow.strain0), shifts, d)
         mid_step = False
         npairs = istate[I_NPAIRS]
         pairs = Pairs(all_i[:npairs], all_j[:npairs], all_image[:npairs])

@@ -132,8 +132,8 @@ def summarize(state: EngineState, wall_total: float) -> RunResult:
     })
     return RunResult(summary=summary, timeseries=ts, final_positions=state.wrapped_positions(),
                      final_velocities=state.u.copy(), diameters=state.diam.copy(),
-                     box=state.box, final_offset=float(itg.offset_at(steps, cfg.dt, cfg.rate,
-                                                                     state.box)))
+                     box=state.box, final_offset=float(itg.offset_at(
+                         steps, cfg.dt, cfg.rate, state.box, state.strain0)))
 
 
 @dataclass

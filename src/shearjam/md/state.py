@@ -87,6 +87,9 @@ class EngineState:
     torque: np.ndarray | None = None
     history: np.ndarray | None = None
     fire_iterations: int = 0
+    # strain at step 0, in [0, 1): 0 for a run from a fresh packing, the final strain (mod 1)
+    # of the run it continues otherwise (``engine.continue_state``)
+    strain0: float = 0.0
     wall_s: float = 0.0  # timed stepping wall time so far, all sessions of the run
     timed_steps: int = 0  # steps in wall_s (the first chunk of a session compiles: not timed)
     scratch: dict[str, np.ndarray] = field(default_factory=dict)
@@ -133,7 +136,7 @@ class EngineState:
     def offset(self) -> float:
         """Lees-Edwards offset at the current step, in [0, L)."""
         cfg = self.config
-        return float(offset_at(self.step, cfg.dt, cfg.rate, self.box))
+        return float(offset_at(self.step, cfg.dt, cfg.rate, self.box, self.strain0))
 
     def wrapped_positions(self) -> np.ndarray:
         """A copy of the positions mapped into [0, L)^D through the Lees-Edwards boundaries."""
@@ -145,4 +148,15 @@ class EngineState:
         """The image-code shift table of the current lists at the current step."""
         cfg = self.config
         return shift_table(self.box, list_offset(self.step, int(self.istate[itg.I_BUILD]),
-                                                 cfg.dt, cfg.rate, self.box), cfg.dim)
+                                                 cfg.dt, cfg.rate, self.box, self.strain0),
+                           cfg.dim)
+
+    def strain(self) -> float:
+        """Strain sheared since the start of this run's shear (not counting ``strain0``)."""
+        cfg = self.config
+        return cfg.rate * cfg.dt * self.step
+
+    def flow(self) -> itg.StepParams:
+        """Time step, shear and box as the kernels take them (``integrator.StepParams``)."""
+        cfg = self.config
+        return itg.StepParams(cfg.dt, cfg.rate, cfg.mass, self.box, cfg.zeta, self.strain0)

@@ -138,6 +138,7 @@ class Batch:
             sysf[s, K.G_DRAG:K.G_DRAG + 4] = drag_factors(0.5 * cfg.dt, cfg.rate,
                                                           1.0 / cfg.mass, cfg.zeta)
             sysf[s, K.G_DRIFT:K.G_DRIFT + 4] = drift_factors(cfg.dt, cfg.rate, st.box)
+            sysf[s, K.G_STRAIN0] = st.strain0
             width = K.chunk_width(n)
             sysi[s, K.S_NCHUNK] = math.ceil(n / width)
             for lo in range(0, n, width):

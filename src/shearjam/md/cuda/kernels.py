@@ -87,7 +87,8 @@ G_WRAP = 13  # Lees-Edwards offset at the step of the Verlet build (wrap and sea
 G_KICK = 14  # sllod.kick_factors of dt/2: 3 values
 G_DRAG = 17  # sllod.drag_factors of dt/2: 4 values
 G_DRIFT = 21  # sllod.drift_factors of dt: 4 values
-N_SYSF = 25
+G_STRAIN0 = 25  # strain at step 0 (EngineState.strain0)
+N_SYSF = 26
 
 # per-particle parts of the measurements: part[i, P_*] (pairs counted at their lower index)
 P_DIS = 0  # dissipated power of its pairs
@@ -160,9 +161,9 @@ def kick_axis(ua, fa, sysf, s, dynamics):
 
 
 @cuda.jit(device=True)
-def offset_at(step, dt, rate, box):
+def offset_at(step, dt, rate, box, strain0):
     """``integrator.offset_at``: the Lees-Edwards offset after ``step`` steps."""
-    v = rate * dt * step * box
+    v = cuda.fma(rate * dt, step, strain0) * box
     return v - box * math.floor(v / box)
 
 
@@ -265,7 +266,7 @@ def decide(sysi, sysf, istate, fstate, chunk_d2, shifts, cell_count):
                 verlet = 1
                 istate[s, itg.I_BUILD] = step + 1
                 fstate[s, itg.F_MOVED] = 0.0
-                sysf[s, G_WRAP] = offset_at(step + 1, dt, rate, box)
+                sysf[s, G_WRAP] = offset_at(step + 1, dt, rate, box, sysf[s, G_STRAIN0])
         if near:
             istate[s, itg.I_NEAR_BUILD] = step + 1
         sysi[s, S_NEAR] = near
@@ -273,7 +274,8 @@ def decide(sysi, sysf, istate, fstate, chunk_d2, shifts, cell_count):
         sysi[s, S_MEASURE] = 1 if (step + 1) % sysi[s, S_SAMPLE_EVERY] == 0 else 0
     sysi[s, S_REDO] = 0
     build = istate[s, itg.I_BUILD]
-    offset = offset_at(build, dt, rate, box) + rate * dt * box * (step + 1 - build)
+    offset = (offset_at(build, dt, rate, box, sysf[s, G_STRAIN0])
+              + rate * dt * box * (step + 1 - build))
     for code in range(shifts.shape[1]):  # geometry.image_shifts
         nx = code % 5 - 2
         rest = code // 5

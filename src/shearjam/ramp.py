@@ -1,0 +1,265 @@
+"""Rate ramps: a flow curve at fixed phi in which every stage starts from the last one's state.
+
+A ``Ramp`` is a sequence of shear rates at one state point (``base``: everything but the
+rate). Stage 0 starts from a fresh packing; stage k > 0 continues the final state of stage
+k - 1 at its own rate (``engine.continue_state``: positions, peculiar velocities, spins,
+contact springs and the Lees-Edwards offset carried over). Down and back up again, the two
+branches of the flow curve S(gammadot) coincide within errors for a continuous rheology, and
+part for a discontinuous one (hysteresis): this is what the frictional runs of
+Otsuki & Hayakawa, PRE 83, 051301 (2011), ask for, and what independent state points (a
+sweep) cannot show.
+
+Layout of the directory ``DIR`` of a ramp::
+
+    DIR/ramp.json       the protocol: base configuration, rates, engine settings, version
+    DIR/lock            fcntl.flock'ed by the process that runs the ramp
+    DIR/stage-KK/       checkpoint.npz: the stage's state (mid-stage, then its end state,
+                        which stage KK + 1 starts from); timeseries.h5, final_state.npz,
+                        final_state.gsd and, last, summary.json once the stage is finished
+    DIR/flowcurve.csv   one row per finished stage (``flow_table``), rewritten after each
+
+A stage is finished exactly when its summary.json exists. Running the same ramp again
+skips the finished stages and resumes the one in progress from its checkpoint, so a kill
+loses at most the work since that stage's last checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from shearjam import _locks
+from shearjam._version import __version__
+from shearjam.config import EngineSettings, RunConfig, check_memory
+from shearjam.errors import ConfigError, RunDirError
+from shearjam.rundir import probe_writable, write_json_atomic
+
+MARKER = "ramp.json"
+TABLE = "flowcurve.csv"
+FORMAT = 1
+#: the columns of ``flow_table`` after stage, branch and rate
+QUANTITIES = ("T", "S", "P", "Z", "omega")
+
+
+@dataclass(frozen=True)
+class Ramp:
+    """A rate ramp at one state point: ``base`` fixes everything but the rate (its own rate
+    is ignored), ``rates`` [1/time] are the stages in order. The strains of each stage are
+    those of ``base`` (None: RunConfig's defaults at the stage's rate)."""
+
+    base: RunConfig
+    rates: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.base, RunConfig):
+            raise TypeError(f"base must be a RunConfig, got {type(self.base).__name__}")
+        rates = tuple(self.rates)
+        if not rates:
+            raise ConfigError("rates must hold at least one shear rate")
+        for k, rate in enumerate(rates):
+            if isinstance(rate, bool) or not isinstance(rate, int | float):
+                raise ConfigError(f"rates[{k}] must be a number, got {rate!r}")
+        object.__setattr__(self, "rates", tuple(float(r) for r in rates))
+        for k in range(len(rates)):
+            try:
+                self.stage_config(k).require_shear()
+            except ConfigError as exc:
+                raise ConfigError(f"rates[{k}] = {rates[k]!r}: {exc}") from None
+        # the base is the first stage, so that equal ramps compare equal whatever rate it had
+        object.__setattr__(self, "base", self.stage_config(0))
+
+    @classmethod
+    def there_and_back(cls, base: RunConfig, rates: Sequence[float]) -> Ramp:
+        """``rates`` in the order given, then back through them to the first one."""
+        rates = tuple(rates)
+        return cls(base, rates + rates[-2::-1])
+
+    def stage_config(self, k: int) -> RunConfig:
+        return self.base.replace(rate=self.rates[k])
+
+    def branch(self, k: int) -> str:
+        """'start' for stage 0, then 'down' or 'up' by the rate against the stage before."""
+        if k == 0:
+            return "start"
+        return "down" if self.rates[k] < self.rates[k - 1] else "up"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"base": self.base.to_dict(), "rates": list(self.rates)}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Ramp:
+        return cls(RunConfig.from_dict(data["base"]), tuple(data["rates"]))
+
+
+def stage_dir(directory: Path, k: int) -> Path:
+    return Path(directory) / f"stage-{k:02d}"
+
+
+def stage_done(directory: Path, k: int) -> bool:
+    return (stage_dir(directory, k) / "summary.json").is_file()
+
+
+def run_ramp(ramp: Ramp, directory: str | Path, settings: EngineSettings | None = None, *,
+             progress: bool = False, checkpoint_interval: float = 300.0,
+             on_stage: Callable[[int, dict[str, Any]], None] | None = None) -> pd.DataFrame:
+    """Run (or finish) every stage of ``ramp`` in ``directory``; returns ``flow_table``.
+
+    ``on_stage(k, summary)`` is called after each stage this call finishes. A directory that
+    holds another ramp is refused; SIGINT/SIGTERM raise ``Interrupted`` after a checkpoint
+    of the stage in progress (the same call continues it).
+    """
+    from shearjam.md import checkpoint as ckpt
+    from shearjam.md.engine import continue_state, initial_state, run_state
+    from shearjam.md.result import summarize
+
+    settings = EngineSettings() if settings is None else settings
+    for k in range(len(ramp.rates)):
+        cfg = ramp.stage_config(k)
+        settings.check_for(cfg)
+        check_memory(cfg, settings)
+    out = Path(directory)
+    fd = _open(out, ramp, settings)
+    try:
+        for k in range(len(ramp.rates)):
+            if stage_done(out, k):
+                continue
+            t0 = time.perf_counter()
+            cfg = ramp.stage_config(k)
+            sdir = stage_dir(out, k)
+            state = ckpt.load(sdir, cfg, settings)
+            if state is None:
+                if k == 0:
+                    state = initial_state(cfg, settings)
+                else:
+                    previous = ckpt.load(stage_dir(out, k - 1), ramp.stage_config(k - 1),
+                                         settings)
+                    if previous is None or previous.step < previous.schedule.total_steps:
+                        raise RunDirError(
+                            f"{stage_dir(out, k - 1)} is finished but holds no checkpoint of "
+                            f"its end state, which stage {k} starts from; remove its "
+                            "summary.json to run that stage again")
+                    state = continue_state(previous, cfg, settings)
+            run_state(state, progress=progress, checkpoint_dir=sdir,
+                      checkpoint_interval=checkpoint_interval)
+            state.backend.sync(state)
+            result = summarize(state, wall_total=time.perf_counter() - t0)
+            result.summary.update(_stage_fields(ramp, k, state, result.timeseries))
+            ckpt.write(state, sdir)  # the end state, for the next stage
+            result.save(sdir)  # summary.json last: the stage is finished
+            table = flow_table(out)
+            _write_table(out, table)
+            if on_stage is not None:
+                on_stage(k, result.summary)
+        return flow_table(out)
+    finally:
+        _locks.release(fd)
+
+
+def _stage_fields(ramp: Ramp, k: int, state: Any, ts: dict[str, np.ndarray]) -> dict[str, Any]:
+    """What a stage's summary adds: its place in the ramp, where its shear started, and the
+    spread of its record-by-record stress (an intermittent flow spans decades)."""
+    steady = ~ts["transient"]
+    s = ts["S"][steady]
+    q05, q50, q95 = (np.quantile(s, q) for q in (0.05, 0.5, 0.95)) if s.size else (np.nan,) * 3
+    return {"stage": k, "branch": ramp.branch(k), "ramp_rates": list(ramp.rates),
+            "previous_rate": ramp.rates[k - 1] if k else None, "strain0": state.strain0,
+            "S_q05": float(q05), "S_q50": float(q50), "S_q95": float(q95)}
+
+
+def flow_table(directory: str | Path) -> pd.DataFrame:
+    """One row per finished stage of the ramp in ``directory``: stage, branch, rate, the
+    averages with errors, the stress quantiles and the bookkeeping (version, configuration)."""
+    rows = []
+    out = Path(directory)
+    k = 0
+    while stage_dir(out, k).is_dir():
+        path = stage_dir(out, k) / "summary.json"
+        if path.is_file():
+            s = json.loads(path.read_text())
+            row = {"stage": k, "branch": s["branch"], "rate": s["rate"], "phi": s["phi"],
+                   "dim": s["dim"], "n": s["n"]}
+            for key in QUANTITIES:
+                row[key], row[f"{key}_err"] = s[key], s[f"{key}_err"]
+            row["bagnold"] = s["S"] / s["rate"] ** 2
+            for key in ("S_q05", "S_q50", "S_q95", "sliding_fraction", "energy_balance",
+                        "errors_converged", "strain0", "steps", "wall_s", "version"):
+                row[key] = s.get(key)
+            row["config"] = json.dumps(s["config"], sort_keys=True)
+            rows.append(row)
+        k += 1
+    return pd.DataFrame(rows)
+
+
+def _write_table(out: Path, table: pd.DataFrame) -> None:
+    path = out / TABLE
+    tmp = path.with_name(f".{TABLE}.tmp")
+    table.to_csv(tmp, index=False)
+    tmp.replace(path)
+
+
+def _open(out: Path, ramp: Ramp, settings: EngineSettings) -> int:
+    """Create or check ``out``, lock it and record the ramp; the lock's descriptor."""
+    if out.exists() and not out.is_dir():
+        raise RunDirError(f"the ramp directory {out} is a file; give a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RunDirError(f"cannot create the ramp directory {out}: {exc.strerror or exc}") \
+            from None
+    probe_writable(out, "the ramp directory")
+    marker = out / MARKER
+    if marker.is_file():
+        try:
+            stored = Ramp.from_dict(json.loads(marker.read_text())["ramp"])
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise RunDirError(f"{marker} is unreadable ({exc}); move the directory aside and "
+                              "start again") from None
+        if stored != ramp:
+            raise RunDirError(f"{out} holds another ramp (its {MARKER}: rates "
+                              f"{list(stored.rates)}); choose another directory")
+    elif any(p.name != "lock" for p in out.iterdir()):
+        raise RunDirError(f"{out} is a non-empty directory without a {MARKER}; choose a new "
+                          "or empty directory")
+    try:
+        fd = _locks.acquire(out / "lock")
+    except _locks.LockHeld as held:
+        raise RunDirError(f"{out} is in use by pid {held.holder}; wait for that ramp to "
+                          "finish or choose another directory") from None
+    if not marker.is_file():
+        write_json_atomic(marker, {"format": FORMAT, "ramp": ramp.to_dict(),
+                                   "settings": settings.to_dict(), "version": __version__,
+                                   "created": time.time()})
+    return fd
+
+
+def hysteresis(table: pd.DataFrame, quantity: str = "S") -> pd.DataFrame:
+    """For every rate the ramp visited on the way down and again on the way up: the two
+    values of ``quantity`` and their difference in combined standard errors. |z| of a few
+    or more at the low rates is the mark of a discontinuous (hysteretic) flow curve."""
+    if table.empty:
+        return pd.DataFrame(columns=["rate", "down", "down_err", "up", "up_err", "ratio", "z"])
+    # the first stage (from a fresh packing) belongs to the branch the ramp sets out on
+    second = table.loc[table["stage"] == 1, "branch"]
+    branch = table["branch"].replace("start", second.iloc[0] if len(second) else "down")
+    rows = []
+    for rate, group in table.assign(branch=branch).groupby("rate"):
+        down = group[group["branch"] == "down"]
+        up = group[group["branch"] == "up"]
+        if down.empty or up.empty:
+            continue
+        d, u = down.iloc[-1], up.iloc[-1]
+        err = math.hypot(d[f"{quantity}_err"], u[f"{quantity}_err"])
+        rows.append({"rate": rate, "down": d[quantity], "down_err": d[f"{quantity}_err"],
+                     "up": u[quantity], "up_err": u[f"{quantity}_err"],
+                     "ratio": u[quantity] / d[quantity],
+                     "z": (u[quantity] - d[quantity]) / err if err > 0 else math.nan})
+    return pd.DataFrame(rows).sort_values("rate", ignore_index=True) if rows else \
+        pd.DataFrame(columns=["rate", "down", "down_err", "up", "up_err", "ratio", "z"])

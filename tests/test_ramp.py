@@ -1,0 +1,206 @@
+"""Continued runs (``engine.continue_state``) and rate ramps (``shearjam.ramp``, ``shearjam ramp``).
+
+A continuation carries the Lees-Edwards offset as ``strain0``; the checks are that a run
+continued at its own rate takes the steps of the uninterrupted run, that the offset
+arithmetic is the strain's, and that a ramp finishes, resumes and compares its branches.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from shearjam.cli import main
+from shearjam.config import RunConfig
+from shearjam.errors import ConfigError, RunDirError
+from shearjam.md import checkpoint
+from shearjam.md import integrator as itg
+from shearjam.md.engine import check_continuable, continue_state, initial_state, run_state
+from shearjam.ramp import Ramp, flow_table, hysteresis, run_ramp, stage_dir
+
+
+def _minimum_image(a: np.ndarray, b: np.ndarray, box: float) -> np.ndarray:
+    d = a - b
+    return d - box * np.round(d / box)
+
+
+@pytest.mark.parametrize("dim,law", [(2, "power_law"), (3, "power_law"), (2, "frictional")])
+def test_continued_run_takes_the_steps_of_the_uninterrupted_one(dim, law):
+    cfg = RunConfig(dim=dim, n=128, phi=0.85 if dim == 2 else 0.66, rate=2e-3,
+                    equil_strain=0.5, strain=0.5, contact_law=law, mu=0.5)
+    whole = initial_state(cfg)
+    run_state(whole, stop_after_steps=2400)
+    first = initial_state(cfg)
+    run_state(first, stop_after_steps=1200)
+    second = continue_state(first, cfg)
+    # the shear went on from where it was: a Lees-Edwards offset of 0.12 L, not 0
+    assert second.strain0 == pytest.approx(2e-3 * 0.05 * 1200)
+    assert second.offset() == pytest.approx(first.offset(), abs=1e-12 * cfg.box_length)
+    run_state(second, stop_after_steps=1200)
+    assert second.step == 1200
+    assert second.offset() == pytest.approx(whole.offset(), abs=1e-12 * cfg.box_length)
+    dx = _minimum_image(whole.wrapped_positions(), second.wrapped_positions(), whole.box)
+    assert np.abs(dx).max() < 1e-10
+    np.testing.assert_allclose(second.u, whole.u, atol=1e-10 * np.abs(whole.u).max())
+    if law == "frictional":
+        assert np.abs(whole.history).max() > 1e-4  # springs were carried, not restarted
+        np.testing.assert_allclose(second.omega, whole.omega, atol=1e-10)
+
+
+@settings(max_examples=200, deadline=None)
+@given(step=st.integers(0, 10**9), strain0=st.floats(0.0, 1.0, exclude_max=True),
+       rate=st.floats(1e-8, 1e-1), box=st.floats(5.0, 100.0))
+def test_offset_is_the_strain_modulo_one_box(step, strain0, rate, box):
+    dt = 0.05
+    offset = itg.offset_at(step, dt, rate, box, strain0)
+    strain = strain0 + rate * dt * step
+    assert 0.0 <= offset <= box
+    # the offset is the fractional part of the strain, times L (up to rounding at 0 == L)
+    frac = (strain - math.floor(strain)) * box
+    assert min(abs(offset - frac), box - abs(offset - frac)) <= 1e-9 * box * max(1.0, strain)
+    # and a list built at build_step sees the offset counted on without the modulo
+    build = step // 2
+    ahead = itg.list_offset(step, build, dt, rate, box, strain0)
+    moved = ahead - itg.offset_at(build, dt, rate, box, strain0)
+    assert moved == pytest.approx(rate * dt * box * (step - build), rel=1e-9, abs=1e-9)
+
+
+def test_rate_jump_reaches_the_steady_state_of_the_new_rate():
+    # Bagnold regime: after the jump from 4e-3 to 1e-3 the continued run forgets where it came
+    # from and matches a run started from a fresh packing at 1e-3 (T scales as rate^2: the
+    # start value is 16 times off)
+    base = dict(dim=2, n=256, phi=0.78, equil_strain=0.5, strain=3.0, seed=3)
+    fast = initial_state(RunConfig(rate=4e-3, **base))
+    run_state(fast)
+    slow = RunConfig(rate=1e-3, **base)
+    jumped = continue_state(fast, slow)
+    run_state(jumped)
+    from shearjam.md.result import summarize
+
+    a = summarize(jumped, 0.0).summary
+    fresh = initial_state(slow)
+    run_state(fresh)
+    b = summarize(fresh, 0.0).summary
+    for key in ("T", "S", "Z"):
+        err = math.hypot(a[f"{key}_err"], b[f"{key}_err"])
+        assert abs(a[key] - b[key]) < 5 * err + 0.02 * abs(b[key]), key
+    assert abs(a["energy_balance"]) < 0.03
+
+
+def test_continuation_refuses_another_system():
+    cfg = RunConfig(dim=2, n=64, phi=0.80, rate=1e-3)
+    check_continuable(cfg, cfg.replace(rate=1e-4, strain=3.0, equil_strain=0.1,
+                                       sample_every=5))
+    with pytest.raises(ConfigError, match=r"phi \(0.8 -> 0.81\)"):
+        check_continuable(cfg, cfg.replace(phi=0.81))
+    with pytest.raises(ConfigError, match="contact_law"):
+        check_continuable(cfg, cfg.replace(contact_law="frictional"))
+    with pytest.raises(ConfigError, match="n "):
+        continue_state(initial_state(cfg), cfg.replace(n=65))
+
+
+def test_ramp_validation_and_branches():
+    base = RunConfig(dim=2, n=64, phi=0.80)
+    with pytest.raises(ConfigError, match="at least one"):
+        Ramp(base, ())
+    with pytest.raises(ConfigError, match=r"rates\[1\] = -0.001"):
+        Ramp(base, (1e-3, -1e-3))
+    with pytest.raises(ConfigError, match=r"rates\[0\] must be a number"):
+        Ramp(base, ("fast",))
+    ramp = Ramp.there_and_back(base, (1e-2, 1e-3, 1e-4))
+    assert ramp.rates == (1e-2, 1e-3, 1e-4, 1e-3, 1e-2)
+    assert [ramp.branch(k) for k in range(5)] == ["start", "down", "down", "up", "up"]
+    assert ramp.base.rate == 1e-2
+    assert Ramp.from_dict(json.loads(json.dumps(ramp.to_dict()))) == ramp
+
+
+def test_hysteresis_pairs_the_branches():
+    table = pd.DataFrame({
+        "stage": [0, 1, 2, 3], "branch": ["start", "down", "up", "up"],
+        "rate": [1e-2, 1e-3, 1e-2, 1e-1],
+        "S": [4.0, 1.0, 5.0, 9.0], "S_err": [0.3, 0.1, 0.4, 1.0]})
+    loop = hysteresis(table)
+    assert list(loop["rate"]) == [1e-2]  # 1e-3 and 1e-1 were visited once
+    row = loop.iloc[0]
+    assert (row["down"], row["up"], row["ratio"]) == (4.0, 5.0, 1.25)
+    assert row["z"] == pytest.approx(1.0 / 0.5)
+    # a ramp that sets out upwards: its first stage belongs to the up branch
+    up_first = table.assign(branch=["start", "up", "down", "down"])
+    assert hysteresis(up_first).iloc[0]["down"] == 5.0
+
+
+def test_ramp_runs_resumes_and_refuses_another(tmp_path):
+    base = RunConfig(dim=2, n=100, phi=0.75, equil_strain=0.3, strain=1.0)
+    ramp = Ramp.there_and_back(base, (1e-2, 3e-3))
+    seen = []
+    table = run_ramp(ramp, tmp_path, on_stage=lambda k, s: seen.append((k, s["rate"])))
+    assert seen == [(0, 1e-2), (1, 3e-3), (2, 1e-2)]
+    assert list(table["branch"]) == ["start", "down", "up"]
+    assert list(table["rate"]) == [1e-2, 3e-3, 1e-2]
+    assert (table["strain0"].iloc[1:] > 0).all()
+    assert table["version"].notna().all() and table["config"].str.contains('"phi": 0.75').all()
+    on_disk = pd.read_csv(tmp_path / "flowcurve.csv")
+    np.testing.assert_array_equal(on_disk["S"], table["S"])
+    # Bagnold below jamming: the same S on both branches, S ~ rate^2 between the rates
+    loop = hysteresis(table)
+    assert abs(loop.iloc[0]["z"]) < 5
+    assert 4.0 < table["S"].iloc[0] / table["S"].iloc[1] < 20.0
+    # nothing to do the second time
+    again = []
+    run_ramp(ramp, tmp_path, on_stage=lambda k, s: again.append(k))
+    assert again == []
+    # a stage lost after its end state was saved is redone from that state, identically
+    s2 = json.loads((stage_dir(tmp_path, 2) / "summary.json").read_text())
+    (stage_dir(tmp_path, 2) / "summary.json").unlink()
+    run_ramp(ramp, tmp_path)
+    assert json.loads((stage_dir(tmp_path, 2) / "summary.json").read_text())["S"] == s2["S"]
+    # a stage lost entirely is run again from the end state of the one before, identically
+    for path in stage_dir(tmp_path, 2).iterdir():
+        path.unlink()
+    run_ramp(ramp, tmp_path)
+    assert flow_table(tmp_path)["S"].iloc[2] == s2["S"]
+    with pytest.raises(RunDirError, match="another ramp"):
+        run_ramp(Ramp(base, (1e-2,)), tmp_path)
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    with pytest.raises(RunDirError, match="non-empty"):
+        run_ramp(ramp, tmp_path / "other")
+
+
+def test_ramp_resumes_a_stage_from_its_checkpoint(tmp_path):
+    base = RunConfig(dim=2, n=100, phi=0.75, equil_strain=0.3, strain=1.0)
+    ramp = Ramp(base, (1e-2, 3e-3))
+    reference = run_ramp(ramp, tmp_path / "whole")
+    # stage 1 stopped half-way: its checkpoint holds the state at that point
+    first = checkpoint.load(stage_dir(tmp_path / "whole", 0), ramp.stage_config(0))
+    cut = tmp_path / "cut"
+    run_ramp(Ramp(base, (1e-2,)), cut)  # a ramp of stage 0 only, then widened by hand:
+    marker = json.loads((cut / "ramp.json").read_text())
+    marker["ramp"] = ramp.to_dict()
+    (cut / "ramp.json").write_text(json.dumps(marker))
+    half = continue_state(first, ramp.stage_config(1))
+    run_state(half, stop_after_steps=half.schedule.total_steps // 2)
+    checkpoint.write(half, stage_dir(cut, 1))
+    resumed = run_ramp(ramp, cut)
+    assert resumed["S"].iloc[1] == reference["S"].iloc[1]
+    assert resumed["T"].iloc[1] == reference["T"].iloc[1]
+
+
+def test_ramp_cli(tmp_path, capsys):
+    out = tmp_path / "r"
+    rc = main(["ramp", "--n", "100", "--phi", "0.75", "--rates", "1e-2,3e-3", "--and-back",
+               "--equil-strain", "0.3", "--strain", "1", "--out", str(out)])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "stage 3/3 (up)" in text and "hysteresis at rate 0.01" in text
+    assert (out / "flowcurve.png").is_file() and (out / "flowcurve.pdf").is_file()
+    rc = main(["ramp", "--rates", "1e-3,0", "--out", str(tmp_path / "bad")])
+    assert rc == 2
+    assert "rates[1]" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()  # refused before anything was written
