@@ -151,11 +151,6 @@ class EngineState:
                                                  cfg.dt, cfg.rate, self.box, self.strain0),
                            cfg.dim)
 
-    def strain(self) -> float:
-        """Strain sheared since the start of this run's shear (not counting ``strain0``)."""
-        cfg = self.config
-        return cfg.rate * cfg.dt * self.step
-
     def flow(self) -> itg.StepParams:
         """Time step, shear and box as the kernels take them (``integrator.StepParams``)."""
         cfg = self.config
