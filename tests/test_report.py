@@ -3,6 +3,7 @@ committed tables."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -113,6 +114,31 @@ def test_hertz_data_are_compared_with_the_general_delta_theory(tmp_path: Path) -
     assert f"x_Φ = {exps.x_phi:.3g}" in section and "Hatano" not in section
     assert "The paper gives amplitudes for Δ = 1 only" in section
 
+
+
+def test_rate_ramps_get_their_flow_curve_and_hysteresis_test(tmp_path: Path) -> None:
+    folder, ramps = tmp_path / "results", tmp_path / "ramps"
+    folder.mkdir()
+    ramps.mkdir()
+    synthetic_table(dim=2, delta=1.5, noise=0.02, seed=2).assign(version="s").to_csv(
+        folder / "hertz.csv", index=False)
+    config = json.dumps({"dim": 2, "n": 1000, "phi": 0.8, "contact_law": "frictional",
+                         "mu": 1.0, "seed": 0})
+    rates = [1e-3, 1e-4, 1e-5, 1e-4, 1e-3]
+    stress = [2e-3, 1.5e-3, 1.4e-3, 2e-5, 1e-4]  # a loop: the up branch far below the down
+    pd.DataFrame({"stage": range(5), "branch": ["start", "down", "down", "up", "up"],
+                  "rate": rates, "S": stress, "S_err": [1e-5] * 5, "T": [1e-6] * 5,
+                  "T_err": [1e-8] * 5, "bagnold": np.array(stress) / np.array(rates) ** 2,
+                  "S_q05": [1e-6] * 5, "S_q95": [3e-3] * 5, "version": "s",
+                  "config": config}).to_csv(ramps / "mu1-phi0.80.csv", index=False)
+    report = build_report(folder, tmp_path / "out", n_bootstrap=3, ramps=ramps)
+    section = report.page.split("## Rate ramps")[1]
+    assert "### `mu1-phi0.80`: D = 2, N = 1000, φ = 0.8, frictional, μ = 1, seed 0" in section
+    assert (tmp_path / "out" / "figures" / "ramp-mu1-phi0.80.png").is_file()
+    loop = report.numbers["ramps"]["mu1-phi0.80"]["hysteresis"]
+    assert [row["rate"] for row in loop] == [1e-4, 1e-3]
+    assert loop[0]["z"] == pytest.approx((2e-5 - 1.5e-3) / (2**0.5 * 1e-5))
+    assert "| 0.0001 |" in section
 
 def test_report_rebuilds_from_the_committed_tables(tmp_path: Path) -> None:
     results = REPO / "validation" / "results"

@@ -711,13 +711,61 @@ def _friction_section(sets: list[DataSet], numbers: dict[str, Any], out: Path,
     return lines
 
 
+def _ramp_section(folder: Path, numbers: dict[str, Any], out: Path,
+                  files: list[Path]) -> list[str]:
+    """Every rate-ramp table (``ramp.flow_table``, one .csv per ramp) in ``folder``: its flow
+    curve down and back up, and the hysteresis test rate by rate."""
+    from shearjam.ramp import hysteresis
+
+    tables = sorted(folder.glob("*.csv"))
+    if not tables:
+        return []
+    lines = ["## Rate ramps: flow curves down and back up", "",
+             f"Each table in `{folder.as_posix()}` is one `shearjam ramp`: one system sheared "
+             "at a sequence of rates, each stage continuing the state the last one left. "
+             "z = (S_up − S_down)/σ compares the two branches at a rate visited on both: "
+             "|z| of order 1 for a continuous flow curve, large for a hysteresis loop. "
+             "The band in the figures spans 5-95 % of the record-by-record S of each stage.",
+             ""]
+    for path in tables:
+        table = pd.read_csv(path)
+        if table.empty:
+            continue
+        cfg = json.loads(table["config"].iloc[0])
+        law = (f"frictional, μ = {cfg['mu']:g}" if cfg.get("contact_law") == "frictional"
+               else "frictionless")
+        head = (f"D = {cfg['dim']}, N = {cfg['n']}, φ = {cfg['phi']:g}, {law}, "
+                f"seed {cfg['seed']}")
+        name = f"ramp-{path.stem}"
+        files += plots.save_figure(plots.flow_curve_figure(table, f"Rate ramp: {head}"), out,
+                                   name, ("png",))
+        loop = hysteresis(table)
+        numbers[path.stem] = {"config": cfg, "stages": len(table),
+                              "hysteresis": loop.to_dict(orient="records")}
+        lines += [f"### `{path.stem}`: {head}", "",
+                  f"{len(table)} stages, rates {' → '.join(f'{r:g}' for r in table['rate'])}"
+                  f" (shearjam {', '.join(sorted(set(table['version'].astype(str))))}).", "",
+                  f"![flow curve](figures/{name}.png)", "",
+                  "| rate | S down | S up | up/down | z | S 5-95 % (down) |",
+                  "|---|---|---|---|---|---|"]
+        for row in loop.itertuples():
+            down = table[(table["rate"] == row.rate) & (table["branch"] != "up")].iloc[-1]
+            lines.append(f"| {row.rate:.3g} | {_pm(row.down, row.down_err)} | "
+                         f"{_pm(row.up, row.up_err)} | {row.ratio:.3g} | {row.z:+.1f} | "
+                         f"{down['S_q05']:.2g} .. {down['S_q95']:.2g} |")
+        lines.append("")
+    return lines
+
+
 def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 20,
-                 seed: int = 0) -> Report:
+                 seed: int = 0, ramps: str | Path | None = None) -> Report:
     """Analyse every table in ``results`` and write the report into ``out``.
 
     out/report.md (the page; figures referenced as figures/<name>.png), out/report.json,
     out/figures/*.png, out/figures/<data set>-fit_window.csv. n_bootstrap: bootstrap replicas
-    per collapse fit (the errors' precision; the run time grows with it).
+    per collapse fit (the errors' precision; the run time grows with it). ramps: a folder of
+    rate-ramp tables (``shearjam ramp``'s flowcurve.csv, one per ramp), reported in a
+    section of their own; None or a missing folder leaves the section out.
     """
     if n_bootstrap < 2:
         raise ConfigError(f"n_bootstrap must be >= 2 (errors need two replicas), got "
@@ -759,6 +807,8 @@ def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 20,
         entry = numbers["datasets"][f"friction-D{dim}"] = {
             "provenance": [ds.provenance() for ds in sets]}
         lines += _friction_section(sets, entry, figdir, files)
+    if ramps is not None and Path(ramps).is_dir():
+        lines += _ramp_section(Path(ramps), numbers.setdefault("ramps", {}), figdir, files)
     missing = [f"D = {d}" for d in (2, 3, 4)
                if not any(ds.paper_model and ds.dim == d for ds in datasets)]
     if missing:

@@ -11,8 +11,9 @@ EPILOG = """\
 Reads every .csv summary table in --results (default validation/results, the committed
 tables of the validation campaign), runs the paper's tests on each data set (collapse with
 the paper's values and free fits, the fit-window study, the Bagnold coefficient, the
-amplitudes at phi_J, the overdamped viscosity) and writes report.md, report.json and
-figures/ into --out (default docs/report, the documentation site's page).
+amplitudes at phi_J, the overdamped viscosity), adds the rate ramps of --ramps (flow
+curves down and back up, hysteresis test) and writes report.md, report.json and figures/
+into --out (default docs/report, the documentation site's page).
 
 exit status: 0 done, 2 bad input or an unreadable table, 130 interrupted.
 """
@@ -26,6 +27,10 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     parser.add_argument("--results", metavar="DIR", type=Path,
                         default=Path("validation/results"),
                         help="folder of summary tables (default validation/results)")
+    parser.add_argument("--ramps", metavar="DIR", type=Path,
+                        default=Path("validation/ramps/results"),
+                        help="folder of rate-ramp tables, one flowcurve .csv per ramp "
+                        "(default validation/ramps/results; skipped where missing)")
     parser.add_argument("--out", metavar="DIR", type=Path, default=Path("docs/report"),
                         help="output folder (default docs/report)")
     parser.add_argument("--bootstrap", metavar="N", type=int, default=20,
@@ -38,7 +43,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def handler(args: argparse.Namespace) -> int:
     from shearjam.analysis.report import build_report
 
-    report = build_report(args.results, args.out, n_bootstrap=args.bootstrap, seed=args.seed)
+    report = build_report(args.results, args.out, n_bootstrap=args.bootstrap, seed=args.seed,
+                          ramps=args.ramps)
     print(f"wrote {len(report.files)} files to {args.out} in {report.seconds:.1f} s "
           f"({args.out / 'report.md'})")
     return 0
