@@ -116,6 +116,25 @@ def test_hertz_data_are_compared_with_the_general_delta_theory(tmp_path: Path) -
 
 
 
+
+def test_overdamped_collapse_recovers_phi_j_and_beta() -> None:
+    """Synthetic Olsson-Teitel data from the overdamped scaling forms (beta = 2.7, phi_J =
+    0.8434, both sides of it): the collapse fits find them, with y_phi fixed at Delta and
+    free."""
+    from shearjam.analysis.report import DataSet, overdamped_collapse
+
+    exps = exponents(1.0, dynamics="overdamped", beta=2.7)
+    phis = 0.8434 + np.array([-0.03, -0.02, -0.012, -0.006, -0.003, 0.003, 0.006, 0.012, 0.02])
+    table = synthetic_table(dim=2, phis=phis, rates=np.geomspace(3e-7, 1e-4, 6), exps=exps,
+                            phi_j=0.8434, noise=0.01, seed=4, dynamics="overdamped")
+    ds = DataSet("overdamped", 1.0, "[1.0, 1.4]", 2, table.assign(campaign="synthetic"))
+    fits = {c["fit"]: c for c in overdamped_collapse(ds, n_bootstrap=4, seed=0)}
+    for c in fits.values():
+        assert c["phi_J"] == pytest.approx(0.8434, abs=1e-3), c
+        assert c["beta"] == pytest.approx(2.7, abs=0.15), c
+        assert c["jammed_phis"] == 4
+    assert fits["y_Φ = Δ"]["y_phi"] == 1.0
+
 def test_rate_ramps_get_their_flow_curve_and_hysteresis_test(tmp_path: Path) -> None:
     folder, ramps = tmp_path / "results", tmp_path / "ramps"
     folder.mkdir()

@@ -83,6 +83,8 @@ FRICTIONLESS = "frictionless"
 #: flow exponent d ln S / d ln rate at which the frictional phi_J estimate is read (the
 #: paper's critical y_gamma = 2/5 for linear springs)
 FLOW_CROSSING = 0.4
+#: fewest volume fractions on each side of phi_J with which a collapse fit can locate it
+MIN_PHIS_PER_SIDE = 3
 #: 2D literature range of phi_J for friction coefficients of order one
 PHI_J_FRICTION_2D = (0.77, 0.80)
 
@@ -240,7 +242,7 @@ def collapse_table(ds: DataSet, n_bootstrap: int, seed: int) -> list[dict[str, A
 
 def fit_window_study(rows: pd.DataFrame, dim: int, quantities: Sequence[str] = ("T", "S"),
                      n_bootstrap: int = 20, seed: int = 0, min_rates: int = 3,
-                     min_phis_per_side: int = 3,
+                     min_phis_per_side: int = MIN_PHIS_PER_SIDE,
                      phi_limits: Sequence[float] = (0.005, 0.01, 0.02, 0.03)) -> pd.DataFrame:
     """Free collapse fits on nested windows of the data.
 
@@ -342,8 +344,10 @@ def bagnold(ds: DataSet) -> dict[str, Any]:
 
 def newtonian(ds: DataSet) -> dict[str, Any]:
     """Overdamped data: S/rate as rate -> 0 below jamming, fitted with phi_J free."""
-    top = float(ds.rows["phi"].max())
-    vf, why = _try(fit_viscosity, ds.rows, ds.dim, phi_j=top + 1e-6)
+    # plateau candidates: every phi below the literature's phi_J (all of them when the data
+    # stop below it); above it S/rate grows without bound as the rate falls
+    top = min(float(ds.rows["phi"].max()) + 1e-6, max(OT_PHI_J_LATER))
+    vf, why = _try(fit_viscosity, ds.rows, ds.dim, phi_j=top)
     if vf is None:
         return {"skipped": why}
     models = {k: vf.models[k].to_dict() for k in ("power", "inverse")}
@@ -356,6 +360,31 @@ def newtonian(ds: DataSet) -> dict[str, Any]:
                             "phi_J": pj}, {"phi_J": pj}, {"beta": (0.0, 50.0)}, {})
         models[f"power, phi_J = {pj:g}"] = fixed.to_dict()
     return {"points": pts.to_dict(orient="list"), "models": models, "fit": vf}
+
+
+def overdamped_collapse(ds: DataSet, n_bootstrap: int, seed: int) -> list[dict[str, Any]]:
+    """Scaling collapse of the overdamped S, S = |Phi|^y_phi S_(+-)(rate / |Phi|^alpha), as
+    Olsson & Teitel determined phi_J and beta: with phi_J free, once with y_phi = Delta (the
+    yield-stress relation, model section 12.5) and once with y_phi free. The viscosity
+    exponent is beta = alpha - y_phi."""
+    pj = float(np.mean(OT_PHI_J_LATER))
+    out = []
+    for label, fix in (("y_Φ = Δ", {"y_phi": float(ds.delta)}), ("all free", {})):
+        fit, why = _try(fit_collapse, ds.rows, "S", ds.dim, n_bootstrap=n_bootstrap,
+                        seed=seed, fix=fix or None,
+                        initial={"phi_J": pj, "alpha": ds.delta + 2.7, "y_phi": ds.delta})
+        if fit is None:
+            out.append({"fit": label, "skipped": why})
+            continue
+        p, e = fit.params, fit.errors
+        beta = np.asarray(fit.bootstrap["alpha"]) - np.asarray(fit.bootstrap["y_phi"])
+        out.append({"fit": label, "phi_J": p["phi_J"], "phi_J_err": e["phi_J"],
+                    "alpha": p["alpha"], "alpha_err": e["alpha"], "y_phi": p["y_phi"],
+                    "y_phi_err": e.get("y_phi"), "beta": p["alpha"] - p["y_phi"],
+                    "beta_err": float(np.std(beta, ddof=1)) if beta.size > 1 else math.nan,
+                    "quality": fit.quality,
+                    "jammed_phis": int(ds.rows.loc[ds.rows["phi"] > p["phi_J"], "phi"].nunique())})
+    return out
 
 
 # --- figures -------------------------------------------------------------------------------------
@@ -617,7 +646,7 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
 
 
 def _overdamped_section(ds: DataSet, numbers: dict[str, Any], out: Path,
-                        files: list[Path]) -> list[str]:
+                        files: list[Path], n_bootstrap: int, seed: int) -> list[str]:
     lines = [f"## D = {ds.dim}, overdamped, diameters {ds.mixture} (Olsson & Teitel's model)",
              "", f"Rows: {ds.provenance()}.", ""]
     res = newtonian(ds)
@@ -651,6 +680,25 @@ def _overdamped_section(ds: DataSet, numbers: dict[str, Any], out: Path,
               "| model | β | φ_J (or φ_c) | χ²/dof |", "|---|---|---|---|"]
     for key, model in res["models"].items():
         lines.append(_model_line(model, key))
+    collapse = overdamped_collapse(ds, n_bootstrap, seed)
+    numbers["collapse"] = collapse
+    lines += ["", "Scaling collapse of S, S = |Φ|^y_Φ 𝒮±(γ̇/|Φ|^α) with φ_J free, as Olsson & "
+              "Teitel (2007) fitted it; the viscosity exponent is β = α − y_Φ "
+              "(`fit_collapse`, bootstrap errors):", "",
+              "| fit | φ_J | α | y_Φ | β | quality | φ above φ_J |",
+              "|---|---|---|---|---|---|---|"]
+    for c in collapse:
+        if "skipped" in c:
+            lines.append(f"| {c['fit']} | skipped: {c['skipped']} | | | | | |")
+            continue
+        lines.append(f"| {c['fit']} | {_pm(c['phi_J'], c['phi_J_err'], 5)} | "
+                     f"{_pm(c['alpha'], c['alpha_err'])} | {_pm(c['y_phi'], c['y_phi_err'])} | "
+                     f"{_pm(c['beta'], c['beta_err'])} | {c['quality']:.3g} | "
+                     f"{c['jammed_phis']} |")
+    if any(c.get("jammed_phis", 0) < MIN_PHIS_PER_SIDE for c in collapse):
+        lines += ["", f"A fit with fewer than {MIN_PHIS_PER_SIDE} φ above its φ_J has no "
+                  "jammed branch to hold φ_J, and its β is no better than the plateau fit's "
+                  "(`validation/campaigns/ot-overdamped-2d-above.toml` adds the jammed side)."]
     gap = float(np.mean(OT_PHI_J_LATER)) - float(pts["phi"].max())
     lines += ["", f"Literature: φ_J ≈ {OT_PHI_J_2007} (Olsson & Teitel 2007), later "
               f"{OT_PHI_J_LATER[0]}–{OT_PHI_J_LATER[1]} with β ≈ {OT_BETA_LATER[0]}–"
@@ -799,7 +847,7 @@ def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 20,
         if ds.paper_model:
             lines += _inertial_section(ds, figdir, n_bootstrap, seed, entry, files)
         elif THEORY_CLASS[ds.dynamics] == "overdamped":
-            lines += _overdamped_section(ds, entry, figdir, files)
+            lines += _overdamped_section(ds, entry, figdir, files, n_bootstrap, seed)
         else:
             lines += [f"## {ds.key}", "", f"Rows: {ds.provenance()}. No analysis: the paper's "
                       "φ_J is known only for its own mixture.", ""]
