@@ -129,7 +129,10 @@ def test_hysteresis_pairs_the_branches():
     assert list(loop["rate"]) == [1e-2]  # 1e-3 and 1e-1 were visited once
     row = loop.iloc[0]
     assert (row["down"], row["up"], row["ratio"]) == (4.0, 5.0, 1.25)
+    assert row["converged"]  # no errors_converged column: nothing says otherwise
     assert row["z"] == pytest.approx(1.0 / 0.5)
+    flagged = table.assign(errors_converged=[True, True, False, True])
+    assert not hysteresis(flagged).iloc[0]["converged"]
     # a ramp that sets out upwards: its first stage belongs to the up branch
     up_first = table.assign(branch=["start", "up", "down", "down"])
     assert hysteresis(up_first).iloc[0]["down"] == 5.0

@@ -243,9 +243,13 @@ def _open(out: Path, ramp: Ramp, settings: EngineSettings) -> int:
 def hysteresis(table: pd.DataFrame, quantity: str = "S") -> pd.DataFrame:
     """For every rate the ramp visited on the way down and again on the way up: the two
     values of ``quantity`` and their difference in combined standard errors. |z| of a few
-    or more at the low rates is the mark of a discontinuous (hysteretic) flow curve."""
+    or more at the low rates is the mark of a discontinuous (hysteretic) flow curve.
+    ``converged``: both stages' blocking errors reached a plateau; where they did not, the
+    errors are too small (an intermittent flow switches more slowly than the blocks resolve)
+    and |z| overstates the difference."""
+    columns = ["rate", "down", "down_err", "up", "up_err", "ratio", "z", "converged"]
     if table.empty:
-        return pd.DataFrame(columns=["rate", "down", "down_err", "up", "up_err", "ratio", "z"])
+        return pd.DataFrame(columns=columns)
     # the first stage (from a fresh packing) belongs to the branch the ramp sets out on
     second = table.loc[table["stage"] == 1, "branch"]
     branch = table["branch"].replace("start", second.iloc[0] if len(second) else "down")
@@ -260,6 +264,8 @@ def hysteresis(table: pd.DataFrame, quantity: str = "S") -> pd.DataFrame:
         rows.append({"rate": rate, "down": d[quantity], "down_err": d[f"{quantity}_err"],
                      "up": u[quantity], "up_err": u[f"{quantity}_err"],
                      "ratio": u[quantity] / d[quantity],
-                     "z": (u[quantity] - d[quantity]) / err if err > 0 else math.nan})
+                     "z": (u[quantity] - d[quantity]) / err if err > 0 else math.nan,
+                     "converged": bool(d.get("errors_converged", True))
+                     and bool(u.get("errors_converged", True))})
     return pd.DataFrame(rows).sort_values("rate", ignore_index=True) if rows else \
-        pd.DataFrame(columns=["rate", "down", "down_err", "up", "up_err", "ratio", "z"])
+        pd.DataFrame(columns=columns)

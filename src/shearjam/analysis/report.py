@@ -772,7 +772,9 @@ def _ramp_section(folder: Path, numbers: dict[str, Any], out: Path,
              f"Each table in `{folder.as_posix()}` is one `shearjam ramp`: one system sheared "
              "at a sequence of rates, each stage continuing the state the last one left. "
              "z = (S_up − S_down)/σ compares the two branches at a rate visited on both: "
-             "|z| of order 1 for a continuous flow curve, large for a hysteresis loop. "
+             "|z| of order 1 for a continuous flow curve, large for a hysteresis loop; where "
+             "a stage's blocking errors did not converge, its error is too small and |z| "
+             "overstated. "
              "The band in the figures spans 5-95 % of the record-by-record S of each stage.",
              ""]
     for path in tables:
@@ -794,12 +796,13 @@ def _ramp_section(folder: Path, numbers: dict[str, Any], out: Path,
                   f"{len(table)} stages, rates {' → '.join(f'{r:g}' for r in table['rate'])}"
                   f" (shearjam {', '.join(sorted(set(table['version'].astype(str))))}).", "",
                   f"![flow curve](figures/{name}.png)", "",
-                  "| rate | S down | S up | up/down | z | S 5-95 % (down) |",
-                  "|---|---|---|---|---|---|"]
+                  "| rate | S down | S up | up/down | z | errors converged | S 5-95 % (down) |",
+                  "|---|---|---|---|---|---|---|"]
         for row in loop.itertuples():
             down = table[(table["rate"] == row.rate) & (table["branch"] != "up")].iloc[-1]
             lines.append(f"| {row.rate:.3g} | {_pm(row.down, row.down_err)} | "
                          f"{_pm(row.up, row.up_err)} | {row.ratio:.3g} | {row.z:+.1f} | "
+                         f"{'yes' if row.converged else 'no'} | "
                          f"{down['S_q05']:.2g} .. {down['S_q95']:.2g} |")
         lines.append("")
     return lines

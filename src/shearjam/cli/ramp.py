@@ -111,5 +111,6 @@ def handle(args: argparse.Namespace) -> int:
         print("hysteresis: no rate was visited on both branches (use --and-back)")
     for row in loop.itertuples():
         print(f"hysteresis at rate {row.rate:.3g}: S down {row.down:.4g} +- {row.down_err:.2g}, "
-              f"up {row.up:.4g} +- {row.up_err:.2g} (up/down {row.ratio:.3g}, z = {row.z:+.1f})")
+              f"up {row.up:.4g} +- {row.up_err:.2g} (up/down {row.ratio:.3g}, z = {row.z:+.1f}"
+              f"{'' if row.converged else '; errors not converged, |z| overstated'})")
     return 0
