@@ -203,6 +203,18 @@ def test_ramp_cli(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "stage 3/3 (up)" in text and "hysteresis at rate 0.01" in text
     assert (out / "flowcurve.png").is_file() and (out / "flowcurve.pdf").is_file()
+    # the cost and status of every stage, nothing run
+    args = ["ramp", "--n", "100", "--phi", "0.75", "--rates", "1e-2,3e-3,1e-3", "--and-back",
+            "--equil-strain", "0.3", "--strain", "1", "--dry-run", "--json"]
+    assert main([*args, "--out", str(tmp_path / "new")]) == 0
+    stages = json.loads(capsys.readouterr().out)
+    assert [s["status"] for s in stages] == ["todo"] * 5
+    assert stages[2]["steps"] > 9 * stages[0]["steps"]  # 1.3 strains at a tenth of the rate
+    assert stages[2]["core_h"] == pytest.approx(100 * stages[2]["steps"] * 15e-9 / 3600)
+    assert not (tmp_path / "new").exists()
+    assert main([*args[:6], "1e-2,3e-3", *args[7:], "--out", str(out)]) == 0
+    assert [s["status"] for s in json.loads(capsys.readouterr().out)] == ["done"] * 3
+    assert main([*args, "--out", str(out)]) == 2  # another ramp
     rc = main(["ramp", "--rates", "1e-3,0", "--out", str(tmp_path / "bad")])
     assert rc == 2
     assert "rates[1]" in capsys.readouterr().err

@@ -107,6 +107,29 @@ def stage_done(directory: Path, k: int) -> bool:
     return (stage_dir(directory, k) / "summary.json").is_file()
 
 
+def plan(ramp: Ramp, directory: str | Path | None = None) -> pd.DataFrame:
+    """The stages of ``ramp`` with their steps, estimated single-core hours
+    (``campaign.sweep.point_cost_s``, the speeds of a dry-run sweep) and, for a ``directory``
+    that holds this ramp, their status: done, started (a checkpoint) or todo."""
+    from shearjam.campaign.sweep import point_cost_s
+
+    if directory is not None and (Path(directory) / MARKER).is_file():
+        _check_same_ramp(Path(directory), ramp)
+    rows = []
+    for k, rate in enumerate(ramp.rates):
+        cfg = ramp.stage_config(k)
+        status = "todo"
+        if directory is not None:
+            if stage_done(Path(directory), k):
+                status = "done"
+            elif (stage_dir(Path(directory), k) / "checkpoint.npz").is_file():
+                status = "started"
+        rows.append({"stage": k, "branch": ramp.branch(k), "rate": rate,
+                     "steps": cfg.total_steps, "core_h": point_cost_s(cfg) / 3600.0,
+                     "status": status})
+    return pd.DataFrame(rows)
+
+
 def run_ramp(ramp: Ramp, directory: str | Path, settings: EngineSettings | None = None, *,
              progress: bool = False, checkpoint_interval: float = 300.0,
              on_stage: Callable[[int, dict[str, Any]], None] | None = None) -> pd.DataFrame:
@@ -205,6 +228,19 @@ def _write_table(out: Path, table: pd.DataFrame) -> None:
     tmp.replace(path)
 
 
+def _check_same_ramp(out: Path, ramp: Ramp) -> None:
+    """Refuse a directory whose ramp.json holds another ramp (or cannot be read)."""
+    marker = out / MARKER
+    try:
+        stored = Ramp.from_dict(json.loads(marker.read_text())["ramp"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise RunDirError(f"{marker} is unreadable ({exc}); move the directory aside and "
+                          "start again") from None
+    if stored != ramp:
+        raise RunDirError(f"{out} holds another ramp (its {MARKER}: rates "
+                          f"{list(stored.rates)}); choose another directory")
+
+
 def _open(out: Path, ramp: Ramp, settings: EngineSettings) -> int:
     """Create or check ``out``, lock it and record the ramp; the lock's descriptor."""
     if out.exists() and not out.is_dir():
@@ -217,14 +253,7 @@ def _open(out: Path, ramp: Ramp, settings: EngineSettings) -> int:
     probe_writable(out, "the ramp directory")
     marker = out / MARKER
     if marker.is_file():
-        try:
-            stored = Ramp.from_dict(json.loads(marker.read_text())["ramp"])
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise RunDirError(f"{marker} is unreadable ({exc}); move the directory aside and "
-                              "start again") from None
-        if stored != ramp:
-            raise RunDirError(f"{out} holds another ramp (its {MARKER}: rates "
-                              f"{list(stored.rates)}); choose another directory")
+        _check_same_ramp(out, ramp)
     elif any(p.name != "lock" for p in out.iterdir()):
         raise RunDirError(f"{out} is a non-empty directory without a {MARKER}; choose a new "
                           "or empty directory")

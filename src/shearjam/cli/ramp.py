@@ -26,6 +26,8 @@ flowcurve.png/.pdf. Running the same command again skips the finished stages and
 the one in progress from its checkpoint; a directory holding another ramp is refused.
 
 examples:
+  shearjam ramp --contact-law frictional --mu 1 --phi 0.80 --rates 1e-3,1e-4,1e-5 --and-back \\
+      --out ramp1 --dry-run          # the stages and their cost; runs nothing
   shearjam ramp --contact-law frictional --mu 1 --phi 0.80 --n 1000 \\
       --rates 1e-3,3e-4,1e-4,3e-5 --and-back --out ramp-mu1-phi080
   shearjam ramp --phi 0.84 --rates 1e-3,1e-4,1e-5 --and-back --equil-strain 0.5 --out r084
@@ -59,6 +61,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_engine_options(p)
     p.add_argument("--checkpoint-every", type=float, default=300.0, metavar="SECONDS",
                    help="wall time between checkpoints of the stage in progress (default 300)")
+    p.add_argument("--dry-run", action="store_true",
+                   help="print the stages with their steps, estimated core-hours and (for an "
+                   "existing OUT) status, and run nothing")
     p.add_argument("--json", action="store_true",
                    help="print the flow table and the hysteresis test as one JSON object")
     p.set_defaults(func=handle)
@@ -80,6 +85,19 @@ def handle(args: argparse.Namespace) -> int:
     settings = settings_from_args(args)
     check_backend(settings.backend, ramp.base)
     n = len(ramp.rates)
+    if args.dry_run:
+        from shearjam.ramp import plan
+
+        stages = plan(ramp, args.out if Path(args.out).is_dir() else None)
+        if args.json:
+            print(json.dumps(stages.to_dict(orient="records")))
+            return 0
+        print(stages.to_string(index=False, formatters={"core_h": "{:.3g}".format,
+                                                        "rate": "{:.3g}".format}))
+        todo = stages[stages["status"] != "done"]
+        print(f"ramp of {n} stages: {todo['core_h'].sum():.3g} core-hours to run "
+              f"({len(todo)} stages), longest stage {stages['core_h'].max():.3g} h")
+        return 0
 
     def report(k: int, s: dict[str, Any]) -> None:
         if not args.json:
