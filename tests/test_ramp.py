@@ -22,7 +22,7 @@ from shearjam.errors import ConfigError, RunDirError
 from shearjam.md import checkpoint
 from shearjam.md import integrator as itg
 from shearjam.md.engine import check_continuable, continue_state, initial_state, run_state
-from shearjam.ramp import Ramp, flow_table, hysteresis, run_ramp, stage_dir
+from shearjam.ramp import Ramp, flow_table, hysteresis, pooled_hysteresis, run_ramp, stage_dir
 
 
 def _minimum_image(a: np.ndarray, b: np.ndarray, box: float) -> np.ndarray:
@@ -137,6 +137,20 @@ def test_hysteresis_pairs_the_branches():
     up_first = table.assign(branch=["start", "up", "down", "down"])
     assert hysteresis(up_first).iloc[0]["down"] == 5.0
 
+
+
+def test_pooled_hysteresis_takes_its_errors_from_the_seeds():
+    def ramp(up_at_1e3: float) -> pd.DataFrame:
+        return pd.DataFrame({"stage": [0, 1, 2], "branch": ["start", "down", "up"],
+                             "rate": [1e-3, 1e-4, 1e-3], "S": [4.0, 1.0, up_at_1e3],
+                             "S_err": [1e-9] * 3})
+    pooled = pooled_hysteresis([ramp(5.0), ramp(6.0), ramp(7.0)])
+    row = pooled.iloc[0]
+    assert (row["rate"], row["ramps"], row["down"], row["up"]) == (1e-3, 3, 4.0, 6.0)
+    # differences 1, 2, 3: mean 2, standard error 1/sqrt(3), whatever the blocking errors
+    assert row["diff"] == 2.0 and row["diff_err"] == pytest.approx(1 / math.sqrt(3))
+    assert row["z"] == pytest.approx(2 * math.sqrt(3))
+    assert pooled_hysteresis([ramp(5.0)]).empty  # one ramp: no scatter to take errors from
 
 def test_ramp_runs_resumes_and_refuses_another(tmp_path):
     base = RunConfig(dim=2, n=100, phi=0.75, equil_strain=0.3, strain=1.0)

@@ -150,6 +150,11 @@ def test_rate_ramps_get_their_flow_curve_and_hysteresis_test(tmp_path: Path) -> 
                   "T_err": [1e-8] * 5, "bagnold": np.array(stress) / np.array(rates) ** 2,
                   "S_q05": [1e-6] * 5, "S_q95": [3e-3] * 5, "version": "s",
                   "config": config}).to_csv(ramps / "mu1-phi0.80.csv", index=False)
+    # the same protocol from another packing: pooled with the first
+    other = pd.read_csv(ramps / "mu1-phi0.80.csv")
+    other["S"] = other["S"] * [1.0, 1.0, 1.0, 3.0, 1.2]
+    other["config"] = config.replace('"seed": 0', '"seed": 1')
+    other.to_csv(ramps / "mu1-phi0.80-s1.csv", index=False)
     report = build_report(folder, tmp_path / "out", n_bootstrap=3, ramps=ramps)
     section = report.page.split("## Rate ramps")[1]
     assert "### `mu1-phi0.80`: D = 2, N = 1000, φ = 0.8, frictional, μ = 1, seed 0" in section
@@ -158,6 +163,12 @@ def test_rate_ramps_get_their_flow_curve_and_hysteresis_test(tmp_path: Path) -> 
     assert [row["rate"] for row in loop] == [1e-4, 1e-3]
     assert loop[0]["z"] == pytest.approx((2e-5 - 1.5e-3) / (2**0.5 * 1e-5))
     assert "| 0.0001 |" in section
+    assert "### Pooled over 2 seeds: `mu1-phi0.80-s1`, `mu1-phi0.80`" in section
+    pooled = report.numbers["ramps"]["mu1-phi0.80-s1+mu1-phi0.80"]["pooled"]
+    at = {row["rate"]: row for row in pooled}
+    # differences at 1e-4: 2e-5 - 1.5e-3 and 6e-5 - 1.5e-3
+    assert at[1e-4]["diff"] == pytest.approx(0.5 * (2e-5 + 6e-5) - 1.5e-3)
+    assert at[1e-4]["diff_err"] == pytest.approx(2e-5)
 
 def test_report_rebuilds_from_the_committed_tables(tmp_path: Path) -> None:
     results = REPO / "validation" / "results"

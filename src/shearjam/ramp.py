@@ -298,3 +298,26 @@ def hysteresis(table: pd.DataFrame, quantity: str = "S") -> pd.DataFrame:
                      and bool(u.get("errors_converged", True))})
     return pd.DataFrame(rows).sort_values("rate", ignore_index=True) if rows else \
         pd.DataFrame(columns=columns)
+
+
+def pooled_hysteresis(tables: Sequence[pd.DataFrame], quantity: str = "S") -> pd.DataFrame:
+    """``hysteresis`` over several ramps of one protocol (independent seeds): per rate, the
+    mean of each branch, and the paired difference up - down with its error from the
+    scatter between the ramps (``diff_err``: standard error of the mean over the seeds), so
+    that z does not rest on blocking errors. Rates visited on both branches by fewer than
+    two ramps are left out."""
+    loops = [hysteresis(t, quantity).assign(ramp=i) for i, t in enumerate(tables)]
+    loops = [loop for loop in loops if not loop.empty]
+    columns = ["rate", "ramps", "down", "up", "diff", "diff_err", "z"]
+    if not loops:
+        return pd.DataFrame(columns=columns)
+    rows = []
+    for rate, g in pd.concat(loops, ignore_index=True).groupby("rate"):
+        if len(g) < 2:
+            continue
+        diff = (g["up"] - g["down"]).to_numpy(float)
+        err = float(np.std(diff, ddof=1) / math.sqrt(len(diff)))
+        rows.append({"rate": rate, "ramps": len(g), "down": float(g["down"].mean()),
+                     "up": float(g["up"].mean()), "diff": float(diff.mean()),
+                     "diff_err": err, "z": float(diff.mean() / err) if err > 0 else math.nan})
+    return pd.DataFrame(rows, columns=columns)

@@ -763,7 +763,7 @@ def _ramp_section(folder: Path, numbers: dict[str, Any], out: Path,
                   files: list[Path]) -> list[str]:
     """Every rate-ramp table (``ramp.flow_table``, one .csv per ramp) in ``folder``: its flow
     curve down and back up, and the hysteresis test rate by rate."""
-    from shearjam.ramp import hysteresis
+    from shearjam.ramp import hysteresis, pooled_hysteresis
 
     tables = sorted(folder.glob("*.csv"))
     if not tables:
@@ -777,6 +777,7 @@ def _ramp_section(folder: Path, numbers: dict[str, Any], out: Path,
              "overstated. "
              "The band in the figures spans 5-95 % of the record-by-record S of each stage.",
              ""]
+    groups: dict[str, list[tuple[str, pd.DataFrame, str]]] = {}
     for path in tables:
         table = pd.read_csv(path)
         if table.empty:
@@ -804,6 +805,25 @@ def _ramp_section(folder: Path, numbers: dict[str, Any], out: Path,
                          f"{_pm(row.up, row.up_err)} | {row.ratio:.3g} | {row.z:+.1f} | "
                          f"{'yes' if row.converged else 'no'} | "
                          f"{down['S_q05']:.2g} .. {down['S_q95']:.2g} |")
+        lines.append("")
+        protocol = json.dumps({k: v for k, v in cfg.items() if k != "seed"} | {
+            "rates": list(table["rate"])}, sort_keys=True)
+        groups.setdefault(protocol, []).append((path.stem, table, head))
+    for members in groups.values():
+        if len(members) < 2:
+            continue
+        pooled = pooled_hysteresis([t for _, t, _ in members])
+        names = ", ".join(f"`{name}`" for name, _, _ in members)
+        key = "+".join(name for name, _, _ in members)
+        numbers[key] = {"pooled": pooled.to_dict(orient="records")}
+        lines += [f"### Pooled over {len(members)} seeds: {names}", "",
+                  "The same protocol from independent packings; the error of the paired "
+                  "difference S_up − S_down is the standard error of its mean over the seeds "
+                  "(no blocking errors).", "",
+                  "| rate | ramps | S down | S up | up − down | z |", "|---|---|---|---|---|---|"]
+        for row in pooled.itertuples():
+            lines.append(f"| {row.rate:.3g} | {row.ramps} | {row.down:.3g} | {row.up:.3g} | "
+                         f"{_pm(row.diff, row.diff_err)} | {row.z:+.1f} |")
         lines.append("")
     return lines
 
