@@ -212,6 +212,7 @@ def flow_table(directory: str | Path) -> pd.DataFrame:
             for key in QUANTITIES:
                 row[key], row[f"{key}_err"] = s[key], s[f"{key}_err"]
             row["bagnold"] = s["S"] / s["rate"] ** 2
+            row["S_halves_z"] = (s.get("halves_z") or {}).get("S")
             for key in ("S_q05", "S_q50", "S_q95", "sliding_fraction", "energy_balance",
                         "errors_converged", "strain0", "steps", "wall_s", "version"):
                 row[key] = s.get(key)

@@ -36,6 +36,8 @@ DEFAULTS: dict[str, Any] = {
 RESUME_OPTIONS = ("threads", "backend", "checkpoint_every", "checkpoint_strain", "trajectory_every",
                   "json")
 DEFAULT_CHECKPOINT_EVERY = 300.0
+#: |halves_z| above which the table warns that the measured window is not stationary
+HALVES_Z_WARN = 3.0
 
 EPILOG = """\
 With --out DIR the directory must be new, empty, or one written by shearjam run (--force
@@ -422,5 +424,11 @@ def _print_table(s: dict, out: Path | None) -> None:
           f"{s['ns_per_particle_step']:.1f} ns per particle-step")
     if not s["errors_converged"]:
         print("  note: the blocking errors did not reach a plateau; measure a longer strain")
+    drifting = [f"{k} ({z:+.1f})" for k, z in (s.get("halves_z") or {}).items()
+                if z is not None and abs(z) > HALVES_Z_WARN]
+    if drifting:
+        print(f"  note: the two halves of the measured strain differ by more than "
+              f"{HALVES_Z_WARN:g} errors in {', '.join(drifting)}: not stationary (a transient "
+              "still going on, or switching states); discard more strain or measure longer")
     if out is not None:
         print(f"  written to {out}")

@@ -24,7 +24,7 @@ import numpy as np
 from shearjam._version import __version__
 from shearjam.jsonable import to_jsonable
 from shearjam.md import integrator as itg
-from shearjam.md.stats import Estimate, block_estimate, ratio_estimate
+from shearjam.md.stats import Estimate, block_estimate, halves_z, ratio_estimate
 
 if TYPE_CHECKING:
     from shearjam.md.state import EngineState
@@ -116,6 +116,8 @@ def summarize(state: EngineState, wall_total: float) -> RunResult:
         "energy_balance_err": balance.err,
         "n_eff": {k: e.n_eff for k, e in est.items()},
         "errors_converged": all(e.converged for e in est.values()),
+        # second half against first half of the measured window, in combined errors
+        "halves_z": {k: halves_z(ts[k][steady]) for k in ("T", "S", "P", "Z")},
         "box": state.box,
         "number_density": density,
         "steps": steps,

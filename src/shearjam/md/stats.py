@@ -75,3 +75,17 @@ def ratio_estimate(num: np.ndarray, den: np.ndarray, factor: float = 1.0) -> Est
     z = np.asarray(num, float) / a.mean - np.asarray(den, float) / b.mean
     rel = block_estimate(z)
     return Estimate(value, abs(value) * rel.err, rel.n_eff, rel.converged)
+
+
+def halves_z(series: np.ndarray) -> float:
+    """Stationarity check: (mean of the second half - mean of the first half) of a series
+    over their combined blocking errors. |z| of a few or more says the series drifts (a
+    transient not yet over, or a switch between states) beyond what its own errors allow;
+    nan for fewer than 2 * MIN_BLOCKS samples or a constant series."""
+    x = np.asarray(series, float)
+    if x.size < 2 * MIN_BLOCKS:
+        return float("nan")
+    half = x.size // 2
+    a, b = block_estimate(x[:half]), block_estimate(x[half:2 * half])
+    err = float(np.hypot(a.err, b.err))
+    return (b.mean - a.mean) / err if err > 0 else float("nan")
