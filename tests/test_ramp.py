@@ -233,3 +233,40 @@ def test_ramp_cli(tmp_path, capsys):
     assert rc == 2
     assert "rates[1]" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()  # refused before anything was written
+
+
+@pytest.mark.parametrize("how", ["SIGTERM", "SIGKILL"])
+def test_killed_ramp_continues_to_the_same_numbers(tmp_path, how):
+    """A ramp stopped in its second stage (SIGTERM: a checkpoint at once; SIGKILL: the last
+    one, every 0.2 s here) finishes, run again, with the numbers of an uninterrupted ramp."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    # stage 1 takes 800 000 steps of 200 disks, about 2.5 s
+    args = ["ramp", "--n", "200", "--phi", "0.80", "--rates", "1e-2,3e-5", "--equil-strain",
+            "0.2", "--strain", "1", "--checkpoint-every", "0.2"]
+    env = {**__import__("os").environ, "NUMBA_NUM_THREADS": "1"}
+    reference = tmp_path / "whole"
+    assert main([*args, "--out", str(reference)]) == 0
+    out = tmp_path / "cut"
+    proc = subprocess.Popen([sys.executable, "-m", "shearjam.cli", *args, "--out", str(out)],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    t0 = time.monotonic()
+    while not (stage_dir(out, 1) / "checkpoint.npz").exists() and proc.poll() is None \
+            and time.monotonic() - t0 < 120:
+        time.sleep(0.01)
+    assert proc.poll() is None, proc.stderr.read()
+    proc.send_signal(getattr(signal, how))
+    _, err = proc.communicate(timeout=60)
+    if how == "SIGTERM":
+        assert proc.returncode == 3, err
+        assert "checkpoint written to" in err and "the same command again" in err
+        assert "Traceback" not in err
+    assert not (stage_dir(out, 1) / "summary.json").exists()
+    assert main([*args, "--out", str(out)]) == 0
+    done, whole = flow_table(out), flow_table(reference)
+    for key in ("S", "T", "Z", "steps"):
+        np.testing.assert_array_equal(done[key], whole[key], err_msg=key)
