@@ -229,6 +229,20 @@ def test_ramp_cli(tmp_path, capsys):
     assert main([*args[:6], "1e-2,3e-3", *args[7:], "--out", str(out)]) == 0
     assert [s["status"] for s in json.loads(capsys.readouterr().out)] == ["done"] * 3
     assert main([*args, "--out", str(out)]) == 2  # another ramp
+    # one ramp per seed, and the test pooled over them
+    seeds = ["ramp", "--n", "100", "--phi", "0.75", "--rates", "1e-2,3e-3", "--and-back",
+             "--equil-strain", "0.3", "--strain", "1", "--out", str(tmp_path / "s")]
+    assert main([*seeds, "--seeds", "4,5", "--dry-run", "--json"]) == 0
+    assert [s["seed"] for s in json.loads(capsys.readouterr().out)] == [4] * 3 + [5] * 3
+    assert main([*seeds, "--seeds", "4,5"]) == 0
+    text = capsys.readouterr().out
+    assert "seed 5 stage 3/3 (up)" in text and "pooled over 2 seeds at rate 0.01" in text
+    for seed in (4, 5):
+        table = flow_table(tmp_path / "s" / f"seed-{seed}")
+        assert json.loads(table["config"].iloc[0])["seed"] == seed
+        assert (tmp_path / "s" / f"seed-{seed}" / "flowcurve.png").is_file()
+    assert main([*seeds, "--seeds", "4,5", "--seed", "1"]) == 2
+    assert "not both" in capsys.readouterr().err
     rc = main(["ramp", "--rates", "1e-3,0", "--out", str(tmp_path / "bad")])
     assert rc == 2
     assert "rates[1]" in capsys.readouterr().err
