@@ -136,6 +136,8 @@ def test_hysteresis_pairs_the_branches():
     # a ramp that sets out upwards: its first stage belongs to the up branch
     up_first = table.assign(branch=["start", "up", "down", "down"])
     assert hysteresis(up_first).iloc[0]["down"] == 5.0
+    assert (row["down_stage"], row["up_stage"]) == (0, 2)
+    assert tuple(hysteresis(up_first).iloc[0][["down_stage", "up_stage"]]) == (2, 0)
 
 
 

@@ -270,6 +270,13 @@ def _open(out: Path, ramp: Ramp, settings: EngineSettings) -> int:
     return fd
 
 
+def branches(table: pd.DataFrame) -> pd.Series:
+    """The branch ('down' or 'up') of each row of a ``flow_table``: the first stage, from a
+    fresh packing, belongs to the branch the ramp sets out on."""
+    second = table.loc[table["stage"] == 1, "branch"]
+    return table["branch"].replace("start", second.iloc[0] if len(second) else "down")
+
+
 def hysteresis(table: pd.DataFrame, quantity: str = "S") -> pd.DataFrame:
     """For every rate the ramp visited on the way down and again on the way up: the two
     values of ``quantity`` and their difference in combined standard errors. |z| of a few
@@ -277,14 +284,12 @@ def hysteresis(table: pd.DataFrame, quantity: str = "S") -> pd.DataFrame:
     ``converged``: both stages' blocking errors reached a plateau; where they did not, the
     errors are too small (an intermittent flow switches more slowly than the blocks resolve)
     and |z| overstates the difference."""
-    columns = ["rate", "down", "down_err", "up", "up_err", "ratio", "z", "converged"]
+    columns = ["rate", "down", "down_err", "up", "up_err", "ratio", "z", "converged",
+               "down_stage", "up_stage"]
     if table.empty:
         return pd.DataFrame(columns=columns)
-    # the first stage (from a fresh packing) belongs to the branch the ramp sets out on
-    second = table.loc[table["stage"] == 1, "branch"]
-    branch = table["branch"].replace("start", second.iloc[0] if len(second) else "down")
     rows = []
-    for rate, group in table.assign(branch=branch).groupby("rate"):
+    for rate, group in table.assign(branch=branches(table)).groupby("rate"):
         down = group[group["branch"] == "down"]
         up = group[group["branch"] == "up"]
         if down.empty or up.empty:
@@ -296,7 +301,8 @@ def hysteresis(table: pd.DataFrame, quantity: str = "S") -> pd.DataFrame:
                      "ratio": u[quantity] / d[quantity],
                      "z": (u[quantity] - d[quantity]) / err if err > 0 else math.nan,
                      "converged": bool(d.get("errors_converged", True))
-                     and bool(u.get("errors_converged", True))})
+                     and bool(u.get("errors_converged", True)),
+                     "down_stage": int(d["stage"]), "up_stage": int(u["stage"])})
     return pd.DataFrame(rows).sort_values("rate", ignore_index=True) if rows else \
         pd.DataFrame(columns=columns)
 

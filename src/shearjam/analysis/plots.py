@@ -416,9 +416,10 @@ def flow_curve_figure(table: pd.DataFrame, title: str = "") -> Figure:
     rate, the stages joined in the order they ran, down and up branches apart; the band of
     the record-by-record stress (5 % to 95 %) shows where the flow is intermittent."""
     fig, axes = new_figure(ncols=3, width=4.4, height=4.0)
+    from shearjam.ramp import branches
+
     t = table.sort_values("stage")
-    second = t.loc[t["stage"] == 1, "branch"]
-    branch = t["branch"].replace("start", second.iloc[0] if len(second) else "down")
+    branch = branches(t)
     columns = (("S", "shear stress $S$"), ("bagnold", r"$S/\dot\gamma^2$"),
                ("T", "granular temperature $T$"))
     for ax, (col, name) in zip(axes, columns, strict=True):

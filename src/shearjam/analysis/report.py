@@ -800,7 +800,7 @@ def _ramp_section(folder: Path, numbers: dict[str, Any], out: Path,
                   "| rate | S down | S up | up/down | z | errors converged | S 5-95 % (down) |",
                   "|---|---|---|---|---|---|---|"]
         for row in loop.itertuples():
-            down = table[(table["rate"] == row.rate) & (table["branch"] != "up")].iloc[-1]
+            down = table[table["stage"] == row.down_stage].iloc[0]
             lines.append(f"| {row.rate:.3g} | {_pm(row.down, row.down_err)} | "
                          f"{_pm(row.up, row.up_err)} | {row.ratio:.3g} | {row.z:+.1f} | "
                          f"{'yes' if row.converged else 'no'} | "

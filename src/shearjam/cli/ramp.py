@@ -43,20 +43,17 @@ keeps its checkpoint: run the same command again), 1 an internal error.
 """
 
 
-def _rates(text: str) -> tuple[float, ...]:
-    try:
-        return tuple(float(v) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected comma-separated shear rates, e.g. 1e-3,1e-4, got {text!r}") from None
-
-
 def register(sub: argparse._SubParsersAction) -> None:
-    from shearjam.cli.run import add_engine_options, add_model_options, add_state_point_options
+    from shearjam.cli.run import (
+        add_engine_options,
+        add_model_options,
+        add_state_point_options,
+        comma_floats,
+    )
 
     p = sub.add_parser("ramp", help=HELP, description=HELP + ".", epilog=EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--rates", type=_rates, required=True, metavar="R1,R2,...",
+    p.add_argument("--rates", type=comma_floats, required=True, metavar="R1,R2,...",
                    help="the shear rates of the stages, in the order they run")
     p.add_argument("--and-back", action="store_true",
                    help="after the last rate, return through the same rates to the first")

@@ -54,7 +54,8 @@ continue with the printed command), 1 an internal error.
 """
 
 
-def _diameters(text: str) -> tuple[float, ...]:
+def comma_floats(text: str) -> tuple[float, ...]:
+    """An argparse type: comma-separated numbers, e.g. 1.0,1.4 (--diameters, ramp --rates)."""
     try:
         return tuple(float(v) for v in text.split(","))
     except ValueError:
@@ -84,9 +85,9 @@ def add_state_point_options(p: argparse.ArgumentParser, dims: str,
                    help="measured strain (default max(2, 500 rate))")
     p.add_argument("--sample-every", type=int, default=None, help="steps between measurements")
     p.add_argument("--seed", type=int, default=None, help="seed of the initial packing")
-    p.add_argument("--diameters", type=_diameters, default=None,
+    p.add_argument("--diameters", type=comma_floats, default=None,
                    help="custom mixture diameters, e.g. 1.0,1.4")
-    p.add_argument("--fractions", type=_diameters, default=None,
+    p.add_argument("--fractions", type=comma_floats, default=None,
                    help="number fractions of the custom mixture, e.g. 0.5,0.5")
 
 
