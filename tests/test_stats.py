@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.signal import lfilter
 
 from shearjam.md.stats import MIN_BLOCKS, block_estimate, halves_z, ratio_estimate
 
@@ -41,11 +42,38 @@ def test_blocking_error_matches_the_ar1_error(rho):
     assert np.mean(n_eff) == pytest.approx(n * (1 - rho) / (1 + rho), rel=0.4)
 
 
+def ar1_fast(n: int, tau: float, rng: np.random.Generator) -> np.ndarray:
+    """Stationary AR(1) series of unit variance and exponential correlation time tau."""
+    rho = np.exp(-1.0 / tau)
+    e = rng.standard_normal(n) * np.sqrt(1.0 - rho * rho)
+    e[0] = rng.standard_normal()
+    return lfilter([1.0], [1.0, -rho], e)
+
+
+@pytest.mark.parametrize("two_times", [False, True])
+def test_errors_are_calibrated_at_fifty_correlation_times(two_times):
+    # The length of a typical measured window: n / tau_int = 50. Over 300 series of true mean
+    # 0, <(mean / err)^2> is 1 for honest errors. The plateau rule alone gives 1.6 (one
+    # time) and 1.5 (two times, 10 and 200 samples); the extrapolation must do better. The
+    # two-time process is not of the fitted form, so it tests how the fit degrades.
+    n, tau = 20000, 200.0
+    rng = np.random.default_rng(21)
+    z2 = []
+    for _ in range(300):
+        if two_times:
+            x = (ar1_fast(n, tau / 20, rng) + ar1_fast(n, tau, rng)) / np.sqrt(2.0)
+        else:
+            x = ar1_fast(n, tau, rng)
+        z2.append(x.mean() ** 2 / block_estimate(x).err ** 2)
+    # <z^2> of 300 unit normals: 1 +- 0.08
+    assert 0.8 < np.mean(z2) < 1.25, np.mean(z2)
+
+
 def test_a_series_shorter_than_its_correlation_is_flagged():
     est = block_estimate(ar1(4000, 0.999, np.random.default_rng(3)))
     exact = np.sqrt(1999.0 / 4000)  # (1 + rho) / (1 - rho) = 1999
     assert not est.converged
-    assert est.err < exact  # a lower bound, as the flag says
+    assert est.err < exact  # a lower bound, as the flag says: extrapolation is capped
 
 
 def test_degenerate_series():

@@ -416,7 +416,7 @@ def pooled_hysteresis(tables: Sequence[pd.DataFrame], quantity: str = "S") -> pd
     scatter between the ramps (``diff_err``: standard error of the mean over the seeds), so
     that z does not rest on blocking errors. With few seeds that scatter can come out far
     too small by chance, so ``diff_err`` is never below the error of the mean that the
-    blocking errors give (``blocking_err``; they are lower bounds themselves). Rates visited
+    blocking errors give (``blocking_err``; they can be low themselves). Rates visited
     on both branches by fewer than two ramps are left out."""
     loops = [hysteresis(t, quantity).assign(ramp=i) for i, t in enumerate(tables)]
     loops = [loop for loop in loops if not loop.empty]

@@ -422,8 +422,8 @@ class Comparison:
         lines.append(f"  wall time: shearjam {self.shearjam_wall_s:.1f} s, "
                      f"LAMMPS {self.lammps_wall_s:.1f} s")
         if not all(e.converged for est in (self.shearjam, self.lammps) for e in est.values()):
-            lines.append("  note: some blocking errors did not reach a plateau (lower bounds); "
-                         "measure a longer strain")
+            lines.append("  note: some blocking errors did not reach a plateau (extrapolated, "
+                         "may be low); measure a longer strain")
         return "\n".join(lines)
 
 

@@ -2,8 +2,16 @@
 
 Blocking analysis (Flyvbjerg & Petersen, J. Chem. Phys. 91, 461 (1989)): consecutive pairs of
 samples are averaged repeatedly; the naive standard error of the blocked series grows until the
-blocks are longer than the correlation time, then stays on a plateau. The error reported is the
-one at the first level from which no later level exceeds it by more than its own uncertainty.
+blocks are longer than the correlation time, then stays on a plateau.
+
+A run of a few dozen correlation times reaches that plateau only at levels with too few blocks
+to use, so the naive errors of the usable levels still lie below it (by a factor of about 1.3
+at 50 correlation times). The error reported is therefore the plateau's height extrapolated
+from the largest usable levels: their naive errors are fitted by those of a process with one
+exponential correlation time, whose error of the mean over the whole series is known in closed
+form. The reported error is never less than the plateau rule of Flyvbjerg & Petersen gives,
+nor more than twice the largest usable naive error. ``converged`` says whether the data
+themselves reached the plateau; if not, the error may still be low (measure longer).
 """
 
 from __future__ import annotations
@@ -14,12 +22,20 @@ import numpy as np
 
 #: fewest blocks a level may have to count as an error estimate
 MIN_BLOCKS = 16
+#: how many of the largest usable blocking levels the plateau extrapolation fits
+FIT_LEVELS = 4
+#: the extrapolated error is at most this many times the largest naive error of a usable
+#: level: a series only a few correlation times long cannot say how far its plateau lies
+MAX_EXTRAPOLATION = 2.0
+#: exponential correlation times (in samples) the extrapolation chooses from
+_FIT_TAUS = np.logspace(-2.0, 7.0, 361)
 
 
 @dataclass(frozen=True)
 class Estimate:
     """Mean, standard error, effective number of independent samples, and whether the
-    blocking curve reached a plateau (False: the error is a lower bound; measure longer)."""
+    blocking curve reached a plateau (False: the error is extrapolated and may still be low;
+    measure longer)."""
 
     mean: float
     err: float
@@ -39,8 +55,38 @@ def blocking_levels(series: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(errs), np.asarray(blocks)
 
 
-def block_estimate(series: np.ndarray) -> Estimate:
-    """Mean of a time series with its blocking standard error."""
+def _mean_variance_factor(rho: np.ndarray, size: np.ndarray) -> np.ndarray:
+    """size * Var(mean of size samples) / variance, for an AR(1) process with lag-one
+    correlation rho (correlation time -1/ln rho); broadcasts over rho and size."""
+    return (1.0 + rho) / (1.0 - rho) - 2.0 * rho * (1.0 - rho**size) / (size * (1.0 - rho) ** 2)
+
+
+def _extrapolated_error(errs: np.ndarray, blocks: np.ndarray, n: int) -> float:
+    """The error of the mean of n samples from the AR(1) process whose expected naive
+    blocking errors best match ``errs`` (levels with ``blocks`` blocks of 2**level samples).
+
+    For each trial correlation time the variance follows in closed form (least squares in
+    the ratio measured / expected naive variance, every level weighted alike); the time with
+    the smallest misfit wins. The expected naive variance at a level accounts for the
+    subtraction of the sample mean, which is what biases short series low."""
+    levels = np.arange(errs.size)[-FIT_LEVELS:]
+    size = 2.0 ** levels
+    nb = blocks[-FIT_LEVELS:].astype(float)
+    rho = np.exp(-1.0 / _FIT_TAUS)[:, None]
+    used = nb * size  # samples a level averages (the odd one of each halving is dropped)
+    per_level = (_mean_variance_factor(rho, size) / size
+                 - _mean_variance_factor(rho, used) / used) / (nb - 1.0)
+    ratio = errs[-FIT_LEVELS:] ** 2 / per_level  # estimates of the variance, per level
+    inv_var = ratio.sum(axis=1) / (ratio * ratio).sum(axis=1)
+    misfit = ((ratio * inv_var[:, None] - 1.0) ** 2).sum(axis=1)
+    best = int(np.argmin(misfit))
+    var_of_mean = _mean_variance_factor(rho[best, 0], float(n)) / n
+    return min(float(np.sqrt(var_of_mean / inv_var[best])), MAX_EXTRAPOLATION * float(errs.max()))
+
+
+def block_estimate(series: np.ndarray, extrapolate: bool = True) -> Estimate:
+    """Mean of a time series with its blocking standard error; ``extrapolate=False`` gives
+    the plateau rule alone (the estimate of shearjam 0.1, low for short series)."""
     x = np.asarray(series, float)
     if x.size == 0 or not np.all(np.isfinite(x)):
         return Estimate(float("nan"), float("nan"), 0.0, False)
@@ -60,6 +106,8 @@ def block_estimate(series: np.ndarray) -> Estimate:
             chosen, converged = level, True
             break
     err = float(errs[chosen])
+    if extrapolate:
+        err = max(err, _extrapolated_error(errs, blocks, x.size))
     var = float(np.var(x, ddof=1))
     n_eff = var / err**2 if err > 0 else float(x.size)
     return Estimate(mean, err, float(min(n_eff, x.size)), converged)
