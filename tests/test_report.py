@@ -11,6 +11,7 @@ import pandas as pd
 import pytest
 
 from shearjam.analysis.report import (
+    DataSet,
     build_report,
     finite_size_table,
     fit_bagnold_corrected,
@@ -313,3 +314,15 @@ def test_report_bad_input(tmp_path: Path) -> None:
         build_report(tmp_path / "empty", tmp_path / "out")
     with pytest.raises(ConfigError, match="n_bootstrap must be >= 2"):
         build_report(tmp_path / "empty", tmp_path / "out", n_bootstrap=1)
+
+
+def test_provenance_names_who_recomputed_the_errors() -> None:
+    rows = pd.DataFrame({"campaign": ["a", "b"], "n": [1000, 1000], "rate": [1e-4, 1e-5],
+                         "phi": [0.84, 0.85], "version": ["0.1.0", "0.1.0"]})
+    ds = DataSet("inertial", 1.0, "[0.7, 0.8, 0.9, 1.0]", 2, rows)
+    assert ds.provenance().endswith("shearjam 0.1.0")
+    ds.rows = rows.assign(errors_by=["0.2.0.dev0+gabc", "0.2.0.dev0+gabc"])
+    assert ds.provenance().endswith("shearjam 0.1.0 (errors recomputed by 0.2.0.dev0+gabc)")
+    ds.rows = rows.assign(errors_by=["0.2.0.dev0+gabc", None])
+    assert ds.provenance().endswith(
+        "shearjam 0.1.0 (errors of 1 of 2 rows recomputed by 0.2.0.dev0+gabc)")

@@ -102,3 +102,24 @@ def test_halves_z_is_a_unit_normal_for_a_stationary_series_and_large_for_a_drift
     drifting = ar1(2**13, 0.9, rng) + np.linspace(0.0, 2.0, 2**13)
     assert halves_z(drifting) > 5
     assert np.isnan(halves_z(np.ones(2 * MIN_BLOCKS - 1)))
+
+
+@pytest.mark.parametrize("dynamics", ["inertial", "drag"])
+def test_stored_time_series_give_back_the_summary(tmp_path, dynamics):
+    # the re-estimation of stored runs (validation/reestimate.py) reads timeseries.h5 back
+    # and must reproduce every statistical field the engine wrote from its own arrays
+    from shearjam.config import RunConfig
+    from shearjam.md.engine import simulate
+    from shearjam.md.result import estimate_fields, read_timeseries
+
+    cfg = RunConfig(dim=2, n=64, phi=0.8, rate=1e-2, equil_strain=0.05, strain=0.2,
+                    dynamics=dynamics, exclude_rattlers=True)
+    result = simulate(cfg)
+    result.save(tmp_path)
+    s = result.summary
+    fields = estimate_fields(read_timeseries(tmp_path / "timeseries.h5"), s["rate"],
+                             s["number_density"], rattler_free=True)
+    assert ("bath_dissipation" in fields) == (dynamics == "drag")
+    assert "Z_nr_err" in fields and fields["n_eff"].keys() == s["n_eff"].keys()
+    for key, value in fields.items():
+        np.testing.assert_equal(value, s[key], err_msg=key)

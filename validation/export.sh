@@ -2,6 +2,11 @@
 # Copy each store's summary table (one row per finished point: config, version, means and
 # errors) to validation/results/<name>.csv, small enough to commit. Reads points/ directly
 # (the source of truth; no lock needed, so it can run while a sweep writes the store).
+# Then recompute the tables' errors from the stored time series with the current package
+# (reestimate.py, $MAIN_PYTHON): the engines that ran the campaign estimated them with the
+# plateau rule alone, which is low for short windows (docs/model.md, section 8.3).
 #   validation/export.sh            # every store
 #   validation/export.sh NAME ...   # only these (campaign names, e.g. v01-p01-2d-lin-N1000-fast)
-exec "${SHEARJAM_PYTHON:-/work/v01/.venv/bin/python}" "$(dirname "$0")/export.py" "$@"
+here="$(dirname "$0")"
+"${SHEARJAM_PYTHON:-/work/v01/.venv/bin/python}" "$here/export.py" "$@" || exit $?
+exec "${MAIN_PYTHON:-/work/main/.venv/bin/python}" "$here/reestimate.py" "$@"

@@ -149,7 +149,8 @@ class DataSet:
                 and self.dim in PHI_J and self.law == FRICTIONLESS)
 
     def provenance(self, rows: pd.DataFrame | None = None) -> str:
-        """Which rows: count, campaigns, N, rates, phis, versions."""
+        """Which rows: count, campaigns, N, rates, phis, versions (of the engine, and of the
+        estimator where the errors were recomputed: column ``errors_by``)."""
         r = self.rows if rows is None else rows
         if len(r) == 0:
             return "no rows"
@@ -157,9 +158,15 @@ class DataSet:
         ns = ", ".join(str(int(n)) for n in sorted(pd.unique(r["n"])))
         vers = (", ".join(sorted(str(v) for v in pd.unique(r["version"])))
                 if "version" in r else "unknown")
+        by = r["errors_by"].dropna() if "errors_by" in r else pd.Series(dtype=object)
+        errors = ""
+        if len(by):
+            which = "errors" if len(by) == len(r) else f"errors of {len(by)} of {len(r)} rows"
+            errors = f" ({which} recomputed by {', '.join(sorted(map(str, pd.unique(by))))})"
         return (f"{len(r)} rows of {camps}; N = {ns}; rates {r['rate'].min():.3g} .. "
                 f"{r['rate'].max():.3g} ({r['rate'].nunique()} values); {r['phi'].nunique()} "
-                f"phi in {r['phi'].min():.5g} .. {r['phi'].max():.5g}; shearjam {vers}")
+                f"phi in {r['phi'].min():.5g} .. {r['phi'].max():.5g}; shearjam {vers}"
+                f"{errors}")
 
 
 def load_results(results: str | Path) -> pd.DataFrame:

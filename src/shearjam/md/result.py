@@ -77,47 +77,72 @@ def time_series(state: EngineState) -> dict[str, np.ndarray]:
     }
 
 
-def summarize(state: EngineState, wall_total: float) -> RunResult:
-    cfg = state.config
-    ts = time_series(state)
-    steady = ~ts["transient"]
-    est: dict[str, Estimate] = {}
-    bath = cfg.dynamics != "inertial"
-    frictional = cfg.contact_law == "frictional"
-    for key in ("T", "S", "P", "Z", "dissipation", "power", "epot") + (
-            ("bath_dissipation",) if bath else ()) + (
-            ("sliding_fraction", "omega_z") if frictional else ()):
-        est[key] = block_estimate(ts[key][steady])
-    if cfg.exclude_rattlers:
+#: series whose steady mean is an observable, where the run records them (a bath adds
+#: ``bath_dissipation``, friction ``sliding_fraction`` and ``omega_z``)
+AVERAGED = ("T", "S", "P", "Z", "dissipation", "power", "epot", "bath_dissipation",
+            "sliding_fraction", "omega_z")
+
+
+def steady_estimates(ts: dict[str, np.ndarray], rate: float, number_density: float,
+                     rattler_free: bool = False) -> tuple[dict[str, Estimate], Estimate]:
+    """Steady-state estimates from a run's time series (``time_series``, or one read back
+    from timeseries.h5): every recorded series of ``AVERAGED``, ``Z_nr`` if
+    ``rattler_free``, omega = rate <S> / (n <T>) and the viscosity mu = <S> / rate; second,
+    the ratio <power> / <total dissipation> of the energy balance.
+    ``rate`` [1/t0], ``number_density`` n [1/sigma^D]."""
+    steady = ~np.asarray(ts["transient"], bool)
+    est = {key: block_estimate(ts[key][steady]) for key in AVERAGED if key in ts}
+    if rattler_free:
         est["Z_nr"] = block_estimate(ts["Z_nr"][steady])
-    density = cfg.n / state.box**cfg.dim
-    est["omega"] = ratio_estimate(ts["S"][steady], ts["T"][steady], cfg.rate / density)
-    est["mu"] = Estimate(est["S"].mean / cfg.rate, est["S"].err / cfg.rate, est["S"].n_eff,
+    est["omega"] = ratio_estimate(ts["S"][steady], ts["T"][steady], rate / number_density)
+    est["mu"] = Estimate(est["S"].mean / rate, est["S"].err / rate, est["S"].n_eff,
                          est["S"].converged)
-    total = ts["dissipation"] + ts["bath_dissipation"] if bath else ts["dissipation"]
+    total = ts["dissipation"] + ts["bath_dissipation"] if "bath_dissipation" in ts \
+        else ts["dissipation"]
     balance = ratio_estimate(ts["power"][steady], total[steady])
-    steps = state.step
-    summary: dict[str, Any] = {
-        "dim": cfg.dim, "n": cfg.n, "phi": cfg.phi, "rate": cfg.rate, "delta": cfg.delta,
-        "dt": cfg.dt, "seed": cfg.seed,
-    }
-    if bath:
-        summary.update({"dynamics": cfg.dynamics, "zeta": cfg.zeta})
-    if frictional:
-        # (the summary's "mu" is the viscosity S / rate; the friction coefficient is in
-        # "config" and here as "friction_mu")
-        summary.update({"contact_law": cfg.contact_law, "friction_mu": cfg.mu, "kt": cfg.kt,
-                        "eta_t": cfg.eta_t})
+    return est, balance
+
+
+def estimate_fields(ts: dict[str, np.ndarray], rate: float, number_density: float,
+                    rattler_free: bool = False) -> dict[str, Any]:
+    """The summary's statistical fields (means, ``<name>_err``, the energy balance, n_eff,
+    errors_converged, halves_z) from a run's time series with the current estimators."""
+    est, balance = steady_estimates(ts, rate, number_density, rattler_free)
+    steady = ~np.asarray(ts["transient"], bool)
+    fields: dict[str, Any] = {}
     for key, e in est.items():
-        summary[key] = e.mean
-        summary[f"{key}_err"] = e.err
-    summary.update({
+        fields[key] = e.mean
+        fields[f"{key}_err"] = e.err
+    fields.update({
         "energy_balance": balance.mean - 1.0,
         "energy_balance_err": balance.err,
         "n_eff": {k: e.n_eff for k, e in est.items()},
         "errors_converged": all(e.converged for e in est.values()),
         # second half against first half of the measured window, in combined errors
         "halves_z": {k: halves_z(ts[k][steady]) for k in ("T", "S", "P", "Z")},
+    })
+    return fields
+
+
+def summarize(state: EngineState, wall_total: float) -> RunResult:
+    cfg = state.config
+    ts = time_series(state)
+    steady = ~ts["transient"]
+    density = cfg.n / state.box**cfg.dim
+    summary: dict[str, Any] = {
+        "dim": cfg.dim, "n": cfg.n, "phi": cfg.phi, "rate": cfg.rate, "delta": cfg.delta,
+        "dt": cfg.dt, "seed": cfg.seed,
+    }
+    if cfg.dynamics != "inertial":
+        summary.update({"dynamics": cfg.dynamics, "zeta": cfg.zeta})
+    if cfg.contact_law == "frictional":
+        # (the summary's "mu" is the viscosity S / rate; the friction coefficient is in
+        # "config" and here as "friction_mu")
+        summary.update({"contact_law": cfg.contact_law, "friction_mu": cfg.mu, "kt": cfg.kt,
+                        "eta_t": cfg.eta_t})
+    summary.update(estimate_fields(ts, cfg.rate, density, cfg.exclude_rattlers))
+    steps = state.step
+    summary.update({
         "box": state.box,
         "number_density": density,
         "steps": steps,
@@ -136,6 +161,17 @@ def summarize(state: EngineState, wall_total: float) -> RunResult:
                      final_velocities=state.u.copy(), diameters=state.diam.copy(),
                      box=state.box, final_offset=float(itg.offset_at(
                          steps, cfg.dt, cfg.rate, state.box, state.strain0)))
+
+
+def read_timeseries(path: str | Path) -> dict[str, np.ndarray]:
+    """The named arrays of a run's timeseries.h5 (as ``RunResult.save`` wrote them), with
+    ``transient`` as booleans."""
+    import h5py
+
+    with h5py.File(path, "r") as h5:
+        ts = {key: h5[key][()] for key in h5.keys() if isinstance(h5[key], h5py.Dataset)}
+    ts["transient"] = np.asarray(ts["transient"], bool)
+    return ts
 
 
 @dataclass
