@@ -27,15 +27,21 @@ def test_git_commit_of_a_work_tree(tmp_path: Path):
                               capture_output=True, text=True).stdout.strip()
 
     git("init", "-q")
-    assert _version.git_commit(tmp_path) is None  # this file is not tracked here
-    copy = tmp_path / Path(_version.__file__).name
+    package = tmp_path / "pkg"
+    package.mkdir()
+    assert _version.git_commit(package) is None  # this file is not tracked here
+    copy = package / Path(_version.__file__).name
     shutil.copy(_version.__file__, copy)
-    git("add", copy.name)
+    table = tmp_path / "results.csv"  # outside the package
+    table.write_text("a\n1\n")
+    git("add", str(copy.relative_to(tmp_path)), table.name)
     git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "x")
     head = git("rev-parse", "--short=12", "HEAD")
-    assert _version.git_commit(tmp_path) == f"g{head}"
-    (tmp_path / "untracked.txt").write_text("not part of the source")
-    assert _version.git_commit(tmp_path) == f"g{head}"
+    assert _version.git_commit(package) == f"g{head}"
+    (package / "untracked.txt").write_text("not part of the source")
+    assert _version.git_commit(package) == f"g{head}"
+    table.write_text("a\n2\n")  # a changed result is not changed code
+    assert _version.git_commit(package) == f"g{head}"
     copy.write_text(copy.read_text() + "\n")
-    assert _version.git_commit(tmp_path) == f"g{head}.dirty"
+    assert _version.git_commit(package) == f"g{head}.dirty"
     assert _version.git_commit(tmp_path / "missing") is None

@@ -1,8 +1,9 @@
 """The version of shearjam, and the commit of the source it runs from.
 
 A release is its number. A development version adds the git commit of its source as a
-PEP 440 local label, ``0.2.0.dev0+g163e365a1b2c`` (``.dirty`` where tracked files had
-uncommitted changes), so that every result names the code that made it, not only the
+PEP 440 local label, ``0.2.0.dev0+g163e365a1b2c`` (``.dirty`` where tracked files of the
+package had uncommitted changes; results, docs and tests elsewhere in the tree do not count),
+so that every result names the code that made it, not only the
 release it leads to. The commit is written into ``_build_commit.py`` when the package is
 built (``setup.py``), or read from git when the package runs from its own work tree (an
 editable install); where neither is there, the version is the bare number.
@@ -28,7 +29,8 @@ def git_commit(directory: Path) -> str | None:
     try:
         git("ls-files", "--error-unmatch", Path(__file__).name)
         commit = git("rev-parse", "--short=12", "HEAD")
-        dirty = git("status", "--porcelain", "--untracked-files=no")
+        # only the package's own folder: a changed result table is not changed code
+        dirty = git("status", "--porcelain", "--untracked-files=no", "--", ".")
     except (OSError, subprocess.SubprocessError):
         return None
     return f"g{commit}" + (".dirty" if dirty else "")
