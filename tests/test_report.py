@@ -326,3 +326,23 @@ def test_provenance_names_who_recomputed_the_errors() -> None:
     ds.rows = rows.assign(errors_by=["0.2.0.dev0+gabc", None])
     assert ds.provenance().endswith(
         "shearjam 0.1.0 (errors of 1 of 2 rows recomputed by 0.2.0.dev0+gabc)")
+
+
+def test_sections_built_side_by_side_give_the_same_report(tmp_path: Path) -> None:
+    folder = tmp_path / "results"
+    folder.mkdir()
+    for dim in (2, 3):
+        synthetic_table(dim=dim, noise=0.02, seed=dim).assign(version="synthetic").to_csv(
+            folder / f"synthetic-{dim}d.csv", index=False)
+    serial = build_report(folder, tmp_path / "serial", n_bootstrap=2, workers=1)
+    parallel = build_report(folder, tmp_path / "parallel", n_bootstrap=2, workers=2)
+    assert parallel.page == serial.page
+    numbers = [json.loads((tmp_path / run / "report.json").read_text())
+               for run in ("serial", "parallel")]
+    for entry in numbers:
+        entry.pop("seconds")
+    assert numbers[0] == numbers[1]
+    assert [p.name for p in parallel.files] == [p.name for p in serial.files]
+    assert "## D = 3" in serial.page
+    with pytest.raises(ConfigError, match="workers"):
+        build_report(folder, tmp_path / "bad", workers=0)

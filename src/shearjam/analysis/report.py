@@ -1042,16 +1042,79 @@ def _ramp_section(folder: Path, numbers: dict[str, Any], out: Path,
     return lines
 
 
+#: what a section job returns: its lines of the page, its numbers, the files it wrote
+_Section = tuple[list[str], dict[str, Any], list[Path]]
+
+
+def _dataset_section(ds: DataSet, figdir: Path, n_bootstrap: int, seed: int) -> _Section:
+    """The section of one frictionless data set."""
+    entry: dict[str, Any] = {"provenance": ds.provenance()}
+    files: list[Path] = []
+    if ds.paper_model:
+        ref_n = reference_n(ds.rows)
+        main = replace(ds, rows=ds.rows[ds.rows["n"] == ref_n].reset_index(drop=True))
+        lines = _inertial_section(main, figdir, n_bootstrap, seed, entry, files)
+        lines += _seed_section(main, entry)
+        if ds.rows["n"].nunique() > 1:
+            lines += _finite_size_section(ds, finite_size_table(ds.rows, ref_n), figdir,
+                                          entry, files)
+    elif THEORY_CLASS[ds.dynamics] == "overdamped":
+        lines = _overdamped_section(ds, entry, figdir, files, n_bootstrap, seed)
+    else:
+        lines = [f"## {ds.key}", "", f"Rows: {ds.provenance()}. No analysis: the paper's "
+                 "φ_J is known only for its own mixture.", ""]
+    return lines, entry, files
+
+
+def _friction_job(sets: list[DataSet], figdir: Path) -> _Section:
+    """The section of the frictional data sets of one dimension."""
+    entry: dict[str, Any] = {"provenance": [ds.provenance() for ds in sets]}
+    files: list[Path] = []
+    return _friction_section(sets, entry, figdir, files), entry, files
+
+
+def _ramp_job(folder: Path, figdir: Path) -> _Section:
+    """The section of the rate ramps in ``folder``."""
+    entry: dict[str, Any] = {}
+    files: list[Path] = []
+    return _ramp_section(folder, entry, figdir, files), entry, files
+
+
+def _run_jobs(jobs: list[tuple[str, str, Callable[..., _Section], tuple]],
+              workers: int) -> list[_Section]:
+    """Each job's section, in the order of ``jobs``; on up to ``workers`` processes."""
+    if workers <= 1 or len(jobs) <= 1:
+        return [function(*args) for _, _, function, args in jobs]
+    from concurrent.futures import ProcessPoolExecutor
+
+    def weight(job: tuple) -> float:
+        # the largest first, so that no big section is left to run alone at the end; the
+        # ramps (many figures) count as the largest
+        group, _, _, args = job
+        if group == "ramps":
+            return float("inf")
+        sets = args[0] if isinstance(args[0], list) else [args[0]]
+        return float(sum(len(ds.rows) for ds in sets))
+
+    order = sorted(range(len(jobs)), key=lambda i: -weight(jobs[i]))
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
+        futures = {i: pool.submit(jobs[i][2], *jobs[i][3]) for i in order}
+        return [futures[i].result() for i in range(len(jobs))]
+
+
 def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 20,
-                 seed: int = 0, ramps: str | Path | None = None) -> Report:
+                 seed: int = 0, ramps: str | Path | None = None, workers: int = 1) -> Report:
     """Analyse every table in ``results`` and write the report into ``out``.
 
     out/report.md (the page; figures referenced as figures/<name>.png), out/report.json,
     out/figures/*.png, out/figures/<data set>-fit_window.csv. n_bootstrap: bootstrap replicas
     per collapse fit (the errors' precision; the run time grows with it). ramps: a folder of
     rate-ramp tables (``shearjam ramp``'s flowcurve.csv, one per ramp), reported in a
-    section of their own; None or a missing folder leaves the section out.
+    section of their own; None or a missing folder leaves the section out. workers: processes
+    that build the sections side by side (the page is the same for any number).
     """
+    if workers < 1:
+        raise ConfigError(f"workers must be >= 1, got {workers}")
     if n_bootstrap < 2:
         raise ConfigError(f"n_bootstrap must be >= 2 (errors need two replicas), got "
                           f"{n_bootstrap}")
@@ -1075,31 +1138,27 @@ def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 20,
                      f"{c['rate_max']:.2g} |")
     lines.append("")
     datasets = split_datasets(df)
+    # one job per section, each returning its lines, numbers and files: independent, so
+    # they run in parallel, and are put together in this order whatever order they end in
+    jobs: list[tuple[str, str, Callable[..., _Section], tuple]] = []
     frictional: dict[int, list[DataSet]] = {}
     for ds in datasets:
         if ds.law != FRICTIONLESS:
             frictional.setdefault(ds.dim, []).append(ds)
-            continue
-        numbers["datasets"][ds.key] = entry = {"provenance": ds.provenance()}
-        if ds.paper_model:
-            ref_n = reference_n(ds.rows)
-            main = replace(ds, rows=ds.rows[ds.rows["n"] == ref_n].reset_index(drop=True))
-            lines += _inertial_section(main, figdir, n_bootstrap, seed, entry, files)
-            lines += _seed_section(main, entry)
-            if ds.rows["n"].nunique() > 1:
-                lines += _finite_size_section(ds, finite_size_table(ds.rows, ref_n), figdir,
-                                              entry, files)
-        elif THEORY_CLASS[ds.dynamics] == "overdamped":
-            lines += _overdamped_section(ds, entry, figdir, files, n_bootstrap, seed)
         else:
-            lines += [f"## {ds.key}", "", f"Rows: {ds.provenance()}. No analysis: the paper's "
-                      "φ_J is known only for its own mixture.", ""]
+            jobs.append(("datasets", ds.key, _dataset_section, (ds, figdir, n_bootstrap, seed)))
     for dim, sets in sorted(frictional.items()):
-        entry = numbers["datasets"][f"friction-D{dim}"] = {
-            "provenance": [ds.provenance() for ds in sets]}
-        lines += _friction_section(sets, entry, figdir, files)
+        jobs.append(("datasets", f"friction-D{dim}", _friction_job, (sets, figdir)))
     if ramps is not None and Path(ramps).is_dir():
-        lines += _ramp_section(Path(ramps), numbers.setdefault("ramps", {}), figdir, files)
+        jobs.append(("ramps", "", _ramp_job, (Path(ramps), figdir)))
+    sections = _run_jobs(jobs, workers)
+    for (group, key, _, _), (section, entry, made) in zip(jobs, sections, strict=True):
+        lines += section
+        files += made
+        if group == "datasets":
+            numbers["datasets"][key] = entry
+        else:
+            numbers[group] = entry
     missing = [f"D = {d}" for d in (2, 3, 4)
                if not any(ds.paper_model and ds.dim == d for ds in datasets)]
     if missing:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 HELP = "rebuild the validation report (page, figures, numbers) from result tables"
@@ -36,6 +37,9 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     parser.add_argument("--bootstrap", metavar="N", type=int, default=20,
                         help="bootstrap replicas per collapse fit (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="bootstrap random seed (default 0)")
+    parser.add_argument("--workers", metavar="N", type=int, default=os.cpu_count() or 1,
+                        help="processes building the sections side by side (default: one "
+                        "per core; the page is the same for any number)")
     parser.set_defaults(func=handler)
     return parser
 
@@ -44,7 +48,7 @@ def handler(args: argparse.Namespace) -> int:
     from shearjam.analysis.report import build_report
 
     report = build_report(args.results, args.out, n_bootstrap=args.bootstrap, seed=args.seed,
-                          ramps=args.ramps)
+                          ramps=args.ramps, workers=args.workers)
     print(f"wrote {len(report.files)} files to {args.out} in {report.seconds:.1f} s "
           f"({args.out / 'report.md'})")
     return 0
