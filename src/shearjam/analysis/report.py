@@ -799,7 +799,7 @@ def _finite_size_section(ds: DataSet, table: pd.DataFrame, out: Path,
         "; ".join(f"{q} differs by up to {worst[q]:.1f} errors (ratios "
                   f"{np.nanmin(table[q + '_ratio']):.3g} to "
                   f"{np.nanmax(table[q + '_ratio']):.3g})" for q in differ))
-        + ". The errors are single-run blocking errors (lower bounds where they did not "
+        + ". The errors are single-run blocking errors (possibly low where they did not "
           "converge).")
     lines += [summary, "", f"![finite size](figures/{name}.png)", "",
               "| N | Φ | rate | " + " | ".join(f"{q}(N)/{q}({ref_n}) (z)" for q in qs) + " |",
