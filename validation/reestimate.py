@@ -8,11 +8,14 @@ estimator without rerunning anything. For each table `results/<name>.csv` whose 
 `stores/<name>.store` is here, this replaces, row by row (matched by point_id), the columns
 `<observable>_err`, `energy_balance_err`, `n_eff` and `errors_converged`, checks that the
 recomputed means equal the stored ones, and adds `errors_by` (the version of shearjam that
-recomputed them; `version` stays the engine's). Written atomically.
+recomputed them; `version` stays the engine's). Written atomically. The rate-ramp tables
+`ramps/results/<name>.csv` (one row per stage of `ramps/runs/<name>/`) get the same, and
+their `S_halves_z`.
 
-Run with the current package (export.sh calls it after each export):
+Run with the current package (export.sh calls it after each export; rerun it after copying
+a ramp's flowcurve.csv into ramps/results/):
 
-    .venv/bin/python validation/reestimate.py [NAME ...]      # default: every table
+    .venv/bin/python validation/reestimate.py [NAME ...]  # default: every table, ramps too
 """
 
 from __future__ import annotations
@@ -31,15 +34,17 @@ from shearjam.md.result import estimate_fields, read_timeseries
 HERE = Path(__file__).resolve().parent
 STORES = HERE / "stores"
 RESULTS = HERE / "results"
+RAMPS = HERE / "ramps"
 #: relative difference allowed between a stored and a recomputed mean (both are float64
 #: means of the same array; they differ only by summation order, if at all)
 MEAN_TOLERANCE = 1e-9
 
 
-def reestimate_row(point: Path, row: pd.Series) -> dict:
-    """The recomputed statistical columns of one table row, from its point's files."""
-    summary = json.loads((point / "summary.json").read_text())
-    ts = read_timeseries(point / "timeseries.h5")
+def reestimate_row(run: Path, row: pd.Series) -> dict:
+    """The recomputed statistical columns of one table row, from the files of its run (a
+    store's point, or a ramp's stage)."""
+    summary = json.loads((run / "summary.json").read_text())
+    ts = read_timeseries(run / "timeseries.h5")
     fields = estimate_fields(ts, summary["rate"], summary["number_density"],
                              rattler_free="Z_nr_err" in summary)
     update = {}
@@ -49,18 +54,21 @@ def reestimate_row(point: Path, row: pd.Series) -> dict:
         elif key in row.index and isinstance(value, float):
             stored = float(row[key])
             if not math.isclose(stored, value, rel_tol=MEAN_TOLERANCE, abs_tol=1e-300):
-                raise ValueError(f"{point.name}: recomputed {key} = {value!r} differs from "
-                                 f"the stored {stored!r}")
-    update["n_eff"] = json.dumps(fields["n_eff"])
+                raise ValueError(f"{run}: recomputed {key} = {value!r} differs from the "
+                                 f"stored {stored!r}")
+    if "n_eff" in row.index:
+        update["n_eff"] = json.dumps(fields["n_eff"])
+    if "S_halves_z" in row.index:  # ramp tables
+        update["S_halves_z"] = fields["halves_z"]["S"]
     update["errors_converged"] = fields["errors_converged"]
     update["errors_by"] = __version__
     return update
 
 
-def reestimate(table_path: Path, store: Path) -> int:
+def reestimate(table_path: Path, run_of_row) -> int:
+    """Recompute the rows of one table in place; ``run_of_row(row)`` is the run's folder."""
     table = pd.read_csv(table_path)
-    updates = [reestimate_row(store / "points" / row["point_id"], row)
-               for _, row in table.iterrows()]
+    updates = [reestimate_row(run_of_row(row), row) for _, row in table.iterrows()]
     new = pd.DataFrame(updates, index=table.index)
     for column in new.columns:
         table[column] = new[column]
@@ -70,24 +78,40 @@ def reestimate(table_path: Path, store: Path) -> int:
     return len(table)
 
 
-def main(names: list[str]) -> int:
+def jobs(names: list[str]) -> list[tuple[Path, Path, object]]:
+    """(table, the folder of its runs, row -> run folder) for the campaign tables (NAME:
+    results/NAME.csv, stores/NAME.store) and, without names, also every ramp table
+    (ramps/results/NAME.csv, ramps/runs/NAME/stage-KK)."""
     tables = ([RESULTS / f"{n.removesuffix('.store')}.csv" for n in names] if names
               else sorted(RESULTS.glob("*.csv")))
+    out = []
+    for table in tables:
+        store = STORES / f"{table.stem}.store"
+        out.append((table, store / "points",
+                    lambda row, store=store: store / "points" / row["point_id"]))
+    if not names:
+        for table in sorted((RAMPS / "results").glob("*.csv")):
+            runs = RAMPS / "runs" / table.stem
+            out.append((table, runs,
+                        lambda row, runs=runs: runs / f"stage-{int(row['stage']):02d}"))
+    return out
+
+
+def main(names: list[str]) -> int:
     status = 0
-    for table_path in tables:
-        store = STORES / f"{table_path.stem}.store"
-        if not table_path.is_file() or not (store / "points").is_dir():
-            print(f"{table_path.stem}: no table or no store here; left as it is",
+    for table_path, runs, run_of_row in jobs(names):
+        if not table_path.is_file() or not runs.is_dir():
+            print(f"{table_path.stem}: no table or no runs here; left as it is",
                   file=sys.stderr)
             continue
         try:
-            rows = reestimate(table_path, store)
+            rows = reestimate(table_path, run_of_row)
         except Exception as exc:  # report and go on with the others
             print(f"{table_path.stem}: not re-estimated: {type(exc).__name__}: {exc}",
                   file=sys.stderr)
             status = 1
             continue
-        print(f"{table_path}: errors of {rows} points recomputed ({__version__})")
+        print(f"{table_path}: errors of {rows} rows recomputed ({__version__})")
     return status
 
 
