@@ -158,11 +158,7 @@ class DataSet:
         ns = ", ".join(str(int(n)) for n in sorted(pd.unique(r["n"])))
         vers = (", ".join(sorted(str(v) for v in pd.unique(r["version"])))
                 if "version" in r else "unknown")
-        by = r["errors_by"].dropna() if "errors_by" in r else pd.Series(dtype=object)
-        errors = ""
-        if len(by):
-            which = "errors" if len(by) == len(r) else f"errors of {len(by)} of {len(r)} rows"
-            errors = f" ({which} recomputed by {', '.join(sorted(map(str, pd.unique(by))))})"
+        errors = f" ({_errors_by(r)})" if _errors_by(r) else ""
         return (f"{len(r)} rows of {camps}; N = {ns}; rates {r['rate'].min():.3g} .. "
                 f"{r['rate'].max():.3g} ({r['rate'].nunique()} values); {r['phi'].nunique()} "
                 f"phi in {r['phi'].min():.5g} .. {r['phi'].max():.5g}; shearjam {vers}"
@@ -933,6 +929,16 @@ def _friction_section(sets: list[DataSet], numbers: dict[str, Any], out: Path,
     return lines
 
 
+def _errors_by(rows: pd.DataFrame) -> str:
+    """'errors recomputed by V' (or 'errors of k of n rows ...') where the rows' errors were
+    recomputed from their time series (column ``errors_by``); '' where none were."""
+    by = rows["errors_by"].dropna() if "errors_by" in rows else pd.Series(dtype=object)
+    if not len(by):
+        return ""
+    which = "errors" if len(by) == len(rows) else f"errors of {len(by)} of {len(rows)} rows"
+    return f"{which} recomputed by {', '.join(sorted(map(str, pd.unique(by))))}"
+
+
 def _continues(table: pd.DataFrame) -> bool:
     """Whether a ramp's stage 0 continued another run (``--from``) rather than a fresh
     packing: its origin is recorded, or (tables of older versions) its strain offset is not 0."""
@@ -988,7 +994,8 @@ def _ramp_section(folder: Path, numbers: dict[str, Any], out: Path,
                               "hysteresis": loop.to_dict(orient="records")}
         lines += [f"### `{path.stem}`: {head}", "",
                   f"{len(table)} stages, rates {' → '.join(f'{r:g}' for r in table['rate'])}"
-                  f" (shearjam {', '.join(sorted(set(table['version'].astype(str))))}).", "",
+                  f" (shearjam {', '.join(sorted(set(table['version'].astype(str))))}"
+                  f"{'; ' + _errors_by(table) if _errors_by(table) else ''}).", "",
                   figures, ""]
         if _continues(table):
             origin = table["origin"].iloc[0] if "origin" in table else None
