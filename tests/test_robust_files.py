@@ -258,3 +258,24 @@ def test_damaged_configuration_is_named(final_state_files, name, how):
         else:  # GSD has no checksum: a flipped byte may make another consistent frame
             assert conf.velocities.shape == conf.positions.shape
             assert conf.diameters.shape == (len(conf.positions),)
+
+
+def test_a_header_asking_for_impossible_memory_is_damage(final_state_files, tmp_path,
+                                                          monkeypatch):
+    # a flipped bit in a GSD header once declared 4294967360 particles: numpy asked for
+    # 48 GiB to read a 10 kB file (hypothesis found it); that is damage, not lack of memory
+    from shearjam.analysis import snapshot
+
+    path = tmp_path / "final_state.gsd"
+    path.write_bytes(final_state_files["final_state.gsd"])
+
+    def huge(_):
+        raise MemoryError("Unable to allocate 48.0 GiB")
+
+    monkeypatch.setattr(snapshot, "_load_gsd", huge)
+    with pytest.raises(DamagedFileError, match="more memory than the machine has"):
+        snapshot.load_configuration(path)
+    # a file large against the machine's memory: a genuine shortage, passed on
+    monkeypatch.setattr(snapshot, "_physical_memory", lambda: 1.0)
+    with pytest.raises(MemoryError):
+        snapshot.load_configuration(path)

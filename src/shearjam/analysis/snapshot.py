@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -143,7 +144,14 @@ def load_configuration(path: str | Path) -> Configuration:
     except ConfigError:
         raise
     except MemoryError:
-        raise
+        # a garbled header can declare a chunk far larger than the file: a file that small
+        # cannot need that much memory, so it is damage, not a machine out of memory
+        if p.stat().st_size * 4 >= _physical_memory():
+            raise
+        raise DamagedFileError(
+            f"{p} is damaged: reading its {p.stat().st_size} bytes asked for more memory than "
+            "the machine has; draw another file, or the run's other final_state file",
+            str(p)) from None
     except Exception as exc:  # truncated, garbled, not an npz/gsd at all
         raise DamagedFileError(
             f"{p} is damaged or not a shearjam configuration ({type(exc).__name__}: {exc}); "
@@ -155,6 +163,14 @@ def load_configuration(path: str | Path) -> Configuration:
                                f"{conf.positions.shape}, velocities {conf.velocities.shape}, "
                                f"diameters {conf.diameters.shape}, box {conf.box})", str(p))
     return conf
+
+
+def _physical_memory() -> float:
+    """Bytes of physical memory (inf where the system does not say)."""
+    try:
+        return float(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, OSError, ValueError):
+        return float("inf")
 
 
 def _sibling_summary(p: Path) -> dict[str, Any] | None:
