@@ -344,6 +344,11 @@ def test_signal_at_start_up_is_clean(tmp_path, sig, moment):
     proc.send_signal(sig)
     _out, err = proc.communicate(timeout=120)
     assert "Traceback" not in err, err
+    if proc.returncode == -sig:
+        # on a loaded machine the signal can come before the interpreter has reached
+        # shearjam's handler: the default action then ends it, before anything is written
+        assert not (tmp_path / "r").exists()
+        return
     assert proc.returncode in (3, 0), (proc.returncode, err)  # 0: it finished first
     if proc.returncode == 3:
         assert "shearjam run" in err
