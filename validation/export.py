@@ -26,8 +26,10 @@ RESULTS = HERE / "results"
 def export(store_dir: Path) -> tuple[Path, int]:
     name = store_dir.name.removesuffix(".store")
     df = Store(store_dir).table()
-    RESULTS.mkdir(parents=True, exist_ok=True)
     out = RESULTS / f"{name}.csv"
+    if df.empty:  # an interrupted first point: no table (a header-only one breaks the report)
+        return out, 0
+    RESULTS.mkdir(parents=True, exist_ok=True)
     tmp = RESULTS / f".{name}.csv.{os.getpid()}.tmp"
     df.to_csv(tmp, index=False)
     os.replace(tmp, out)
@@ -48,7 +50,7 @@ def main(names: list[str]) -> int:
             print(f"{d}: export failed: {type(exc).__name__}: {exc}", file=sys.stderr)
             status = 1
             continue
-        print(f"{out}: {rows} points")
+        print(f"{out}: {rows} points" if rows else f"{d.name}: no finished point yet; no table")
     return status
 
 
