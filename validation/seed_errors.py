@@ -34,27 +34,18 @@ PHI_J, MAX_DISTANCE, RATES = 0.84285, 0.005, (1e-3, 1e-4, 1e-5)
 OBSERVABLES = ("T", "S", "P", "Z", "omega")
 
 
-def plateau_estimate(series: np.ndarray) -> stats.Estimate:
-    """The 0.1 estimator: the plateau rule without extrapolation."""
-    return stats.block_estimate(series, extrapolate=False)
-
-
-def run_errors(point: Path, summary: dict, estimate) -> dict:
+def run_errors(point: Path, summary: dict, extrapolate: bool) -> dict:
     """Means and errors of one stored run, recomputed from its time series."""
     with h5py.File(point / "timeseries.h5", "r") as h5:
         steady = ~h5["transient"][:].astype(bool)
         ts = {key: h5[key][:][steady] for key in ("T", "S", "P", "Z")}
-    means, errs = {}, {}
-    for key in ("T", "S", "P", "Z"):
-        est = estimate(ts[key])
-        means[key], errs[key] = est.mean, est.err
-    # omega is a ratio of means; its error is that of the linearised series
-    factor = summary["rate"] / summary["number_density"]
-    a, b = estimate(ts["S"]), estimate(ts["T"])
-    z = ts["S"] / a.mean - ts["T"] / b.mean
-    means["omega"] = factor * a.mean / b.mean
-    errs["omega"] = abs(means["omega"]) * estimate(z).err
-    return {"mean": means, "err": errs}
+    est = {key: stats.block_estimate(ts[key], extrapolate) for key in ts}
+    # omega is a ratio of means, with the error of the linearised series
+    est["omega"] = stats.ratio_estimate(ts["S"], ts["T"],
+                                        summary["rate"] / summary["number_density"],
+                                        extrapolate)
+    return {"mean": {k: e.mean for k, e in est.items()},
+            "err": {k: e.err for k, e in est.items()}}
 
 
 def main() -> int:
@@ -62,9 +53,9 @@ def main() -> int:
     if missing:
         print("missing stores: " + ", ".join(missing), file=sys.stderr)
         return 1
-    estimators = {"plateau rule (0.1)": plateau_estimate, "current": stats.block_estimate}
+    estimators = {"plateau rule (0.1)": False, "current": True}
     rows = []
-    for label, estimate in estimators.items():
+    for label, extrapolate in estimators.items():
         groups: dict[tuple[float, float], list[dict]] = {}
         for store in STORES:
             for point in sorted((store / "points").iterdir()):
@@ -75,7 +66,7 @@ def main() -> int:
                 if not near or summary["rate"] not in RATES:
                     continue
                 groups.setdefault((round(summary["phi"], 5), summary["rate"]), []).append(
-                    run_errors(point, summary, estimate))
+                    run_errors(point, summary, extrapolate))
         for rate in RATES:
             for key in OBSERVABLES:
                 chi2 = dof = 0.0

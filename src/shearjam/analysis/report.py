@@ -158,7 +158,8 @@ class DataSet:
         ns = ", ".join(str(int(n)) for n in sorted(pd.unique(r["n"])))
         vers = (", ".join(sorted(str(v) for v in pd.unique(r["version"])))
                 if "version" in r else "unknown")
-        errors = f" ({_errors_by(r)})" if _errors_by(r) else ""
+        by = _errors_by(r)
+        errors = f" ({by})" if by else ""
         return (f"{len(r)} rows of {camps}; N = {ns}; rates {r['rate'].min():.3g} .. "
                 f"{r['rate'].max():.3g} ({r['rate'].nunique()} values); {r['phi'].nunique()} "
                 f"phi in {r['phi'].min():.5g} .. {r['phi'].max():.5g}; shearjam {vers}"
@@ -992,11 +993,11 @@ def _ramp_section(folder: Path, numbers: dict[str, Any], out: Path,
         loop = hysteresis(table)
         numbers[path.stem] = {"config": cfg, "stages": len(table),
                               "hysteresis": loop.to_dict(orient="records")}
+        by = _errors_by(table)
         lines += [f"### `{path.stem}`: {head}", "",
                   f"{len(table)} stages, rates {' → '.join(f'{r:g}' for r in table['rate'])}"
                   f" (shearjam {', '.join(sorted(set(table['version'].astype(str))))}"
-                  f"{'; ' + _errors_by(table) if _errors_by(table) else ''}).", "",
-                  figures, ""]
+                  f"{'; ' + by if by else ''}).", "", figures, ""]
         if _continues(table):
             origin = table["origin"].iloc[0] if "origin" in table else None
             lines += ["Stage 0 continues the end state of another run"

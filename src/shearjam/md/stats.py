@@ -27,8 +27,9 @@ FIT_LEVELS = 4
 #: the extrapolated error is at most this many times the largest naive error of a usable
 #: level: a series only a few correlation times long cannot say how far its plateau lies
 MAX_EXTRAPOLATION = 2.0
-#: exponential correlation times (in samples) the extrapolation chooses from
-_FIT_TAUS = np.logspace(-2.0, 7.0, 361)
+#: lag-one correlations of the exponential correlation times (1e-2 .. 1e7 samples) the
+#: extrapolation chooses from, as a column for broadcasting against the levels
+_FIT_RHO = np.exp(-1.0 / np.logspace(-2.0, 7.0, 361))[:, None]
 
 
 @dataclass(frozen=True)
@@ -72,7 +73,7 @@ def _extrapolated_error(errs: np.ndarray, blocks: np.ndarray, n: int) -> float:
     levels = np.arange(errs.size)[-FIT_LEVELS:]
     size = 2.0 ** levels
     nb = blocks[-FIT_LEVELS:].astype(float)
-    rho = np.exp(-1.0 / _FIT_TAUS)[:, None]
+    rho = _FIT_RHO
     used = nb * size  # samples a level averages (the odd one of each halving is dropped)
     per_level = (_mean_variance_factor(rho, size) / size
                  - _mean_variance_factor(rho, used) / used) / (nb - 1.0)
@@ -113,15 +114,17 @@ def block_estimate(series: np.ndarray, extrapolate: bool = True) -> Estimate:
     return Estimate(mean, err, float(min(n_eff, x.size)), converged)
 
 
-def ratio_estimate(num: np.ndarray, den: np.ndarray, factor: float = 1.0) -> Estimate:
-    """factor * <num> / <den>, with the error of the linearised series num/<num> - den/<den>."""
-    a = block_estimate(num)
-    b = block_estimate(den)
+def ratio_estimate(num: np.ndarray, den: np.ndarray, factor: float = 1.0,
+                   extrapolate: bool = True) -> Estimate:
+    """factor * <num> / <den>, with the error of the linearised series num/<num> - den/<den>
+    (``extrapolate`` as in ``block_estimate``)."""
+    a = block_estimate(num, extrapolate)
+    b = block_estimate(den, extrapolate)
     if a.mean == 0.0 or b.mean == 0.0 or not np.isfinite(a.mean * b.mean):
         return Estimate(float("nan"), float("nan"), 0.0, False)
     value = factor * a.mean / b.mean
     z = np.asarray(num, float) / a.mean - np.asarray(den, float) / b.mean
-    rel = block_estimate(z)
+    rel = block_estimate(z, extrapolate)
     return Estimate(value, abs(value) * rel.err, rel.n_eff, rel.converged)
 
 
