@@ -21,6 +21,7 @@ from shearjam.analysis.report import (
     reference_n,
     seed_scatter_table,
     split_datasets,
+    stationarity_table,
 )
 from shearjam.analysis.theory import PHI_J, exponents, synthetic_table
 from shearjam.cli import main
@@ -42,7 +43,7 @@ def test_fit_window_recovers_the_input_exponents(synthetic_results: Path) -> Non
     df = load_results(synthetic_results)
     study = fit_window_study(df, 2, n_bootstrap=8, seed=1)
     exps = exponents(1.0)
-    assert set(study["window"]) == {"rate_max", "phi_max"}
+    assert set(study["window"]) == {"rate_max", "phi_max", "phi_min"}
     for _, row in study.iterrows():
         phi_name = "x_phi" if row["quantity"] == "T" else "y_phi"
         target = exps.x_phi if row["quantity"] == "T" else exps.y_phi
@@ -147,12 +148,27 @@ def test_seed_scatter_against_the_blocking_errors() -> None:
     assert (table["seeds"] == 3).all() and "T_chi2_dof" not in table
 
 
+def test_stationarity_counts_the_drifting_rows() -> None:
+    """rms of the halves z, the rows beyond 3 and the normal expectation of that count."""
+    z = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, 5.0, np.nan])
+    rows = pd.DataFrame({"S_halves_z": z, "T_halves_z": 0.5 * z})
+    table = stationarity_table(rows).set_index("quantity")
+    assert list(table.index) == ["T", "S"]  # P and Z not in the rows: left out
+    assert table.loc["S", "rows"] == 8
+    assert table.loc["S", "rms_z"] == pytest.approx(np.sqrt((7 + 25) / 8))
+    assert table.loc["S", "drifting"] == 1 and table.loc["T", "drifting"] == 0
+    assert table.loc["S", "expected"] == pytest.approx(8 * 0.0026998, rel=1e-3)
+    assert stationarity_table(rows.drop(columns=["S_halves_z", "T_halves_z"])).empty
+
+
 def test_report_fits_one_size_and_compares_the_others(synthetic_results: Path,
                                                       tmp_path: Path) -> None:
     base = load_results(synthetic_results).drop(columns="campaign")
     near = base[np.isclose(base["phi"], PHI_J[2] + 0.002) & (base["rate"] > 1e-5)]
     # the same points at four times the size, S 30 % higher (a finite-size effect)
     big = near.assign(n=4 * near["n"], S=1.3 * near["S"], S_err=1.3 * near["S_err"])
+    # the halves test of each window: one row of the larger size drifts
+    big = big.assign(S_halves_z=[6.0] + [0.5] * (len(big) - 1))
     folder = tmp_path / "results"
     folder.mkdir()
     base.to_csv(folder / "small.csv", index=False)
@@ -172,6 +188,10 @@ def test_report_fits_one_size_and_compares_the_others(synthetic_results: Path,
         assert r["S_ratio"] == pytest.approx(1.3)
         assert r["T_ratio"] == pytest.approx(1.0)
     assert "S differs by up to" in page and "T, omega agree" in page
+    # the stationarity summary counts every size's rows that have the test
+    (stationarity,) = entry["stationarity"]
+    assert stationarity["rows"] == len(big) and stationarity["drifting"] == 1
+    assert f"N = {n_big}, Φ = +0.0020" in page.split("### Stationarity")[1]
     # the collapse fits saw the reference size only
     assert all(e["rows"] <= len(base) + len(again) for e in entry["collapse"])
     assert f"N = {n_ref};" in entry["provenance"] or f"N = {n_ref}," in entry["provenance"]

@@ -8,9 +8,10 @@ estimator without rerunning anything. For each table `results/<name>.csv` whose 
 `stores/<name>.store` is here, this replaces, row by row (matched by point_id), the columns
 `<observable>_err`, `energy_balance_err`, `n_eff` and `errors_converged`, checks that the
 recomputed means equal the stored ones, and adds `errors_by` (the version of shearjam that
-recomputed them; `version` stays the engine's). Written atomically. The rate-ramp tables
-`ramps/results/<name>.csv` (one row per stage of `ramps/runs/<name>/`) get the same, and
-their `S_halves_z`.
+recomputed them; `version` stays the engine's), and `<observable>_halves_z` for T, S, P, Z
+(second half of the measured window against the first, in their errors:
+`shearjam.md.stats.halves_z`). Written atomically. The rate-ramp tables
+`ramps/results/<name>.csv` (one row per stage of `ramps/runs/<name>/`) get the same.
 
 Run with the current package (export.sh calls it after each export; rerun it after copying
 a ramp's flowcurve.csv into ramps/results/):
@@ -58,8 +59,8 @@ def reestimate_row(run: Path, row: pd.Series) -> dict:
                                  f"stored {stored!r}")
     if "n_eff" in row.index:
         update["n_eff"] = json.dumps(fields["n_eff"])
-    if "S_halves_z" in row.index:  # ramp tables
-        update["S_halves_z"] = fields["halves_z"]["S"]
+    for key, z in fields["halves_z"].items():  # the stationarity test of each row
+        update[f"{key}_halves_z"] = z
     update["errors_converged"] = fields["errors_converged"]
     update["errors_by"] = __version__
     return update

@@ -247,11 +247,15 @@ def collapse_table(ds: DataSet, n_bootstrap: int, seed: int) -> list[dict[str, A
 def fit_window_study(rows: pd.DataFrame, dim: int, quantities: Sequence[str] = ("T", "S"),
                      n_bootstrap: int = 20, seed: int = 0, min_rates: int = 3,
                      min_phis_per_side: int = MIN_PHIS_PER_SIDE,
-                     phi_limits: Sequence[float] = (0.005, 0.01, 0.02, 0.03)) -> pd.DataFrame:
+                     phi_limits: Sequence[float] = (0.005, 0.01, 0.02, 0.03),
+                     phi_floors: Sequence[float] = (0.002, 0.005)) -> pd.DataFrame:
     """Free collapse fits on nested windows of the data.
 
     'rate_max': rows with rate <= each data rate (from the min_rates-th lowest up);
-    'phi_max': rows with |phi - paper phi_J| <= each of phi_limits. One row per (window kind,
+    'phi_max': rows with |phi - paper phi_J| <= each of phi_limits;
+    'phi_min': rows of the paper's rate window with |phi - paper phi_J| >= each of
+    phi_floors (the points nearest phi_J left out: there a small system's own jamming
+    density, which fluctuates from packing to packing, matters most). One row per (window kind,
     limit, quantity) with the fitted phi_J, alpha, |Phi| and rate exponents, their bootstrap
     errors, the fit's chi2/dof and the theory's collapse quality on the same rows. Windows
     with too few points, or with fewer than min_phis_per_side volume fractions on either side
@@ -265,6 +269,10 @@ def fit_window_study(rows: pd.DataFrame, dim: int, quantities: Sequence[str] = (
         for r in rates[max(min_rates - 1, 0):]]
     windows += [("phi_max", float(p), rows[np.abs(rows["phi"] - phi_j) <= p + 1e-12])
                 for p in phi_limits]
+    in_window = _window(rows, dim)
+    windows += [("phi_min", float(p),
+                 in_window[np.abs(in_window["phi"] - phi_j) >= p * (1 - 1e-9)])
+                for p in phi_floors]
     out = []
     for kind, limit, sub in windows:
         phis = pd.unique(sub["phi"]) - phi_j
@@ -415,6 +423,34 @@ def seed_scatter_table(rows: pd.DataFrame,
     return pd.DataFrame(out)
 
 
+#: |halves z| beyond which a row counts as drifting in the stationarity summary
+DRIFT_Z = 3.0
+STATIONARITY_QUANTITIES = ("T", "S", "P", "Z")
+
+
+def stationarity_table(rows: pd.DataFrame,
+                       quantities: Sequence[str] = STATIONARITY_QUANTITIES) -> pd.DataFrame:
+    """The halves test of the rows (columns ``<q>_halves_z``: the second half of each measured
+    window against the first, in their blocking errors), per quantity: rows tested, the rms
+    of z (about 1 for stationary series with honest errors), the rows with |z| > DRIFT_Z
+    and how many of them a normal z would give (two-sided tail). Empty when the tables have
+    no such columns."""
+    out = []
+    for q in quantities:
+        col = f"{q}_halves_z"
+        if col not in rows:
+            continue
+        z = rows[col].to_numpy(float)
+        z = z[np.isfinite(z)]
+        if not len(z):
+            continue
+        tail = math.erfc(DRIFT_Z / math.sqrt(2.0))
+        out.append({"quantity": q, "rows": len(z), "rms_z": float(np.sqrt(np.mean(z**2))),
+                    "drifting": int((np.abs(z) > DRIFT_Z).sum()),
+                    "expected": len(z) * tail})
+    return pd.DataFrame(out)
+
+
 def finite_size_figure(table: pd.DataFrame, phi_j: float) -> Any:
     """X_N / X_ref against the rate, one panel per quantity, one marker per phi (labelled
     by Phi = phi - phi_J) and size."""
@@ -497,6 +533,11 @@ _THEORY_NAMES = {"phi_J": r"$\phi_J$", "alpha": r"$\alpha$", "x_phi": r"$x_\Phi$
                  "y_phi": r"$y_\Phi$", "x_gamma": r"$x_\gamma$", "y_gamma": r"$y_\gamma$"}
 
 
+_WINDOW_AXES = {"rate_max": r"largest $\dot\gamma$ in the fit",
+                "phi_max": r"largest $|\Phi|$ in the fit",
+                "phi_min": r"smallest $|\Phi|$ in the fit (paper's rates)"}
+
+
 def window_figure(study: pd.DataFrame, kind: str, dim: int, delta: float) -> Any:
     """Fitted phi_J, alpha and |Phi| exponents against the window limit, with the theory's
     (solid) and Hatano's (dashed) values."""
@@ -520,13 +561,12 @@ def window_figure(study: pd.DataFrame, kind: str, dim: int, delta: float) -> Any
         if hatano.get(name) is not None:
             ax.axhline(hatano[name], color="k", ls="--", lw=1.0, label="Hatano")
         ax.set_xscale("log")
-        ax.set_xlabel(r"largest $\dot\gamma$ in the fit" if kind == "rate_max"
-                      else r"largest $|\Phi|$ in the fit")
+        ax.set_xlabel(_WINDOW_AXES[kind])
         ax.set_title(_THEORY_NAMES[name], fontsize=10)
         if name == "phi_J":
             ax.ticklabel_format(axis="y", useOffset=False)
         ax.legend(fontsize=7)
-    what = "rate" if kind == "rate_max" else "|Phi|"
+    what = {"rate_max": "rate", "phi_max": "largest |Phi|", "phi_min": "smallest |Phi|"}[kind]
     fig.suptitle(f"Fit-window study ({what}), D = {dim}, Delta = {delta:g}: free collapse fits "
                  "with bootstrap bands", fontsize=10)
     return fig
@@ -661,14 +701,17 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
     numbers["fit_window"] = study.to_dict(orient="records")
     lines += ["### Fit-window study", "",
               "Free collapse fits of T and S on nested windows of the rows above: all rates up "
-              "to a largest one, and all |Φ| up to a largest one (bootstrap bands: one "
-              "standard deviation). If the paper's argument holds, the fits move "
+              "to a largest one (rate_max), all |Φ| up to a largest one (phi_max), and the "
+              "paper's rate window without the points nearest φ_J (phi_min: |Φ| at least "
+              "the limit; where a small system's own jamming density matters most). "
+              "Bootstrap bands: one standard deviation. If the paper's argument holds, the "
+              "fits move "
               + ("from Hatano's set " if hatano_for(ds.delta) else "")
               + "towards the theory's values as the largest rate falls.", ""]
     if len(study):
         study.to_csv(out / f"{ds.key}-fit_window.csv", index=False)
         files.append(out / f"{ds.key}-fit_window.csv")
-        for kind in ("rate_max", "phi_max"):
+        for kind in ("rate_max", "phi_max", "phi_min"):
             if (study["window"] == kind).any():
                 name = f"{ds.key}-fit-window-{kind}"
                 files += plots.save_figure(window_figure(study, kind, ds.dim, ds.delta), out,
@@ -771,6 +814,41 @@ def _seed_section(ds: DataSet, numbers: dict[str, Any]) -> list[str]:
         lines.append(f"| {q} | {pooled:.3g} | {c.median():.3g} | "
                      f"{table[f'{q}_scatter_ratio'].median():.3g} | {int((c > 4).sum())} of "
                      f"{len(c)} |")
+    return lines + [""]
+
+
+def _seed_text(row: pd.Series) -> str:
+    seed = row.get("seed")
+    return "" if seed is None or pd.isna(seed) else f", seed {int(seed)}"
+
+
+def _stationarity_section(ds: DataSet, numbers: dict[str, Any]) -> list[str]:
+    table = stationarity_table(ds.rows)
+    numbers["stationarity"] = table.to_dict(orient="records")
+    if table.empty:
+        return []
+    cols = [f"{q}_halves_z" for q in table["quantity"]]
+    z = ds.rows[cols].abs()
+    flagged = ds.rows[(z > DRIFT_Z).any(axis=1)].sort_values(["n", "phi", "rate"])
+    phi_j = PHI_J.get(ds.dim, math.nan)
+    lines = ["### Stationarity: the two halves of each measured window", "",
+             f"Each row's measured window cut in two: z = (second half - first half) over "
+             f"their blocking errors, over all {len(ds.rows)} rows (all N). For stationary "
+             "series with honest errors the rms of z is about 1 and |z| > "
+             f"{DRIFT_Z:g} is rare. The test is weak against a slow trend, which also "
+             "inflates the errors of each half.", "",
+             "| quantity | rows | rms z | rows with |z| > 3 | expected if normal |",
+             "|---|---|---|---|---|"]
+    for _, r in table.iterrows():
+        lines.append(f"| {r['quantity']} | {int(r['rows'])} | {r['rms_z']:.3g} | "
+                     f"{int(r['drifting'])} | {r['expected']:.2g} |")
+    if len(flagged):
+        lines += ["", "Rows with |z| > 3 in any of them: "
+                  + "; ".join(f"N = {int(r['n'])}, Φ = {r['phi'] - phi_j:+.4f}, "
+                              f"γ̇ = {r['rate']:.3g}{_seed_text(r)} ("
+                              + ", ".join(f"{c.removesuffix('_halves_z')} {r[c]:+.1f}"
+                                          for c in cols if abs(r[c]) > DRIFT_Z) + ")"
+                              for _, r in flagged.iterrows()) + "."]
     return lines + [""]
 
 
@@ -1063,6 +1141,7 @@ def _dataset_section(ds: DataSet, figdir: Path, n_bootstrap: int, seed: int) -> 
         main = replace(ds, rows=ds.rows[ds.rows["n"] == ref_n].reset_index(drop=True))
         lines = _inertial_section(main, figdir, n_bootstrap, seed, entry, files)
         lines += _seed_section(main, entry)
+        lines += _stationarity_section(ds, entry)
         if ds.rows["n"].nunique() > 1:
             lines += _finite_size_section(ds, finite_size_table(ds.rows, ref_n), figdir,
                                           entry, files)
