@@ -274,7 +274,12 @@ def fit_window_study(rows: pd.DataFrame, dim: int, quantities: Sequence[str] = (
                  in_window[np.abs(in_window["phi"] - phi_j) >= p * (1 - 1e-9)])
                 for p in phi_floors]
     out = []
+    seen: set[tuple[str, frozenset]] = set()
     for kind, limit, sub in windows:
+        rows_of_window = (kind, frozenset(sub.index))
+        if rows_of_window in seen:  # no point of the grid between this limit and the last
+            continue
+        seen.add(rows_of_window)
         phis = pd.unique(sub["phi"]) - phi_j
         if min((phis < -AT_PHI_J).sum(), (phis > AT_PHI_J).sum()) < min_phis_per_side:
             continue
