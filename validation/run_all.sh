@@ -19,6 +19,7 @@ ORDER=(
   p01-2d-lin-N1000-fast
   p02-2d-lin-N1000-mid
   p03-2d-lin-N1000-1e-6
+  p16-2d-lin-N4000-phiJ-window  # added later; ahead of p04: 1 core-hour, the paper's N at phi_J
   p04-2d-lin-N1000-5e-7
   p05-2d-lin-N1000-seeds-fast
   p06-2d-lin-N4000-finite-size-fast
