@@ -18,6 +18,7 @@ from shearjam.analysis.report import (
     fit_window_study,
     load_results,
     rate_exponents_at_phi_j,
+    rate_exponents_by_size,
     reference_n,
     seed_scatter_table,
     split_datasets,
@@ -69,6 +70,34 @@ def test_rate_exponents_at_phi_j_recover_the_critical_branch() -> None:
     for q in ("T", "S", "omega"):
         assert abs(fitted[q]["exponent"] - exps.of(q)[1]) < 4 * fitted[q]["err"]
         assert fitted[q]["err"] < 0.02
+
+
+def test_rate_exponents_by_size_fit_each_size_on_its_own(tmp_path: Path) -> None:
+    """S ~ rate^0.4 at N = 1000 and rate^0.5 at N = 4000: each size gets its own slope, and
+    the finite-size section tabulates both; a size with two rates is left out."""
+    from shearjam.analysis.report import _finite_size_section
+
+    rates = np.geomspace(1e-6, 5e-5, 5)
+    parts = []
+    for n, b in ((1000, 0.4), (4000, 0.5)):
+        part = {"dim": 2, "n": n, "phi": PHI_J[2], "rate": rates, "delta": 1.0,
+                "campaign": "synthetic", "version": "synthetic", "seed": 0}
+        for q, slope in (("T", 1.2), ("S", b), ("omega", 0.2)):
+            part[q] = 0.03 * rates**slope
+            part[f"{q}_err"] = 0.01 * part[q]
+        parts.append(pd.DataFrame(part))
+    parts.append(parts[1].iloc[:2].assign(n=16000))
+    (ds,) = split_datasets(pd.concat(parts, ignore_index=True))
+    by_size = rate_exponents_by_size(ds)
+    assert sorted(by_size) == [1000, 4000]
+    slopes = {n: {f["quantity"]: f["exponent"] for f in fits} for n, fits in by_size.items()}
+    assert slopes[1000]["S"] == pytest.approx(0.4) and slopes[4000]["S"] == pytest.approx(0.5)
+    assert slopes[4000]["T"] == pytest.approx(1.2)
+    numbers: dict = {}
+    lines = _finite_size_section(ds, finite_size_table(ds.rows, 1000), tmp_path, numbers, [])
+    page = "\n".join(lines)
+    assert "| S | 0.4 ± " in page and "| N = 4000 (5 rates) |" in page
+    assert set(numbers["rate_exponents_by_size"]) == {"1000", "4000"}
 
 
 def test_corrected_bagnold_fit_recovers_beta_and_correction() -> None:

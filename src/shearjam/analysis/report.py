@@ -345,6 +345,17 @@ def rate_exponents_at_phi_j(ds: DataSet) -> list[dict[str, Any]]:
     return out
 
 
+def rate_exponents_by_size(ds: DataSet) -> dict[int, list[dict[str, Any]]]:
+    """``rate_exponents_at_phi_j`` for each system size of the rows on its own; sizes with
+    fewer than 3 rates at phi_J in the paper window are left out."""
+    out = {}
+    for n in sorted(int(n) for n in pd.unique(ds.rows["n"])):
+        fits = rate_exponents_at_phi_j(replace(ds, rows=ds.rows[ds.rows["n"] == n]))
+        if fits:
+            out[n] = fits
+    return out
+
+
 #: the quantities the finite-size check compares
 FINITE_SIZE_QUANTITIES = ("T", "S", "P", "Z", "omega")
 
@@ -888,6 +899,19 @@ def _finite_size_section(ds: DataSet, table: pd.DataFrame, out: Path,
         cells = [f"{r[q + '_ratio']:.3g} ({r[q + '_z']:+.1f})" for q in qs]
         lines.append(f"| {int(r['n'])} | {r['phi'] - PHI_J[ds.dim]:+.4f} | {r['rate']:.3g} | "
                      + " | ".join(cells) + " |")
+    by_size = rate_exponents_by_size(ds)
+    numbers["rate_exponents_by_size"] = {str(n): fits for n, fits in by_size.items()}
+    if len(by_size) > 1:
+        sizes = list(by_size)
+        lines += ["", "The rate exponents at φ_J (as above: straight-line fits over the paper's "
+                  "window at φ = φ_J) for each size on its own:", "",
+                  "| quantity | " + " | ".join(f"N = {n} ({by_size[n][0]['n_rates']} rates)"
+                                             for n in sizes) + " | theory |",
+                  "|---|" + "---|" * (len(sizes) + 1)]
+        for k, fit in enumerate(by_size[sizes[0]]):
+            cells = [_pm(by_size[n][k]["exponent"], by_size[n][k]["err"]) for n in sizes]
+            lines.append(f"| {fit['quantity']} | " + " | ".join(cells)
+                         + f" | {fit['theory']:.3g} |")
     return lines + [""]
 
 
