@@ -147,6 +147,42 @@ def test_dry_run_on_existing_store_changes_nothing(tmp_path: Path) -> None:
     assert report.speeds == {2: 12.5}
 
 
+def test_dry_run_counts_a_checkpoint_as_work_done(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture) -> None:
+    """A point with a checkpoint is 'resume', costs what is left of it, and the header says
+    how far it is; a damaged checkpoint counts as no progress."""
+    from shearjam.md import checkpoint
+    from shearjam.md.engine import initial_state, run_state
+
+    camp = small_campaign(6)
+    store = Store(tmp_path / "s.store")
+    with store:  # an empty store: created, nothing run yet
+        pass
+    configs = {point_id(c): c for c in camp.points()}
+    started, broken = sorted(configs)[:2]
+    state = initial_state(configs[started])
+    total = state.schedule.equil_steps + state.schedule.measure_steps
+    run_state(state, stop_after_steps=total // 4)
+    checkpoint.write(state, store.checkpoint_dir(started))
+    store.checkpoint_dir(broken).mkdir(parents=True)
+    (store.checkpoint_dir(broken) / checkpoint.FILENAME).write_bytes(b"not a zip")
+    assert checkpoint.progress(store.checkpoint_dir(started)) == pytest.approx(0.25, abs=0.01)
+    assert checkpoint.progress(store.checkpoint_dir(broken)) is None
+    report = run_campaign(camp, store, dry_run=True)
+    rows = {r.point_id: r for r in report.plan}
+    full = point_cost_s(configs[started]) / 3600
+    assert rows[started].status == "resume"
+    assert rows[started].core_hours == pytest.approx(full * (1 - rows[started].progress))
+    assert rows[broken].status == "todo" and rows[broken].progress == 0.0
+    expected = sum(point_cost_s(c) for c in camp.points()) / 3600 - full * rows[started].progress
+    assert report.estimated_core_hours == pytest.approx(expected)
+    assert "6 to run (1 from a checkpoint: 25% done)" in report.format_plan()
+    assert main(["store", "info", str(store.path)]) == 0
+    out = capsys.readouterr().out
+    assert f"{started}: 25% of its steps done" in out
+    assert f"{broken}: checkpoint unreadable" in out
+
+
 def test_sweep_runs_every_point_once_longest_first(tmp_path: Path) -> None:
     camp = small_campaign(6)
     log = tmp_path / "calls.log"

@@ -141,8 +141,9 @@ class PlanRow:
     n: int
     seed: int
     steps: int
-    core_hours: float
-    status: str  # "todo", "failed" (to be retried) or "done"
+    core_hours: float  # what is left of the run: less its checkpoint's share
+    status: str  # "todo", "resume" (from a checkpoint), "failed" (to be retried) or "done"
+    progress: float = 0.0  # share of the run's steps a checkpoint holds
 
 
 @dataclass
@@ -199,9 +200,13 @@ class SweepReport:
         todo = [r for r in self.plan if r.status != "done"]
         longest = max((r.core_hours for r in todo), default=0.0)
         speeds = ", ".join(f"D={d}: {v:.3g}" for d, v in sorted(self.speeds.items()))
+        resuming = [r for r in todo if r.progress > 0.0]
         lines = [
-            f"campaign {self.campaign}: {self.total} runs, {len(todo)} to run, "
-            f"{self.already_done} already done (store {self.store})",
+            f"campaign {self.campaign}: {self.total} runs, {len(todo)} to run"
+            + (f" ({len(resuming)} from a checkpoint: "
+               + ", ".join(f"{r.progress:.0%}" for r in resuming) + " done)" if resuming
+               else "")
+            + f", {self.already_done} already done (store {self.store})",
             f"estimated cost: {self.estimated_core_hours:.3g} core-hours "
             f"(speeds in ns/particle-step: {speeds}); longest run {longest:.3g} h",
         ]
@@ -237,6 +242,15 @@ class _Task:
     cost_s: float
 
 
+def _checkpoint_share(store: Store, pid: str) -> float:
+    """The share of a point's run that its checkpoint in ``store`` holds (0 without one)."""
+    if not store.checkpoint_dir(pid).is_dir():
+        return 0.0
+    from shearjam.md import checkpoint  # the engine's modules only where a run has started
+
+    return checkpoint.progress(store.checkpoint_dir(pid)) or 0.0
+
+
 def plan_campaign(campaign: Campaign, store: Store | None = None,
                   ns_table: Mapping[int, float] | None = None) -> tuple[list[PlanRow],
                                                                       dict[int, float]]:
@@ -252,8 +266,13 @@ def plan_campaign(campaign: Campaign, store: Store | None = None,
     for cfg in campaign.points():
         pid = point_id(cfg)
         status = "done" if pid in done else ("failed" if pid in failed else "todo")
+        share = _checkpoint_share(store, pid) if store is not None and status != "done" \
+            else 0.0
+        if share > 0.0 and status == "todo":
+            status = "resume"
         rows.append(PlanRow(pid, point_label(cfg), cfg.dim, cfg.phi, cfg.rate, cfg.n, cfg.seed,
-                            cfg.total_steps, point_cost_s(cfg, speeds) / 3600.0, status))
+                            cfg.total_steps, (1.0 - share) * point_cost_s(cfg, speeds) / 3600.0,
+                            status, share))
     order = {r.point_id: i for i, r in enumerate(rows)}
     rows.sort(key=lambda r: (r.status == "done", -r.core_hours, order[r.point_id]))
     dims = sorted({c.dim for c in campaign.points()})
@@ -582,7 +601,9 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
                   f"{st.failed_dir}, it runs again", file=sys.stderr)
         done = st.done_ids()
         speeds = dict(ns_per_particle_step or {})
-        tasks = [_Task(point_id(c), c, point_cost_s(c, speeds)) for c in configs]
+        # what is left of each run: the order (longest first) and the display's ETA
+        tasks = [_Task(pid, c, (1.0 - _checkpoint_share(st, pid)) * point_cost_s(c, speeds))
+                 for pid, c in ((point_id(c), c) for c in configs)]
         report.already_done = sum(t.pid in done for t in tasks)
         order = {t.pid: i for i, t in enumerate(tasks)}
         todo = sorted((t for t in tasks if t.pid not in done),

@@ -74,6 +74,13 @@ def handle(args: argparse.Namespace) -> int:
              f" (this version writes {info['current_format']}: run shearjam store migrate)"))
     print(f"  {info['done']} points done, {info['failed']} failed, "
           f"{len(info['unfinished'])} with a checkpoint")
+    if info["unfinished"]:
+        from shearjam.md import checkpoint
+
+        for pid in info["unfinished"]:
+            share = checkpoint.progress(store.checkpoint_dir(pid))
+            print(f"    {pid}: " + ("checkpoint unreadable" if share is None
+                                     else f"{share:.0%} of its steps done"))
     return 0
 
 

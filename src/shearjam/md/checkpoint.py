@@ -141,6 +141,23 @@ def load_config(directory: str | Path) -> RunConfig:
     return _configs(meta, path)[0]
 
 
+def progress(directory: str | Path) -> float | None:
+    """The share of its run's steps (transient and measured) that the checkpoint in
+    ``directory`` has done, in [0, 1]; None where there is none or it cannot be read (the
+    run that loads it reports that). Reads the metadata and the step counter only."""
+    path = Path(directory) / FILENAME
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(str(data["meta"]))
+            step = int(data["istate"][meta.get("layout", LAYOUT_0_1)["I_STEP"]])
+        total = int(meta["schedule"]["equil_steps"]) + int(meta["schedule"]["measure_steps"])
+    except Exception:  # damaged or foreign: no estimate, not an error here
+        return None
+    return min(max(step / total, 0.0), 1.0) if total > 0 else None
+
+
 def _damaged(path: Path, why: str) -> DamagedFileError:
     return DamagedFileError(
         f"checkpoint {path} is damaged ({why}); keep a copy aside and start the run over: "
