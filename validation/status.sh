@@ -12,6 +12,8 @@ for toml in "$HERE"/campaigns/p*.toml; do
   name="v01-$(basename "$toml" .toml)"
   store="$HERE/stores/$name.store"
   (cd /tmp && "$SJ" sweep "$toml" --dry-run --workers 1 --store "$store" | sed -n '1,2p')
+  # how far each unfinished point is (its checkpoint; the current package reads 0.1's too)
+  [ -d "$store/checkpoints" ] && "${SHEARJAM_NEW:-/work/main/.venv/bin/shearjam}" store info "$store" | sed -n '3,$p'
   nfail=$(ls "$store/failed" 2>/dev/null | wc -l)
   [ "$nfail" -gt 0 ] && echo "  failed points: $nfail (see $store/failed/)"
 done
