@@ -181,6 +181,9 @@ def test_dry_run_counts_a_checkpoint_as_work_done(tmp_path: Path,
     out = capsys.readouterr().out
     assert f"{started}: 25% of its steps done" in out
     assert f"{broken}: checkpoint unreadable" in out
+    (store.checkpoint_dir(broken) / checkpoint.FILENAME).unlink()  # a point just started
+    assert main(["store", "info", str(store.path)]) == 0
+    assert f"{broken}: started, no checkpoint written yet" in capsys.readouterr().out
 
 
 def test_sweep_runs_every_point_once_longest_first(tmp_path: Path) -> None:

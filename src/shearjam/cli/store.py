@@ -79,8 +79,13 @@ def handle(args: argparse.Namespace) -> int:
 
         for pid in info["unfinished"]:
             share = checkpoint.progress(store.checkpoint_dir(pid))
-            print(f"    {pid}: " + ("checkpoint unreadable" if share is None
-                                     else f"{share:.0%} of its steps done"))
+            if share is not None:
+                state = f"{share:.0%} of its steps done"
+            elif (store.checkpoint_dir(pid) / checkpoint.FILENAME).exists():
+                state = "checkpoint unreadable"
+            else:
+                state = "started, no checkpoint written yet"
+            print(f"    {pid}: {state}")
     return 0
 
 
