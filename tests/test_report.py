@@ -205,14 +205,24 @@ def test_report_fits_one_size_and_compares_the_others(synthetic_results: Path,
     # a second packing of three points, 2 % off: the seed check compares them
     again = base.iloc[:3].assign(seed=1, S=1.02 * base["S"].iloc[:3])
     again.to_csv(folder / "again.csv", index=False)
+    # the larger size also at phi_J itself, at three rates of the window: S ~ rate^0.5
+    rates = np.array([1e-6, 5e-6, 2e-5])
+    crit = pd.DataFrame({"dim": 2, "n": int(big["n"].iloc[0]), "phi": PHI_J[2], "rate": rates,
+                         "delta": 1.0, "seed": 0, "version": "synthetic",
+                         "T": rates**1.2, "S": rates**0.5, "omega": rates**0.2})
+    for q in ("T", "S", "omega"):
+        crit[f"{q}_err"] = 0.01 * crit[q]
+    crit.to_csv(folder / "crit.csv", index=False)
     report = build_report(folder, tmp_path / "out", n_bootstrap=4)
     page = report.page
     n_ref, n_big = int(base["n"].iloc[0]), int(big["n"].iloc[0])
+    assert f"- At φ_J, N = {n_big} (3 rates; finite-size section): T: 1.2 ± " in page
+    assert "S: 0.5 ± " in page.split(f"- At φ_J, N = {n_big}")[1].splitlines()[0]
     assert f"### Finite size: N = {n_big} against N = {n_ref}" in page
     assert "### Seeds: the blocking errors against independent packings" in page
     assert len(report.numbers["datasets"]["inertial-delta1-D2-paper"]["seeds"]) == 3
     entry = report.numbers["datasets"]["inertial-delta1-D2-paper"]
-    assert len(entry["finite_size"]) == len(big)
+    assert len(entry["finite_size"]) == len(big)  # none at phi_J at the reference size
     for r in entry["finite_size"]:
         assert r["S_ratio"] == pytest.approx(1.3)
         assert r["T_ratio"] == pytest.approx(1.0)

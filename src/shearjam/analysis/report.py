@@ -654,7 +654,10 @@ def _verdict(table: list[dict[str, Any]], exps: Any, delta: float) -> list[str]:
 
 
 def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
-                      numbers: dict[str, Any], files: list[Path]) -> list[str]:
+                      numbers: dict[str, Any], files: list[Path],
+                      other_sizes: DataSet | None = None) -> list[str]:
+    """The analyses of one inertial data set (one system size); ``other_sizes``: its rows
+    at the other sizes, whose rate exponents at phi_J join the summary."""
     exps = exponents(ds.delta)
     dd = derived_exponents(exps)
     model = ("the paper's model" if ds.delta == 1.0
@@ -688,6 +691,13 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
             f"{r['quantity']}: {_pm(r['exponent'], r['err'])} "
             f"({_closer(r['exponent'], r['err'], r['theory'], r['hatano'])})"
             for r in slopes) + "."]
+    if other_sizes is not None:
+        for n, fits in rate_exponents_by_size(other_sizes).items():
+            verdict[-1:-1] = [f"- At φ_J, N = {n} ({fits[0]['n_rates']} rates; finite-size "
+                              "section): " + "; ".join(
+                                  f"{r['quantity']}: {_pm(r['exponent'], r['err'])} "
+                                  f"({_closer(r['exponent'], r['err'], r['theory'], r['hatano'])})"
+                                  for r in fits) + "."]
     lines[4:4] = verdict
     lines += ["Collapse quality (Houdayer-Hartmann χ² per overlapping point, 1 is a perfect "
               "collapse within errors) at the theory's values and for a free fit of φ_J, α and "
@@ -1168,7 +1178,9 @@ def _dataset_section(ds: DataSet, figdir: Path, n_bootstrap: int, seed: int) -> 
     if ds.paper_model:
         ref_n = reference_n(ds.rows)
         main = replace(ds, rows=ds.rows[ds.rows["n"] == ref_n].reset_index(drop=True))
-        lines = _inertial_section(main, figdir, n_bootstrap, seed, entry, files)
+        others = (replace(ds, rows=ds.rows[ds.rows["n"] != ref_n].reset_index(drop=True))
+                  if ds.rows["n"].nunique() > 1 else None)
+        lines = _inertial_section(main, figdir, n_bootstrap, seed, entry, files, others)
         lines += _seed_section(main, entry)
         lines += _stationarity_section(ds, entry)
         if ds.rows["n"].nunique() > 1:
