@@ -340,7 +340,8 @@ def rate_exponents_at_phi_j(ds: DataSet) -> list[dict[str, Any]]:
         dof = len(x) - 2
         err = math.sqrt(cov[0, 0] * max(1.0, chi2 / dof if dof > 0 else 1.0))
         out.append({"quantity": q, "exponent": float(coef[0]), "err": err,
-                    "theory": exps.of(q)[1], "hatano": hatano[q], "n_rates": len(x),
+                    "theory": exps.of(q)[1], "hatano": hatano[q],
+                    "n_rates": int(g["rate"].nunique()), "n_rows": len(x),
                     "chi2_per_dof": chi2 / dof if dof > 0 else math.nan})
     return out
 
@@ -806,8 +807,9 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
     numbers["rate_exponents_at_phi_j"] = slopes
     if slopes:
         lines += ["The rate exponents at φ_J directly (straight-line fits of log X against "
-                  f"log γ̇ over the {slopes[0]['n_rates']} rates of the paper's window at "
-                  "φ = φ_J), against the theory's and Hatano's (linear springs only):", "",
+                  f"log γ̇ over the {slopes[0]['n_rows']} rows at {slopes[0]['n_rates']} rates "
+                  "of the paper's window at φ = φ_J), against the theory's and Hatano's "
+                  "(linear springs only):", "",
                   "| quantity | fitted exponent | theory | Hatano | χ²/dof |",
                   "|---|---|---|---|---|"]
         for r in slopes:
