@@ -136,6 +136,7 @@ def regime_text(rates: list[float]) -> list[str]:
             "the paper expects fits near Hatano's exponents (x_Phi = 2.5, y_Phi = 1.2) rather "
             "than its own (3, 1), and the collapse with the paper's values to be poor; this "
             "says where the data are, not that the code or the paper is wrong.")
-    text.append("  the paper's regime at N = 1000 down to lower rates, with the fit-window study: "
-                "the validation report (docs/report/report.md, rebuilt by `shearjam report`)")
+    text.append("  the paper's regime at N = 1000 down to lower rates, with the fit-window study, "
+                "and N = 4000 at phi_J (where the paper's rate exponents hold): the validation "
+                "report (docs/report/report.md, rebuilt by `shearjam report`)")
     return text
