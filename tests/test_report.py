@@ -94,7 +94,8 @@ def test_rate_exponents_by_size_fit_each_size_on_its_own(tmp_path: Path) -> None
     assert slopes[1000]["S"] == pytest.approx(0.4) and slopes[4000]["S"] == pytest.approx(0.5)
     assert slopes[4000]["T"] == pytest.approx(1.2)
     numbers: dict = {}
-    lines = _finite_size_section(ds, finite_size_table(ds.rows, 1000), tmp_path, numbers, [])
+    lines = _finite_size_section(ds, finite_size_table(ds.rows, 1000), tmp_path, numbers, [],
+                                 by_size)
     page = "\n".join(lines)
     assert "| S | 0.4 ± " in page and "| N = 4000 (5 rates) |" in page
     assert set(numbers["rate_exponents_by_size"]) == {"1000", "4000"}

@@ -27,7 +27,7 @@ import json
 import math
 import re
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -452,6 +452,7 @@ def stationarity_table(rows: pd.DataFrame,
     of z (about 1 for stationary series with honest errors), the rows with |z| > DRIFT_Z
     and how many of them a normal z would give (two-sided tail). Empty when the tables have
     no such columns."""
+    tail = math.erfc(DRIFT_Z / math.sqrt(2.0))  # P(|z| > DRIFT_Z) for a normal z
     out = []
     for q in quantities:
         col = f"{q}_halves_z"
@@ -461,7 +462,6 @@ def stationarity_table(rows: pd.DataFrame,
         z = z[np.isfinite(z)]
         if not len(z):
             continue
-        tail = math.erfc(DRIFT_Z / math.sqrt(2.0))
         out.append({"quantity": q, "rows": len(z), "rms_z": float(np.sqrt(np.mean(z**2))),
                     "drifting": int((np.abs(z) > DRIFT_Z).sum()),
                     "expected": len(z) * tail})
@@ -654,11 +654,19 @@ def _verdict(table: list[dict[str, Any]], exps: Any, delta: float) -> list[str]:
     return [*out, ""]
 
 
+def _exponent_phrases(fits: list[dict[str, Any]]) -> str:
+    """'T: 1.21 ± 0.02 (+0.6 σ from the theory, ...); S: ...' of rate fits at phi_J."""
+    return "; ".join(f"{r['quantity']}: {_pm(r['exponent'], r['err'])} "
+                     f"({_closer(r['exponent'], r['err'], r['theory'], r['hatano'])})"
+                     for r in fits)
+
+
 def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                       numbers: dict[str, Any], files: list[Path],
-                      other_sizes: DataSet | None = None) -> list[str]:
-    """The analyses of one inertial data set (one system size); ``other_sizes``: its rows
-    at the other sizes, whose rate exponents at phi_J join the summary."""
+                      other_sizes: Mapping[int, list[dict[str, Any]]] | None = None
+                      ) -> list[str]:
+    """The analyses of one inertial data set (one system size); ``other_sizes``: the rate
+    fits at phi_J of the other sizes (``rate_exponents_by_size``), for the summary."""
     exps = exponents(ds.delta)
     dd = derived_exponents(exps)
     model = ("the paper's model" if ds.delta == 1.0
@@ -688,17 +696,11 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
     verdict = _verdict(table, exps, ds.delta)
     slopes = rate_exponents_at_phi_j(ds)
     if slopes:
-        verdict[-1:-1] = ["- At φ_J itself, the rate exponents fitted directly: " + "; ".join(
-            f"{r['quantity']}: {_pm(r['exponent'], r['err'])} "
-            f"({_closer(r['exponent'], r['err'], r['theory'], r['hatano'])})"
-            for r in slopes) + "."]
-    if other_sizes is not None:
-        for n, fits in rate_exponents_by_size(other_sizes).items():
-            verdict[-1:-1] = [f"- At φ_J, N = {n} ({fits[0]['n_rates']} rates; finite-size "
-                              "section): " + "; ".join(
-                                  f"{r['quantity']}: {_pm(r['exponent'], r['err'])} "
-                                  f"({_closer(r['exponent'], r['err'], r['theory'], r['hatano'])})"
-                                  for r in fits) + "."]
+        verdict[-1:-1] = ["- At φ_J itself, the rate exponents fitted directly: "
+                          + _exponent_phrases(slopes) + "."]
+    for n, fits in (other_sizes or {}).items():
+        verdict[-1:-1] = [f"- At φ_J, N = {n} ({fits[0]['n_rates']} rates; finite-size "
+                          f"section): {_exponent_phrases(fits)}."]
     lines[4:4] = verdict
     lines += ["Collapse quality (Houdayer-Hartmann χ² per overlapping point, 1 is a perfect "
               "collapse within errors) at the theory's values and for a free fit of φ_J, α and "
@@ -803,7 +805,6 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
         lines.append("")
     elif ds.delta == 1.0:
         lines += ["No rows at φ = φ_J in the paper's window yet.", ""]
-    slopes = rate_exponents_at_phi_j(ds)
     numbers["rate_exponents_at_phi_j"] = slopes
     if slopes:
         lines += ["The rate exponents at φ_J directly (straight-line fits of log X against "
@@ -881,7 +882,10 @@ def _stationarity_section(ds: DataSet, numbers: dict[str, Any]) -> list[str]:
 
 
 def _finite_size_section(ds: DataSet, table: pd.DataFrame, out: Path,
-                         numbers: dict[str, Any], files: list[Path]) -> list[str]:
+                         numbers: dict[str, Any], files: list[Path],
+                         by_size: Mapping[int, list[dict[str, Any]]]) -> list[str]:
+    """Every other size against the reference one, point by point, and the rate fits at
+    phi_J of each size (``by_size``: ``rate_exponents_by_size`` of all the rows)."""
     ref_n = reference_n(ds.rows)
     others = sorted(int(n) for n in pd.unique(ds.rows["n"]) if int(n) != ref_n)
     lines = [f"### Finite size: N = {', '.join(map(str, others))} against N = {ref_n}", "",
@@ -911,7 +915,6 @@ def _finite_size_section(ds: DataSet, table: pd.DataFrame, out: Path,
         cells = [f"{r[q + '_ratio']:.3g} ({r[q + '_z']:+.1f})" for q in qs]
         lines.append(f"| {int(r['n'])} | {r['phi'] - PHI_J[ds.dim]:+.4f} | {r['rate']:.3g} | "
                      + " | ".join(cells) + " |")
-    by_size = rate_exponents_by_size(ds)
     numbers["rate_exponents_by_size"] = {str(n): fits for n, fits in by_size.items()}
     if len(by_size) > 1:
         sizes = list(by_size)
@@ -1180,14 +1183,14 @@ def _dataset_section(ds: DataSet, figdir: Path, n_bootstrap: int, seed: int) -> 
     if ds.paper_model:
         ref_n = reference_n(ds.rows)
         main = replace(ds, rows=ds.rows[ds.rows["n"] == ref_n].reset_index(drop=True))
-        others = (replace(ds, rows=ds.rows[ds.rows["n"] != ref_n].reset_index(drop=True))
-                  if ds.rows["n"].nunique() > 1 else None)
+        by_size = rate_exponents_by_size(ds)
+        others = {n: fits for n, fits in by_size.items() if n != ref_n}
         lines = _inertial_section(main, figdir, n_bootstrap, seed, entry, files, others)
         lines += _seed_section(main, entry)
         lines += _stationarity_section(ds, entry)
         if ds.rows["n"].nunique() > 1:
             lines += _finite_size_section(ds, finite_size_table(ds.rows, ref_n), figdir,
-                                          entry, files)
+                                          entry, files, by_size)
     elif THEORY_CLASS[ds.dynamics] == "overdamped":
         lines = _overdamped_section(ds, entry, figdir, files, n_bootstrap, seed)
     else:

@@ -602,8 +602,11 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
         done = st.done_ids()
         speeds = dict(ns_per_particle_step or {})
         # what is left of each run: the order (longest first) and the display's ETA
-        tasks = [_Task(pid, c, (1.0 - _checkpoint_share(st, pid)) * point_cost_s(c, speeds))
-                 for pid, c in ((point_id(c), c) for c in configs)]
+        tasks = []
+        for c in configs:
+            pid = point_id(c)
+            tasks.append(_Task(pid, c, (1.0 - _checkpoint_share(st, pid))
+                               * point_cost_s(c, speeds)))
         report.already_done = sum(t.pid in done for t in tasks)
         order = {t.pid: i for i, t in enumerate(tasks)}
         todo = sorted((t for t in tasks if t.pid not in done),
