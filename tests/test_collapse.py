@@ -171,3 +171,43 @@ def test_omega_envelope_exponent(table):
     free = fit_omega_envelope(table, dim=2, phi_j=PHI_TRUE, fit_phi_j=True)
     assert free.fit.params["phi_J"] < env.points["phi"].min()
     json.dumps(env.to_dict(), allow_nan=False)
+
+
+def test_viscosity_plateau_averages_seeds_and_leaves_out_what_it_cannot_show():
+    """Bagnold data B(phi) = (0.83 - phi)^-4 at 3 rates, exact values, 3 % errors, then:
+    one phi's lowest rate run from three seeds (they average: the plateau holds), one phi's
+    lowest rate moved up by 80 % (the rates disagree) and one phi's errors set to 40 %
+    (too imprecise to show a plateau)."""
+    phis = np.round(np.linspace(0.76, 0.80, 6), 6)
+    table = bagnold_table(lambda p: (0.83 - p) ** -4.0, phis, noise=0.0)
+    table["S_err"] = 0.03 * table["S"]
+    lowest = table["rate"] == table["rate"].min()
+    # three seeds at phi[0]'s lowest rate, 0.7, 1.0 and 1.3 times the law: mean = the law,
+    # standard error of the mean 0.3 / sqrt(3) = 17 % > the combined 3 % / sqrt(3)
+    seed_rows = table[lowest & (table["phi"] == phis[0])]
+    table = table[~(lowest & (table["phi"] == phis[0]))]
+    seeds = pd.concat([seed_rows.assign(S=seed_rows["S"] * f, S_err=0.03 * seed_rows["S"] * f)
+                       for f in (0.7, 1.0, 1.3)])
+    table = pd.concat([table, seeds], ignore_index=True)
+    table.loc[(table["phi"] == phis[1]) & (table["rate"] == table["rate"].min()), "S"] *= 1.8
+    table.loc[table["phi"] == phis[2], "S_err"] = 0.4 * table["S"]
+
+    fit = fit_viscosity(table, dim=2, phi_j=0.83)
+    pts = fit.points.set_index("phi")
+    assert sorted(pts.index) == [phis[0], *phis[3:]]
+    law0 = (0.83 - phis[0]) ** -4.0
+    assert pts.loc[phis[0], "value"] == pytest.approx(law0, rel=1e-9)
+    assert pts.loc[phis[0], "seeds"] == 3
+    assert pts.loc[phis[0], "err"] == pytest.approx(law0 * 0.3 / math.sqrt(3), rel=1e-9)
+    left = fit.left_out.set_index("phi")
+    assert sorted(left.index) == list(phis[1:3])
+    assert "against" in left.loc[phis[1], "reason"]
+    assert "40 %" in left.loc[phis[2], "reason"]
+    assert fit.models["power"].params["beta"] == pytest.approx(4.0, abs=0.05)
+    json.dumps(fit.to_dict(), allow_nan=False)
+
+    # with only three phi left the fit stops, and says which phi were left out and why
+    with pytest.raises(InsufficientDataError, match=r"found 3 \(not on a plateau: phi = 0.768"):
+        fit_viscosity(table[table["phi"] <= phis[4]], dim=2, phi_j=0.83)
+    with pytest.raises(ConfigError, match="max_rel_err"):
+        fit_viscosity(table, dim=2, phi_j=0.83, max_rel_err=0)

@@ -635,42 +635,87 @@ def _fit_model(model: str, phi: np.ndarray, y: np.ndarray, dlog_y: np.ndarray,
                     {k: v for k, v in theory.items() if k in params}, chi2, dof, len(y), at_bound)
 
 
+#: Largest relative error of a plateau value: one known no better than this cannot show
+#: that the quantity has stopped moving with the rate (the agreement test alone would pass it).
+PLATEAU_MAX_REL_ERR = 0.25
+#: Relative tolerance (besides two standard errors) within which rates share a plateau.
+PLATEAU_RTOL = 0.1
+
+PLATEAU_COLUMNS = ["phi", "value", "err", "n_rates", "rate", "seeds", "on_plateau", "reason"]
+
+
+def _rate_means(g: pd.DataFrame, column: str, rel_err_floor: float,
+                transform: Callable[[pd.DataFrame], np.ndarray]
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The rows of one phi as one value per rate, ascending: the mean over the rate's seeds.
+
+    Its error is the larger of the seeds' errors combined (independent runs) and the seeds'
+    standard error (their scatter / sqrt(n)), so a rate whose seeds disagree beyond their
+    errors is not given the smaller one. Returns rates, values, relative errors, seeds.
+    """
+    value = transform(g)
+    err_col = g[f"{column}_err"].to_numpy(float) if f"{column}_err" in g else \
+        np.full(len(g), np.nan)
+    rel = _log_errors(g[column].to_numpy(float), err_col, rel_err_floor)
+    ok = np.isfinite(value) & (value > 0)
+    rates, value, err = g["rate"].to_numpy(float)[ok], value[ok], (value * rel)[ok]
+    out_rate, out_value, out_rel, out_seeds = [], [], [], []
+    for rate in np.unique(rates):
+        at = rates == rate
+        v, e, n = value[at], err[at], int(at.sum())
+        mean = float(v.mean())
+        combined = float(np.sqrt(np.sum(e**2))) / n
+        scatter = float(v.std(ddof=1)) / math.sqrt(n) if n > 1 else 0.0
+        out_rate.append(rate)
+        out_value.append(mean)
+        out_rel.append(max(max(combined, scatter) / mean, rel_err_floor))
+        out_seeds.append(n)
+    return (np.array(out_rate), np.array(out_value), np.array(out_rel),
+            np.array(out_seeds, dtype=int))
+
+
 def _low_rate_plateau(sub: pd.DataFrame, column: str, rtol: float, min_rates: int,
-                      rel_err_floor: float, transform: Callable[[pd.DataFrame], np.ndarray]
-                      ) -> pd.DataFrame:
+                      rel_err_floor: float, transform: Callable[[pd.DataFrame], np.ndarray],
+                      max_rel_err: float = PLATEAU_MAX_REL_ERR) -> pd.DataFrame:
     """Per phi, the rate -> 0 value of transform(rows), whose relative error is that of column.
 
-    The value is the lowest rate's; a phi is kept when at least min_rates of its lowest rates
-    agree with it within rtol (plus two standard errors), i.e. when it is on its low-rate
-    plateau. Returns columns phi, value, err, n_rates (rates on the plateau), rate (the lowest).
+    The seeds of a rate are averaged first (``_rate_means``). The value is the lowest rate's;
+    a phi is on its low-rate plateau when at least min_rates of its lowest rates agree with
+    it within rtol (plus two standard errors) and its relative error is at most max_rel_err.
+    Returns one row per phi, on the plateau or not: columns phi, value, err, n_rates (rates
+    on the plateau), rate (the lowest), seeds (at that rate), on_plateau and reason (why
+    not; empty when on it).
     """
     rows = []
     for phi, g in sub.groupby("phi"):
-        g = g.sort_values("rate")
-        value = transform(g)
-        err_col = g[f"{column}_err"].to_numpy(float) if f"{column}_err" in g else \
-            np.full(len(g), np.nan)
-        dlog = _log_errors(g[column].to_numpy(float), err_col, rel_err_floor)
-        ok = np.isfinite(value) & (value > 0)
-        value, dlog, rates = value[ok], dlog[ok], g["rate"].to_numpy(float)[ok]
+        rates, value, dlog, seeds = _rate_means(g, column, rel_err_floor, transform)
         if len(value) == 0:
             continue
         lv = np.log(value)
         n = 1
         while n < len(lv) and abs(lv[n] - lv[0]) <= rtol + 2 * math.hypot(dlog[n], dlog[0]):
             n += 1
-        if n >= min_rates:
-            rows.append({"phi": float(phi), "value": float(value[0]),
-                         "err": float(value[0] * dlog[0]), "n_rates": n,
-                         "rate": float(rates[0])})
-    return pd.DataFrame(rows, columns=["phi", "value", "err", "n_rates", "rate"])
+        reason = ""
+        if dlog[0] > max_rel_err:
+            reason = (f"its value at {rates[0]:.2g} is known to {100 * dlog[0]:.0f} % only "
+                      f"(at most {100 * max_rel_err:.0f} %)")
+        elif n < min_rates:
+            reason = (f"{min_rates} lowest rates needed, {len(lv)} measured" if n == len(lv)
+                      else f"{value[n]:.4g} ± {value[n] * dlog[n]:.2g} at {rates[n]:.2g} "
+                      f"against {value[0]:.4g} ± {value[0] * dlog[0]:.2g} at {rates[0]:.2g}")
+        rows.append({"phi": float(phi), "value": float(value[0]),
+                     "err": float(value[0] * dlog[0]), "n_rates": n, "rate": float(rates[0]),
+                     "seeds": int(seeds[0]), "on_plateau": not reason, "reason": reason})
+    return pd.DataFrame(rows, columns=PLATEAU_COLUMNS)
 
 
 @dataclass
 class ViscosityFit:
     """Result of ``fit_viscosity``: the Bagnold points and the model fits.
 
-    points: columns phi, value (= S/rate^2 as rate -> 0), err, n_rates, rate.
+    points: the volume fractions on their plateau, which the models fit: columns phi, value
+    (= S/rate^2 as rate -> 0), err, n_rates, rate, seeds. candidates: every phi below phi_J,
+    columns of ``PLATEAU_COLUMNS`` (on_plateau, and the reason of those left out).
     preferred: of 'power', 'power_beta4', 'inverse' (same points), the lowest AIC; delta_aic:
     AIC - lowest AIC of each. n_beyond_phi_c: rows of the table (any rate) with
     phi_c <= phi < phi_J for the phi_c of 'inverse_restricted', where the viscosity is finite
@@ -683,6 +728,13 @@ class ViscosityFit:
     preferred: str
     delta_aic: dict[str, float]
     n_beyond_phi_c: int
+    candidates: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(
+        columns=PLATEAU_COLUMNS))
+
+    @property
+    def left_out(self) -> pd.DataFrame:
+        """The candidates not on their plateau, with the reason."""
+        return self.candidates[~self.candidates["on_plateau"].astype(bool)]
 
     def to_dict(self) -> dict[str, Any]:
         return to_jsonable({
@@ -690,28 +742,48 @@ class ViscosityFit:
             "n_beyond_phi_c": self.n_beyond_phi_c,
             "models": {k: m.to_dict() for k, m in self.models.items()},
             "points": self.points.to_dict(orient="list"),
+            "left_out": self.left_out.to_dict(orient="list"),
         })
 
 
 def _plateau_points(df: pd.DataFrame, dim: int, column: str, jammed: bool, phi_j: float,
                     rate: float | None, rtol: float, min_rates: int, rel_err_floor: float,
-                    transform: Callable[[pd.DataFrame], np.ndarray]) -> pd.DataFrame:
+                    transform: Callable[[pd.DataFrame], np.ndarray],
+                    max_rel_err: float) -> pd.DataFrame:
+    """Every candidate phi on the side of phi_j asked for (``_low_rate_plateau``); with
+    ``rate``, the values at that one rate, which claim no plateau."""
     sub = _select(df, dim, [column])
     sub = sub[sub["phi"] > phi_j] if jammed else sub[sub["phi"] < phi_j]
     if rate is not None:
         sub = sub[np.isclose(sub["rate"], rate, rtol=1e-6)]
-        min_rates = 1
-    return _low_rate_plateau(sub, column, rtol, min_rates, rel_err_floor, transform)
+        min_rates, max_rel_err = 1, math.inf
+    return _low_rate_plateau(sub, column, rtol, min_rates, rel_err_floor, transform,
+                             max_rel_err)
+
+
+def _on_plateau(candidates: pd.DataFrame) -> pd.DataFrame:
+    pts = candidates[candidates["on_plateau"].astype(bool)]
+    return pts.drop(columns=["on_plateau", "reason"]).reset_index(drop=True)
+
+
+def _left_out_text(candidates: pd.DataFrame) -> str:
+    out = candidates[~candidates["on_plateau"].astype(bool)]
+    if out.empty:
+        return ""
+    return " (not on a plateau: " + "; ".join(
+        f"phi = {r.phi:.5g}: {r.reason}" for r in out.itertuples()) + ")"
 
 
 def fit_viscosity(df: pd.DataFrame, dim: int = 2, phi_j: float | None = None,
-                  rate: float | None = None, rtol: float = 0.1, min_rates: int = 2,
-                  p_min: float = 0.01, rel_err_floor: float = 1e-3) -> ViscosityFit:
+                  rate: float | None = None, rtol: float = PLATEAU_RTOL, min_rates: int = 2,
+                  p_min: float = 0.01, rel_err_floor: float = 1e-3,
+                  max_rel_err: float = PLATEAU_MAX_REL_ERR) -> ViscosityFit:
     """Fit the Bagnold coefficient mu/rate = S/rate^2 below phi_J (Fig. 2).
 
     The points are, per phi < phi_j (default the paper's phi_J), the rate -> 0 plateau of
-    S/rate^2: the lowest rates agreeing within rtol (at least min_rates of them), or, with
-    ``rate``, the values at that one rate. Models fitted to all these points, and compared by
+    S/rate^2: the lowest rates agreeing within rtol (at least min_rates of them, the seeds of
+    each rate averaged), known to max_rel_err or better, or, with ``rate``, the values at that
+    one rate. Models fitted to all these points, and compared by
     AIC: 'power' B |phi_J - phi|^-beta (B, beta, phi_J free), 'power_beta4' (beta fixed at the
     theory's 4) and 'inverse' C / (phi_c - phi) (phi_c free, above every point). Also, as in
     the paper's Fig. 2(b), 'inverse_restricted': C / (phi_c - phi) fitted only to the points
@@ -719,6 +791,7 @@ def fit_viscosity(df: pd.DataFrame, dim: int = 2, phi_j: float | None = None,
     comparison: it uses fewer points).
     """
     _check_positive("rtol", rtol)
+    _check_positive("max_rel_err", max_rel_err)
     min_rates = _check_int("min_rates", min_rates, 1)
     if not 0 < _check_positive("p_min", p_min) < 1:
         raise ConfigError(f"p_min must be in (0, 1), got {p_min!r}")
@@ -728,12 +801,14 @@ def fit_viscosity(df: pd.DataFrame, dim: int = 2, phi_j: float | None = None,
     phi_sel = float(phi_j if phi_j is not None else theory["phi_J"])
     # Bagnold S/rate^2, or for overdamped / drag data the Newtonian viscosity S/rate
     power = 1 if THEORY_CLASS[table_dynamics(_select(df, dim, []))] == "overdamped" else 2
-    pts = _plateau_points(df, dim, "S", False, phi_sel, rate, rtol, min_rates, rel_err_floor,
-                          lambda g: g["S"].to_numpy(float) / g["rate"].to_numpy(float) ** power)
+    candidates = _plateau_points(
+        df, dim, "S", False, phi_sel, rate, rtol, min_rates, rel_err_floor,
+        lambda g: g["S"].to_numpy(float) / g["rate"].to_numpy(float) ** power, max_rel_err)
+    pts = _on_plateau(candidates)
     if len(pts) < 4:
         raise InsufficientDataError(
             f"viscosity fit for dim = {dim} needs >= 4 volume fractions below phi_J with a "
-            f"rate-independent S/rate^{power}; found {len(pts)}"
+            f"rate-independent S/rate^{power}; found {len(pts)}{_left_out_text(candidates)}"
         )
     phi, y = pts["phi"].to_numpy(float), pts["value"].to_numpy(float)
     dlog = pts["err"].to_numpy(float) / y
@@ -760,7 +835,7 @@ def fit_viscosity(df: pd.DataFrame, dim: int = 2, phi_j: float | None = None,
     rows = _select(df, dim, ["S"])
     beyond = int(((rows["phi"] >= phi_c) & (rows["phi"] < phi_sel) & (rows["S"] > 0)).sum())
     return ViscosityFit(dim, pts, models, best, {k: v - aic[best] for k, v in aic.items()},
-                        beyond)
+                        beyond, candidates)
 
 
 def _fit_inverse_restricted(phi: np.ndarray, y: np.ndarray, dlog: np.ndarray, c0: float,
@@ -796,26 +871,31 @@ class EnvelopeFit:
 
 
 def fit_omega_envelope(df: pd.DataFrame, dim: int = 2, phi_j: float | None = None,
-                       fit_phi_j: bool = False, rtol: float = 0.1, min_rates: int = 2,
-                       rel_err_floor: float = 1e-3) -> EnvelopeFit:
+                       fit_phi_j: bool = False, rtol: float = PLATEAU_RTOL, min_rates: int = 2,
+                       rel_err_floor: float = 1e-3,
+                       max_rel_err: float = PLATEAU_MAX_REL_ERR) -> EnvelopeFit:
     """Fit omega ~ A_w (phi - phi_J)^z_phi to the jammed phase's rate -> 0 omega (Fig. 3).
 
     Points: per phi > phi_j (default the paper's phi_J), the lowest rates whose omega agree
-    within rtol (at least min_rates). phi_J is held fixed unless fit_phi_j.
+    within rtol (at least min_rates, the seeds of each rate averaged), known to max_rel_err
+    or better. phi_J is held fixed unless fit_phi_j.
     """
     _check_positive("rtol", rtol)
+    _check_positive("max_rel_err", max_rel_err)
     min_rates = _check_int("min_rates", min_rates, 1)
     theory = _theory(dim, _select(df, dim, []))
     if phi_j is None and "phi_J" not in theory:
         raise ConfigError(f"no phi_J known for dim = {dim}; pass phi_j")
     pj = float(phi_j if phi_j is not None else theory["phi_J"])
-    pts = _plateau_points(df, dim, "omega", True, pj, None, rtol, min_rates, rel_err_floor,
-                          lambda g: g["omega"].to_numpy(float))
+    candidates = _plateau_points(df, dim, "omega", True, pj, None, rtol, min_rates,
+                                 rel_err_floor, lambda g: g["omega"].to_numpy(float),
+                                 max_rel_err)
+    pts = _on_plateau(candidates)
     need = 4 if fit_phi_j else 3
     if len(pts) < need:
         raise InsufficientDataError(
             f"omega envelope for dim = {dim} needs >= {need} volume fractions above phi_J with "
-            f"a rate-independent omega; found {len(pts)}"
+            f"a rate-independent omega; found {len(pts)}{_left_out_text(candidates)}"
         )
     phi, y = pts["phi"].to_numpy(float), pts["value"].to_numpy(float)
     dlog = pts["err"].to_numpy(float) / y

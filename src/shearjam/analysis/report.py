@@ -39,6 +39,8 @@ from shearjam._version import __version__
 from shearjam.analysis import plots
 from shearjam.analysis.collapse import (
     MODELS,
+    PLATEAU_MAX_REL_ERR,
+    PLATEAU_RTOL,
     InsufficientDataError,
     ModelFit,
     _fit_model,
@@ -490,7 +492,8 @@ def bagnold(ds: DataSet) -> dict[str, Any]:
     vf, why = _try(fit_viscosity, ds.rows, ds.dim)
     if vf is None:
         return {"skipped": why}
-    out: dict[str, Any] = {"points": vf.points.to_dict(orient="list"), "models": {}}
+    out: dict[str, Any] = {"points": vf.points.to_dict(orient="list"),
+                           "left_out": vf.left_out.to_dict(orient="list"), "models": {}}
     for name, m in vf.models.items():
         out["models"][name] = m.to_dict()
     corr, why = _try(fit_bagnold_corrected, vf.points, PHI_J[ds.dim])
@@ -775,8 +778,15 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
         pts = vf.points
         lines += [f"Points: the rate → 0 plateau of S/γ̇² at {len(pts)} φ below φ_J "
                   f"({', '.join(f'{p:.5g}' for p in pts['phi'])}; lowest rates "
-                  f"{', '.join(f'{r:.2g}' for r in pts['rate'])}).", "",
-                  f"![viscosity a](figures/{ds.key}-viscosity-a.png){{ width=48% }} "
+                  f"{', '.join(f'{r:.2g}' for r in pts['rate'])}). A φ is on its plateau "
+                  f"when its lowest rates agree within {100 * PLATEAU_RTOL:.0f} % plus two "
+                  "errors (the seeds of a rate averaged) and its value is known to "
+                  f"{100 * PLATEAU_MAX_REL_ERR:.0f} % or better.", ""]
+        if not vf.left_out.empty:
+            lines += ["Left out, not on a plateau: " + "; ".join(
+                f"φ = {r.phi:.5g} (Φ = {r.phi - PHI_J[ds.dim]:+.4g}): {r.reason}"
+                for r in vf.left_out.itertuples()) + ".", ""]
+        lines += [f"![viscosity a](figures/{ds.key}-viscosity-a.png){{ width=48% }} "
                   f"![viscosity b](figures/{ds.key}-viscosity-b.png){{ width=48% }}", "",
                   "| model | β | φ_J (or φ_c) | χ²/dof |", "|---|---|---|---|"]
         for name in ("power", "power_beta4", "power_corrected", "inverse"):
