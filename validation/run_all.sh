@@ -20,7 +20,9 @@ ORDER=(
   p02-2d-lin-N1000-mid
   p03-2d-lin-N1000-1e-6
   p16-2d-lin-N4000-phiJ-window  # added later; ahead of p04: 1 core-hour, the paper's N at phi_J
+  p18-2d-lin-N1000-bagnold-branch  # added later; ahead of p04: 0.8 core-hours, Fig. 2's branch
   p04-2d-lin-N1000-5e-7
+  p17-2d-lin-N1000-seeds-bagnold  # added later (chain_core2 runs it first; its store lock keeps one)
   p05-2d-lin-N1000-seeds-fast
   p06-2d-lin-N4000-finite-size-fast
   p07-2d-hertz-N1000-fast
