@@ -17,6 +17,7 @@ from shearjam.analysis.collapse import (
     fit_omega_envelope,
     fit_viscosity,
 )
+from shearjam.analysis.fits import _viscosity_lines
 from shearjam.analysis.theory import synthetic_table
 from shearjam.errors import ConfigError
 
@@ -205,6 +206,9 @@ def test_viscosity_plateau_averages_seeds_and_leaves_out_what_it_cannot_show():
     assert "40 %" in left.loc[phis[2], "reason"]
     assert fit.models["power"].params["beta"] == pytest.approx(4.0, abs=0.05)
     json.dumps(fit.to_dict(), allow_nan=False)
+    # the summary of `shearjam analyze` names them too
+    summary = "\n".join(_viscosity_lines(fit.to_dict(), 4.0))
+    assert "left out, not on a plateau: phi = 0.768 (" in summary and "phi = 0.776 (" in summary
 
     # with only three phi left the fit stops, and says which phi were left out and why
     with pytest.raises(InsufficientDataError, match=r"found 3 \(not on a plateau: phi = 0.768"):

@@ -319,8 +319,13 @@ def _viscosity_lines(entry: dict[str, Any], beta_theory: float) -> list[str]:
     def value(model: dict[str, Any], name: str, theory: float | None = None) -> str:
         return _fmt(model["params"][name], _nan(model["errors"][name]), theory)
 
+    left = entry.get("left_out") or {}
+    left_line = (["    left out, not on a plateau: " + "; ".join(
+        f"phi = {phi:.5g} ({why})" for phi, why in zip(left["phi"], left["reason"], strict=True))]
+        if left.get("phi") else [])
     return [
         f"  viscosity (Bagnold, {power['n_points']} phis): preferred model {entry['preferred']}",
+        *left_line,
         f"    B |phi_J - phi|^-beta: beta = {value(power, 'beta', beta_theory)}, "
         f"phi_J = {value(power, 'phi_J')}, chi2/dof {_none_fmt(power['chi2_per_dof'])}",
         f"    beta fixed at {beta_theory:.3g}: chi2/dof "
