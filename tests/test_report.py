@@ -101,6 +101,38 @@ def test_rate_exponents_by_size_fit_each_size_on_its_own(tmp_path: Path) -> None
     assert set(numbers["rate_exponents_by_size"]) == {"1000", "4000"}
 
 
+def test_finite_size_against_phi_has_its_own_figure(tmp_path: Path) -> None:
+    """N = 4000 at five phi at 1e-5 and at one of them also at 1e-4: the ratios against Phi
+    get their own figure (the rate with five phi), the ratios against the rate keep only the
+    phi with two rates; with three phi at 1e-5 there is no figure against Phi."""
+    from shearjam.analysis.report import (
+        _finite_size_section,
+        _rates_across_phi,
+        finite_size_figure,
+        finite_size_phi_figure,
+    )
+
+    phis = PHI_J[2] + np.array([-0.01, -0.005, 0.0, 0.005, 0.01])
+    ref = pd.DataFrame({"n": 1000, "phi": [*phis, phis[2]], "rate": [1e-5] * 5 + [1e-4]})
+    big = ref.assign(n=4000)
+    rows = pd.concat([ref, big], ignore_index=True).assign(
+        dim=2, delta=1.0, seed=0, campaign="synthetic", version="synthetic")
+    rows["S"] = np.where(rows["n"] == 4000, 0.9, 1.0) * rows["rate"] ** 0.4
+    rows["S_err"] = 0.02 * rows["S"]
+    table = finite_size_table(rows, 1000)
+    assert _rates_across_phi(table) == [(4000, 1e-5)]
+    assert finite_size_phi_figure(table[table["phi"].isin(phis[:3])], PHI_J[2]) is None
+    labels = finite_size_figure(table, PHI_J[2]).axes[0].get_legend_handles_labels()[1]
+    assert labels == ["N = 4000, Φ = +0.0000"]
+    (ds,) = split_datasets(rows)
+    files: list[Path] = []
+    page = "\n".join(_finite_size_section(ds, table, tmp_path, {}, files, {}))
+    assert "figures/inertial-delta1-D2-paper-finite-size-phi.png" in page
+    assert {f.name for f in files} == {"inertial-delta1-D2-paper-finite-size.png",
+                                       "inertial-delta1-D2-paper-finite-size-phi.png"}
+    assert all(f.stat().st_size > 1000 for f in files)
+
+
 def test_corrected_bagnold_fit_recovers_beta_and_correction() -> None:
     phi_j, beta, c = 0.84285, 4.6, -8.0
     absphi = np.array([0.002, 0.004, 0.008, 0.015, 0.025, 0.04])

@@ -470,18 +470,53 @@ def stationarity_table(rows: pd.DataFrame,
     return pd.DataFrame(out)
 
 
+#: shared volume fractions a rate needs for its own curve of X_N / X_ref against Phi
+FINITE_SIZE_MIN_PHIS = 4
+
+
+def _rates_across_phi(table: pd.DataFrame) -> list[tuple[int, float]]:
+    """The (N, rate) pairs of the finite-size table with at least FINITE_SIZE_MIN_PHIS phi."""
+    counts = table.groupby(["n", "rate"])["phi"].nunique()
+    return [(int(n), float(r)) for (n, r), c in counts.items() if c >= FINITE_SIZE_MIN_PHIS]
+
+
 def finite_size_figure(table: pd.DataFrame, phi_j: float) -> Any:
     """X_N / X_ref against the rate, one panel per quantity, one marker per phi (labelled
-    by Phi = phi - phi_J) and size."""
+    by Phi = phi - phi_J) and size. A phi measured at one rate only is left to
+    ``finite_size_phi_figure`` when that rate has a curve there."""
     qs = [q for q in FINITE_SIZE_QUANTITIES if f"{q}_ratio" in table]
+    across = set(_rates_across_phi(table))
     fig, axes = plots.new_figure(ncols=len(qs), width=3.4, height=3.2)
     for ax, q in zip(axes, qs, strict=True):
         for (n, phi), g in table.groupby(["n", "phi"]):
+            if len(g) == 1 and (int(n), float(g["rate"].iloc[0])) in across:
+                continue
             ax.errorbar(g["rate"], g[f"{q}_ratio"], yerr=g[f"{q}_ratio_err"], marker="o",
                         ms=4, capsize=2, lw=0.8, label=f"N = {n}, Φ = {phi - phi_j:+.4f}")
         ax.axhline(1.0, color="0.5", lw=0.8, ls="--")
         ax.set_xscale("log")
         ax.set_xlabel(plots.RATE_LABEL)
+        ax.set_title(f"{q}(N) / {q}(N = {int(table['n_ref'].iloc[0])})", fontsize=10)
+    axes[0].legend(fontsize=7)
+    return fig
+
+
+def finite_size_phi_figure(table: pd.DataFrame, phi_j: float) -> Any | None:
+    """X_N / X_ref against Phi = phi - phi_J, one panel per quantity, one curve per size and
+    rate with at least FINITE_SIZE_MIN_PHIS shared phi; None when no rate has that many."""
+    across = _rates_across_phi(table)
+    if not across:
+        return None
+    qs = [q for q in FINITE_SIZE_QUANTITIES if f"{q}_ratio" in table]
+    fig, axes = plots.new_figure(ncols=len(qs), width=3.4, height=3.2)
+    for ax, q in zip(axes, qs, strict=True):
+        for n, rate in across:
+            g = table[(table["n"] == n) & (table["rate"] == rate)].sort_values("phi")
+            ax.errorbar(g["phi"] - phi_j, g[f"{q}_ratio"], yerr=g[f"{q}_ratio_err"],
+                        marker="o", ms=4, capsize=2, lw=0.8, label=f"N = {n}, γ̇ = {rate:.2g}")
+        ax.axhline(1.0, color="0.5", lw=0.8, ls="--")
+        ax.axvline(0.0, color="0.7", lw=0.8, ls=":")
+        ax.set_xlabel("Φ = φ - φ_J")
         ax.set_title(f"{q}(N) / {q}(N = {int(table['n_ref'].iloc[0])})", fontsize=10)
     axes[0].legend(fontsize=7)
     return fig
@@ -907,6 +942,9 @@ def _finite_size_section(ds: DataSet, table: pd.DataFrame, out: Path,
     qs = [q for q in FINITE_SIZE_QUANTITIES if f"{q}_z" in table]
     name = f"{ds.key}-finite-size"
     files += plots.save_figure(finite_size_figure(table, PHI_J[ds.dim]), out, name, ("png",))
+    phi_fig = finite_size_phi_figure(table, PHI_J[ds.dim])
+    if phi_fig is not None:
+        files += plots.save_figure(phi_fig, out, f"{name}-phi", ("png",))
     worst = {q: float(np.nanmax(np.abs(table[f"{q}_z"]))) for q in qs}
     agree = [q for q in qs if worst[q] <= 2.0]
     differ = [q for q in qs if worst[q] > 2.0]
@@ -918,8 +956,12 @@ def _finite_size_section(ds: DataSet, table: pd.DataFrame, out: Path,
                   f"{np.nanmax(table[q + '_ratio']):.3g})" for q in differ))
         + ". The errors are single-run blocking errors (possibly low where they did not "
           "converge).")
-    lines += [summary, "", f"![finite size](figures/{name}.png)", "",
-              "| N | Φ | rate | " + " | ".join(f"{q}(N)/{q}({ref_n}) (z)" for q in qs) + " |",
+    lines += [summary, "", f"![finite size](figures/{name}.png)", ""]
+    if phi_fig is not None:
+        lines += ["The same ratios against Φ at each rate shared at "
+                  f"{FINITE_SIZE_MIN_PHIS} or more φ:", "",
+                  f"![finite size against Φ](figures/{name}-phi.png)", ""]
+    lines += ["| N | Φ | rate | " + " | ".join(f"{q}(N)/{q}({ref_n}) (z)" for q in qs) + " |",
               "|---|---|---|" + "---|" * len(qs)]
     for _, r in table.iterrows():
         cells = [f"{r[q + '_ratio']:.3g} ({r[q + '_z']:+.1f})" for q in qs]
