@@ -152,7 +152,11 @@ def test_corrected_bagnold_fit_needs_four_points() -> None:
 
 
 def test_report_page_from_synthetic_tables(synthetic_results: Path, tmp_path: Path) -> None:
+    stale = tmp_path / "out" / "figures" / "inertial-delta1-D3-paper-viscosity-a.png"
+    stale.parent.mkdir(parents=True)
+    stale.write_bytes(b"an earlier build's figure")
     report = build_report(synthetic_results, tmp_path / "out", n_bootstrap=4)
+    assert not stale.exists()  # this build made no such figure
     page = (tmp_path / "out" / "report.md").read_text()
     for heading in ("## D = 2, Δ = 1, inertial", "### Fig. 1", "### Fit-window study",
                     "### Fig. 2", "### Amplitudes at φ_J", "## Not yet in the tables"):

@@ -1357,4 +1357,10 @@ def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 20,
     (out / "report.json").write_text(json.dumps(to_jsonable(numbers), indent=1,
                                                 allow_nan=False))
     files += [out / "report.md", out / "report.json"]
+    # a figure an earlier build made and this one did not (a fit now skipped) would stay
+    # beside the page and look current
+    made = {f.resolve() for f in files}
+    for old in [*figdir.glob("*.png"), *figdir.glob("*-fit_window.csv")]:
+        if old.resolve() not in made:
+            old.unlink()
     return Report(page, numbers, files, seconds)
