@@ -1317,6 +1317,12 @@ def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 20,
              f"Made by `shearjam report` (shearjam {__version__}) from the {len(df)} rows of "
              f"{len(campaigns)} committed result tables in `validation/results/`; bootstrap "
              f"replicas per fit: {n_bootstrap}. Do not edit: rerun the command.", "",
+             *(["A fit error from this many replicas is itself uncertain: by "
+                f"{100 / math.sqrt(2 * (n_bootstrap - 1)):.0f} % for normally distributed "
+                "replicas, and about twice that where some replicas land in another φ_J gap "
+                "(heavy tails, seen in the 2D collapse fits). Read σ distances to that "
+                "precision, or rerun with a larger `--bootstrap` where one matters.", ""]
+               if n_bootstrap > 1 else []),
              "| table | rows | D | rates |", "|---|---|---|---|"]
     for name, c in campaigns.iterrows():
         lines.append(f"| `{name}` | {int(c['rows'])} | {int(c['dim'])} | {c['rate_min']:.2g} .. "
