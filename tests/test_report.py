@@ -144,6 +144,35 @@ def test_corrected_bagnold_fit_recovers_beta_and_correction() -> None:
     assert fit.chi2 < 1e-6
 
 
+def test_bagnold_fit_with_phi_j_fixed_and_local_exponents() -> None:
+    """A pure power law B |Phi|^-3.3 (1 % errors): the fit with phi_J fixed gets beta and B
+    back exactly and every local exponent is 3.3; with a correction term the local exponent
+    moves with |Phi| as d ln(1 + c|Phi|)/d ln|Phi| says."""
+    from shearjam.analysis.report import fit_bagnold_fixed_phi_j, local_bagnold_exponents
+
+    phi_j = 0.84285
+    absphi = np.array([0.0075, 0.01, 0.015, 0.02, 0.03])
+    value = 2e-3 * absphi**-3.3
+    pts = pd.DataFrame({"phi": phi_j - absphi, "value": value, "err": 0.01 * value})
+    fit = fit_bagnold_fixed_phi_j(pts, phi_j)
+    assert fit.params["beta"] == pytest.approx(3.3, abs=1e-6)
+    assert fit.params["B"] == pytest.approx(2e-3, rel=1e-5)
+    assert fit.params["phi_J"] == phi_j and fit.dof == 3
+    local = local_bagnold_exponents(pts, phi_j)
+    assert list(local["abs_phi_lo"]) == pytest.approx(absphi[:-1])
+    assert list(local["beta"]) == pytest.approx([3.3] * 4)
+    assert list(local["err"]) == pytest.approx(np.sqrt(2) * 0.01 / np.log(absphi[1:] / absphi[:-1]))
+    c = -10.0
+    corrected = pts.assign(value=value * (1 + c * absphi))
+    got = local_bagnold_exponents(corrected, phi_j)["beta"].to_numpy()
+    expect = 3.3 - np.log((1 + c * absphi[1:]) / (1 + c * absphi[:-1])) / np.log(
+        absphi[1:] / absphi[:-1])
+    assert got == pytest.approx(expect)
+    assert np.all(np.diff(got) > 0)  # c < 0: the effective beta falls towards phi_J
+    with pytest.raises(ConfigError, match=">= 3 points"):
+        fit_bagnold_fixed_phi_j(pts.iloc[:2], phi_j)
+
+
 def test_corrected_bagnold_fit_needs_four_points() -> None:
     pts = pd.DataFrame({"phi": [0.80, 0.82, 0.83], "value": [1.0, 2.0, 4.0],
                         "err": [0.1, 0.1, 0.1]})

@@ -118,6 +118,48 @@ def fit_bagnold_corrected(points: pd.DataFrame, phi_j: float,
                       {"beta": (0.0, 50.0), "c": (-0.999 / xmax**omega, 1e6)}, {"beta": 4.0})
 
 
+def fit_bagnold_fixed_phi_j(points: pd.DataFrame, phi_j: float) -> ModelFit:
+    """B |Phi|^-beta fitted to Bagnold points (columns as ``ViscosityFit.points``) with phi_J
+    fixed at ``phi_j``: the partner of ``fit_bagnold_corrected`` without the correction, so
+    that the two differ by the correction alone. Needs 3 points."""
+    if len(points) < 3:
+        raise InsufficientDataError(
+            f"the Bagnold fit with phi_J fixed needs >= 3 points below phi_J; found "
+            f"{len(points)}")
+    phi, y = points["phi"].to_numpy(float), points["value"].to_numpy(float)
+    dlog = points["err"].to_numpy(float) / y
+    b0 = float(np.median(y * (phi_j - phi) ** 4.0))
+    return _fit_model("power", phi, y, dlog, {"B": b0, "beta": 4.0, "phi_J": phi_j},
+                      {"phi_J": phi_j}, {"beta": (0.0, 50.0)}, {"beta": 4.0})
+
+
+def local_bagnold_exponents(points: pd.DataFrame, phi_j: float) -> pd.DataFrame:
+    """The effective exponent between neighbouring Bagnold points (columns as
+    ``ViscosityFit.points``): beta_eff = -d ln(S/rate^2) / d ln|Phi| with Phi = phi - phi_j,
+    its error from the two points' errors, at the geometric mean of their |Phi|. An
+    exponent that grows towards phi_J is what a correction to scaling does. Columns
+    abs_phi_lo, abs_phi_hi, abs_phi (the mean), beta, err."""
+    p = points[points["phi"] < phi_j].sort_values("phi", ascending=False)
+    x = (phi_j - p["phi"]).to_numpy(float)
+    y, e = p["value"].to_numpy(float), p["err"].to_numpy(float)
+    dlnx = np.log(x[1:] / x[:-1])
+    beta = -np.log(y[1:] / y[:-1]) / dlnx
+    err = np.hypot(e[1:] / y[1:], e[:-1] / y[:-1]) / dlnx
+    return pd.DataFrame({"abs_phi_lo": x[:-1], "abs_phi_hi": x[1:],
+                         "abs_phi": np.sqrt(x[1:] * x[:-1]), "beta": beta, "err": err})
+
+
+def _local_beta_lines(points: pd.DataFrame, phi_j: float) -> list[str]:
+    local = local_bagnold_exponents(points, phi_j)
+    if local.empty:
+        return []
+    return ["The effective exponent between neighbouring points, −Δ ln(S/γ̇²)/Δ ln|Φ| with "
+            "the paper's φ_J (a correction to scaling makes it change with |Φ|):", "",
+            "| |Φ| from | to | β_eff |", "|---|---|---|",
+            *(f"| {r.abs_phi_lo:.4g} | {r.abs_phi_hi:.4g} | {_pm(r.beta, r.err)} |"
+              for r in local.itertuples()), ""]
+
+
 # --- data sets -----------------------------------------------------------------------------------
 
 @dataclass
@@ -531,8 +573,10 @@ def bagnold(ds: DataSet) -> dict[str, Any]:
                            "left_out": vf.left_out.to_dict(orient="list"), "models": {}}
     for name, m in vf.models.items():
         out["models"][name] = m.to_dict()
-    corr, why = _try(fit_bagnold_corrected, vf.points, PHI_J[ds.dim])
-    out["models"]["power_corrected"] = corr.to_dict() if corr is not None else {"skipped": why}
+    for name, fit_fixed in (("power_phi_J_fixed", fit_bagnold_fixed_phi_j),
+                            ("power_corrected", fit_bagnold_corrected)):
+        fit, why = _try(fit_fixed, vf.points, PHI_J[ds.dim])
+        out["models"][name] = fit.to_dict() if fit is not None else {"skipped": why}
     out["fit"] = vf
     return out
 
@@ -824,12 +868,14 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
         lines += [f"![viscosity a](figures/{ds.key}-viscosity-a.png){{ width=48% }} "
                   f"![viscosity b](figures/{ds.key}-viscosity-b.png){{ width=48% }}", "",
                   "| model | β | φ_J (or φ_c) | χ²/dof |", "|---|---|---|---|"]
-        for name in ("power", "power_beta4", "power_corrected", "inverse"):
+        for name in ("power", "power_beta4", "power_phi_J_fixed", "power_corrected", "inverse"):
             lines.append(_model_line(bag["models"][name], name))
         lines += ["", f"Theory: β = {-dd['bagnold_viscosity']:.3g} (the paper's 4 for Δ = 1). "
                   f"Vågberg, Olsson & Teitel (2016), with a correction-to-scaling term: "
-                  f"β = {BETA_VOT[0]} ± {BETA_VOT[1]}. `power_corrected` is "
-                  f"B|Φ|^-β(1 + c|Φ|^{CORRECTION_OMEGA:g}) with φ_J fixed at the paper's.", ""]
+                  f"β = {BETA_VOT[0]} ± {BETA_VOT[1]}. `power_phi_J_fixed` is B|Φ|^-β with "
+                  "φ_J fixed at the paper's, `power_corrected` "
+                  f"B|Φ|^-β(1 + c|Φ|^{CORRECTION_OMEGA:g}) with the same φ_J.", ""]
+        lines += _local_beta_lines(pts, PHI_J[ds.dim])
 
     # amplitudes (the paper's table is for linear springs)
     amps = amplitudes_at_phi_j(ds) if ds.delta == 1.0 else []
