@@ -84,6 +84,10 @@ def test_viscosity_figures(table, tmp_path):
     assert ax_b.get_xlabel() == r"volume fraction $\phi$"
     legend_b = [t.get_text() for t in ax_b.get_legend().get_texts()]
     assert any("phi_c" in label for label in legend_b)
+    # panel (b) shows the points the fit used, each phi's plateau value
+    assert any(label.startswith("plateau values") for label in legend_b)
+    shown = next(c for c in ax_b.containers if c.get_label().startswith("plateau"))
+    assert sorted(shown.lines[0].get_xdata()) == pytest.approx(sorted(fit.points["phi"]))
     paths = plots.plot_viscosity(table, tmp_path, formats=PNG)
     assert sorted(p.name for p in paths) == ["viscosity_a_D2.png", "viscosity_a_D3.png",
                                              "viscosity_b_D2.png", "viscosity_b_D3.png"]

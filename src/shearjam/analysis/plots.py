@@ -223,8 +223,9 @@ def _errorbar(ax: Axes, x: Any, y: Any, yerr: Any, **kw: Any) -> None:
 def viscosity_figures(df: pd.DataFrame, dim: int = 2, fit: ViscosityFit | None = None,
                       phi_j: float | None = None) -> tuple[Figure, Figure]:
     """Fig. 2: (a) mu/rate = S/rate^2 against |Phi| below phi_J for every rate, with the
-    |Phi|^-beta line of the theory (beta = 4); (b) mu/rate against phi at the lowest rate with
-    the C/(phi_c - phi) fit (and the power law) when ``fit`` is given."""
+    |Phi|^-beta line of the theory (beta = 4); (b) mu/rate against phi: with ``fit``, its
+    plateau values (the points it fits) with the C/(phi_c - phi) fits and the power law,
+    else the values at the lowest rate."""
     pj = phi_j_for(dim, phi_j)
     rows = _bagnold_rows(df, dim, pj)
     beta = -derived_exponents(exponents(table_delta(df[df["dim"] == dim])))["bagnold_viscosity"]
@@ -257,10 +258,15 @@ def viscosity_figures(df: pd.DataFrame, dim: int = 2, fit: ViscosityFit | None =
 
     fig_b, (ax_b,) = new_figure()
     if len(rows):
-        rate = min(rates)
-        g = rows[rows["rate"] == rate].sort_values("phi")
-        _errorbar(ax_b, g["phi"], g["B"], g["B_err"], fmt="o", color="C0",
-                  label=rf"data, $\dot\gamma$ = {rate:.2g}")
+        if fit is not None:  # the points the models fit: each phi's plateau value
+            g = fit.points.rename(columns={"value": "B", "err": "B_err"}).sort_values("phi")
+            label = (rf"plateau values (lowest rates {g['rate'].min():.2g} .. "
+                     rf"{g['rate'].max():.2g})")
+        else:
+            rate = min(rates)
+            g = rows[rows["rate"] == rate].sort_values("phi")
+            label = rf"data, $\dot\gamma$ = {rate:.2g}"
+        _errorbar(ax_b, g["phi"], g["B"], g["B_err"], fmt="o", color="C0", label=label)
         if fit is not None:
             lo = float(g["phi"].min())
             for name, style in (("inverse_restricted", "k-"), ("inverse", "k:")):
