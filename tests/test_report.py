@@ -4,6 +4,7 @@ committed tables."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -194,6 +195,15 @@ def test_report_page_from_synthetic_tables(synthetic_results: Path, tmp_path: Pa
     for ref in [line.split("](")[1].split(")")[0] for line in page.splitlines()
                 if line.startswith("![")]:
         assert (tmp_path / "out" / ref).is_file(), ref
+    # every row of every table has its header's number of cells (a bare | in a cell, as in
+    # |Phi|, would split it)
+    block: list[int] = []
+    for line in [*page.splitlines(), ""]:
+        if line.startswith("|"):
+            block.append(len(re.split(r"(?<!\\)\|", line.strip())) - 2)
+        elif block:
+            assert len(set(block)) == 1, block
+            block = []
     assert report.numbers["datasets"]["inertial-delta1-D2-paper"]["collapse"]
     # the synthetic data follow the theory, so its values collapse them (Fig. 1)
     entries = report.numbers["datasets"]["inertial-delta1-D2-paper"]["collapse"]

@@ -155,7 +155,7 @@ def _local_beta_lines(points: pd.DataFrame, phi_j: float) -> list[str]:
         return []
     return ["The effective exponent between neighbouring points, −Δ ln(S/γ̇²)/Δ ln|Φ| with "
             "the paper's φ_J (a correction to scaling makes it change with |Φ|):", "",
-            "| |Φ| from | to | β_eff |", "|---|---|---|",
+            "| \\|Φ\\| from | to | β_eff |", "|---|---|---|",
             *(f"| {r.abs_phi_lo:.4g} | {r.abs_phi_hi:.4g} | {_pm(r.beta, r.err)} |"
               for r in local.itertuples()), ""]
 
@@ -788,7 +788,7 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
               "collapse within errors) at the theory's values and for a free fit of φ_J, α and "
               "the |Φ| exponent:", "",
               "| window | quantity | rows | quality, theory | quality, free fit | free φ_J "
-              "| free α | free |Φ| exponent |",
+              "| free α | free \\|Φ\\| exponent |",
               "|---|---|---|---|---|---|---|---|"]
     for e in table:
         if "fit" not in e:
@@ -828,7 +828,7 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                 files += plots.save_figure(window_figure(study, kind, ds.dim, ds.delta), out,
                                            name, ("png",))
                 lines += [f"![fit window {kind}](figures/{name}.png)", ""]
-        lines += ["| window | limit | quantity | points | φ_J | α | |Φ| exponent | rate "
+        lines += ["| window | limit | quantity | points | φ_J | α | \\|Φ\\| exponent | rate "
                   "exponent | quality fit / theory |", "|---|---|---|---|---|---|---|---|---|"]
         for _, r in study.iterrows():
             a, b = ("x_phi", "x_gamma") if r["quantity"] == "T" else ("y_phi", "y_gamma")
@@ -957,7 +957,7 @@ def _stationarity_section(ds: DataSet, numbers: dict[str, Any]) -> list[str]:
              "series with honest errors the rms of z is about 1 and |z| > "
              f"{DRIFT_Z:g} is rare. The test is weak against a slow trend, which also "
              "inflates the errors of each half.", "",
-             "| quantity | rows | rms z | rows with |z| > 3 | expected if normal |",
+             "| quantity | rows | rms z | rows with \\|z\\| > 3 | expected if normal |",
              "|---|---|---|---|---|"]
     for _, r in table.iterrows():
         lines.append(f"| {r['quantity']} | {int(r['rows'])} | {r['rms_z']:.3g} | "
