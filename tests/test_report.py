@@ -56,6 +56,22 @@ def test_fit_window_recovers_the_input_exponents(synthetic_results: Path) -> Non
         assert abs(row["phi_J"] - PHI_J[2]) < 4 * row["phi_J_err"] + 5e-4, row.to_dict()
 
 
+def test_window_figure_leaves_out_failed_fits() -> None:
+    """A fit that collapses its rows worse than the theory's values did not find its optimum:
+    the figure of the fit-window study does not draw it."""
+    from shearjam.analysis.report import _fit_failed, window_figure
+
+    study = pd.DataFrame({
+        "window": "rate_max", "limit": [2e-6, 5e-6, 1e-5], "quantity": "T",
+        "quality": [10.9, 0.8, 1.0], "quality_theory": [3.9, 3.4, 7.7],
+        "phi_J": 0.8414, "phi_J_err": 1e-4, "alpha": 2.1, "alpha_err": 0.05,
+        "x_phi": [2.98, 2.65, 2.61], "x_phi_err": 0.1})
+    assert [_fit_failed(r) for _, r in study.iterrows()] == [True, False, False]
+    fig = window_figure(study, "rate_max", 2, 1.0)
+    drawn = fig.axes[2].lines[0].get_xdata()  # x_phi panel, the fit of T
+    assert list(drawn) == [5e-6, 1e-5]
+
+
 def test_rate_exponents_at_phi_j_recover_the_critical_branch() -> None:
     """At phi = phi_J the scaling forms are pure powers of the rate, X ~ rate^x_gamma etc."""
     exps = exponents(1.0)

@@ -342,6 +342,12 @@ def fit_window_study(rows: pd.DataFrame, dim: int, quantities: Sequence[str] = (
     return pd.DataFrame(out)
 
 
+def _fit_failed(row: pd.Series) -> bool:
+    """A free collapse fit that collapses its rows worse than the theory's values (a row of
+    ``fit_window_study``): the optimum was not found, so its parameters mean nothing."""
+    return bool(row["quality"] > row["quality_theory"])
+
+
 def amplitudes_at_phi_j(ds: DataSet) -> list[dict[str, Any]]:
     """T / rate^x_gamma, S / rate^y_gamma, omega / rate^z_gamma at phi = phi_J (paper's),
     per rate in the paper window, against A t_D^x_gamma etc. of the paper's amplitudes (the
@@ -639,12 +645,13 @@ _WINDOW_AXES = {"rate_max": r"largest $\dot\gamma$ in the fit",
 
 def window_figure(study: pd.DataFrame, kind: str, dim: int, delta: float) -> Any:
     """Fitted phi_J, alpha and |Phi| exponents against the window limit, with the theory's
-    (solid) and Hatano's (dashed) values."""
+    (solid) and Hatano's (dashed) values; the fits that failed (``_fit_failed``) left out."""
     exps = exponents(delta).as_dict()
     panels = [("phi_J", ("T", "S")), ("alpha", ("T", "S")), ("x_phi", ("T",)),
               ("y_phi", ("S",))]
     fig, axes = plots.new_figure(ncols=4, width=3.6, height=3.4)
     sub = study[study["window"] == kind].sort_values("limit")
+    sub = sub[~sub.apply(_fit_failed, axis=1)] if len(sub) else sub
     hatano = {**hatano_for(delta), "alpha": None}
     for ax, (name, quantities) in zip(axes, panels, strict=True):
         for q, color in zip(quantities, ("C0", "C3"), strict=False):
@@ -836,7 +843,14 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                          f"{int(r['n_points'])} | {_pm(r['phi_J'], r['phi_J_err'], 5)} | "
                          f"{_pm(r['alpha'], r['alpha_err'])} | {_pm(r[a], r[a + '_err'])} | "
                          f"{_pm(r[b], r[b + '_err'])} | {_pm(r['quality'])} / "
-                         f"{_pm(r['quality_theory'])} |")
+                         f"{_pm(r['quality_theory'])}{' †' if _fit_failed(r) else ''} |")
+        failed = study[study.apply(_fit_failed, axis=1)]
+        if len(failed):
+            lines += ["", "† The free fit collapses these rows worse than the theory's values "
+                      "do: it did not find the best φ_J gap, or the window has too few "
+                      "overlapping points to determine it. Their parameters say nothing ("
+                      + ", ".join(f"{r['window']} {r['limit']:.3g} {r['quantity']}"
+                                  for _, r in failed.iterrows()) + ")."]
         lines.append("")
     else:
         lines += ["Not enough rows for any window yet.", ""]
