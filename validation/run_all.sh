@@ -21,6 +21,7 @@ ORDER=(
   p03-2d-lin-N1000-1e-6
   p16-2d-lin-N4000-phiJ-window  # added later; ahead of p04: 1 core-hour, the paper's N at phi_J
   p18-2d-lin-N1000-bagnold-branch  # added later; ahead of p04: 0.8 core-hours, Fig. 2's branch
+  p19-2d-lin-N4000-off-phiJ  # added later; ahead of p04: 0.8 core-hours, N = 4000 off phi_J
   p04-2d-lin-N1000-5e-7
   p17-2d-lin-N1000-seeds-bagnold  # added later (chain_core2 runs it first; its store lock keeps one)
   p05-2d-lin-N1000-seeds-fast
