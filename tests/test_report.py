@@ -46,6 +46,7 @@ def test_fit_window_recovers_the_input_exponents(synthetic_results: Path) -> Non
     study = fit_window_study(df, 2, n_bootstrap=8, seed=1)
     exps = exponents(1.0)
     assert set(study["window"]) == {"rate_max", "phi_max", "phi_min"}
+    assert (study["fit_failed"] == (study["quality"] > study["quality_theory"])).all()
     for _, row in study.iterrows():
         phi_name = "x_phi" if row["quantity"] == "T" else "y_phi"
         target = exps.x_phi if row["quantity"] == "T" else exps.y_phi
@@ -67,6 +68,7 @@ def test_window_figure_leaves_out_failed_fits() -> None:
         "phi_J": 0.8414, "phi_J_err": 1e-4, "alpha": 2.1, "alpha_err": 0.05,
         "x_phi": [2.98, 2.65, 2.61], "x_phi_err": 0.1})
     assert [_fit_failed(r) for _, r in study.iterrows()] == [True, False, False]
+    study["fit_failed"] = [_fit_failed(r) for _, r in study.iterrows()]
     fig = window_figure(study, "rate_max", 2, 1.0)
     drawn = fig.axes[2].lines[0].get_xdata()  # x_phi panel, the fit of T
     assert list(drawn) == [5e-6, 1e-5]

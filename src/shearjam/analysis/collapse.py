@@ -713,9 +713,10 @@ def _low_rate_plateau(sub: pd.DataFrame, column: str, rtol: float, min_rates: in
 class ViscosityFit:
     """Result of ``fit_viscosity``: the Bagnold points and the model fits.
 
-    points: the volume fractions on their plateau, which the models fit: columns phi, value
-    (= S/rate^2 as rate -> 0), err, n_rates, rate, seeds. candidates: every phi below phi_J,
-    columns of ``PLATEAU_COLUMNS`` (on_plateau, and the reason of those left out).
+    candidates: every phi below phi_J, columns of ``PLATEAU_COLUMNS`` (on_plateau, and the
+    reason of those left out); ``points`` are those on their plateau, which the models fit
+    (columns phi, value = S/rate^2 as rate -> 0, err, n_rates, rate, seeds), ``left_out``
+    the others.
     preferred: of 'power', 'power_beta4', 'inverse' (same points), the lowest AIC; delta_aic:
     AIC - lowest AIC of each. n_beyond_phi_c: rows of the table (any rate) with
     phi_c <= phi < phi_J for the phi_c of 'inverse_restricted', where the viscosity is finite
@@ -723,13 +724,16 @@ class ViscosityFit:
     """
 
     dim: int
-    points: pd.DataFrame
+    candidates: pd.DataFrame
     models: dict[str, ModelFit]
     preferred: str
     delta_aic: dict[str, float]
     n_beyond_phi_c: int
-    candidates: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(
-        columns=PLATEAU_COLUMNS))
+
+    @property
+    def points(self) -> pd.DataFrame:
+        """The candidates on their plateau, without the on_plateau and reason columns."""
+        return _on_plateau(self.candidates)
 
     @property
     def left_out(self) -> pd.DataFrame:
@@ -834,8 +838,8 @@ def fit_viscosity(df: pd.DataFrame, dim: int = 2, phi_j: float | None = None,
     phi_c = models["inverse_restricted"].params["phi_c"]
     rows = _select(df, dim, ["S"])
     beyond = int(((rows["phi"] >= phi_c) & (rows["phi"] < phi_sel) & (rows["S"] > 0)).sum())
-    return ViscosityFit(dim, pts, models, best, {k: v - aic[best] for k, v in aic.items()},
-                        beyond, candidates)
+    return ViscosityFit(dim, candidates, models, best,
+                        {k: v - aic[best] for k, v in aic.items()}, beyond)
 
 
 def _fit_inverse_restricted(phi: np.ndarray, y: np.ndarray, dlog: np.ndarray, c0: float,

@@ -100,6 +100,13 @@ MODELS["power_corrected"] = (_corrected_power,
                              "B |phi_J - phi|^-beta (1 + c |phi_J - phi|^omega)")
 
 
+def _bagnold_arrays(points: pd.DataFrame, phi_j: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """phi, value, relative error of Bagnold points, and the start value of B for beta = 4."""
+    phi, y = points["phi"].to_numpy(float), points["value"].to_numpy(float)
+    return phi, y, points["err"].to_numpy(float) / y, float(np.median(y * (phi_j - phi) ** 4.0))
+
+
 def fit_bagnold_corrected(points: pd.DataFrame, phi_j: float,
                           omega: float = CORRECTION_OMEGA) -> ModelFit:
     """B |Phi|^-beta (1 + c |Phi|^omega) fitted to Bagnold points (columns phi, value, err, as
@@ -108,9 +115,7 @@ def fit_bagnold_corrected(points: pd.DataFrame, phi_j: float,
     if len(points) < 4:
         raise InsufficientDataError(
             f"the corrected Bagnold fit needs >= 4 points below phi_J; found {len(points)}")
-    phi, y = points["phi"].to_numpy(float), points["value"].to_numpy(float)
-    dlog = points["err"].to_numpy(float) / y
-    b0 = float(np.median(y * (phi_j - phi) ** 4.0))
+    phi, y, dlog, b0 = _bagnold_arrays(points, phi_j)
     xmax = float(np.max(phi_j - phi))
     return _fit_model("power_corrected", phi, y, dlog,
                       {"B": b0, "beta": 4.0, "c": 0.0, "phi_J": phi_j, "omega": omega},
@@ -126,9 +131,7 @@ def fit_bagnold_fixed_phi_j(points: pd.DataFrame, phi_j: float) -> ModelFit:
         raise InsufficientDataError(
             f"the Bagnold fit with phi_J fixed needs >= 3 points below phi_J; found "
             f"{len(points)}")
-    phi, y = points["phi"].to_numpy(float), points["value"].to_numpy(float)
-    dlog = points["err"].to_numpy(float) / y
-    b0 = float(np.median(y * (phi_j - phi) ** 4.0))
+    phi, y, dlog, b0 = _bagnold_arrays(points, phi_j)
     return _fit_model("power", phi, y, dlog, {"B": b0, "beta": 4.0, "phi_J": phi_j},
                       {"phi_J": phi_j}, {"beta": (0.0, 50.0)}, {"beta": 4.0})
 
@@ -335,6 +338,7 @@ def fit_window_study(rows: pd.DataFrame, dim: int, quantities: Sequence[str] = (
             row = {"window": kind, "limit": limit, "quantity": q, "rows": len(sub),
                    "n_points": fit.n_points, "quality": fit.quality,
                    "quality_theory": th.per_point if th is not None else math.nan}
+            row["fit_failed"] = _fit_failed(row)
             for name, value in fit.params.items():
                 row[name] = value
                 row[f"{name}_err"] = fit.errors.get(name, math.nan)
@@ -342,9 +346,10 @@ def fit_window_study(rows: pd.DataFrame, dim: int, quantities: Sequence[str] = (
     return pd.DataFrame(out)
 
 
-def _fit_failed(row: pd.Series) -> bool:
-    """A free collapse fit that collapses its rows worse than the theory's values (a row of
-    ``fit_window_study``): the optimum was not found, so its parameters mean nothing."""
+def _fit_failed(row: Mapping[str, Any]) -> bool:
+    """A free collapse fit that collapses its rows worse than the theory's values (column
+    ``fit_failed`` of ``fit_window_study``): the optimum was not found, so its parameters
+    mean nothing."""
     return bool(row["quality"] > row["quality_theory"])
 
 
@@ -645,13 +650,13 @@ _WINDOW_AXES = {"rate_max": r"largest $\dot\gamma$ in the fit",
 
 def window_figure(study: pd.DataFrame, kind: str, dim: int, delta: float) -> Any:
     """Fitted phi_J, alpha and |Phi| exponents against the window limit, with the theory's
-    (solid) and Hatano's (dashed) values; the fits that failed (``_fit_failed``) left out."""
+    (solid) and Hatano's (dashed) values; the fits that failed (column fit_failed) left out."""
     exps = exponents(delta).as_dict()
     panels = [("phi_J", ("T", "S")), ("alpha", ("T", "S")), ("x_phi", ("T",)),
               ("y_phi", ("S",))]
     fig, axes = plots.new_figure(ncols=4, width=3.6, height=3.4)
     sub = study[study["window"] == kind].sort_values("limit")
-    sub = sub[~sub.apply(_fit_failed, axis=1)] if len(sub) else sub
+    sub = sub[~sub["fit_failed"].astype(bool)]
     hatano = {**hatano_for(delta), "alpha": None}
     for ax, (name, quantities) in zip(axes, panels, strict=True):
         for q, color in zip(quantities, ("C0", "C3"), strict=False):
@@ -843,8 +848,8 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                          f"{int(r['n_points'])} | {_pm(r['phi_J'], r['phi_J_err'], 5)} | "
                          f"{_pm(r['alpha'], r['alpha_err'])} | {_pm(r[a], r[a + '_err'])} | "
                          f"{_pm(r[b], r[b + '_err'])} | {_pm(r['quality'])} / "
-                         f"{_pm(r['quality_theory'])}{' †' if _fit_failed(r) else ''} |")
-        failed = study[study.apply(_fit_failed, axis=1)]
+                         f"{_pm(r['quality_theory'])}{' †' if r['fit_failed'] else ''} |")
+        failed = study[study["fit_failed"].astype(bool)]
         if len(failed):
             lines += ["", "† The free fit collapses these rows worse than the theory's values "
                       "do: it did not find the best φ_J gap, or the window has too few "
