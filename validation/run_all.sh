@@ -22,6 +22,7 @@ ORDER=(
   p16-2d-lin-N4000-phiJ-window  # added later; ahead of p04: 1 core-hour, the paper's N at phi_J
   p18-2d-lin-N1000-bagnold-branch  # added later; ahead of p04: 0.8 core-hours, Fig. 2's branch
   p19-2d-lin-N4000-off-phiJ  # added later; ahead of p04: 0.8 core-hours, N = 4000 off phi_J
+  p12-2d-hertz-N1000-slow  # moved ahead of p04: 1.7 core-hours, Hertz at 2e-6 (a third rate of the paper's window)
   p04-2d-lin-N1000-5e-7
   p17-2d-lin-N1000-seeds-bagnold  # added later (chain_core2 runs it first; its store lock keeps one)
   p05-2d-lin-N1000-seeds-fast
@@ -31,10 +32,11 @@ ORDER=(
   p09-4d-lin-N2000-fast
   p10-2d-lin-N1000-seeds-1e-6
   p11-2d-lin-N4000-finite-size-1e-6
-  p12-2d-hertz-N1000-slow
   p13-4d-lin-N2000-slow
   p14-3d-lin-N2000-slow
   p15-3d-lin-N2000-1e-6
+  p20-2d-hertz-N1000-1e-6  # split off p12
+  p21-4d-lin-N2000-5e-6  # split off p13
 )
 mkdir -p "$HERE/logs" "$HERE/stores" "$HERE/results"
 cd "$HERE" || exit 1
