@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from shearjam.analysis import collapse
 from shearjam.analysis.collapse import (
     InsufficientDataError,
     collapse_quality,
@@ -112,6 +114,47 @@ def test_too_little_data_is_reported(table):
         fit_viscosity(two_phis, dim=2)
     with pytest.raises(InsufficientDataError, match="omega"):
         fit_omega_envelope(two_phis, dim=2)
+
+
+def test_curves_that_cannot_overlap_are_reported_not_fitted():
+    """Two rates 0.18 decades apart and |Phi| a factor 2 apart: at alpha = 2.5 neighbouring
+    scaled curves are 1.7 apart in log rate and 0.4 long, so no start overlaps a third of the
+    points. The objective is flat (its overlap penalty) around every start, and the fit must
+    say so rather than return its start values as a result."""
+    phis = np.concatenate([PHI_TRUE - OFFSETS[::-1], PHI_TRUE + OFFSETS])
+    short = synthetic_table(dim=2, phis=phis, phi_j=PHI_TRUE, rates=(1e-6, 1.5e-6),
+                            noise=0.03, seed=2)
+    assert collapse_quality(short, "T", dim=2).n_overlap < len(short) // 3
+    with pytest.raises(InsufficientDataError, match=r"overlap it needs \(8 of 24 points"):
+        fit_collapse(short, "T", dim=2, n_bootstrap=0, scan=0)
+
+
+@pytest.fixture(scope="module")
+def measured_2d() -> pd.DataFrame:
+    """The complete 2D N = 1000 tiers of the validation campaign (rates 1e-3 .. 1e-6)."""
+    from shearjam.analysis.fits import clean_table, load_table
+
+    results = Path(__file__).resolve().parents[1] / "validation" / "results"
+    return pd.concat([clean_table(load_table(results / f"v01-{name}.csv")) for name in
+                      ("p01-2d-lin-N1000-fast", "p02-2d-lin-N1000-mid", "p03-2d-lin-N1000-1e-6")])
+
+
+@pytest.mark.parametrize("rate_max, limited", [(2e-6, True), (1e-5, False)])
+def test_a_fit_at_the_overlap_limit_is_set_by_it(measured_2d, monkeypatch, rate_max, limited):
+    """On measured data: the flag means what it says. With a fifth of the points required to
+    overlap instead of a third, a flagged fit moves (it overlaps fewer points and its x_phi
+    changes by more than 0.3); an unflagged one stays where it is."""
+    rows = measured_2d[measured_2d["rate"] <= rate_max * (1 + 1e-9)]
+    fit = fit_collapse(rows, "T", dim=2, n_bootstrap=0)
+    assert fit.at_overlap_limit is limited
+    assert fit.to_dict()["at_overlap_limit"] is limited
+    monkeypatch.setattr(collapse, "required_overlap", lambda n: max(3, n // 5))
+    relaxed = fit_collapse(rows, "T", dim=2, n_bootstrap=0)
+    moved = abs(relaxed.params["x_phi"] - fit.params["x_phi"])
+    if limited:
+        assert relaxed.n_overlap < fit.n_overlap and moved > 0.3
+    else:
+        assert relaxed.n_overlap == fit.n_overlap and moved < 1e-3
 
 
 def bagnold_table(law, phis, rates=(1e-6, 1e-5, 1e-4), noise=0.03, seed=0) -> pd.DataFrame:

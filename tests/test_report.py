@@ -47,6 +47,9 @@ def test_fit_window_recovers_the_input_exponents(synthetic_results: Path) -> Non
     exps = exponents(1.0)
     assert set(study["window"]) == {"rate_max", "phi_max", "phi_min"}
     assert (study["fit_failed"] == (study["quality"] > study["quality_theory"])).all()
+    assert (study["skipped"] == "").all()
+    assert not study["at_overlap_limit"].any()
+    assert (study["n_overlap"] > study["n_points"] // 3).all()
     for _, row in study.iterrows():
         phi_name = "x_phi" if row["quantity"] == "T" else "y_phi"
         target = exps.x_phi if row["quantity"] == "T" else exps.y_phi
@@ -58,20 +61,35 @@ def test_fit_window_recovers_the_input_exponents(synthetic_results: Path) -> Non
 
 
 def test_window_figure_leaves_out_failed_fits() -> None:
-    """A fit that collapses its rows worse than the theory's values did not find its optimum:
-    the figure of the fit-window study does not draw it."""
+    """A fit that collapses its rows worse than the theory's values did not find its optimum,
+    one at the overlap limit is set by that limit, and a skipped window has no fit: the figure
+    of the fit-window study draws none of them."""
     from shearjam.analysis.report import _fit_failed, window_figure
 
     study = pd.DataFrame({
-        "window": "rate_max", "limit": [2e-6, 5e-6, 1e-5], "quantity": "T",
-        "quality": [10.9, 0.8, 1.0], "quality_theory": [3.9, 3.4, 7.7],
-        "phi_J": 0.8414, "phi_J_err": 1e-4, "alpha": 2.1, "alpha_err": 0.05,
-        "x_phi": [2.98, 2.65, 2.61], "x_phi_err": 0.1})
-    assert [_fit_failed(r) for _, r in study.iterrows()] == [True, False, False]
-    study["fit_failed"] = [_fit_failed(r) for _, r in study.iterrows()]
+        "window": "rate_max", "limit": [1e-6, 2e-6, 5e-6, 1e-5, 2e-5], "quantity": "T",
+        "quality": [np.nan, 10.9, 0.8, 0.9, 1.0], "quality_theory": [4.1, 3.9, 3.4, 5.0, 7.7],
+        "phi_J": [np.nan, 0.8414, 0.8414, 0.8414, 0.8414], "phi_J_err": 1e-4, "alpha": 2.1,
+        "alpha_err": 0.05, "x_phi": [np.nan, 2.98, 2.65, 4.2, 2.61], "x_phi_err": 0.1,
+        "skipped": ["too little overlap", "", "", "", ""],
+        "at_overlap_limit": [False, False, False, True, False]})
+    assert [_fit_failed(r) for _, r in study.iloc[1:].iterrows()] == [True, False, False, False]
+    study["fit_failed"] = [False] + [_fit_failed(r) for _, r in study.iloc[1:].iterrows()]
     fig = window_figure(study, "rate_max", 2, 1.0)
     drawn = fig.axes[2].lines[0].get_xdata()  # x_phi panel, the fit of T
-    assert list(drawn) == [5e-6, 1e-5]
+    assert list(drawn) == [5e-6, 2e-5]
+
+
+def test_fit_window_keeps_a_window_whose_curves_do_not_overlap(synthetic_results: Path
+                                                               ) -> None:
+    """The lowest rate window of a grid whose rates are far apart has one rate per phi: no
+    collapse can be fitted there. Its row stays, with the reason and no parameters."""
+    df = load_results(synthetic_results)
+    low = df[df["rate"] <= sorted(df["rate"].unique())[1] * 1.001]  # the two lowest rates
+    study = fit_window_study(low, 2, n_bootstrap=0, min_rates=1)
+    lowest = study[(study["window"] == "rate_max") & (study["limit"] == low["rate"].min())]
+    assert len(lowest) == 2 and (lowest["skipped"] != "").all()
+    assert lowest["phi_J"].isna().all() and not lowest["fit_failed"].any()
 
 
 def test_rate_exponents_at_phi_j_recover_the_critical_branch() -> None:

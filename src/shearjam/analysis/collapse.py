@@ -295,7 +295,10 @@ class CollapseFit:
     exponent(s) and the derived rate exponent(s) (e.g. y_gamma = y_phi / alpha); fixed: the
     parameters held fixed; theory: the paper's values; quality: chi2/dof of the HH measure
     (dof = overlapping points - free parameters); quality_theory: the same at the theory's
-    parameters (paper phi_J and exponents).
+    parameters (paper phi_J and exponents), on its n_overlap_theory overlapping points.
+    at_overlap_limit: the fit overlaps no more points than a collapse needs
+    (``required_overlap``), so that limit is active: the HH quality per point would improve
+    with fewer overlapping points, and the limit, not the data, sets the parameters.
     """
 
     dim: int
@@ -310,6 +313,8 @@ class CollapseFit:
     n_points: int
     n_overlap: int
     quality_theory: float
+    n_overlap_theory: int
+    at_overlap_limit: bool
     n_bootstrap: int
     phi_j_interval: tuple[float, float]
     bootstrap: dict[str, list[float]] = field(default_factory=dict, repr=False)
@@ -336,6 +341,12 @@ _STEP = {"phi_J": 0.15, "alpha": 0.25}  # initial simplex steps (phi_J: fraction
 _BOUNDS = {"alpha": (0.05, 20.0)}
 _EXPONENT_BOUNDS = (-20.0, 20.0)
 _PHI_MARGIN = 0.01  # phi_J stays this fraction of its interval away from the data phis
+_PENALTY = 1e6  # objective of a collapse with too little overlap (plus 1e6 per missing point)
+
+
+def required_overlap(n_points: int) -> int:
+    """Overlapping points a fitted collapse needs: a third of the points, at least 3."""
+    return max(3, n_points // 3)
 
 
 class _Objective:
@@ -349,6 +360,7 @@ class _Objective:
         self.curves, self.free, self.fixed = curves, list(free), dict(fixed)
         self.interval = interval
         self.n_total = sum(c.n_points for _, c in curves)
+        self.n_required = required_overlap(self.n_total)
 
     def to_params(self, v: np.ndarray) -> dict[str, float]:
         p = dict(self.fixed)
@@ -380,8 +392,8 @@ class _Objective:
             c2, k = c.chi2(p["phi_J"], p[PHI_EXPONENT[q]], p["alpha"])
             chi2, n = chi2 + c2, n + k
         # Too little overlap means the curves were pushed apart, not collapsed.
-        if n < max(3, self.n_total // 3):
-            return 1e6 * (1 + self.n_total - n)
+        if n < self.n_required:
+            return _PENALTY * (1 + self.n_total - n)
         return chi2 / n
 
     def minimize(self, starts: Iterable[Mapping[str, float]]) -> tuple[dict[str, float], float]:
@@ -474,7 +486,17 @@ def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int
         params, value = obj.minimize(starts)
         if value < best[1]:
             best = (params, value, interval)
-    params, _, interval = best
+    params, value, interval = best
+    if value >= _PENALTY:
+        # every start stayed where the curves do not overlap enough: the objective is flat
+        # there, so the 'optimum' would be the start values themselves
+        overlap = _joint_chi2(curves, params).n_overlap if params else 0
+        n_points = sum(c.n_points for _, c in curves)
+        raise InsufficientDataError(
+            f"{'+'.join(quantities)}: no start of the collapse fit reaches the overlap it "
+            f"needs ({required_overlap(n_points)} of {n_points} points on another curve of "
+            f"their branch; the best start has {overlap}); the curves need more rates each, "
+            "or volume fractions closer together")
     quality = _joint_chi2(curves, params)
     dof = max(quality.n_overlap - len(free), 1)
 
@@ -491,7 +513,7 @@ def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int
             p_iv, v_iv = _Objective(replica, free, fixed, iv).minimize([start_iv])
             if v_iv < value:
                 p, value = p_iv, v_iv
-        if value < 1e5:
+        if value < _PENALTY:
             for k, v in _add_derived(p, quantities).items():
                 samples[k].append(v)
     derived = _add_derived(params, quantities)
@@ -504,6 +526,8 @@ def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int
         quality=quality.chi2 / dof, chi2=quality.chi2, dof=dof, n_points=quality.n_points,
         n_overlap=quality.n_overlap,
         quality_theory=(theory_q.chi2 / max(theory_q.n_overlap, 1)) if theory_q else math.nan,
+        n_overlap_theory=theory_q.n_overlap if theory_q else 0,
+        at_overlap_limit=quality.n_overlap <= required_overlap(quality.n_points),
         n_bootstrap=len(next(iter(samples.values()))), phi_j_interval=interval,
         bootstrap=samples,
     )

@@ -284,7 +284,11 @@ def _summary_text(result: dict[str, Any]) -> str:
                 continue
             lines.append(f"  collapse {name}: quality {_none_fmt(fit['quality'])} "
                          f"(paper values: {_none_fmt(fit['quality_theory'])}), "
+                         f"{fit['n_overlap']} of {fit['n_points']} points overlapping, "
                          f"{fit['n_bootstrap']} bootstrap replicas")
+            if fit["at_overlap_limit"]:
+                lines.append("    at the overlap limit (a third of the points): the limit, not "
+                             "the data, sets these parameters; add rates per phi")
             for k, v in fit["params"].items():
                 text = _fmt(v, _nan(fit["errors"].get(k)), _nan(fit["theory"].get(k)))
                 lines.append(f"    {k:8s} = {text}{' (fixed)' if k in fit['fixed'] else ''}")

@@ -39,14 +39,17 @@ from shearjam._version import __version__
 from shearjam.analysis import plots
 from shearjam.analysis.collapse import (
     MODELS,
+    PHI_EXPONENT,
     PLATEAU_MAX_REL_ERR,
     PLATEAU_RTOL,
+    RATE_EXPONENT,
     InsufficientDataError,
     ModelFit,
     _fit_model,
     collapse_quality,
     fit_collapse,
     fit_viscosity,
+    required_overlap,
 )
 from shearjam.analysis.fits import clean_table, load_table
 from shearjam.analysis.theory import (
@@ -307,7 +310,15 @@ def fit_window_study(rows: pd.DataFrame, dim: int, quantities: Sequence[str] = (
     errors, the fit's chi2/dof and the theory's collapse quality on the same rows. Windows
     with too few points, or with fewer than min_phis_per_side volume fractions on either side
     of the paper's phi_J (phi_J cannot be located between two curves: the fit puts it next
-    to one of them and the exponents follow), are left out.
+    to one of them and the exponents follow), are left out. A window that cannot test the
+    collapse keeps its row, with the reason in column ``skipped`` (empty for a fit) and no
+    parameters: where the fit cannot be made, and where the theory's values (the paper's
+    phi_J) overlap fewer points than a fitted collapse needs (``required_overlap``): its rates
+    span too little for the curves to meet there, so a free fit could only find parameters
+    far from the paper's, chosen by the overlap it needs rather than by the data.
+    ``n_overlap`` and ``n_overlap_theory`` count the points on which the fit's and the
+    theory's qualities are measured; ``at_overlap_limit`` marks a fit set by the overlap it
+    needs (``CollapseFit.at_overlap_limit``).
     """
     phi_j = PHI_J[dim]
     rates = np.sort(pd.unique(rows["rate"]))
@@ -331,19 +342,44 @@ def fit_window_study(rows: pd.DataFrame, dim: int, quantities: Sequence[str] = (
         if min((phis < -AT_PHI_J).sum(), (phis > AT_PHI_J).sum()) < min_phis_per_side:
             continue
         for q in quantities:
-            fit, _ = _try(fit_collapse, sub, q, dim, n_bootstrap=n_bootstrap, seed=seed)
-            if fit is None:
-                continue
             th, _ = _try(collapse_quality, sub, q, dim)
+            fit, why = None, _too_little_overlap(th)
+            if why is None:
+                fit, why = _try(fit_collapse, sub, q, dim, n_bootstrap=n_bootstrap, seed=seed)
             row = {"window": kind, "limit": limit, "quantity": q, "rows": len(sub),
-                   "n_points": fit.n_points, "quality": fit.quality,
-                   "quality_theory": th.per_point if th is not None else math.nan}
-            row["fit_failed"] = _fit_failed(row)
-            for name, value in fit.params.items():
-                row[name] = value
-                row[f"{name}_err"] = fit.errors.get(name, math.nan)
+                   "n_points": th.n_points if th is not None else len(sub),
+                   "quality_theory": th.per_point if th is not None else math.nan,
+                   "n_overlap_theory": th.n_overlap if th is not None else 0,
+                   "skipped": why or ""}
+            if fit is not None:
+                row.update(quality=fit.quality, n_overlap=fit.n_overlap,
+                           at_overlap_limit=fit.at_overlap_limit)
+                for name, value in fit.params.items():
+                    row[name] = value
+                    row[f"{name}_err"] = fit.errors.get(name, math.nan)
+            row["fit_failed"] = fit is not None and _fit_failed(row)
             out.append(row)
-    return pd.DataFrame(out)
+    study = pd.DataFrame(out)
+    params = ["phi_J", "alpha", *(e[q] for q in quantities for e in (PHI_EXPONENT, RATE_EXPONENT))]
+    for column in ("quality", "n_overlap", *params, *(f"{n}_err" for n in params)):
+        if len(study) and column not in study:  # present even where every window was skipped
+            study[column] = math.nan
+    if len(study):
+        study["at_overlap_limit"] = (study["at_overlap_limit"].astype("boolean").fillna(False)
+                                     .astype(bool) if "at_overlap_limit" in study else False)
+    return study
+
+
+def _too_little_overlap(th: Any) -> str | None:
+    """Why the theory's collapse of a window cannot be compared with a fit (None: it can)."""
+    if th is None:
+        return None  # fit_collapse gives the reason
+    need = required_overlap(th.n_points)
+    if th.n_overlap >= need:
+        return None
+    return (f"at the paper's φ_J and exponents only {th.n_overlap} of {th.n_points} points "
+            f"overlap another curve (a fitted collapse needs {need}): its curves are too short "
+            "in rate for their spacing in |Φ|")
 
 
 def _fit_failed(row: Mapping[str, Any]) -> bool:
@@ -650,13 +686,15 @@ _WINDOW_AXES = {"rate_max": r"largest $\dot\gamma$ in the fit",
 
 def window_figure(study: pd.DataFrame, kind: str, dim: int, delta: float) -> Any:
     """Fitted phi_J, alpha and |Phi| exponents against the window limit, with the theory's
-    (solid) and Hatano's (dashed) values; the fits that failed (column fit_failed) left out."""
+    (solid) and Hatano's (dashed) values; the fits that failed (column fit_failed), sit at the
+    overlap limit (at_overlap_limit) or were skipped (skipped) left out."""
     exps = exponents(delta).as_dict()
     panels = [("phi_J", ("T", "S")), ("alpha", ("T", "S")), ("x_phi", ("T",)),
               ("y_phi", ("S",))]
     fig, axes = plots.new_figure(ncols=4, width=3.6, height=3.4)
     sub = study[study["window"] == kind].sort_values("limit")
-    sub = sub[~sub["fit_failed"].astype(bool)]
+    sub = sub[~sub["fit_failed"].astype(bool) & ~sub["at_overlap_limit"].astype(bool)
+              & (sub["skipped"].fillna("") == "")]
     hatano = {**hatano_for(delta), "alpha": None}
     for ax, (name, quantities) in zip(axes, panels, strict=True):
         for q, color in zip(quantities, ("C0", "C3"), strict=False):
@@ -684,6 +722,11 @@ def window_figure(study: pd.DataFrame, kind: str, dim: int, delta: float) -> Any
 
 
 # --- the page -----------------------------------------------------------------------------------
+
+def _count(value: Any) -> str:
+    """An integer count, or – where there is none (NaN: no fit)."""
+    return "–" if value is None or not np.isfinite(value) else str(int(value))
+
 
 def _pm(value: float, err: float | None = None, digits: int = 3) -> str:
     if value is None or not np.isfinite(value):
@@ -840,15 +883,22 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                 files += plots.save_figure(window_figure(study, kind, ds.dim, ds.delta), out,
                                            name, ("png",))
                 lines += [f"![fit window {kind}](figures/{name}.png)", ""]
-        lines += ["| window | limit | quantity | points | φ_J | α | \\|Φ\\| exponent | rate "
-                  "exponent | quality fit / theory |", "|---|---|---|---|---|---|---|---|---|"]
+        lines += ["| window | limit | quantity | points (overlapping: fit / theory) | φ_J | α | "
+                  "\\|Φ\\| exponent | rate exponent | quality fit / theory |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for _, r in study.iterrows():
+            head = (f"| {r['window']} | {r['limit']:.3g} | {r['quantity']} | "
+                    f"{int(r['n_points'])} ({_count(r.get('n_overlap'))} / "
+                    f"{_count(r['n_overlap_theory'])}) | ")
+            if r["skipped"]:
+                lines.append(head + f"skipped ‡ | | | | – / {_pm(r['quality_theory'])} |")
+                continue
             a, b = ("x_phi", "x_gamma") if r["quantity"] == "T" else ("y_phi", "y_gamma")
-            lines.append(f"| {r['window']} | {r['limit']:.3g} | {r['quantity']} | "
-                         f"{int(r['n_points'])} | {_pm(r['phi_J'], r['phi_J_err'], 5)} | "
+            lines.append(head + f"{_pm(r['phi_J'], r['phi_J_err'], 5)} | "
                          f"{_pm(r['alpha'], r['alpha_err'])} | {_pm(r[a], r[a + '_err'])} | "
                          f"{_pm(r[b], r[b + '_err'])} | {_pm(r['quality'])} / "
-                         f"{_pm(r['quality_theory'])}{' †' if r['fit_failed'] else ''} |")
+                         f"{_pm(r['quality_theory'])}{' †' if r['fit_failed'] else ''}"
+                         f"{' §' if r['at_overlap_limit'] else ''} |")
         failed = study[study["fit_failed"].astype(bool)]
         if len(failed):
             lines += ["", "† The free fit collapses these rows worse than the theory's values "
@@ -856,6 +906,19 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                       "overlapping points to determine it. Their parameters say nothing ("
                       + ", ".join(f"{r['window']} {r['limit']:.3g} {r['quantity']}"
                                   for _, r in failed.iterrows()) + ")."]
+        limited = study[study["at_overlap_limit"]]
+        if len(limited):
+            lines += ["", "§ The fit overlaps no more points than a collapse needs (a third "
+                      "of them): the HH quality per point would improve with fewer, so the "
+                      "limit, not the data, sets its parameters, and they are left out of "
+                      "the figure (" + ", ".join(f"{r['window']} {r['limit']:.3g} "
+                                                 f"{r['quantity']}"
+                                                 for _, r in limited.iterrows()) + ")."]
+        skipped = study[study["skipped"] != ""]
+        if len(skipped):
+            lines += ["", "‡ No fit: " + "; ".join(
+                f"{r['window']} {r['limit']:.3g} {r['quantity']}: {r['skipped']}"
+                for _, r in skipped.iterrows()) + "."]
         lines.append("")
     else:
         lines += ["Not enough rows for any window yet.", ""]
