@@ -289,7 +289,7 @@ def collapse_table(ds: DataSet, n_bootstrap: int, seed: int) -> list[dict[str, A
                 entry["skipped"] = why_fit or why
             else:
                 entry.update(fit=fit.params, errors=fit.errors, quality_fit=fit.quality,
-                             n_points=fit.n_points)
+                             n_points=fit.n_points, at_overlap_limit=fit.at_overlap_limit)
             out.append(entry)
     return out
 
@@ -853,9 +853,16 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
         f, r = e["fit"], e["errors"]
         key = {"T": "x_phi", "S": "y_phi", "omega": "z_phi"}[e["quantity"]]
         lines.append(f"| {e['window']} | {e['quantity']} | {e['rows']} | "
-                     f"{_pm(e['quality_theory'])} | {_pm(e['quality_fit'])} | "
+                     f"{_pm(e['quality_theory'])} | {_pm(e['quality_fit'])}"
+                     f"{' §' if e['at_overlap_limit'] else ''} | "
                      f"{_pm(f['phi_J'], r['phi_J'], 5)} | {_pm(f['alpha'], r['alpha'])} | "
                      f"{key} = {_pm(f[key], r[key])} |")
+    notes = [f"{e['window']} {e['quantity']}: {e['skipped']}" for e in table if "fit" not in e]
+    if notes:
+        lines += ["", "Skipped: " + "; ".join(notes) + "."]
+    if any(e.get("at_overlap_limit") for e in table):
+        lines += ["", "§ At the overlap limit: the fit overlaps no more points than a collapse "
+                  "needs (a third), so the limit, not the data, sets its parameters."]
     hatano_text = (" Hatano (linear springs): x_Φ = 2.5, x_γ = 1.3 (α = 1.92), y_Φ = 1.2, "
                    "y_γ = 0.57 (α = 2.11)." if hatano_for(ds.delta) else "")
     lines += ["", f"Theory (Δ = {ds.delta:g}): x_Φ = {exps.x_phi:.3g}, y_Φ = {exps.y_phi:.3g}, "
