@@ -46,3 +46,14 @@ def test_demo_summary_says_which_regime_its_rates_are_in():
     assert "80% of the points lie above" in fast and "Hatano" in fast
     slow = "\n".join(regime_text([5e-7, 5e-6, 5e-5]))
     assert "Hatano" not in slow and "5e-07 .. 5e-05" in slow
+
+
+def test_demo_fit_lines_say_when_the_overlap_limit_sets_the_fit():
+    from shearjam.analysis.theory import exponents
+    from shearjam.campaign.demo import _fit_lines
+
+    fit = {"params": {"phi_J": 0.841, "alpha": 2.9, "x_phi": 4.2}, "errors": {},
+           "quality": 0.9, "quality_theory": 3.4, "at_overlap_limit": True}
+    assert "the limit, not the data" in "\n".join(_fit_lines("fit", fit, exponents(1.0)))
+    fit["at_overlap_limit"] = False
+    assert "overlap limit" not in "\n".join(_fit_lines("fit", fit, exponents(1.0)))

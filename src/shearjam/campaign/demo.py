@@ -113,6 +113,9 @@ def _fit_lines(title: str, joint: dict[str, Any], exps: Any) -> list[str]:
     if "quality" in joint and "quality_theory" in joint:
         lines.append(f"  collapse quality (chi2 per dof): free fit {joint['quality']:.3g}, "
                      f"paper's values {joint['quality_theory']:.3g}")
+    if joint.get("at_overlap_limit"):
+        lines.append("  at the overlap limit (a third of the points): the limit, not the data, "
+                     "sets these parameters; more rates per phi would free them")
     return lines
 
 
