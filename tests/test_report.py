@@ -14,6 +14,7 @@ import pytest
 from shearjam.analysis.report import (
     DataSet,
     build_report,
+    collapse_by_size,
     finite_size_table,
     fit_bagnold_corrected,
     fit_window_study,
@@ -25,7 +26,7 @@ from shearjam.analysis.report import (
     split_datasets,
     stationarity_table,
 )
-from shearjam.analysis.theory import PHI_J, exponents, synthetic_table
+from shearjam.analysis.theory import PHI_J, Exponents, exponents, synthetic_table
 from shearjam.cli import main
 from shearjam.errors import ConfigError
 
@@ -132,7 +133,7 @@ def test_rate_exponents_by_size_fit_each_size_on_its_own(tmp_path: Path) -> None
     assert slopes[4000]["T"] == pytest.approx(1.2)
     numbers: dict = {}
     lines = _finite_size_section(ds, finite_size_table(ds.rows, 1000), tmp_path, numbers, [],
-                                 by_size)
+                                 by_size, n_bootstrap=0, seed=0)
     page = "\n".join(lines)
     assert "| S | 0.4 ± " in page and "| N = 4000 (5 rates) |" in page
     assert set(numbers["rate_exponents_by_size"]) == {"1000", "4000"}
@@ -163,7 +164,7 @@ def test_finite_size_against_phi_has_its_own_figure(tmp_path: Path) -> None:
     assert labels == ["N = 4000, Φ = +0.0000"]
     (ds,) = split_datasets(rows)
     files: list[Path] = []
-    page = "\n".join(_finite_size_section(ds, table, tmp_path, {}, files, {}))
+    page = "\n".join(_finite_size_section(ds, table, tmp_path, {}, files, {}, 0, 0))
     assert "figures/inertial-delta1-D2-paper-finite-size-phi.png" in page
     assert {f.name for f in files} == {"inertial-delta1-D2-paper-finite-size.png",
                                        "inertial-delta1-D2-paper-finite-size-phi.png"}
@@ -517,3 +518,23 @@ def test_sections_built_side_by_side_give_the_same_report(tmp_path: Path) -> Non
     assert "## D = 3" in serial.page
     with pytest.raises(ConfigError, match="workers"):
         build_report(folder, tmp_path / "bad", workers=0)
+
+
+def test_collapse_by_size_fits_each_size_on_the_shared_points() -> None:
+    """N = 4000 made with y_Phi = 1.3 (alpha kept at 2.5) on 8 of the 12 phi of N = 1000 (made
+    with the theory's 1): each size's free fit on the 8 shared phi recovers its own exponent."""
+    e = exponents(1.0)
+    other = Exponents(e.x_phi, e.x_gamma, 1.3, 1.3 / e.alpha, e.z_phi, e.z_gamma)
+    small = synthetic_table(dim=2, noise=0.02, seed=4, n=1000)
+    shared = sorted(small["phi"].unique())[2:10]
+    large = synthetic_table(dim=2, phis=shared, noise=0.02, seed=5, n=4000, exps=other)
+    rows = pd.concat([small, large], ignore_index=True).assign(version="synthetic")
+    ds = DataSet("inertial", 1.0, "[0.7, 0.8, 0.9, 1.0]", 2, rows)
+    fits = collapse_by_size(ds, quantities=("S",), n_bootstrap=8, seed=2).set_index("n")
+    assert set(fits.index) == {1000, 4000} and (fits["points"] == 8 * 7).all()
+    assert fits.loc[4000, "vs"] == 1000 and fits.loc[1000, "vs"] == 4000
+    assert (fits["skipped"] == "").all() and not fits["at_overlap_limit"].any()
+    for n, target in ((1000, 1.0), (4000, 1.3)):
+        got, err = fits.loc[n, "y_phi"], fits.loc[n, "y_phi_err"]
+        assert abs(got - target) < 4 * err + 0.05, (n, got, err)
+    assert abs(fits.loc[4000, "y_phi"] - fits.loc[1000, "y_phi"]) > 0.2

@@ -501,6 +501,49 @@ def finite_size_table(rows: pd.DataFrame, ref_n: int | None = None,
     return out.sort_values(["n", "phi", "rate"]).reset_index(drop=True)
 
 
+def collapse_by_size(ds: DataSet, ref_n: int | None = None,
+                     quantities: Sequence[str] = ("T", "S"), n_bootstrap: int = 20,
+                     seed: int = 0) -> pd.DataFrame:
+    """Free collapse fits (``fit_collapse``) of each size on the points (phi, rate) it shares
+    with ``ref_n`` (seeds averaged), and of ``ref_n`` on the same points: whether the fitted
+    phi_J and exponents depend on N. One row per (n, quantity) with the fit's parameters,
+    errors, qualities and overlap counts as in ``fit_window_study`` (and skipped by its rule),
+    ``points`` (shared points) and ``vs`` (the other size of the pair); ``skipped`` says why a
+    fit was not made.
+    Empty when no other size shares a point with ``ref_n``."""
+    ref_n = reference_n(ds.rows) if ref_n is None else int(ref_n)
+    means = _point_means(ds.rows, _measured(ds.rows, quantities)).assign(
+        dim=ds.dim, delta=ds.delta, dynamics=ds.dynamics)
+    key = ["phi", "rate"]
+    ref = means[means["n"] == ref_n]
+    out = []
+    for n in sorted(int(n) for n in pd.unique(means["n"]) if int(n) != ref_n):
+        other = means[means["n"] == n]
+        shared = other[key].merge(ref[key])
+        if shared.empty:
+            continue
+        for size, rows in ((n, other), (ref_n, ref)):
+            rows = rows.merge(shared)
+            for q in quantities:
+                th, _ = _try(collapse_quality, rows, q, ds.dim)
+                fit, why = None, _too_little_overlap(th)  # as in the fit-window study
+                if why is None:
+                    fit, why = _try(fit_collapse, rows, q, ds.dim, n_bootstrap=n_bootstrap,
+                                    seed=seed)
+                row = {"n": size, "vs": ref_n if size == n else n, "quantity": q,
+                       "points": len(rows), "phis": int(rows["phi"].nunique()),
+                       "quality_theory": th.per_point if th is not None else math.nan,
+                       "n_overlap_theory": th.n_overlap if th is not None else 0,
+                       "skipped": why or ""}
+                if fit is not None:
+                    row.update(quality=fit.quality, n_overlap=fit.n_overlap,
+                               at_overlap_limit=fit.at_overlap_limit)
+                    for name, value in fit.params.items():
+                        row[name], row[f"{name}_err"] = value, fit.errors.get(name, math.nan)
+                out.append(row)
+    return pd.DataFrame(out)
+
+
 def seed_scatter_table(rows: pd.DataFrame,
                        quantities: Sequence[str] = FINITE_SIZE_QUANTITIES) -> pd.DataFrame:
     """Every point (n, phi, rate) run from two or more packings (seeds): per quantity, the
@@ -1063,9 +1106,11 @@ def _stationarity_section(ds: DataSet, numbers: dict[str, Any]) -> list[str]:
 
 def _finite_size_section(ds: DataSet, table: pd.DataFrame, out: Path,
                          numbers: dict[str, Any], files: list[Path],
-                         by_size: Mapping[int, list[dict[str, Any]]]) -> list[str]:
-    """Every other size against the reference one, point by point, and the rate fits at
-    phi_J of each size (``by_size``: ``rate_exponents_by_size`` of all the rows)."""
+                         by_size: Mapping[int, list[dict[str, Any]]], n_bootstrap: int,
+                         seed: int) -> list[str]:
+    """Every other size against the reference one, point by point, the rate fits at phi_J of
+    each size (``by_size``: ``rate_exponents_by_size`` of all the rows) and the free collapse
+    of each size on the shared points (``collapse_by_size``)."""
     ref_n = reference_n(ds.rows)
     others = sorted(int(n) for n in pd.unique(ds.rows["n"]) if int(n) != ref_n)
     lines = [f"### Finite size: N = {', '.join(map(str, others))} against N = {ref_n}", "",
@@ -1114,7 +1159,34 @@ def _finite_size_section(ds: DataSet, table: pd.DataFrame, out: Path,
             cells = [_pm(by_size[n][k]["exponent"], by_size[n][k]["err"]) for n in sizes]
             lines.append(f"| {fit['quantity']} | " + " | ".join(cells)
                          + f" | {fit['theory']:.3g} |")
+    lines += _collapse_by_size_lines(collapse_by_size(ds, ref_n, n_bootstrap=n_bootstrap,
+                                                      seed=seed), numbers)
     return lines + [""]
+
+
+def _collapse_by_size_lines(fits: pd.DataFrame, numbers: dict[str, Any]) -> list[str]:
+    numbers["collapse_by_size"] = fits.to_dict(orient="records")
+    if fits.empty:
+        return []
+    lines = ["", "The free collapse (φ_J, α and the |Φ| exponent free, as in the fit-window "
+             "study) of each size on the points the two sizes share, seeds averaged: if "
+             "the N = 1000 exponents were a finite-size effect, the larger system's would "
+             "differ from them on the same points.", "",
+             "| quantity | N | points (φ) | overlapping: fit / theory | φ_J | α | \\|Φ\\| "
+             "exponent | quality fit / theory |", "|---|---|---|---|---|---|---|---|"]
+    for r in fits.sort_values(["vs", "quantity", "n"]).itertuples():
+        head = (f"| {r.quantity} | {r.n} | {r.points} ({r.phis}) | "
+                f"{_count(getattr(r, 'n_overlap', math.nan))} / {r.n_overlap_theory} | ")
+        if r.skipped:
+            lines.append(head + f"skipped: {r.skipped} | | | – / {_pm(r.quality_theory)} |")
+            continue
+        a = "x_phi" if r.quantity == "T" else "y_phi"
+        lines.append(head + f"{_pm(r.phi_J, r.phi_J_err, 5)} | {_pm(r.alpha, r.alpha_err)} | "
+                     f"{_pm(getattr(r, a), getattr(r, a + '_err'))} | {_pm(r.quality)} / "
+                     f"{_pm(r.quality_theory)}{' §' if r.at_overlap_limit else ''} |")
+    if "at_overlap_limit" in fits and fits["at_overlap_limit"].fillna(False).astype(bool).any():
+        lines += ["", "§ At the overlap limit: the limit, not the data, sets the parameters."]
+    return lines
 
 
 def _overdamped_section(ds: DataSet, numbers: dict[str, Any], out: Path,
@@ -1377,7 +1449,7 @@ def _dataset_section(ds: DataSet, figdir: Path, n_bootstrap: int, seed: int) -> 
         lines += _stationarity_section(ds, entry)
         if ds.rows["n"].nunique() > 1:
             lines += _finite_size_section(ds, finite_size_table(ds.rows, ref_n), figdir,
-                                          entry, files, by_size)
+                                          entry, files, by_size, n_bootstrap, seed)
     elif THEORY_CLASS[ds.dynamics] == "overdamped":
         lines = _overdamped_section(ds, entry, figdir, files, n_bootstrap, seed)
     else:
