@@ -129,27 +129,34 @@ def test_curves_that_cannot_overlap_are_reported_not_fitted():
         fit_collapse(short, "T", dim=2, n_bootstrap=0, scan=0)
 
 
-@pytest.fixture(scope="module")
-def measured_2d() -> pd.DataFrame:
-    """The complete 2D N = 1000 tiers of the validation campaign (rates 1e-3 .. 1e-6)."""
+RESULTS = Path(__file__).resolve().parents[1] / "validation" / "results"
+#: complete tiers of the validation campaign: 2D N = 1000 at 1e-3 .. 1e-5 (p01), 5e-6 and
+#: 2e-6 (p02), 1e-6 (p03); 4D N = 2000 at 1e-3 .. 2e-5 (p09)
+FAST, MID, SLOW = "p01-2d-lin-N1000-fast", "p02-2d-lin-N1000-mid", "p03-2d-lin-N1000-1e-6"
+FAST_4D = "p09-4d-lin-N2000-fast"
+
+
+@pytest.mark.parametrize("tiers, dim, rate_max, touching, limited", [
+    ((FAST, MID, SLOW), 2, 2e-6, True, True),
+    ((FAST_4D,), 4, 5e-5, True, False),
+    ((FAST, MID, SLOW), 2, 1e-5, False, False),
+])
+def test_the_overlap_limit_flag_means_the_limit_sets_the_fit(monkeypatch, tiers, dim,
+                                                             rate_max, touching, limited):
+    """On measured data: a fit is flagged when the overlap limit sets it, not merely when it
+    overlaps exactly the required number. With a fifth of the points required to overlap
+    instead of a third, a flagged fit moves (fewer overlapping points, x_phi changed by more
+    than 0.3); a touching but unflagged one and a free one stay where they are."""
     from shearjam.analysis.fits import clean_table, load_table
 
-    results = Path(__file__).resolve().parents[1] / "validation" / "results"
-    return pd.concat([clean_table(load_table(results / f"v01-{name}.csv")) for name in
-                      ("p01-2d-lin-N1000-fast", "p02-2d-lin-N1000-mid", "p03-2d-lin-N1000-1e-6")])
-
-
-@pytest.mark.parametrize("rate_max, limited", [(2e-6, True), (1e-5, False)])
-def test_a_fit_at_the_overlap_limit_is_set_by_it(measured_2d, monkeypatch, rate_max, limited):
-    """On measured data: the flag means what it says. With a fifth of the points required to
-    overlap instead of a third, a flagged fit moves (it overlaps fewer points and its x_phi
-    changes by more than 0.3); an unflagged one stays where it is."""
-    rows = measured_2d[measured_2d["rate"] <= rate_max * (1 + 1e-9)]
-    fit = fit_collapse(rows, "T", dim=2, n_bootstrap=0)
+    table = pd.concat([clean_table(load_table(RESULTS / f"v01-{t}.csv")) for t in tiers])
+    rows = table[table["rate"] <= rate_max * (1 + 1e-9)]
+    fit = fit_collapse(rows, "T", dim=dim, n_bootstrap=0)
+    assert (fit.n_overlap == collapse.required_overlap(fit.n_points)) is touching
     assert fit.at_overlap_limit is limited
     assert fit.to_dict()["at_overlap_limit"] is limited
     monkeypatch.setattr(collapse, "required_overlap", lambda n: max(3, n // 5))
-    relaxed = fit_collapse(rows, "T", dim=2, n_bootstrap=0)
+    relaxed = fit_collapse(rows, "T", dim=dim, n_bootstrap=0)
     moved = abs(relaxed.params["x_phi"] - fit.params["x_phi"])
     if limited:
         assert relaxed.n_overlap < fit.n_overlap and moved > 0.3
@@ -258,3 +265,22 @@ def test_viscosity_plateau_averages_seeds_and_leaves_out_what_it_cannot_show():
         fit_viscosity(table[table["phi"] <= phis[4]], dim=2, phi_j=0.83)
     with pytest.raises(ConfigError, match="max_rel_err"):
         fit_viscosity(table, dim=2, phi_j=0.83, max_rel_err=0)
+
+
+def test_a_better_optimum_beyond_the_limits_way_is_taken():
+    """p01's rows up to 5e-5, T: the search with the overlap limit stops where exactly the
+    required 10 points overlap; the search with half that limit passes through fewer
+    overlaps to a better optimum that still overlaps enough (11), and that is the fit."""
+    from shearjam.analysis.fits import clean_table, load_table
+
+    rows = clean_table(load_table(RESULTS / f"v01-{FAST}.csv"))
+    rows = rows[rows["rate"] <= 5e-5 * (1 + 1e-9)]
+    fit = fit_collapse(rows, "T", dim=2, n_bootstrap=0)
+    curves = collapse._load_curves(rows, ("T",), 2, 1e-3)
+    start = {"phi_J": 0.84285, "alpha": 2.5, "x_phi": 3.0}
+    intervals = collapse._phi_j_intervals(curves[0][1].curve_phi, start["phi_J"], 2)
+    strict, strict_value, _ = collapse._search(curves, list(start), {}, intervals, [start])
+    need = collapse.required_overlap(fit.n_points)
+    assert collapse._joint_chi2(curves, strict).n_overlap == need
+    assert fit.n_overlap > need and not fit.at_overlap_limit
+    assert fit.chi2 / fit.n_overlap < strict_value

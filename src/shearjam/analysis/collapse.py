@@ -296,9 +296,10 @@ class CollapseFit:
     parameters held fixed; theory: the paper's values; quality: chi2/dof of the HH measure
     (dof = overlapping points - free parameters); quality_theory: the same at the theory's
     parameters (paper phi_J and exponents), on its n_overlap_theory overlapping points.
-    at_overlap_limit: the fit overlaps no more points than a collapse needs
-    (``required_overlap``), so that limit is active: the HH quality per point would improve
-    with fewer overlapping points, and the limit, not the data, sets the parameters.
+    at_overlap_limit: the overlap limit is active: the fit overlaps no more points than a
+    collapse needs (``required_overlap``), and with fewer required it moves to fewer
+    overlapping points and a better HH quality per point, so the limit, not the data, sets
+    the parameters.
     """
 
     dim: int
@@ -356,11 +357,12 @@ class _Objective:
     """
 
     def __init__(self, curves: Sequence[tuple[str, _Curves]], free: Sequence[str],
-                 fixed: Mapping[str, float], interval: tuple[float, float]):
+                 fixed: Mapping[str, float], interval: tuple[float, float],
+                 n_required: int | None = None):
         self.curves, self.free, self.fixed = curves, list(free), dict(fixed)
         self.interval = interval
         self.n_total = sum(c.n_points for _, c in curves)
-        self.n_required = required_overlap(self.n_total)
+        self.n_required = required_overlap(self.n_total) if n_required is None else n_required
 
     def to_params(self, v: np.ndarray) -> dict[str, float]:
         p = dict(self.fixed)
@@ -479,14 +481,7 @@ def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int
 
     intervals = ([(fixed["phi_J"], fixed["phi_J"])] if "phi_J" in fixed
                  else _phi_j_intervals(all_phi, start["phi_J"], scan))
-    best: tuple[dict[str, float], float, tuple[float, float]] = ({}, math.inf, intervals[0])
-    for interval in intervals:
-        obj = _Objective(curves, free, fixed, interval)
-        starts = [start] if "phi_J" in fixed else _interval_starts(start, interval)
-        params, value = obj.minimize(starts)
-        if value < best[1]:
-            best = (params, value, interval)
-    params, value, interval = best
+    params, value, interval = _search(curves, free, fixed, intervals, [start])
     if value >= _PENALTY:
         # every start stayed where the curves do not overlap enough: the objective is flat
         # there, so the 'optimum' would be the start values themselves
@@ -497,6 +492,8 @@ def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int
             f"needs ({required_overlap(n_points)} of {n_points} points on another curve of "
             f"their branch; the best start has {overlap}); the curves need more rates each, "
             "or volume fractions closer together")
+    params, interval, limited = _check_limit(curves, free, fixed, intervals, start,
+                                             (params, value, interval))
     quality = _joint_chi2(curves, params)
     dof = max(quality.n_overlap - len(free), 1)
 
@@ -527,10 +524,52 @@ def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int
         n_overlap=quality.n_overlap,
         quality_theory=(theory_q.chi2 / max(theory_q.n_overlap, 1)) if theory_q else math.nan,
         n_overlap_theory=theory_q.n_overlap if theory_q else 0,
-        at_overlap_limit=quality.n_overlap <= required_overlap(quality.n_points),
+        at_overlap_limit=limited,
         n_bootstrap=len(next(iter(samples.values()))), phi_j_interval=interval,
         bootstrap=samples,
     )
+
+
+def _search(curves: Sequence[tuple[str, _Curves]], free: Sequence[str],
+            fixed: Mapping[str, float], intervals: Sequence[tuple[float, float]],
+            starts: Sequence[Mapping[str, float]], n_required: int | None = None
+            ) -> tuple[dict[str, float], float, tuple[float, float]]:
+    """The best (params, objective, phi_J interval) over the intervals, each searched from
+    the starts placed inside it (``_interval_starts``)."""
+    best: tuple[dict[str, float], float, tuple[float, float]] = ({}, math.inf, intervals[0])
+    for interval in intervals:
+        obj = _Objective(curves, free, fixed, interval, n_required)
+        inside = ([dict(s) for s in starts] if "phi_J" in fixed else
+                  [s for start in starts for s in _interval_starts(start, interval)])
+        params, value = obj.minimize(inside)
+        if value < best[1]:
+            best = (params, value, interval)
+    return best
+
+
+def _check_limit(curves: Sequence[tuple[str, _Curves]], free: Sequence[str],
+                 fixed: Mapping[str, float], intervals: Sequence[tuple[float, float]],
+                 start: Mapping[str, float],
+                 best: tuple[dict[str, float], float, tuple[float, float]]
+                 ) -> tuple[dict[str, float], tuple[float, float], bool]:
+    """(params, phi_J interval, whether the overlap limit sets them) of a fit found by
+    ``_search``. A fit that overlaps no more points than required is searched again with half
+    that many required, from its starts and its optimum. Where that search ends on fewer
+    overlapping points and a better quality, the limit is active: it, not the data, sets the
+    fit. Where it ends on a better optimum that still overlaps enough points (the limit had
+    only blocked the way there), that optimum is the fit. Otherwise the fit stays."""
+    params, value, interval = best
+    need = required_overlap(sum(c.n_points for _, c in curves))
+    n_overlap = _joint_chi2(curves, params).n_overlap
+    if n_overlap > need or not free:
+        return params, interval, False
+    moved, moved_value, moved_interval = _search(curves, free, fixed, intervals,
+                                                 [start, params], n_required=max(3, need // 2))
+    if not moved_value < value * (1 - 1e-6):
+        return params, interval, False
+    if _joint_chi2(curves, moved).n_overlap >= need:
+        return moved, moved_interval, False
+    return params, interval, True
 
 
 def _check_enough(curves: Sequence[tuple[str, _Curves]], n_free: int) -> None:
