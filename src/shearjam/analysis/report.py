@@ -933,7 +933,8 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                 files += plots.save_figure(window_figure(study, kind, ds.dim, ds.delta), out,
                                            name, ("png",))
                 lines += [f"![fit window {kind}](figures/{name}.png)", ""]
-        lines += ["| window | limit | quantity | points (overlapping: fit / theory) | φ_J | α | "
+        lines += ["| window | limit | quantity | points (overlapping: fit / theory; a fit needs "
+                  "a third) | φ_J | α | "
                   "\\|Φ\\| exponent | rate exponent | quality fit / theory |",
                   "|---|---|---|---|---|---|---|---|---|"]
         for _, r in study.iterrows():
