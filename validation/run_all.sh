@@ -37,6 +37,8 @@ ORDER=(
   p15-3d-lin-N2000-1e-6
   p20-2d-hertz-N1000-1e-6  # split off p12
   p21-4d-lin-N2000-5e-6  # split off p13
+  p22-2d-lin-N4000-collapse-grid  # added later (chain_core2 runs it first)
+  p23-2d-lin-N4000-collapse-grid-near  # added later (chain_core2 runs it first)
 )
 mkdir -p "$HERE/logs" "$HERE/stores" "$HERE/results"
 cd "$HERE" || exit 1
