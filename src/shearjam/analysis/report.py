@@ -1175,7 +1175,8 @@ def _collapse_by_size_lines(fits: pd.DataFrame, numbers: dict[str, Any]) -> list
              "differ from them on the same points.", "",
              "| quantity | N | points (φ) | overlapping: fit / theory | φ_J | α | \\|Φ\\| "
              "exponent | quality fit / theory |", "|---|---|---|---|---|---|---|---|"]
-    for r in fits.sort_values(["vs", "quantity", "n"]).itertuples():
+    pair = fits["n"].where(fits["n"] > fits["vs"], fits["vs"])  # the larger size of a pair
+    for r in fits.assign(_pair=pair).sort_values(["_pair", "quantity", "n"]).itertuples():
         head = (f"| {r.quantity} | {r.n} | {r.points} ({r.phis}) | "
                 f"{_count(getattr(r, 'n_overlap', math.nan))} / {r.n_overlap_theory} | ")
         if r.skipped:
