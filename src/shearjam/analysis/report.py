@@ -342,22 +342,9 @@ def fit_window_study(rows: pd.DataFrame, dim: int, quantities: Sequence[str] = (
         if min((phis < -AT_PHI_J).sum(), (phis > AT_PHI_J).sum()) < min_phis_per_side:
             continue
         for q in quantities:
-            th, _ = _try(collapse_quality, sub, q, dim)
-            fit, why = None, _too_little_overlap(th)
-            if why is None:
-                fit, why = _try(fit_collapse, sub, q, dim, n_bootstrap=n_bootstrap, seed=seed)
             row = {"window": kind, "limit": limit, "quantity": q, "rows": len(sub),
-                   "n_points": th.n_points if th is not None else len(sub),
-                   "quality_theory": th.per_point if th is not None else math.nan,
-                   "n_overlap_theory": th.n_overlap if th is not None else 0,
-                   "skipped": why or ""}
-            if fit is not None:
-                row.update(quality=fit.quality, n_overlap=fit.n_overlap,
-                           at_overlap_limit=fit.at_overlap_limit)
-                for name, value in fit.params.items():
-                    row[name] = value
-                    row[f"{name}_err"] = fit.errors.get(name, math.nan)
-            row["fit_failed"] = fit is not None and _fit_failed(row)
+                   **_free_fit_row(sub, q, dim, n_bootstrap, seed)}
+            row["fit_failed"] = not row["skipped"] and _fit_failed(row)
             out.append(row)
     study = pd.DataFrame(out)
     params = ["phi_J", "alpha", *(e[q] for q in quantities for e in (PHI_EXPONENT, RATE_EXPONENT))]
@@ -368,6 +355,27 @@ def fit_window_study(rows: pd.DataFrame, dim: int, quantities: Sequence[str] = (
         study["at_overlap_limit"] = (study["at_overlap_limit"].astype("boolean").fillna(False)
                                      .astype(bool) if "at_overlap_limit" in study else False)
     return study
+
+
+def _free_fit_row(rows: pd.DataFrame, quantity: str, dim: int, n_bootstrap: int,
+                  seed: int) -> dict[str, Any]:
+    """The theory's collapse quality of the rows and a free ``fit_collapse`` of them, as the
+    columns of ``fit_window_study``: no fit (``skipped`` gives why) where the theory's values
+    overlap too few points to compare with one (``_too_little_overlap``)."""
+    th, _ = _try(collapse_quality, rows, quantity, dim)
+    fit, why = None, _too_little_overlap(th)
+    if why is None:
+        fit, why = _try(fit_collapse, rows, quantity, dim, n_bootstrap=n_bootstrap, seed=seed)
+    row: dict[str, Any] = {
+        "n_points": th.n_points if th is not None else len(rows),
+        "quality_theory": th.per_point if th is not None else math.nan,
+        "n_overlap_theory": th.n_overlap if th is not None else 0, "skipped": why or ""}
+    if fit is not None:
+        row.update(quality=fit.quality, n_overlap=fit.n_overlap,
+                   at_overlap_limit=fit.at_overlap_limit)
+        for name, value in fit.params.items():
+            row[name], row[f"{name}_err"] = value, fit.errors.get(name, math.nan)
+    return row
 
 
 def _too_little_overlap(th: Any) -> str | None:
@@ -524,23 +532,9 @@ def collapse_by_size(ds: DataSet, ref_n: int | None = None,
             continue
         for size, rows in ((n, other), (ref_n, ref)):
             rows = rows.merge(shared)
-            for q in quantities:
-                th, _ = _try(collapse_quality, rows, q, ds.dim)
-                fit, why = None, _too_little_overlap(th)  # as in the fit-window study
-                if why is None:
-                    fit, why = _try(fit_collapse, rows, q, ds.dim, n_bootstrap=n_bootstrap,
-                                    seed=seed)
-                row = {"n": size, "vs": ref_n if size == n else n, "quantity": q,
-                       "points": len(rows), "phis": int(rows["phi"].nunique()),
-                       "quality_theory": th.per_point if th is not None else math.nan,
-                       "n_overlap_theory": th.n_overlap if th is not None else 0,
-                       "skipped": why or ""}
-                if fit is not None:
-                    row.update(quality=fit.quality, n_overlap=fit.n_overlap,
-                               at_overlap_limit=fit.at_overlap_limit)
-                    for name, value in fit.params.items():
-                        row[name], row[f"{name}_err"] = value, fit.errors.get(name, math.nan)
-                out.append(row)
+            out += [{"n": size, "vs": ref_n if size == n else n, "quantity": q,
+                     "points": len(rows), "phis": int(rows["phi"].nunique()),
+                     **_free_fit_row(rows, q, ds.dim, n_bootstrap, seed)} for q in quantities]
     return pd.DataFrame(out)
 
 
