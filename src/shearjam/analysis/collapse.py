@@ -345,6 +345,11 @@ _PHI_MARGIN = 0.01  # phi_J stays this fraction of its interval away from the da
 _PENALTY = 1e6  # objective of a collapse with too little overlap (plus 1e6 per missing point)
 
 
+#: what to tell a reader of a fit with ``CollapseFit.at_overlap_limit`` set
+OVERLAP_LIMIT_NOTE = ("At the overlap limit (a third of the points must overlap): the limit, "
+                      "not the data, sets the parameters; more rates per phi would free them")
+
+
 def required_overlap(n_points: int) -> int:
     """Overlapping points a fitted collapse needs: a third of the points, at least 3."""
     return max(3, n_points // 3)

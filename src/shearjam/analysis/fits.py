@@ -23,6 +23,7 @@ import pandas as pd
 from shearjam._version import __version__
 from shearjam.analysis import plots
 from shearjam.analysis.collapse import (
+    OVERLAP_LIMIT_NOTE,
     InsufficientDataError,
     collapse_quality,
     fit_collapse,
@@ -287,8 +288,7 @@ def _summary_text(result: dict[str, Any]) -> str:
                          f"{fit['n_overlap']} of {fit['n_points']} points overlapping, "
                          f"{fit['n_bootstrap']} bootstrap replicas")
             if fit["at_overlap_limit"]:
-                lines.append("    at the overlap limit (a third of the points): the limit, not "
-                             "the data, sets these parameters; add rates per phi")
+                lines.append(f"    {OVERLAP_LIMIT_NOTE}")
             for k, v in fit["params"].items():
                 text = _fmt(v, _nan(fit["errors"].get(k)), _nan(fit["theory"].get(k)))
                 lines.append(f"    {k:8s} = {text}{' (fixed)' if k in fit['fixed'] else ''}")

@@ -39,6 +39,7 @@ from shearjam._version import __version__
 from shearjam.analysis import plots
 from shearjam.analysis.collapse import (
     MODELS,
+    OVERLAP_LIMIT_NOTE,
     PHI_EXPONENT,
     PLATEAU_MAX_REL_ERR,
     PLATEAU_RTOL,
@@ -346,15 +347,22 @@ def fit_window_study(rows: pd.DataFrame, dim: int, quantities: Sequence[str] = (
                    **_free_fit_row(sub, q, dim, n_bootstrap, seed)}
             row["fit_failed"] = not row["skipped"] and _fit_failed(row)
             out.append(row)
-    study = pd.DataFrame(out)
+    return _free_fit_frame(out, quantities)
+
+
+def _free_fit_frame(rows: list[dict[str, Any]], quantities: Sequence[str]) -> pd.DataFrame:
+    """Rows of ``_free_fit_row`` as a table whose fit columns exist even where every fit was
+    skipped (NaN there; at_overlap_limit False)."""
+    table = pd.DataFrame(rows)
+    if table.empty:
+        return table
     params = ["phi_J", "alpha", *(e[q] for q in quantities for e in (PHI_EXPONENT, RATE_EXPONENT))]
     for column in ("quality", "n_overlap", *params, *(f"{n}_err" for n in params)):
-        if len(study) and column not in study:  # present even where every window was skipped
-            study[column] = math.nan
-    if len(study):
-        study["at_overlap_limit"] = (study["at_overlap_limit"].astype("boolean").fillna(False)
-                                     .astype(bool) if "at_overlap_limit" in study else False)
-    return study
+        if column not in table:
+            table[column] = math.nan
+    limited = table.get("at_overlap_limit", pd.Series(False, index=table.index))
+    table["at_overlap_limit"] = limited.astype("boolean").fillna(False).astype(bool)
+    return table
 
 
 def _free_fit_row(rows: pd.DataFrame, quantity: str, dim: int, n_bootstrap: int,
@@ -535,7 +543,7 @@ def collapse_by_size(ds: DataSet, ref_n: int | None = None,
             out += [{"n": size, "vs": ref_n if size == n else n, "quantity": q,
                      "points": len(rows), "phis": int(rows["phi"].nunique()),
                      **_free_fit_row(rows, q, ds.dim, n_bootstrap, seed)} for q in quantities]
-    return pd.DataFrame(out)
+    return _free_fit_frame(out, quantities)
 
 
 def seed_scatter_table(rows: pd.DataFrame,
@@ -898,8 +906,7 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
     if notes:
         lines += ["", "Skipped: " + "; ".join(notes) + "."]
     if any(e.get("at_overlap_limit") for e in table):
-        lines += ["", "§ At the overlap limit: the fit overlaps no more points than a collapse "
-                  "needs (a third), so the limit, not the data, sets its parameters."]
+        lines += ["", f"§ {OVERLAP_LIMIT_NOTE}."]
     hatano_text = (" Hatano (linear springs): x_Φ = 2.5, x_γ = 1.3 (α = 1.92), y_Φ = 1.2, "
                    "y_γ = 0.57 (α = 2.11)." if hatano_for(ds.delta) else "")
     lines += ["", f"Theory (Δ = {ds.delta:g}): x_Φ = {exps.x_phi:.3g}, y_Φ = {exps.y_phi:.3g}, "
@@ -953,10 +960,8 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                                   for _, r in failed.iterrows()) + ")."]
         limited = study[study["at_overlap_limit"]]
         if len(limited):
-            lines += ["", "§ The fit overlaps no more points than a collapse needs (a third "
-                      "of them): the HH quality per point would improve with fewer, so the "
-                      "limit, not the data, sets its parameters, and they are left out of "
-                      "the figure (" + ", ".join(f"{r['window']} {r['limit']:.3g} "
+            lines += ["", f"§ {OVERLAP_LIMIT_NOTE}; left out of the figure ("
+                      + ", ".join(f"{r['window']} {r['limit']:.3g} "
                                                  f"{r['quantity']}"
                                                  for _, r in limited.iterrows()) + ")."]
         skipped = study[study["skipped"] != ""]
@@ -1172,7 +1177,7 @@ def _collapse_by_size_lines(fits: pd.DataFrame, numbers: dict[str, Any]) -> list
     pair = fits["n"].where(fits["n"] > fits["vs"], fits["vs"])  # the larger size of a pair
     for r in fits.assign(_pair=pair).sort_values(["_pair", "quantity", "n"]).itertuples():
         head = (f"| {r.quantity} | {r.n} | {r.points} ({r.phis}) | "
-                f"{_count(getattr(r, 'n_overlap', math.nan))} / {r.n_overlap_theory} | ")
+                f"{_count(r.n_overlap)} / {r.n_overlap_theory} | ")
         if r.skipped:
             lines.append(head + f"skipped: {r.skipped} | | | – / {_pm(r.quality_theory)} |")
             continue
@@ -1180,8 +1185,8 @@ def _collapse_by_size_lines(fits: pd.DataFrame, numbers: dict[str, Any]) -> list
         lines.append(head + f"{_pm(r.phi_J, r.phi_J_err, 5)} | {_pm(r.alpha, r.alpha_err)} | "
                      f"{_pm(getattr(r, a), getattr(r, a + '_err'))} | {_pm(r.quality)} / "
                      f"{_pm(r.quality_theory)}{' §' if r.at_overlap_limit else ''} |")
-    if "at_overlap_limit" in fits and fits["at_overlap_limit"].fillna(False).astype(bool).any():
-        lines += ["", "§ At the overlap limit: the limit, not the data, sets the parameters."]
+    if fits["at_overlap_limit"].any():
+        lines += ["", f"§ {OVERLAP_LIMIT_NOTE}."]
     return lines
 
 

@@ -13,7 +13,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from shearjam.analysis.collapse import fit_collapse
+from shearjam.analysis.collapse import OVERLAP_LIMIT_NOTE, fit_collapse
 from shearjam.analysis.fits import analyze_table
 from shearjam.analysis.report import PAPER_WINDOW
 from shearjam.analysis.theory import PHI_J, exponents
@@ -114,8 +114,7 @@ def _fit_lines(title: str, joint: dict[str, Any], exps: Any) -> list[str]:
         lines.append(f"  collapse quality (chi2 per dof): free fit {joint['quality']:.3g}, "
                      f"paper's values {joint['quality_theory']:.3g}")
     if joint.get("at_overlap_limit"):
-        lines.append("  at the overlap limit (a third of the points): the limit, not the data, "
-                     "sets these parameters; more rates per phi would free them")
+        lines.append(f"  {OVERLAP_LIMIT_NOTE}")
     return lines
 
 
