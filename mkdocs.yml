@@ -57,6 +57,7 @@ nav:
       - shearjam.campaign.spec: api/spec.md
       - shearjam.campaign.store: api/store.md
       - shearjam.campaign.sweep: api/sweep.md
+      - shearjam.campaign.tables: api/tables.md
       - shearjam.ramp: api/ramp.md
       - shearjam.analysis.theory: api/theory.md
       - shearjam.analysis.collapse: api/collapse.md

@@ -26,13 +26,14 @@ import threading
 import time
 import traceback as tb
 import uuid
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from shearjam.campaign.spec import Campaign, point_id, point_label
 from shearjam.campaign.store import Store, _jsonable
+from shearjam.campaign.tables import load_done_tables
 from shearjam.config import EngineSettings, RunConfig
 from shearjam.errors import ConfigError, Interrupted, ShearjamError, StoreError
 
@@ -48,6 +49,9 @@ NS_PER_PARTICLE_STEP: dict[int, float] = {2: 15.0, 3: 27.0, 4: 46.0}
 #: same shared 2-core machine, best of the runs: 54 against 15 ns in 2D, 128 against 27 in
 #: 3D).
 FRICTION_COST_FACTOR: dict[int, float] = {2: 4.0, 3: 5.0}
+
+#: Plan statuses of points that are not run: in the store, or in a done table
+DONE_STATUSES = ("done", "table")
 
 #: Seconds the workers get to write a checkpoint after an interrupt before they are killed.
 INTERRUPT_GRACE_S = 30.0
@@ -142,7 +146,8 @@ class PlanRow:
     seed: int
     steps: int
     core_hours: float  # what is left of the run: less its checkpoint's share
-    status: str  # "todo", "resume" (from a checkpoint), "failed" (to be retried) or "done"
+    status: str  # "todo", "resume" (from a checkpoint), "failed" (to be retried), "done"
+    #              (in the store) or "table" (in a done table: not run)
     progress: float = 0.0  # share of the run's steps a checkpoint holds
 
 
@@ -153,7 +158,8 @@ class SweepReport:
     campaign: str
     store: Path
     total: int
-    already_done: int = 0
+    already_done: int = 0  # in the store or in a done table
+    in_tables: int = 0  # of already_done: held by a done table, not by the store
     completed: list[str] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)
     interrupted: list[str] = field(default_factory=list)
@@ -179,7 +185,8 @@ class SweepReport:
             return self.format_plan()
         lines = [
             f"campaign {self.campaign}: {self.total} points; {self.already_done} were already "
-            f"done, {len(self.completed)} finished now, {len(self.failed)} failed, "
+            f"done{self._in_tables()}, {len(self.completed)} finished now, "
+            f"{len(self.failed)} failed, "
             f"{self.remaining} not done ({_duration(self.wall_s)} wall)"
         ]
         for pid, why in self.damaged.items():
@@ -195,9 +202,12 @@ class SweepReport:
             lines.append("rerun the same command to run the points not done")
         return "\n".join(lines)
 
+    def _in_tables(self) -> str:
+        return f" ({self.in_tables} of them in the done tables)" if self.in_tables else ""
+
     def format_plan(self, limit: int | None = None) -> str:
         """The dry-run table: every run with its estimated cost."""
-        todo = [r for r in self.plan if r.status != "done"]
+        todo = [r for r in self.plan if r.status not in DONE_STATUSES]
         longest = max((r.core_hours for r in todo), default=0.0)
         speeds = ", ".join(f"D={d}: {v:.3g}" for d, v in sorted(self.speeds.items()))
         resuming = [r for r in todo if r.progress > 0.0]
@@ -206,7 +216,7 @@ class SweepReport:
             + (f" ({len(resuming)} from a checkpoint: "
                + ", ".join(f"{r.progress:.0%}" for r in resuming) + " done)" if resuming
                else "")
-            + f", {self.already_done} already done (store {self.store})",
+            + f", {self.already_done} already done{self._in_tables()} (store {self.store})",
             f"estimated cost: {self.estimated_core_hours:.3g} core-hours "
             f"(speeds in ns/particle-step: {speeds}); longest run {longest:.3g} h",
         ]
@@ -252,9 +262,11 @@ def _checkpoint_share(store: Store, pid: str) -> float:
 
 
 def plan_campaign(campaign: Campaign, store: Store | None = None,
-                  ns_table: Mapping[int, float] | None = None) -> tuple[list[PlanRow],
-                                                                      dict[int, float]]:
-    """Rows of every run (to run first, longest first; then the done ones) and the speeds."""
+                  ns_table: Mapping[int, float] | None = None,
+                  in_tables: set[str] | frozenset[str] = frozenset(),
+                  ) -> tuple[list[PlanRow], dict[int, float]]:
+    """Rows of every run (to run first, longest first; then the done ones) and the speeds.
+    ``in_tables``: ids of points a done table holds (status "table" unless in the store)."""
     done = store.done_ids() if store is not None else set()
     failed = set(store.failed()) if store is not None else set()
     speeds = dict(NS_PER_PARTICLE_STEP)
@@ -265,16 +277,17 @@ def plan_campaign(campaign: Campaign, store: Store | None = None,
     rows = []
     for cfg in campaign.points():
         pid = point_id(cfg)
-        status = "done" if pid in done else ("failed" if pid in failed else "todo")
-        share = _checkpoint_share(store, pid) if store is not None and status != "done" \
-            else 0.0
+        status = ("done" if pid in done else "table" if pid in in_tables
+                  else "failed" if pid in failed else "todo")
+        share = (_checkpoint_share(store, pid)
+                 if store is not None and status not in DONE_STATUSES else 0.0)
         if share > 0.0 and status == "todo":
             status = "resume"
         rows.append(PlanRow(pid, point_label(cfg), cfg.dim, cfg.phi, cfg.rate, cfg.n, cfg.seed,
                             cfg.total_steps, (1.0 - share) * point_cost_s(cfg, speeds) / 3600.0,
                             status, share))
     order = {r.point_id: i for i, r in enumerate(rows)}
-    rows.sort(key=lambda r: (r.status == "done", -r.core_hours, order[r.point_id]))
+    rows.sort(key=lambda r: (r.status in DONE_STATUSES, -r.core_hours, order[r.point_id]))
     dims = sorted({c.dim for c in campaign.points()})
     return rows, {d: ns_per_particle_step(d, speeds) for d in dims}
 
@@ -535,7 +548,8 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
                  scheduler: Any = None, dry_run: bool = False, progress: bool | str = True,
                  *, engine: EngineFn | None = None,
                  ns_per_particle_step: Mapping[int, float] | None = None,
-                 backend: str | None = None) -> SweepReport:
+                 backend: str | None = None,
+                 done_tables: Sequence[str | Path] = ()) -> SweepReport:
     """Run every point of ``campaign`` not yet in ``store``; return a SweepReport.
 
     workers: local worker processes (default: all cores); ignored with ``scheduler``.
@@ -549,6 +563,10 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
     backend: replaces the campaign's engine setting ``backend``; "cuda" (or "auto" where a
         GPU is present) runs the points in batches on this machine's GPU instead of worker
         processes (``md.cuda.sweep``), one dimension per batch.
+    done_tables: results tables (CSV or Parquet, exported from a store of this or any
+        earlier version): the campaign's points with a row there count as done and are not
+        run (``campaign.tables``), so a campaign goes on from its committed tables on a
+        machine without its store. ``tables.merged_table`` joins their rows to the store's.
     Raises Interrupted after Ctrl-C/SIGTERM (finished points are kept; rerun to go on) and
     StoreError if another sweep holds the store.
     """
@@ -570,18 +588,21 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
         if on_gpu and (scheduler is not None or engine is not None):
             raise ConfigError("the cuda backend runs the points on this machine's GPU; it "
                               "takes neither a scheduler nor an engine hook")
+    in_tables = load_done_tables(campaign, done_tables).ids  # read before any work
     configs = campaign.points()
     report = SweepReport(campaign=campaign.name, store=st.path, total=len(configs),
                          workers=0 if scheduler is not None else n_workers)
 
     if dry_run:
         plan, speeds = plan_campaign(campaign, st if st.exists() else None,
-                                     ns_per_particle_step)
+                                     ns_per_particle_step, in_tables)
         report.dry_run = True
         report.plan = plan
         report.speeds = speeds
-        report.already_done = sum(r.status == "done" for r in plan)
-        report.estimated_core_hours = sum(r.core_hours for r in plan if r.status != "done")
+        report.already_done = sum(r.status in DONE_STATUSES for r in plan)
+        report.in_tables = sum(r.status == "table" for r in plan)
+        report.estimated_core_hours = sum(r.core_hours for r in plan
+                                          if r.status not in DONE_STATUSES)
         return report
 
     engine_fn = engine if engine is not None else run_point
@@ -607,6 +628,8 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
             pid = point_id(c)
             tasks.append(_Task(pid, c, (1.0 - _checkpoint_share(st, pid))
                                * point_cost_s(c, speeds)))
+        report.in_tables = sum(t.pid in in_tables and t.pid not in done for t in tasks)
+        done = done | in_tables
         report.already_done = sum(t.pid in done for t in tasks)
         order = {t.pid: i for i, t in enumerate(tasks)}
         todo = sorted((t for t in tasks if t.pid not in done),

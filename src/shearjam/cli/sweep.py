@@ -6,8 +6,13 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from shearjam.errors import ConfigError, Interrupted
+
+if TYPE_CHECKING:
+    from shearjam.campaign.spec import Campaign
+    from shearjam.campaign.store import Store
 
 HELP = "run every point of a campaign TOML into a store (locally or on a Dask cluster)"
 
@@ -16,6 +21,15 @@ The store (default ./<name>.store) keeps one directory per finished point and a 
 table (summary.parquet, summary.csv). Rerunning the same command skips finished points and
 retries failed or interrupted ones, so a killed sweep continues where it stopped.
 CAMPAIGN may also name a shipped example: "paper" or "small".
+
+To go on with a campaign on a machine that has only its results table (the store stayed
+behind), give the table: the points it holds are not run again, and --export-csv writes
+the store's rows together with the table's, one table that loses no finished point:
+
+  shearjam sweep C.toml --done results/C.csv
+  shearjam sweep C.toml --done results/C.csv --export-csv results/C.csv
+
+A table of any shearjam version will do (its points are known by their point_id).
 
 A finished point found damaged (its summary.json or a file changed since it was stored,
 see `shearjam store verify`) is set aside into STORE/failed/ and run again, as is a point
@@ -46,10 +60,15 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     parser.add_argument("--dry-run", action="store_true",
                         help="list the runs (id, D, phi, rate, N, steps) and the estimated "
                              "cost in core-hours; write nothing")
+    parser.add_argument("--done", metavar="TABLE", action="append", default=[], type=Path,
+                        help="a results table (CSV or Parquet with a point_id column, "
+                             "exported from a store): the points it holds count as done "
+                             "and are not run; repeat for several tables")
     parser.add_argument("--export-csv", nargs="?", const="", default=None, metavar="FILE",
                         help="run nothing: rebuild summary.parquet/summary.csv from the "
                              "points in the store and also write the table to FILE "
-                             "('-' for stdout)")
+                             "('-' for stdout); with --done, FILE also gets the rows of "
+                             "the done tables for points the store does not hold")
     parser.set_defaults(func=handler)
     return parser
 
@@ -75,6 +94,34 @@ def _emit(text: str) -> None:
         os.dup2(devnull, sys.stdout.fileno())
 
 
+def _export(campaign: Campaign, store: Store, target: str, done: list[Path]) -> int:
+    """--export-csv: the store's summary rebuilt; the table (with the done tables' rows)
+    written to ``target`` atomically, so that a crash never leaves a cut table there."""
+    from shearjam.campaign.tables import load_done_tables, merged_table
+
+    if not store.exists():
+        raise ConfigError(f"there is no store at {store.path}")
+    tables = load_done_tables(campaign, done)  # checked before the store is touched
+    with store:
+        df = store.rebuild_summary()
+    print(f"{len(df)} points: {store.summary_parquet}, {store.summary_csv}", file=sys.stderr)
+    if done:
+        df = merged_table(campaign, df, tables)
+        print(f"with the done tables: {len(df)} rows", file=sys.stderr)
+    if target == "-":
+        _emit(df.to_csv(index=False).rstrip("\n"))
+    elif target:
+        out = Path(target)
+        tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+        try:
+            df.to_csv(tmp, index=False)
+            os.replace(tmp, out)
+        finally:
+            tmp.unlink(missing_ok=True)
+        print(f"wrote {out}", file=sys.stderr)
+    return 0
+
+
 def handler(args: argparse.Namespace) -> int:
     from shearjam.campaign.spec import load_campaign
     from shearjam.campaign.store import Store
@@ -90,28 +137,17 @@ def handler(args: argparse.Namespace) -> int:
     store = Store(store_path)
 
     if args.export_csv is not None:
-        if not store.exists():
-            raise ConfigError(f"there is no store at {store.path}")
-        with store:
-            df = store.rebuild_summary()
-        print(f"{len(df)} points: {store.summary_parquet}, {store.summary_csv}",
-              file=sys.stderr)
-        if args.export_csv == "-":
-            _emit(df.to_csv(index=False).rstrip("\n"))
-        elif args.export_csv:
-            df.to_csv(args.export_csv, index=False)
-            print(f"wrote {args.export_csv}", file=sys.stderr)
-        return 0
+        return _export(campaign, store, args.export_csv, args.done)
 
     if args.dry_run:
         report = run_campaign(campaign, store, workers=args.workers, scheduler=args.scheduler,
-                              dry_run=True)
+                              dry_run=True, done_tables=args.done)
         _emit(report.format_plan())
         return 0
 
     try:
         report = run_campaign(campaign, store, workers=args.workers, scheduler=args.scheduler,
-                              progress=True, backend=args.backend)
+                              progress=True, backend=args.backend, done_tables=args.done)
     except Interrupted as exc:
         print(f"shearjam sweep: {exc}", file=sys.stderr)
         return 130
