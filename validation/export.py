@@ -1,10 +1,13 @@
 """Export each validation store's summary table to validation/results/<name>.csv.
 
-Run with the interpreter of the engine that writes the stores (export.sh: $SHEARJAM_PYTHON,
-default the frozen 0.1 at /work/v01/.venv/bin/python). The table comes from Store.table()
-(shearjam.store in 0.1, shearjam.campaign.store from 0.2 on), built from the finished points
-(points/<id>/summary.json); one row per point with its configuration, version and the
-steady-state means and errors. Written atomically (tmp file + rename).
+Run with the current package (export.sh: $MAIN_PYTHON, default /work/main/.venv): it reads
+the stores of every version (0.1's format 1 too). The table comes from Store.table(), built
+from the finished points (points/<id>/summary.json); one row per point with its
+configuration, version and the steady-state means and errors. Where results/<name>.csv is
+already there (committed), its rows for points that the store does not hold are kept
+(shearjam.campaign.tables.merged_table): a store made on a new machine, which went on from the
+committed table (``shearjam sweep --done``), adds its points and loses none. Written
+atomically (tmp file + rename).
 """
 
 from __future__ import annotations
@@ -13,10 +16,9 @@ import os
 import sys
 from pathlib import Path
 
-try:
-    from shearjam.campaign.store import Store
-except ImportError:  # shearjam 0.1
-    from shearjam.store import Store
+from shearjam.campaign.spec import load_campaign
+from shearjam.campaign.store import Store
+from shearjam.campaign.tables import merged_table
 
 HERE = Path(__file__).resolve().parent
 STORES = HERE / "stores"
@@ -27,6 +29,8 @@ def export(store_dir: Path) -> tuple[Path, int]:
     name = store_dir.name.removesuffix(".store")
     df = Store(store_dir).table()
     out = RESULTS / f"{name}.csv"
+    if out.is_file():
+        df = merged_table(load_campaign(store_dir / "campaign.toml"), df, [out])
     if df.empty:  # an interrupted first point: no table (a header-only one breaks the report)
         return out, 0
     RESULTS.mkdir(parents=True, exist_ok=True)

@@ -66,17 +66,22 @@ def reestimate_row(run: Path, row: pd.Series) -> dict:
     return update
 
 
-def reestimate(table_path: Path, run_of_row) -> int:
-    """Recompute the rows of one table in place; ``run_of_row(row)`` is the run's folder."""
-    table = pd.read_csv(table_path)
-    updates = [reestimate_row(run_of_row(row), row) for _, row in table.iterrows()]
-    new = pd.DataFrame(updates, index=table.index)
+def reestimate(table_path: Path, run_of_row) -> tuple[int, int]:
+    """Recompute the rows of one table in place; ``run_of_row(row)`` is the run's folder.
+    A row without its folder here (a point computed on another machine, kept from the
+    committed table) stays as it is. Returns (rows recomputed, rows kept)."""
+    table = pd.read_csv(table_path, dtype={"point_id": str})
+    here = [i for i, row in table.iterrows() if run_of_row(row).is_dir()]
+    updates = [reestimate_row(run_of_row(table.loc[i]), table.loc[i]) for i in here]
+    new = pd.DataFrame(updates, index=here)
     for column in new.columns:
-        table[column] = new[column]
+        if column not in table.columns:
+            table[column] = pd.Series(dtype=new[column].dtype)
+        table.loc[here, column] = new[column]
     tmp = table_path.with_name(f".{table_path.name}.{os.getpid()}.tmp")
     table.to_csv(tmp, index=False)
     os.replace(tmp, table_path)
-    return len(table)
+    return len(here), len(table) - len(here)
 
 
 def jobs(names: list[str]) -> list[tuple[Path, Path, object]]:
@@ -106,13 +111,14 @@ def main(names: list[str]) -> int:
                   file=sys.stderr)
             continue
         try:
-            rows = reestimate(table_path, run_of_row)
+            rows, kept = reestimate(table_path, run_of_row)
         except Exception as exc:  # report and go on with the others
             print(f"{table_path.stem}: not re-estimated: {type(exc).__name__}: {exc}",
                   file=sys.stderr)
             status = 1
             continue
-        print(f"{table_path}: errors of {rows} rows recomputed ({__version__})")
+        print(f"{table_path}: errors of {rows} rows recomputed ({__version__})"
+              + (f"; {kept} rows not in this store kept as they were" if kept else ""))
     return status
 
 

@@ -1,20 +1,27 @@
 #!/usr/bin/env bash
 # Validation campaign, issue 11 part 1: run every campaign of validation/campaigns/ in
-# priority order, one after the other, each with ONE worker, on the frozen engine v0.1
-# (/work/v01, a detached worktree of git b614b76 with its own non-editable venv).
+# priority order (or the campaigns named as arguments, in their order), one after the other,
+# each with ONE worker, on a frozen engine: $SHEARJAM, default /work/v04 (a detached worktree
+# of the commit that added `sweep --done`, with its own non-editable venv; README, "Engines").
+# The points up to 2026-12-15 ran on v0.1 (/work/v01); each row records its version.
 #
-# Resumable: rerunning this script continues where the stores stand (sweep skips finished
-# points, retries failed ones and resumes interrupted ones from their checkpoints).
+# Resumable, also on a new machine without the stores: each campaign is swept with
+# `--done results/<name>.csv`, so a point of the committed table is never run again; a store
+# of shearjam 0.1 (format 1) is migrated first; the sweep skips the store's finished points,
+# retries failed ones and resumes interrupted ones from their checkpoints. A campaign whose
+# store another sweep holds is skipped (the other chain runs it).
 #
 #   start / continue (background, survives the shell):
 #     setsid nohup /work/main/validation/run_all.sh > /work/main/validation/logs/run_all.log 2>&1 &
+#   a second chain on the other core (its own lock, logs/$CHAIN.lock): chain_core2.sh
 #   status:   /work/main/validation/status.sh
 #   stop:     /work/main/validation/stop.sh      (SIGTERM: the running point checkpoints)
 #
-# Only one instance runs at a time (flock on logs/run_all.lock); a second one exits at once.
+# Only one instance per $CHAIN runs at a time (flock on logs/$CHAIN.lock); a second exits.
 set -u
 HERE=/work/main/validation
-SJ=${SHEARJAM:-/work/v01/.venv/bin/shearjam}
+SJ=${SHEARJAM:-/work/v04/.venv/bin/shearjam}
+CHAIN=${CHAIN:-run_all}
 ORDER=(
   p01-2d-lin-N1000-fast
   p02-2d-lin-N1000-mid
@@ -40,15 +47,16 @@ ORDER=(
   p22-2d-lin-N4000-collapse-grid  # added later (chain_core2 runs it first)
   p23-2d-lin-N4000-collapse-grid-near  # added later (chain_core2 runs it first)
 )
+[ $# -gt 0 ] && ORDER=("$@")
 mkdir -p "$HERE/logs" "$HERE/stores" "$HERE/results"
 cd "$HERE" || exit 1
 
-exec 9>"$HERE/logs/run_all.lock"
+exec 9>"$HERE/logs/$CHAIN.lock"
 if ! flock -n 9; then
-  echo "$(date -Is) run_all.sh: another instance holds $HERE/logs/run_all.lock; exiting"
+  echo "$(date -Is) run_all.sh: another instance holds $HERE/logs/$CHAIN.lock; exiting"
   exit 2
 fi
-echo $$ > "$HERE/logs/run_all.pid"
+echo $$ > "$HERE/logs/$CHAIN.pid"
 
 # one core per point: numba and BLAS single-threaded
 export NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
@@ -63,18 +71,29 @@ on_term() {
 }
 trap on_term TERM INT HUP
 
-echo "$(date -Is) run_all.sh (pid $$) starts; engine: $($SJ --version 2>&1)"
+echo "$(date -Is) run_all.sh $CHAIN (pid $$) starts; engine: $($SJ --version 2>&1)"
 for stem in "${ORDER[@]}"; do
   toml="$HERE/campaigns/$stem.toml"
   name="v01-$stem"              # = the campaign's name
   store="$HERE/stores/$name.store"
   log="$HERE/logs/$name.log"
+  table="$HERE/results/$name.csv"
   [ "$stopping" = 1 ] && break
+  if [ -f "$store/lock" ] && ! flock -n "$store/lock" true; then
+    echo "$(date -Is) skip $name: its store is in use by another sweep"
+    continue
+  fi
+  if [ -f "$store/store.json" ] && grep -q '"format": 1' "$store/store.json"; then
+    echo "$(date -Is) migrate $store (shearjam 0.1) to the current format"
+    "$SJ" store migrate "$store" >> "$log" 2>&1 || { echo "  migration failed; see $log"; break; }
+  fi
+  done_arg=()
+  [ -f "$table" ] && done_arg=(--done "$table")
   echo "$(date -Is) start $name (store $store, log $log)"
-  echo "=== $(date -Is) run_all.sh: sweep $toml --workers 1 --store $store" >> "$log"
-  "$SJ" sweep "$toml" --workers 1 --store "$store" >> "$log" 2>&1 &
+  echo "=== $(date -Is) run_all.sh: sweep $toml --workers 1 --store $store ${done_arg[*]}" >> "$log"
+  "$SJ" sweep "$toml" --workers 1 --store "$store" "${done_arg[@]}" >> "$log" 2>&1 &
   child=$!
-  echo "$child" > "$HERE/logs/current_sweep.pid"
+  echo "$child" > "$HERE/logs/$CHAIN.sweep.pid"
   # wait returns early when a trapped signal arrives: keep waiting for the sweep to finish
   # writing its checkpoint
   rc=0
@@ -83,7 +102,7 @@ for stem in "${ORDER[@]}"; do
     kill -0 "$child" 2>/dev/null || break
   done
   child=""
-  rm -f "$HERE/logs/current_sweep.pid"
+  rm -f "$HERE/logs/$CHAIN.sweep.pid"
   echo "$(date -Is) end $name: exit status $rc"
   "$HERE/export.sh" "$name" >> "$HERE/logs/export.log" 2>&1 || true
   case $rc in
@@ -92,5 +111,5 @@ for stem in "${ORDER[@]}"; do
     *) echo "  stopping the chain (interrupted, bad input or store in use)"; break ;;
   esac
 done
-rm -f "$HERE/logs/run_all.pid"
-echo "$(date -Is) run_all.sh (pid $$) ends"
+rm -f "$HERE/logs/$CHAIN.pid"
+echo "$(date -Is) run_all.sh $CHAIN (pid $$) ends"
