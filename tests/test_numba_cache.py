@@ -24,3 +24,56 @@ def test_cache_dir_follows_kernel_sources(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env=env, check=True).stdout.split()
     assert out[0] == str(tmp_path / "mine")
+
+
+SAVER = """
+import sys, time
+from numba.core.caching import IndexDataCacheFile
+from shearjam._numba_cache import lock_cache_files
+assert lock_cache_files()
+cache, who, start, n = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])
+entries = IndexDataCacheFile(cache, "kernel", ("source stamp", 1))
+while time.time() < start:
+    pass
+for i in range(n):
+    entries.save(("signature", who, i), ("machine code", who, i))
+"""
+
+
+def test_processes_saving_at_once_keep_each_signature_its_own_code(tmp_path):
+    """Four processes save 100 entries each into one function's cache at the same moment
+    (numba's own save: index, first free data file, data). Unlocked, this loses entries and
+    gives signatures the data of others (about 90 of the 400 on the 2-core dev machine);
+    with lock_cache_files every signature must load its own data."""
+    import time
+
+    from numba.core.caching import IndexDataCacheFile
+
+    script = tmp_path / "saver.py"
+    script.write_text(SAVER)
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    start = time.time() + 2.0  # all four are running by then
+    procs = [subprocess.Popen([sys.executable, str(script), str(cache), str(who), str(start),
+                               "100"]) for who in range(4)]
+    assert [p.wait(timeout=120) for p in procs] == [0, 0, 0, 0]
+    entries = IndexDataCacheFile(str(cache), "kernel", ("source stamp", 1))
+    loaded = {(who, i): entries.load(("signature", who, i)) for who in range(4)
+              for i in range(100)}
+    assert {k: v for k, v in loaded.items() if v != ("machine code", *k)} == {}
+
+
+def test_the_package_kernels_go_through_the_lock(tmp_path):
+    """A cached kernel compiled after importing the engine takes the lock: its lock file
+    appears beside numba's index in the cache directory."""
+    module = tmp_path / "kern.py"
+    module.write_text("import numba\n\n@numba.njit(cache=True)\ndef twice(x):\n"
+                      "    return 2 * x\n")
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); import shearjam.md, kern; "
+            "assert kern.twice(3) == 6")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    subprocess.run([sys.executable, "-c", code, str(tmp_path)], env=env, check=True)
+    subprocess.run([sys.executable, "-c", code, str(tmp_path)], env=env, check=True)  # load
+    names = sorted(p.name for p in (tmp_path / "cache").rglob("*"))
+    assert any(n.endswith(".nbi.lock") for n in names) and any(n.endswith(".nbc")
+                                                              for n in names)

@@ -1,16 +1,29 @@
-"""Where numba keeps the compiled kernels: one cache directory per version of their sources.
+"""Where numba keeps the compiled kernels, and how processes share them safely.
 
 numba invalidates a cached function only when its own source file changes, not when a kernel
 it calls (and inlines) changes in another file; a stale entry can then run old code or crash.
 Keying the cache directory on a hash of every kernel source avoids that. A NUMBA_CACHE_DIR set
 by the user is respected.
+
+numba's cache is also not safe for processes that compile the same function at once (numba
+issues 4807 and 10128): saving an entry reads the function's index, picks the first free data
+file number, writes the index and then the data, so two processes saving two signatures can
+both take number 1, and the index then names for one signature the machine code of the
+other. The next process that loads it runs the wrong code: a TypeError at best, a
+segmentation fault in the engine at worst. Sweep workers, pytest-xdist workers and two sweeps
+started together all compile the same kernels on a cold cache. ``lock_cache_files`` makes
+each save and load of a function's entries one step, under an flock on ``<index>.lock``
+beside numba's index file.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 #: where this package defines numba kernels: every module of these packages, and these modules
 KERNEL_PACKAGES = ("md",)
@@ -62,3 +75,58 @@ def configure() -> None:
         os.environ["NUMBA_CACHE_DIR"] = os.environ[AUTO_ENV] = directory
     else:
         numba.config.CACHE_DIR = directory
+
+
+#: the lock of each numba cache method: exclusive for writing, shared for reading
+_LOCKED_METHODS = {"save": "LOCK_EX", "flush": "LOCK_EX", "load": "LOCK_SH"}
+
+
+@contextlib.contextmanager
+def _flocked(index_path: str | None, mode: int) -> Iterator[None]:
+    """Hold an flock on ``index_path + '.lock'``; where that file cannot be opened (a
+    read-only cache directory, which numba then does not write either) run unlocked."""
+    import fcntl
+
+    fd = None
+    if index_path is not None:
+        with contextlib.suppress(OSError):
+            fd = os.open(f"{index_path}.lock", os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        if fd is not None:
+            fcntl.flock(fd, mode)
+        yield
+    finally:
+        if fd is not None:
+            os.close(fd)  # releases the lock
+
+
+def _locked(method: Callable[..., Any], mode: int) -> Callable[..., Any]:
+    def wrapper(self: Any, *args: Any, **kwargs: Any) -> Any:
+        with _flocked(getattr(self, "_index_path", None), mode):
+            return method(self, *args, **kwargs)
+
+    wrapper.__wrapped__ = method  # type: ignore[attr-defined]
+    wrapper.__doc__ = method.__doc__
+    return wrapper
+
+
+def lock_cache_files() -> bool:
+    """Put numba's cache file methods (``numba.core.caching.IndexDataCacheFile``: ``save``,
+    ``flush``, ``load``) under an inter-process flock, once per process. Returns whether the
+    lock is in place: False where ``fcntl`` is missing (not POSIX) or numba's class is not
+    as expected (then numba runs as it is)."""
+    try:
+        import fcntl
+    except ImportError:
+        return False
+    from numba.core import caching
+
+    cls = getattr(caching, "IndexDataCacheFile", None)
+    if cls is None or not all(callable(getattr(cls, m, None)) for m in _LOCKED_METHODS):
+        return False
+    if getattr(cls, "_shearjam_locked", False):
+        return True
+    for name, mode in _LOCKED_METHODS.items():
+        setattr(cls, name, _locked(getattr(cls, name), getattr(fcntl, mode)))
+    cls._shearjam_locked = True
+    return True
