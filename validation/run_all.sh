@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Validation campaign, issue 11 part 1: run every campaign of validation/campaigns/ in
 # priority order (or the campaigns named as arguments, in their order), one after the other,
-# each with ONE worker, on a frozen engine: $SHEARJAM, default /work/v04 (a detached worktree
-# of the commit that added `sweep --done`, with its own non-editable venv; README, "Engines").
-# The points up to 2026-12-15 ran on v0.1 (/work/v01); each row records its version.
+# each with ONE worker, on a frozen engine: $SHEARJAM, default /work/v05 (a detached worktree
+# of e968502, with `sweep --done` and the numba cache lock, and its own non-editable venv;
+# README, "The frozen engines"). The points up to 2026-12-15 ran on v0.1 (/work/v01); each
+# row records its version.
 #
 # Resumable, also on a new machine without the stores: each campaign is swept with
 # `--done results/<name>.csv`, so a point of the committed table is never run again; a store
@@ -20,7 +21,7 @@
 # Only one instance per $CHAIN runs at a time (flock on logs/$CHAIN.lock); a second exits.
 set -u
 HERE=/work/main/validation
-SJ=${SHEARJAM:-/work/v04/.venv/bin/shearjam}
+SJ=${SHEARJAM:-/work/v05/.venv/bin/shearjam}
 CHAIN=${CHAIN:-run_all}
 ORDER=(
   p01-2d-lin-N1000-fast
