@@ -22,16 +22,19 @@ VALIDATION = Path(__file__).resolve().parents[1] / "validation"
 @pytest.mark.parametrize("stem", ["p12-2d-hertz-N1000-slow", "p13-4d-lin-N2000-slow",
                                   "p22-2d-lin-N4000-collapse-grid"])
 def test_rows_written_by_shearjam_01_are_known_by_their_01_ids(stem: str) -> None:
-    """The tables that shearjam 0.1 exported (validation/results) name their points by the
-    0.1 ids; each row must be found as exactly one point of its campaign file."""
+    """The tables of the validation campaign (validation/results) name the points that 0.1
+    computed by their 0.1 ids, and those of later versions by the current ids; each row
+    must be found as exactly one point of its campaign file."""
     campaign = load_campaign(VALIDATION / "campaigns" / f"{stem}.toml")
     table = pd.read_csv(VALIDATION / "results" / f"v01-{stem}.csv", dtype={"point_id": str})
-    assert set(table["version"]) == {"0.1.0"}
+    by_01 = table["version"] == "0.1.0"
+    assert by_01.sum() >= 4
     legacy = {legacy_id(c, campaign.settings): point_id(c) for c in campaign.points()}
     assert not set(legacy) & set(campaign.ids())  # the two schemas differ here
     found = row_points(campaign, table)
     assert None not in found and len(set(found)) == len(table)
-    assert found == [legacy[pid] for pid in table["point_id"]]
+    assert found == [legacy[pid] if old else pid
+                     for pid, old in zip(table["point_id"], by_01, strict=True)]
     for pid, (_, row) in zip(found, table.iterrows(), strict=True):  # and the same physics
         config = next(c for c in campaign.points() if point_id(c) == pid)
         assert (config.phi, config.rate, config.n) == (row["phi"], row["rate"], row["n"])
