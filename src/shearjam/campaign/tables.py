@@ -68,11 +68,16 @@ class DoneTables:
     """The rows of some done tables and which of the campaign's points they hold.
 
     rows: every row of the tables, in order, with a ``done_table`` column (its file).
-    matched: current point id -> index into ``rows`` of the first row holding that point.
+    points: for each row, the current id of the campaign's point it holds, or None.
     """
 
     rows: pd.DataFrame
-    matched: dict[str, int]
+    points: list[str | None]
+
+    @property
+    def matched(self) -> dict[str, int]:
+        """current point id -> index into ``rows`` of the first row holding that point."""
+        return _first_rows(self.rows.index, self.points)
 
     @property
     def ids(self) -> set[str]:
@@ -101,10 +106,14 @@ def row_points(campaign: Campaign, table: pd.DataFrame) -> list[str | None]:
 
 def match_rows(campaign: Campaign, table: pd.DataFrame) -> dict[str, int]:
     """current point id -> index of the first row of ``table`` that holds that point."""
+    return _first_rows(table.index, row_points(campaign, table))
+
+
+def _first_rows(index: Iterable[int], points: list[str | None]) -> dict[str, int]:
     out: dict[str, int] = {}
-    for index, pid in zip(table.index, row_points(campaign, table), strict=True):
+    for row, pid in zip(index, points, strict=True):
         if pid is not None:
-            out.setdefault(pid, index)
+            out.setdefault(pid, row)
     return out
 
 
@@ -113,7 +122,7 @@ def load_done_tables(campaign: Campaign, paths: Iterable[str | Path]) -> DoneTab
     frames = [read_done_table(p).assign(done_table=str(p)) for p in paths]
     rows = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(
         columns=["point_id", "done_table"])
-    return DoneTables(rows, match_rows(campaign, rows))
+    return DoneTables(rows, row_points(campaign, rows))
 
 
 def merged_table(campaign: Campaign, store_table: pd.DataFrame,
@@ -126,8 +135,7 @@ def merged_table(campaign: Campaign, store_table: pd.DataFrame,
         done = load_done_tables(campaign, done)
     in_store = set(match_rows(campaign, store_table)) if len(store_table) else set()
     first = set(done.matched.values())
-    keep = [index for index, pid in zip(done.rows.index, row_points(campaign, done.rows),
-                                        strict=True)
+    keep = [index for index, pid in zip(done.rows.index, done.points, strict=True)
             if pid is None or (pid not in in_store and index in first)]
     frames = [f for f in (store_table, done.rows.loc[keep].drop(columns="done_table"))
               if len(f)]
