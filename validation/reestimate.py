@@ -62,8 +62,20 @@ def reestimate_row(run: Path, row: pd.Series) -> dict:
     for key, z in fields["halves_z"].items():  # the stationarity test of each row
         update[f"{key}_halves_z"] = z
     update["errors_converged"] = fields["errors_converged"]
-    update["errors_by"] = __version__
+    # a row whose errors come out as they are keeps the version that computed them (the
+    # table changes only where a number does)
+    unchanged = isinstance(row.get("errors_by"), str) and all(
+        key in row.index and _same(row[key], value) for key, value in update.items())
+    update["errors_by"] = row["errors_by"] if unchanged else __version__
     return update
+
+
+def _same(stored, value) -> bool:
+    """A table cell (as read back from CSV) equals a recomputed value."""
+    if isinstance(value, float):
+        stored = float(stored)
+        return stored == value or (math.isnan(stored) and math.isnan(value))
+    return str(stored) == str(value)
 
 
 def reestimate(table_path: Path, run_of_row) -> tuple[int, int]:

@@ -1,4 +1,5 @@
-"""Run a campaign into a store: every unfinished point exactly once, longest first.
+"""Run a campaign into a store: every unfinished point exactly once, the points that resume
+from a checkpoint first, then the others longest first.
 
 Locally the points run in a ``ProcessPoolExecutor`` (one single-threaded point per worker
 process, all cores by default); with ``scheduler=`` they go to an existing Dask distributed
@@ -250,6 +251,14 @@ class _Task:
     pid: str
     config: RunConfig
     cost_s: float
+    resumes: bool = False
+
+
+def _run_order(resumes: bool, cost: float, index: int) -> tuple[bool, float, int]:
+    """Sort key of a point still to run: points with a checkpoint first (their progress lives
+    only in that checkpoint, which a lost machine or store takes with it; finished, it is a
+    result), then longest first (so that no long point starts last), then campaign order."""
+    return (not resumes, -cost, index)
 
 
 def _checkpoint_share(store: Store, pid: str) -> float:
@@ -265,7 +274,8 @@ def plan_campaign(campaign: Campaign, store: Store | None = None,
                   ns_table: Mapping[int, float] | None = None,
                   in_tables: set[str] | frozenset[str] = frozenset(),
                   ) -> tuple[list[PlanRow], dict[int, float]]:
-    """Rows of every run (to run first, longest first; then the done ones) and the speeds.
+    """Rows of every run (in the order they run, ``_run_order``; then the done ones) and the
+    speeds.
     ``in_tables``: ids of points a done table holds (status "table" unless in the store)."""
     done = store.done_ids() if store is not None else set()
     failed = set(store.failed()) if store is not None else set()
@@ -287,7 +297,8 @@ def plan_campaign(campaign: Campaign, store: Store | None = None,
                             cfg.total_steps, (1.0 - share) * point_cost_s(cfg, speeds) / 3600.0,
                             status, share))
     order = {r.point_id: i for i, r in enumerate(rows)}
-    rows.sort(key=lambda r: (r.status in DONE_STATUSES, -r.core_hours, order[r.point_id]))
+    rows.sort(key=lambda r: (r.status in DONE_STATUSES,
+                             *_run_order(r.progress > 0.0, r.core_hours, order[r.point_id])))
     dims = sorted({c.dim for c in campaign.points()})
     return rows, {d: ns_per_particle_step(d, speeds) for d in dims}
 
@@ -622,18 +633,18 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
                   f"{st.failed_dir}, it runs again", file=sys.stderr)
         done = st.done_ids()
         speeds = dict(ns_per_particle_step or {})
-        # what is left of each run: the order (longest first) and the display's ETA
+        # what is left of each run: the order (_run_order) and the display's ETA
         tasks = []
         for c in configs:
             pid = point_id(c)
-            tasks.append(_Task(pid, c, (1.0 - _checkpoint_share(st, pid))
-                               * point_cost_s(c, speeds)))
+            share = 0.0 if pid in done or pid in in_tables else _checkpoint_share(st, pid)
+            tasks.append(_Task(pid, c, (1.0 - share) * point_cost_s(c, speeds), share > 0.0))
         report.in_tables = sum(t.pid in in_tables and t.pid not in done for t in tasks)
         done = done | in_tables
         report.already_done = sum(t.pid in done for t in tasks)
         order = {t.pid: i for i, t in enumerate(tasks)}
         todo = sorted((t for t in tasks if t.pid not in done),
-                      key=lambda t: (-t.cost_s, order[t.pid]))
+                      key=lambda t: _run_order(t.resumes, t.cost_s, order[t.pid]))
         report.estimated_core_hours = sum(t.cost_s for t in todo) / 3600.0
         if todo:
             client, own_client = _client(scheduler)
