@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Validation campaign, issue 11 part 1: run every campaign of validation/campaigns/ in
 # priority order (or the campaigns named as arguments, in their order), one after the other,
-# each with ONE worker, on a frozen engine: $SHEARJAM, default /work/v05 (a detached worktree
-# of e968502, with `sweep --done` and the numba cache lock, and its own non-editable venv;
-# README, "The frozen engines"). The points up to 2026-12-15 ran on v0.1 (/work/v01); each
+# each with ONE worker, on a frozen engine: $SHEARJAM, default /work/v06 (a detached worktree
+# of 5fe6f07, with `sweep --done`, the numba cache lock and resumed points first, and its own
+# non-editable venv; README, "The frozen engines"). The points up to 2026-12-15 ran on v0.1 (/work/v01); each
 # row records its version.
 #
 # Resumable, also on a new machine without the stores: each campaign is swept with
@@ -20,8 +20,11 @@
 #
 # Only one instance per $CHAIN runs at a time (flock on logs/$CHAIN.lock); a second exits.
 set -u
+# The body is one compound command, read whole before it runs: bash reads a script as it
+# goes, so an edit of this file while a chain runs would otherwise break the running chain.
+{
 HERE=/work/main/validation
-SJ=${SHEARJAM:-/work/v05/.venv/bin/shearjam}
+SJ=${SHEARJAM:-/work/v06/.venv/bin/shearjam}
 CHAIN=${CHAIN:-run_all}
 ORDER=(
   p01-2d-lin-N1000-fast
@@ -114,3 +117,5 @@ for stem in "${ORDER[@]}"; do
 done
 rm -f "$HERE/logs/$CHAIN.pid"
 echo "$(date -Is) run_all.sh $CHAIN (pid $$) ends"
+exit
+}
