@@ -187,29 +187,33 @@ def test_dry_run_counts_a_checkpoint_as_work_done(tmp_path: Path,
 
 
 def test_a_point_with_a_checkpoint_runs_before_the_longer_ones(tmp_path: Path) -> None:
-    """The cheapest point, a quarter done in its checkpoint, runs first (its progress lives
-    only in that checkpoint); the others follow longest first. The dry run lists that order."""
+    """Two points with checkpoints run first, the nearer to done first (their progress lives
+    only in the checkpoints), though both are cheaper than the rest; the others follow
+    longest first. The dry run lists that order."""
     from shearjam.md import checkpoint
     from shearjam.md.engine import initial_state, run_state
 
     camp = small_campaign(6)
     cost = {point_id(c): point_cost_s(c) for c in camp.points()}
     configs = {point_id(c): c for c in camp.points()}
-    cheapest = min(cost, key=cost.__getitem__)
+    cheapest, second = sorted(cost, key=cost.__getitem__)[:2]
     store = Store(tmp_path / "s.store")
     with store:
         pass
-    state = initial_state(configs[cheapest])
-    run_state(state, stop_after_steps=(state.schedule.equil_steps
-                                       + state.schedule.measure_steps) // 4)
-    checkpoint.write(state, store.checkpoint_dir(cheapest))
-    others = sorted((pid for pid in cost if pid != cheapest), key=lambda p: -cost[p])
+    for pid, share in ((cheapest, 0.1), (second, 0.9)):  # second: less left of it
+        state = initial_state(configs[pid])
+        total = state.schedule.equil_steps + state.schedule.measure_steps
+        run_state(state, stop_after_steps=int(share * total))
+        checkpoint.write(state, store.checkpoint_dir(pid))
+    assert (1 - 0.9) * cost[second] < (1 - 0.1) * cost[cheapest]
+    others = sorted((pid for pid in cost if pid not in (cheapest, second)),
+                    key=lambda p: -cost[p])
     plan = run_campaign(camp, store, dry_run=True).plan
-    assert [r.point_id for r in plan] == [cheapest, *others]
-    assert plan[0].status == "resume"
+    assert [r.point_id for r in plan] == [second, cheapest, *others]
+    assert [r.status for r in plan[:3]] == ["resume", "resume", "todo"]
     log = tmp_path / "calls.log"
     report = run_campaign(camp, store, workers=1, progress=False, engine=FakeEngine(log))
-    assert report.ok and logged(log) == [cheapest, *others]
+    assert report.ok and logged(log) == [second, cheapest, *others]
 
 
 def test_sweep_runs_every_point_once_longest_first(tmp_path: Path) -> None:

@@ -1,5 +1,5 @@
 """Run a campaign into a store: every unfinished point exactly once, the points that resume
-from a checkpoint first, then the others longest first.
+from a checkpoint first (the nearest to done first), then the others longest first.
 
 Locally the points run in a ``ProcessPoolExecutor`` (one single-threaded point per worker
 process, all cores by default); with ``scheduler=`` they go to an existing Dask distributed
@@ -255,10 +255,11 @@ class _Task:
 
 
 def _run_order(resumes: bool, cost: float, index: int) -> tuple[bool, float, int]:
-    """Sort key of a point still to run: points with a checkpoint first (their progress lives
-    only in that checkpoint, which a lost machine or store takes with it; finished, it is a
-    result), then longest first (so that no long point starts last), then campaign order."""
-    return (not resumes, -cost, index)
+    """Sort key of a point still to run, ``cost`` being what is left of it: points with a
+    checkpoint first, the nearest to done first (their progress lives only in that
+    checkpoint, which a lost machine or store takes with it; finished, it is a result), then
+    the others longest first (so that no long point starts last), then campaign order."""
+    return (not resumes, cost if resumes else -cost, index)
 
 
 def _checkpoint_share(store: Store, pid: str) -> float:
