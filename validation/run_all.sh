@@ -2,7 +2,7 @@
 # Validation campaign, issue 11 part 1: run every campaign of validation/campaigns/ in
 # priority order (or the campaigns named as arguments, in their order), one after the other,
 # each with ONE worker, on a frozen engine: $SHEARJAM, default /work/v06 (a detached worktree
-# of 5fe6f07, with `sweep --done`, the numba cache lock and resumed points first, and its own
+# of 3045aee, with `sweep --done`, the numba cache lock and resumed points first, and its own
 # non-editable venv; README, "The frozen engines"). The points up to 2026-12-15 ran on v0.1 (/work/v01); each
 # row records its version.
 #
