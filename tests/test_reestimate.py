@@ -68,3 +68,20 @@ def test_a_row_without_its_run_is_kept_and_a_changed_mean_is_refused(
     row.assign(S=2 * row["S"]).to_csv(table, index=False)
     with pytest.raises(ValueError, match="recomputed S"):
         reestimate.reestimate(table, lambda r: run.parent / r["point_id"])
+
+
+def test_after_an_export_the_previous_table_decides_what_changed(
+        tmp_path, reestimate, run_and_table) -> None:
+    """export.py rewrites a table from the store, with the engine's errors and no
+    errors_by; against the table as it was, an unchanged row keeps its stamp."""
+    run, row = run_and_table
+    table, previous = tmp_path / "t.csv", tmp_path / "previous.csv"
+    row.to_csv(table, index=False)
+    reestimate.reestimate(table, lambda r: run.parent / r["point_id"])
+    pd.read_csv(table).assign(errors_by="0.0-old").to_csv(previous, index=False)
+    row.to_csv(table, index=False)  # as the export writes it
+    reestimate.reestimate(table, lambda r: run.parent / r["point_id"], previous)
+    assert table.read_bytes() == previous.read_bytes()
+    row.to_csv(table, index=False)
+    reestimate.reestimate(table, lambda r: run.parent / r["point_id"])  # no reference
+    assert pd.read_csv(table)["errors_by"].iloc[0] == __version__

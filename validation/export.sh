@@ -10,5 +10,9 @@
 #   validation/export.sh NAME ...   # only these (campaign names, e.g. v01-p01-2d-lin-N1000-fast)
 here="$(dirname "$0")"
 python="${MAIN_PYTHON:-/work/main/.venv/bin/python}"
+# the tables as they were: reestimate.py keeps a row's errors_by where its numbers are unchanged
+previous="$(mktemp -d)"
+trap 'rm -rf "$previous"' EXIT
+cp "$here"/results/*.csv "$previous"/ 2>/dev/null
 "$python" "$here/export.py" "$@" || exit $?
-exec "$python" "$here/reestimate.py" "$@"
+"$python" "$here/reestimate.py" --previous "$previous" "$@"

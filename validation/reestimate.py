@@ -13,10 +13,16 @@ recomputed them; `version` stays the engine's), and `<observable>_halves_z` for 
 `shearjam.md.stats.halves_z`). Written atomically. The rate-ramp tables
 `ramps/results/<name>.csv` (one row per stage of `ramps/runs/<name>/`) get the same.
 
+A row whose recomputed columns come out as they were keeps its `errors_by`, so a table
+changes only where a number does. "As they were" is the row itself, or, with `--previous
+DIR`, the row of the same point in `DIR/<name>.csv` (export.sh keeps the tables there before
+export.py rewrites them from the stores, with the engine's errors).
+
 Run with the current package (export.sh calls it after each export; rerun it after copying
 a ramp's flowcurve.csv into ramps/results/):
 
-    .venv/bin/python validation/reestimate.py [NAME ...]  # default: every table, ramps too
+    .venv/bin/python validation/reestimate.py [--previous DIR] [NAME ...]
+        # default: every table, ramps too
 """
 
 from __future__ import annotations
@@ -41,9 +47,10 @@ RAMPS = HERE / "ramps"
 MEAN_TOLERANCE = 1e-9
 
 
-def reestimate_row(run: Path, row: pd.Series) -> dict:
+def reestimate_row(run: Path, row: pd.Series, before: pd.Series | None = None) -> dict:
     """The recomputed statistical columns of one table row, from the files of its run (a
-    store's point, or a ramp's stage)."""
+    store's point, or a ramp's stage). ``before``: the row as it was (default ``row``); if
+    every recomputed column equals it, its ``errors_by`` is kept."""
     summary = json.loads((run / "summary.json").read_text())
     ts = read_timeseries(run / "timeseries.h5")
     fields = estimate_fields(ts, summary["rate"], summary["number_density"],
@@ -64,9 +71,10 @@ def reestimate_row(run: Path, row: pd.Series) -> dict:
     update["errors_converged"] = fields["errors_converged"]
     # a row whose errors come out as they are keeps the version that computed them (the
     # table changes only where a number does)
-    unchanged = isinstance(row.get("errors_by"), str) and all(
-        key in row.index and _same(row[key], value) for key, value in update.items())
-    update["errors_by"] = row["errors_by"] if unchanged else __version__
+    before = row if before is None else before
+    unchanged = isinstance(before.get("errors_by"), str) and all(
+        key in before.index and _same(before[key], value) for key, value in update.items())
+    update["errors_by"] = before["errors_by"] if unchanged else __version__
     return update
 
 
@@ -78,13 +86,21 @@ def _same(stored, value) -> bool:
     return str(stored) == str(value)
 
 
-def reestimate(table_path: Path, run_of_row) -> tuple[int, int]:
+def reestimate(table_path: Path, run_of_row, previous: Path | None = None) -> tuple[int, int]:
     """Recompute the rows of one table in place; ``run_of_row(row)`` is the run's folder.
     A row without its folder here (a point computed on another machine, kept from the
-    committed table) stays as it is. Returns (rows recomputed, rows kept)."""
+    committed table) stays as it is. ``previous``: the table as it was before an export
+    rewrote it (its rows are the reference for keeping ``errors_by``). Returns (rows
+    recomputed, rows kept)."""
     table = pd.read_csv(table_path, dtype={"point_id": str})
+    before = {}
+    if previous is not None and previous.is_file() and "point_id" in table.columns:
+        old = pd.read_csv(previous, dtype={"point_id": str})
+        before = {row["point_id"]: row for _, row in old.iterrows()}
     here = [i for i, row in table.iterrows() if run_of_row(row).is_dir()]
-    updates = [reestimate_row(run_of_row(table.loc[i]), table.loc[i]) for i in here]
+    updates = [reestimate_row(run_of_row(table.loc[i]), table.loc[i],
+                              before.get(table.loc[i].get("point_id")))
+               for i in here]
     new = pd.DataFrame(updates, index=here)
     for column in new.columns:
         if column not in table.columns:
@@ -115,15 +131,19 @@ def jobs(names: list[str]) -> list[tuple[Path, Path, object]]:
     return out
 
 
-def main(names: list[str]) -> int:
+def main(args: list[str]) -> int:
+    previous = None
+    if args[:1] == ["--previous"]:
+        previous, args = Path(args[1]), args[2:]
     status = 0
-    for table_path, runs, run_of_row in jobs(names):
+    for table_path, runs, run_of_row in jobs(args):
         if not table_path.is_file() or not runs.is_dir():
             print(f"{table_path.stem}: no table or no runs here; left as it is",
                   file=sys.stderr)
             continue
         try:
-            rows, kept = reestimate(table_path, run_of_row)
+            rows, kept = reestimate(table_path, run_of_row,
+                                    None if previous is None else previous / table_path.name)
         except Exception as exc:  # report and go on with the others
             print(f"{table_path.stem}: not re-estimated: {type(exc).__name__}: {exc}",
                   file=sys.stderr)
