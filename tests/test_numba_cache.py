@@ -77,3 +77,43 @@ def test_the_package_kernels_go_through_the_lock(tmp_path):
     names = sorted(p.name for p in (tmp_path / "cache").rglob("*"))
     assert any(n.endswith(".nbi.lock") for n in names) and any(n.endswith(".nbc")
                                                               for n in names)
+
+
+NAMER = """
+import os, sys
+import numba
+if sys.argv[1] == "shearjam":
+    import shearjam.md  # noqa: F401  (installs unique_function_ids)
+
+def compiled_name():
+    @numba.njit
+    def kernel(x):
+        return x + 1.0
+    kernel(1.0)
+    return next(iter(kernel.overloads.values())).fndesc.mangled_name
+
+first = compiled_name()
+pid = os.fork()
+if pid == 0:
+    print("child", compiled_name(), flush=True)
+    os._exit(0)
+os.waitpid(pid, 0)
+print("parent", first, compiled_name(), flush=True)
+"""
+
+
+@pytest.mark.parametrize("mode", ["numba", "shearjam"])
+def test_no_two_processes_give_a_compiled_function_the_same_name(tmp_path, mode):
+    """numba numbers compiled functions per process from 1, so two processes (or a parent and
+    its forked child) name different functions alike (numba issue 10486); with shearjam
+    imported no two names agree."""
+    script = tmp_path / "namer.py"
+    script.write_text(NAMER)
+    runs = [subprocess.run([sys.executable, str(script), mode], capture_output=True,
+                           text=True, check=True).stdout.split() for _ in range(2)]
+    names = [name for out in runs for name in out if name not in ("child", "parent")]
+    assert len(names) == 6
+    if mode == "numba":  # the hazard, as numba has it: the same name in both processes
+        assert runs[0][1] == runs[1][1]
+    else:
+        assert len(set(names)) == 6
