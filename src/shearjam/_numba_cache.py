@@ -14,26 +14,13 @@ segmentation fault in the engine at worst. Sweep workers, pytest-xdist workers a
 started together all compile the same kernels on a cold cache. ``lock_cache_files`` makes
 each save and load of a function's entries one step, under an flock on ``<index>.lock``
 beside numba's index file.
-
-A second hazard is in the machine code itself (numba issue 10486). numba names each
-compiled function ``<qualname>`` plus a number from a per-process counter that starts at 1,
-and a cached entry carries, linked in, the code of every function it calls under those
-names. Two processes thus give the same name to different functions (two specialisations
-of one kernel, two closures of one factory), and an entry compiled in one process, linking
-in cached code from others, can end up with one name for two bodies: the linker keeps one,
-and the entry calls the wrong code. It happened here (the 2D ``integrator.advance`` of a
-cache filled by the test suite's workers: a segmentation fault in every later process that
-loaded it). ``unique_function_ids`` starts the counter of each process (and of each forked
-child) at a random 64-bit offset, so that no two processes share a name.
 """
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
-import itertools
 import os
-import secrets
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -142,35 +129,4 @@ def lock_cache_files() -> bool:
     for name, mode in _LOCKED_METHODS.items():
         setattr(cls, name, _locked(getattr(cls, name), getattr(fcntl, mode)))
     cls._shearjam_locked = True
-    return True
-
-
-def _random_counter() -> Iterator[int]:
-    """Function numbers from a random offset: a process's names collide with another's only if
-    their ranges of 2**24 numbers overlap (odds about 2**-40)."""
-    return itertools.count(secrets.randbits(64) << 24)
-
-
-def _reseed_function_ids() -> None:
-    from numba.core.bytecode import FunctionIdentity
-
-    FunctionIdentity._unique_ids = _random_counter()
-
-
-def unique_function_ids() -> bool:
-    """Give numba's compiled functions names that no other process uses, once per process
-    (see the module docstring): ``numba.core.bytecode.FunctionIdentity._unique_ids`` counts
-    from a random offset, also in a child forked later. Returns whether it is in place: False
-    where numba's class is not as expected (then numba runs as it is)."""
-    from numba.core import bytecode
-
-    cls = getattr(bytecode, "FunctionIdentity", None)
-    if cls is None or not isinstance(getattr(cls, "_unique_ids", None), itertools.count):
-        return False
-    if getattr(cls, "_shearjam_random_ids", False):
-        return True
-    _reseed_function_ids()
-    if hasattr(os, "register_at_fork"):
-        os.register_at_fork(after_in_child=_reseed_function_ids)
-    cls._shearjam_random_ids = True
     return True

@@ -25,7 +25,7 @@ from numba import njit
 from scipy.optimize import least_squares, minimize
 from scipy.stats import chi2 as chi2_dist
 
-from shearjam._numba_cache import lock_cache_files, unique_function_ids
+from shearjam._numba_cache import lock_cache_files
 from shearjam.analysis.theory import (
     PHI_J,
     QUANTITIES,
@@ -40,7 +40,6 @@ from shearjam.errors import ConfigError
 from shearjam.jsonable import to_jsonable
 
 lock_cache_files()  # before the kernels below are compiled or loaded from the cache
-unique_function_ids()  # no compiled function shares its name with another process's
 
 #: Name of the |Phi| exponent of each quantity, and of its rate exponent.
 PHI_EXPONENT = {q: spec[0] for q, spec in QUANTITIES.items()}
