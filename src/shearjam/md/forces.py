@@ -163,9 +163,7 @@ def pair_forces(x, u, diam, pairs, shifts, rate, par, f, measure, out, tangentia
                 tangential, dim)
 
 
-# not cached on its own (numba issue 4807): a cached caller that links the cached
-# parfor code of another process can crash; its callers' cache entries hold its code
-@njit(error_model="numpy", fastmath={"contract"}, parallel=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"}, parallel=True)
 def thread_forces(x, u, diam, pairs, segments, shifts, rate, par, f, measure, out, vbuf, mbuf,
                   tangential, dim):
     """``pair_forces`` on T = segments.shape[0] - 2 threads, for a short list laid out by

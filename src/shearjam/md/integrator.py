@@ -384,9 +384,7 @@ def _kick_kick_drift(x, u, f, upred, kick_f, drag_f, drift_f, x_ref, sheared, dy
     return kxy, u2, max_d2
 
 
-# not cached on its own (numba issue 4807): a cached caller that links the cached
-# parfor code of another process can crash; its callers' cache entries hold its code
-@njit(error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def _kick_kick_drift_threaded(x, u, f, upred, kick_f, drag_f, drift_f, x_ref, sheared,
                               threads, dynamics, d):
     """``_kick_kick_drift`` on each of ``threads`` ranges of particles in parallel (those of
