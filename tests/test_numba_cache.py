@@ -77,3 +77,48 @@ def test_the_package_kernels_go_through_the_lock(tmp_path):
     names = sorted(p.name for p in (tmp_path / "cache").rglob("*"))
     assert any(n.endswith(".nbi.lock") for n in names) and any(n.endswith(".nbc")
                                                               for n in names)
+
+
+TOY_KERNELS = """
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True, parallel=True)
+def partial_sums(a, threads):
+    out = np.zeros(threads)
+    for t in numba.prange(threads):
+        out[t] = a[t::threads].sum()
+    return out
+
+
+@numba.njit(cache=True)
+def total(a, threads):
+    return partial_sums(a, threads).sum()
+"""
+
+
+def test_a_cached_caller_of_a_parallel_kernel_runs_once_the_kernels_are_set_up(tmp_path):
+    """The shape of ``integrator.advance`` calling ``forces.thread_forces``: a cached caller
+    compiled in a process that loaded its parallel callee from the cache. Loaded alone by a
+    fresh process, it segfaults in numba 0.68 (the entry lacks the threading layer's start);
+    after ``kernels.compiled`` (which every engine run goes through) it must run."""
+    import warnings
+
+    (tmp_path / "toy.py").write_text(TOY_KERNELS)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+
+    def run(code: str) -> subprocess.CompletedProcess:
+        code = f"import sys; sys.path.insert(0, sys.argv[1]); import numpy as np; {code}"
+        return subprocess.run([sys.executable, "-c", code, str(tmp_path)], env=env,
+                              capture_output=True, text=True, timeout=300)
+
+    assert run("import toy; assert toy.partial_sums(np.ones(10), 2).sum() == 10").returncode == 0
+    assert run("import toy; assert toy.total(np.ones(10), 2) == 10").returncode == 0
+    bare = run("import toy; toy.total(np.ones(10), 2)")
+    if bare.returncode == 0:
+        warnings.warn("this numba loads a cached caller of a parallel kernel safely; "
+                      "_numba_cache.start_threading_layer may no longer be needed", stacklevel=1)
+    set_up = run("from shearjam.md import kernels; kernels.compiled(2); import toy; "
+                 "assert toy.total(np.ones(10), 2) == 10")
+    assert set_up.returncode == 0, set_up.stderr

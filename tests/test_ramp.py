@@ -329,12 +329,10 @@ def test_killed_ramp_continues_to_the_same_numbers(tmp_path, how):
     # stage 1 takes 800 000 steps of 200 disks, about 2.5 s
     args = ["ramp", "--n", "200", "--phi", "0.80", "--rates", "1e-2,3e-5", "--equil-strain",
             "0.2", "--strain", "1", "--checkpoint-every", "0.2"]
-    # The subprocess compiles into a cache of its own. With the cache that the suite's
-    # workers fill, it has segfaulted in _step_chunk (a cached `advance` entry with wrong
-    # machine code; open: the closing note of 2026-12-18 on issue 11): a numba cache defect,
-    # not the kill-and-resume path this test is about.
-    env = {**__import__("os").environ, "NUMBA_NUM_THREADS": "1",
-           "NUMBA_CACHE_DIR": str(tmp_path / "numba-cache")}
+    # The subprocess loads the kernels from the cache that the suite's workers fill: so it
+    # also checks that a cached caller of the parallel kernels runs in a fresh process
+    # (it segfaulted before kernels.compiled started the threading layer).
+    env = {**__import__("os").environ, "NUMBA_NUM_THREADS": "1"}
     reference = tmp_path / "whole"
     assert main([*args, "--out", str(reference)]) == 0
     out = tmp_path / "cut"
@@ -343,7 +341,7 @@ def test_killed_ramp_continues_to_the_same_numbers(tmp_path, how):
                             text=True)
     t0 = time.monotonic()
     while not (stage_dir(out, 1) / "checkpoint.npz").exists() and proc.poll() is None \
-            and time.monotonic() - t0 < 300:  # (it compiles the kernels first)
+            and time.monotonic() - t0 < 300:  # (on a loaded machine it may compile first)
         time.sleep(0.01)
     assert proc.poll() is None, proc.stderr.read()
     proc.send_signal(getattr(signal, how))

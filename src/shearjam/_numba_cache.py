@@ -14,6 +14,10 @@ segmentation fault in the engine at worst. Sweep workers, pytest-xdist workers a
 started together all compile the same kernels on a cold cache. ``lock_cache_files`` makes
 each save and load of a function's entries one step, under an flock on ``<index>.lock``
 beside numba's index file.
+
+A cached caller of a ``parallel=True`` kernel can also be saved without the note that
+numba's threading layer must start when it is loaded; ``start_threading_layer`` starts it
+first (``kernels.compiled`` calls it).
 """
 
 from __future__ import annotations
@@ -130,3 +134,22 @@ def lock_cache_files() -> bool:
         setattr(cls, name, _locked(getattr(cls, name), getattr(fcntl, mode)))
     cls._shearjam_locked = True
     return True
+
+
+def start_threading_layer() -> None:
+    """Start numba's threading layer (the pool that runs ``prange`` loops) in this process,
+    before any kernel runs.
+
+    numba starts the pool when it compiles a ``parallel=True`` function, or when it loads one
+    from the cache whose entry says that it needs the pool. A cached caller records that need
+    only when its parallel callees were compiled in the same process: a caller compiled while
+    they came from the cache is saved without it (numba issues 8578 and 9938). A process that
+    then loads only that caller (``integrator.advance`` calls ``forces.thread_forces``) calls
+    into a pool that never started and dies of a segmentation fault in its first step, with one
+    thread as with many. Which entry a cache holds depends on which process compiled what
+    first, so two runs of the same command can differ; starting the pool here makes every
+    entry safe. (Workers start by forkserver or spawn, so no forked child inherits the pool.)
+    """
+    import numba
+
+    numba.get_num_threads()  # starts the pool where it has not started

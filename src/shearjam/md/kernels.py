@@ -7,7 +7,9 @@ types an int or bool closure variable as a literal, so each closure calls the in
 (``forces``, ``integrator``, ``neighbors``, ``initial``) with D literal: their loops over the
 axes unroll and their small vectors live in registers (``_intrinsics.stack_vector``). The
 closures are cached on disk like the kernels (the cache key includes the closure values).
-Python code (engine, analysis, tests, benchmarks) calls the kernels only through here.
+Python code (engine, analysis, tests, benchmarks) calls the kernels only through here; so
+``compiled`` also starts numba's threading layer before any of them runs (a cached caller of a
+parallel kernel may not start it: ``_numba_cache.start_threading_layer``).
 
 The contact law is not part of the key: the force loop picks the law's kernel by the class of
 its parameter record (``contact``), so each law is its own compiled specialisation anyway.
@@ -21,6 +23,7 @@ from typing import NamedTuple
 
 from numba import njit
 
+from shearjam._numba_cache import start_threading_layer
 from shearjam.md import forces, initial, integrator, neighbors
 
 
@@ -52,6 +55,7 @@ def compiled(dim: int, tangential: bool = False, dynamics: int = 0) -> Kernels:
     if dynamics not in integrator.DYNAMICS_CODES.values():
         raise ValueError(f"dynamics must be one of {sorted(integrator.DYNAMICS_CODES.values())}"
                          f", got {dynamics!r}")
+    start_threading_layer()
     D = int(dim)  # noqa: N806 - the constant of every closure below
     T = bool(tangential)  # noqa: N806
     M = int(dynamics)  # noqa: N806
