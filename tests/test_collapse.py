@@ -267,6 +267,32 @@ def test_viscosity_plateau_averages_seeds_and_leaves_out_what_it_cannot_show():
         fit_viscosity(table, dim=2, phi_j=0.83, max_rel_err=0)
 
 
+def test_a_noisy_lowest_rate_checks_the_plateau_and_the_next_rate_gives_its_value():
+    """Bagnold data at 4 rates, 3 % errors; at two phi the lowest rate is too noisy to be
+    the value (40 % errors): where it agrees, the phi stays on its plateau with the value of
+    the next rate (a lower rate that agrees must not take it off, as it did before);
+    where it is 3 times off, the phi is left out, and the reason names that rate."""
+    phis = np.round(np.linspace(0.76, 0.80, 6), 6)
+    rates = (1e-6, 2e-6, 1e-5, 1e-4)
+    table = bagnold_table(lambda p: (0.83 - p) ** -4.0, phis, rates=rates, noise=0.0)
+    table["S_err"] = 0.03 * table["S"]
+    lowest = table["rate"] == 1e-6
+    table.loc[lowest & (table["phi"] == phis[0]), "S"] *= 1.2
+    table.loc[lowest & (table["phi"] == phis[1]), "S"] *= 3.0
+    table.loc[lowest & table["phi"].isin(phis[:2]), "S_err"] = \
+        0.4 * table.loc[lowest & table["phi"].isin(phis[:2]), "S"]
+
+    fit = fit_viscosity(table, dim=2, phi_j=0.83)
+    pts = fit.points.set_index("phi")
+    assert sorted(pts.index) == [phis[0], *phis[2:]]
+    assert pts.loc[phis[0], "rate"] == 2e-6 and pts.loc[phis[0], "n_rates"] == 4
+    assert pts.loc[phis[0], "value"] == pytest.approx((0.83 - phis[0]) ** -4.0, rel=1e-9)
+    assert (pts.loc[list(phis[2:]), "rate"] == 1e-6).all()
+    reason = fit.left_out.set_index("phi").loc[phis[1], "reason"]
+    assert "at 1e-06 against" in reason and "at 2e-06" in reason
+    assert fit.models["power"].params["beta"] == pytest.approx(4.0, abs=0.05)
+
+
 def test_a_better_optimum_beyond_the_limits_way_is_taken():
     """p01's rows up to 5e-5, T: the search with the overlap limit stops where exactly the
     required 10 points overlap; the search with half that limit passes through fewer

@@ -750,12 +750,15 @@ def _low_rate_plateau(sub: pd.DataFrame, column: str, rtol: float, min_rates: in
                       max_rel_err: float = PLATEAU_MAX_REL_ERR) -> pd.DataFrame:
     """Per phi, the rate -> 0 value of transform(rows), whose relative error is that of column.
 
-    The seeds of a rate are averaged first (``_rate_means``). The value is the lowest rate's;
-    a phi is on its low-rate plateau when at least min_rates of its lowest rates agree with
-    it within rtol (plus two standard errors) and its relative error is at most max_rel_err.
+    The seeds of a rate are averaged first (``_rate_means``). The value is that of the lowest
+    rate known to max_rel_err or better (the reference); a phi is on its low-rate plateau
+    when at least min_rates of its rates agree with the reference within rtol (plus two
+    standard errors): every rate below it (measured, but too noisy to be the value: a check
+    that the plateau goes on) and the reference's neighbours above it, up to the first that
+    disagrees. So a lower rate that agrees never takes a phi off its plateau.
     Returns one row per phi, on the plateau or not: columns phi, value, err, n_rates (rates
-    on the plateau), rate (the lowest), seeds (at that rate), on_plateau and reason (why
-    not; empty when on it).
+    on the plateau), rate (the reference's), seeds (at that rate), on_plateau and reason
+    (why not; empty when on it).
     """
     rows = []
     for phi, g in sub.groupby("phi"):
@@ -763,20 +766,31 @@ def _low_rate_plateau(sub: pd.DataFrame, column: str, rtol: float, min_rates: in
         if len(value) == 0:
             continue
         lv = np.log(value)
-        n = 1
-        while n < len(lv) and abs(lv[n] - lv[0]) <= rtol + 2 * math.hypot(dlog[n], dlog[0]):
-            n += 1
+        precise = np.flatnonzero(dlog <= max_rel_err)
+        ref = int(precise[0]) if len(precise) else 0
+        agrees = np.abs(lv - lv[ref]) <= rtol + 2 * np.hypot(dlog, dlog[ref])
+        below = np.flatnonzero(~agrees[:ref])
+        top = ref + 1
+        while top < len(lv) and agrees[top]:
+            top += 1
+        n = top  # the rates below the reference agree, or it is off the plateau anyway
         reason = ""
-        if dlog[0] > max_rel_err:
-            reason = (f"its value at {rates[0]:.2g} is known to {100 * dlog[0]:.0f} % only "
+        if not len(precise):
+            reason = (f"its value at {rates[0]:.2g} is known to {100 * dlog[0]:.3g} % only "
                       f"(at most {100 * max_rel_err:.0f} %)")
+        elif len(below):
+            i = int(below[0])
+            reason = (f"{value[i]:.4g} ± {value[i] * dlog[i]:.2g} at {rates[i]:.2g} against "
+                      f"{value[ref]:.4g} ± {value[ref] * dlog[ref]:.2g} at {rates[ref]:.2g}")
         elif n < min_rates:
             reason = (f"{min_rates} lowest rates needed, {len(lv)} measured" if n == len(lv)
                       else f"{value[n]:.4g} ± {value[n] * dlog[n]:.2g} at {rates[n]:.2g} "
-                      f"against {value[0]:.4g} ± {value[0] * dlog[0]:.2g} at {rates[0]:.2g}")
-        rows.append({"phi": float(phi), "value": float(value[0]),
-                     "err": float(value[0] * dlog[0]), "n_rates": n, "rate": float(rates[0]),
-                     "seeds": int(seeds[0]), "on_plateau": not reason, "reason": reason})
+                      f"against {value[ref]:.4g} ± {value[ref] * dlog[ref]:.2g} at "
+                      f"{rates[ref]:.2g}")
+        rows.append({"phi": float(phi), "value": float(value[ref]),
+                     "err": float(value[ref] * dlog[ref]), "n_rates": n,
+                     "rate": float(rates[ref]), "seeds": int(seeds[ref]),
+                     "on_plateau": not reason, "reason": reason})
     return pd.DataFrame(rows, columns=PLATEAU_COLUMNS)
 
 

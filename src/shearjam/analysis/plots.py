@@ -260,7 +260,7 @@ def viscosity_figures(df: pd.DataFrame, dim: int = 2, fit: ViscosityFit | None =
     if len(rows):
         if fit is not None:  # the points the models fit: each phi's plateau value
             g = fit.points.rename(columns={"value": "B", "err": "B_err"}).sort_values("phi")
-            label = (rf"plateau values (lowest rates {g['rate'].min():.2g} .. "
+            label = (rf"plateau values (at rates {g['rate'].min():.2g} .. "
                      rf"{g['rate'].max():.2g})")
         else:
             rate = min(rates)

@@ -988,11 +988,13 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
             files += plots.save_figure(fig, out, name, ("png",))
         pts = vf.points
         lines += [f"Points: the rate → 0 plateau of S/γ̇² at {len(pts)} φ below φ_J "
-                  f"({', '.join(f'{p:.5g}' for p in pts['phi'])}; lowest rates "
-                  f"{', '.join(f'{r:.2g}' for r in pts['rate'])}). A φ is on its plateau "
-                  f"when its lowest rates agree within {100 * PLATEAU_RTOL:.0f} % plus two "
-                  "errors (the seeds of a rate averaged) and its value is known to "
-                  f"{100 * PLATEAU_MAX_REL_ERR:.0f} % or better.", ""]
+                  f"({', '.join(f'{p:.5g}' for p in pts['phi'])}; values at the rates "
+                  f"{', '.join(f'{r:.2g}' for r in pts['rate'])}). A φ's value is that of "
+                  "its lowest rate known to "
+                  f"{100 * PLATEAU_MAX_REL_ERR:.0f} % or better; the φ is on its plateau "
+                  f"when its lowest rates agree with it within {100 * PLATEAU_RTOL:.0f} % "
+                  "plus two errors (the seeds of a rate averaged), the noisier rates below "
+                  "it included.", ""]
         if not vf.left_out.empty:
             lines += ["Left out, not on a plateau: " + "; ".join(
                 f"φ = {r.phi:.5g} (Φ = {r.phi - PHI_J[ds.dim]:+.4g}): {r.reason}"
