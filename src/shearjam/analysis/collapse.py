@@ -870,9 +870,10 @@ def fit_viscosity(df: pd.DataFrame, dim: int = 2, phi_j: float | None = None,
     """Fit the Bagnold coefficient mu/rate = S/rate^2 below phi_J (Fig. 2).
 
     The points are, per phi < phi_j (default the paper's phi_J), the rate -> 0 plateau of
-    S/rate^2: the lowest rates agreeing within rtol (at least min_rates of them, the seeds of
-    each rate averaged), known to max_rel_err or better, or, with ``rate``, the values at that
-    one rate. Models fitted to all these points, and compared by
+    S/rate^2: the value of the lowest rate known to max_rel_err or better, with at least
+    min_rates of the lowest rates agreeing with it within rtol (the noisier rates below it
+    included; the seeds of each rate averaged: ``_low_rate_plateau``), or, with ``rate``, the
+    values at that one rate. Models fitted to all these points, and compared by
     AIC: 'power' B |phi_J - phi|^-beta (B, beta, phi_J free), 'power_beta4' (beta fixed at the
     theory's 4) and 'inverse' C / (phi_c - phi) (phi_c free, above every point). Also, as in
     the paper's Fig. 2(b), 'inverse_restricted': C / (phi_c - phi) fitted only to the points
@@ -965,9 +966,10 @@ def fit_omega_envelope(df: pd.DataFrame, dim: int = 2, phi_j: float | None = Non
                        max_rel_err: float = PLATEAU_MAX_REL_ERR) -> EnvelopeFit:
     """Fit omega ~ A_w (phi - phi_J)^z_phi to the jammed phase's rate -> 0 omega (Fig. 3).
 
-    Points: per phi > phi_j (default the paper's phi_J), the lowest rates whose omega agree
-    within rtol (at least min_rates, the seeds of each rate averaged), known to max_rel_err
-    or better. phi_J is held fixed unless fit_phi_j.
+    Points: per phi > phi_j (default the paper's phi_J), the omega of the lowest rate known
+    to max_rel_err or better, with at least min_rates of the lowest rates agreeing with it
+    within rtol (the seeds of each rate averaged: ``_low_rate_plateau``). phi_J is held fixed
+    unless fit_phi_j.
     """
     _check_positive("rtol", rtol)
     _check_positive("max_rel_err", max_rel_err)
