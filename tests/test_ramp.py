@@ -341,7 +341,7 @@ def test_killed_ramp_continues_to_the_same_numbers(tmp_path, how):
                             text=True)
     t0 = time.monotonic()
     while not (stage_dir(out, 1) / "checkpoint.npz").exists() and proc.poll() is None \
-            and time.monotonic() - t0 < 300:  # (on a loaded machine it may compile first)
+            and time.monotonic() - t0 < 120:
         time.sleep(0.01)
     assert proc.poll() is None, proc.stderr.read()
     proc.send_signal(getattr(signal, how))

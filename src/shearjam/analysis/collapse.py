@@ -770,10 +770,9 @@ def _low_rate_plateau(sub: pd.DataFrame, column: str, rtol: float, min_rates: in
         ref = int(precise[0]) if len(precise) else 0
         agrees = np.abs(lv - lv[ref]) <= rtol + 2 * np.hypot(dlog, dlog[ref])
         below = np.flatnonzero(~agrees[:ref])
-        top = ref + 1
-        while top < len(lv) and agrees[top]:
-            top += 1
-        n = top  # the rates below the reference agree, or it is off the plateau anyway
+        n = ref + 1  # rates on the plateau: those below the reference agree (else it is off)
+        while n < len(lv) and agrees[n]:
+            n += 1
         reason = ""
         if not len(precise):
             reason = (f"its value at {rates[0]:.2g} is known to {100 * dlog[0]:.3g} % only "
