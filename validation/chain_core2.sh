@@ -3,9 +3,10 @@
 # on the campaigns that are left, in an order that differs from run_all's so that the two
 # chains work on different campaigns; a campaign whose store the other chain holds is
 # skipped. Each sweep goes on from the committed table (--done) and is exported when it ends.
-# What ran in this chain before (p05, p06, p09, p11, p17, p22, p23, and the Olsson-Teitel
+# What ran in this chain before (p05, p06, p09, p11, p13, p17, p22, p23, and the Olsson-Teitel
 # jammed side) is done.
 #   setsid nohup /work/main/validation/chain_core2.sh >> /work/main/validation/logs/chain_core2.log 2>&1 < /dev/null &
 export CHAIN=core2
-exec /work/main/validation/run_all.sh p13-4d-lin-N2000-slow p21-4d-lin-N2000-5e-6 \
-    p10-2d-lin-N1000-seeds-1e-6 p14-3d-lin-N2000-slow p15-3d-lin-N2000-1e-6 p20-2d-hertz-N1000-1e-6
+# 3D at 5e-6 (p14, a third rate of the paper's 3D window) goes ahead of the seeds (p10).
+exec /work/main/validation/run_all.sh p21-4d-lin-N2000-5e-6 p14-3d-lin-N2000-slow \
+    p10-2d-lin-N1000-seeds-1e-6 p24-3d-lin-N2000-2e-6 p15-3d-lin-N2000-1e-6 p20-2d-hertz-N1000-1e-6

@@ -45,6 +45,7 @@ ORDER=(
   p11-2d-lin-N4000-finite-size-1e-6
   p13-4d-lin-N2000-slow
   p14-3d-lin-N2000-slow
+  p24-3d-lin-N2000-2e-6  # split off p14 (before either ran)
   p15-3d-lin-N2000-1e-6
   p20-2d-hertz-N1000-1e-6  # split off p12
   p21-4d-lin-N2000-5e-6  # split off p13
