@@ -246,6 +246,15 @@ def test_report_page_from_synthetic_tables(synthetic_results: Path, tmp_path: Pa
     entries = report.numbers["datasets"]["inertial-delta1-D2-paper"]["collapse"]
     qualities = [e["quality_theory"] for e in entries if e["window"] == "paper window"]
     assert all(q < 3 for q in qualities), qualities
+    # the summary at the top repeats the sections' numbers, before the first section
+    glance = page[page.index("## At a glance"):page.index("## D = 2, Δ = 1, inertial")]
+    s_fit = next(e for e in entries if e["window"] == "paper window" and e["quantity"] == "S")
+    s_row = next(line for line in glance.splitlines() if line.startswith("| D = 2, Δ = 1, N =")
+                 and "| S |" in line)
+    assert f"{s_fit['fit']['y_phi']:.3g} ± {s_fit['errors']['y_phi']:.2g} (1;" in s_row
+    (bagnold_row,) = [line for line in glance.splitlines() if line.startswith("| D = 2, Δ = 1 |")]
+    beta = float(bagnold_row.split("|")[3].split("±")[0])
+    assert beta == pytest.approx(4.0, abs=0.2)  # the synthetic Bagnold branch has beta = 4
 
 
 def test_finite_size_table_pairs_points_and_averages_seeds() -> None:

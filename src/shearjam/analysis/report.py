@@ -836,6 +836,104 @@ def _verdict(table: list[dict[str, Any]], exps: Any, delta: float) -> list[str]:
     return [*out, ""]
 
 
+#: the |Phi| exponent of each quantity's collapse
+_PHI_EXPONENT_OF = {"T": "x_phi", "S": "y_phi", "omega": "z_phi"}
+
+
+def _against(value: float | None, err: float | None, theory: float, digits: int = 3) -> str:
+    """'2.70 ± 0.04 (3; −7.5 σ)': a fitted value, the theory's and the distance in errors."""
+    if value is None or not np.isfinite(value):
+        return "–"
+    sigma = (f"; {(value - theory) / err:+.1f} σ" if err is not None and np.isfinite(err)
+             and err > 0 else "")
+    return f"{_pm(value, err, digits)} ({theory:.3g}{sigma})"
+
+
+def _lowest_rate_amplitude(amps: list[dict[str, Any]], quantity: str) -> str:
+    """The amplitude at phi_J at the lowest rate measured there, in units of the paper's
+    (the weighted mean where several packings ran at that rate)."""
+    rows = [a for a in amps if a["quantity"] == quantity and np.isfinite(a["err"])
+            and a["err"] > 0]
+    if not rows:
+        return "–"
+    rate = min(a["rate"] for a in rows)
+    at = [a for a in rows if a["rate"] == rate]
+    w = np.array([(a["paper"] / a["err"]) ** 2 for a in at])
+    ratio = float(np.sum(w * np.array([a["ratio"] for a in at])) / np.sum(w))
+    return f"{_pm(ratio, 1 / math.sqrt(float(np.sum(w))), 2)} at {rate:.2g}"
+
+
+def _glance_lines(sets: Sequence[tuple[DataSet, dict[str, Any]]]) -> list[str]:
+    """The headline numbers of the paper's model, one table for all its data sets: the rate
+    exponents at phi_J, the free collapse in the paper's window, the amplitudes at phi_J and
+    the Bagnold exponent, each against the theory for the data set's Delta."""
+    sets = [(ds, e) for ds, e in sets if ds.paper_model and "collapse" in e]
+    if not sets:
+        return []
+    lines = ["## At a glance", "",
+             "The headline numbers of the sections below, against the paper's theory for each "
+             "data set's Δ (in brackets, with the distance in standard errors). Rate "
+             "exponents: straight-line fits at the paper's φ_J over the rates of its window "
+             "(x_γ, y_γ, z_γ for T, S, ω), per system size. |Φ| exponent and α: the free "
+             "collapse fits of the paper's window (φ_J free too). Amplitude: X/γ̇^(rate "
+             "exponent) at φ_J and the lowest rate run there, in units of the paper's. Each "
+             "section names the rows behind its numbers.", "",
+             "| data set | X | rate exponent at φ_J | free \\|Φ\\| exponent | free α "
+             "| collapse quality, free / theory | amplitude at φ_J (× paper's) |",
+             "|---|---|---|---|---|---|---|"]
+    bagnold_rows = []
+    for ds, entry in sets:
+        exps = exponents(ds.delta)
+        name = f"D = {ds.dim}, Δ = {ds.delta:g}"
+        main_n = reference_n(ds.rows)
+        by_size = {int(n): fits for n, fits in entry.get("rate_exponents_by_size", {}).items()}
+        by_size.setdefault(main_n, entry.get("rate_exponents_at_phi_j", []))
+        for q in ("T", "S", "omega"):
+            slopes = [f"{_against(r['exponent'], r['err'], r['theory'])}"
+                      + (f", N = {n}" if len(by_size) > 1 else "")
+                      for n, fits in sorted(by_size.items()) for r in fits if r["quantity"] == q]
+            fit = next((e for e in entry["collapse"]
+                        if e["window"] == "paper window" and e["quantity"] == q), None)
+            key = _PHI_EXPONENT_OF[q]
+            if fit is not None and "fit" in fit:
+                f, r = fit["fit"], fit["errors"]
+                phi_exp = _against(f[key], r[key], getattr(exps, key))
+                alpha = _against(f["alpha"], r["alpha"], exps.alpha)
+                quality = f"{_pm(fit['quality_fit'])} / {_pm(fit['quality_theory'])}"
+            else:
+                phi_exp, alpha, quality = "skipped", "–", "–"
+            amplitude = (_lowest_rate_amplitude(entry.get("amplitudes", []), q)
+                         if ds.delta == 1.0 else "none (the paper's are for Δ = 1)")
+            lines.append(f"| {name}, N = {main_n} | {q} | {'; '.join(slopes) or '–'} | "
+                         f"{phi_exp} | {alpha} | {quality} | {amplitude} |")
+        bag = entry.get("bagnold", {})
+        if "skipped" in bag:
+            bagnold_rows.append(f"| {name} | – | skipped: {bag['skipped']} | | |")
+            continue
+        models = bag.get("models", {})
+        fixed, free = models.get("power_phi_J_fixed", {}), models.get("power", {})
+        four = models.get("power_beta4", {})
+
+        def beta_of(m: dict[str, Any]) -> str:
+            if "params" not in m:
+                return "–"
+            return _against(m["params"]["beta"], m["errors"].get("beta"), 4.0)
+
+        free_text = beta_of(free)
+        if "params" in free:
+            free_text += f" at φ_J = {_pm(free['params']['phi_J'], free['errors'].get('phi_J'), 5)}"
+        four_text = (f"{four['params']['phi_J']:.5g} (χ²/dof {four['chi2_per_dof']:.2g})"
+                     if "params" in four else "–")
+        bagnold_rows.append(f"| {name} | {len(bag['points']['phi'])} | {beta_of(fixed)} | "
+                            f"{free_text} | {four_text} |")
+    lines += ["", "The Bagnold coefficient S/γ̇² below φ_J, B |φ_J − φ|^−β (the paper's β is 4 "
+              "for every Δ; Vågberg, Olsson & Teitel (2016) measured 5.0 ± 0.4 with a "
+              "correction to scaling):", "",
+              "| data set | φ on their plateau | β, the paper's φ_J | β, φ_J free "
+              "| φ_J with β = 4 imposed |", "|---|---|---|---|---|", *bagnold_rows, ""]
+    return lines
+
+
 def _exponent_phrases(fits: list[dict[str, Any]]) -> str:
     """'T: 1.21 ± 0.02 (+0.6 σ from the theory, ...); S: ...' of rate fits at phi_J."""
     return "; ".join(f"{r['quantity']}: {_pm(r['exponent'], r['err'])} "
@@ -1553,6 +1651,9 @@ def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 20,
     if ramps is not None and Path(ramps).is_dir():
         jobs.append(("ramps", "", _ramp_job, (Path(ramps), figdir)))
     sections = _run_jobs(jobs, workers)
+    lines += _glance_lines([(args[0], entry) for (_, _, _, args), (_, entry, _)
+                            in zip(jobs, sections, strict=True)
+                            if isinstance(args[0], DataSet)])
     for (group, key, _, _), (section, entry, made) in zip(jobs, sections, strict=True):
         lines += section
         files += made
