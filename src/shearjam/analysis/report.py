@@ -863,6 +863,13 @@ def _lowest_rate_amplitude(amps: list[dict[str, Any]], quantity: str) -> str:
     return f"{_pm(ratio, 1 / math.sqrt(float(np.sum(w))), 2)} at {rate:.2g}"
 
 
+def _beta_against_four(model: dict[str, Any]) -> str:
+    """A Bagnold fit's beta against the theory's 4 ('–' for a skipped fit)."""
+    if "params" not in model:
+        return "–"
+    return _against(model["params"]["beta"], model["errors"].get("beta"), 4.0)
+
+
 def _glance_lines(sets: Sequence[tuple[DataSet, dict[str, Any]]]) -> list[str]:
     """The headline numbers of the paper's model, one table for all its data sets: the rate
     exponents at phi_J, the free collapse in the paper's window, the amplitudes at phi_J and
@@ -889,7 +896,7 @@ def _glance_lines(sets: Sequence[tuple[DataSet, dict[str, Any]]]) -> list[str]:
         by_size = {int(n): fits for n, fits in entry.get("rate_exponents_by_size", {}).items()}
         by_size.setdefault(main_n, entry.get("rate_exponents_at_phi_j", []))
         for q in ("T", "S", "omega"):
-            slopes = [f"{_against(r['exponent'], r['err'], r['theory'])}"
+            slopes = [_against(r["exponent"], r["err"], r["theory"])
                       + (f", N = {n}" if len(by_size) > 1 else "")
                       for n, fits in sorted(by_size.items()) for r in fits if r["quantity"] == q]
             fit = next((e for e in entry["collapse"]
@@ -914,18 +921,13 @@ def _glance_lines(sets: Sequence[tuple[DataSet, dict[str, Any]]]) -> list[str]:
         fixed, free = models.get("power_phi_J_fixed", {}), models.get("power", {})
         four = models.get("power_beta4", {})
 
-        def beta_of(m: dict[str, Any]) -> str:
-            if "params" not in m:
-                return "–"
-            return _against(m["params"]["beta"], m["errors"].get("beta"), 4.0)
-
-        free_text = beta_of(free)
+        free_text = _beta_against_four(free)
         if "params" in free:
             free_text += f" at φ_J = {_pm(free['params']['phi_J'], free['errors'].get('phi_J'), 5)}"
         four_text = (f"{four['params']['phi_J']:.5g} (χ²/dof {four['chi2_per_dof']:.2g})"
                      if "params" in four else "–")
-        bagnold_rows.append(f"| {name} | {len(bag['points']['phi'])} | {beta_of(fixed)} | "
-                            f"{free_text} | {four_text} |")
+        bagnold_rows.append(f"| {name} | {len(bag['points']['phi'])} | "
+                            f"{_beta_against_four(fixed)} | {free_text} | {four_text} |")
     lines += ["", "The Bagnold coefficient S/γ̇² below φ_J, B |φ_J − φ|^−β (the paper's β is 4 "
               "for every Δ; Vågberg, Olsson & Teitel (2016) measured 5.0 ± 0.4 with a "
               "correction to scaling):", "",
