@@ -92,6 +92,49 @@ def test_bootstrap_is_reproducible(table):
     assert a.errors == b.errors and a.params == b.params
 
 
+@pytest.mark.parametrize("quantities,fixed", [
+    (("T",), {}),
+    (("omega",), {"alpha": 2.5}),
+    (("T", "S"), {}),
+    (("S",), {"phi_J": PHI_TRUE}),
+])
+def test_compiled_nelder_mead_takes_scipys_steps(table, quantities, fixed):
+    """The fits' compiled minimiser against scipy's Nelder-Mead on the same objective, from
+    starts inside and outside the optimum's phi_J gap and far from the true exponents (so
+    that the paths reflect, expand, contract, shrink and meet the bounds): the same optimum
+    to rounding. The objective itself is checked against the per-quantity HH sums of
+    ``_joint_chi2``."""
+    from scipy.optimize import minimize
+
+    curves = collapse._load_curves(table, quantities, 2, 1e-3)
+    names = ["phi_J", "alpha", *(collapse.PHI_EXPONENT[q] for q in quantities)]
+    free = [n for n in names if n not in fixed]
+    phis = curves[0][1].curve_phi
+    intervals = ([(fixed["phi_J"],) * 2] if "phi_J" in fixed
+                 else collapse._phi_j_intervals(phis, PHI_TRUE, 1))
+    rng = np.random.default_rng(5)
+    for interval in intervals:
+        obj = collapse._Objective(curves, free, fixed, interval)
+        for _ in range(3):
+            start = {**{n: TRUE[n] * rng.uniform(0.5, 1.6) for n in names[1:]}, **fixed,
+                     "phi_J": fixed.get("phi_J", rng.uniform(*interval))}
+            params, value = obj.minimize([start])
+            direct = collapse._joint_chi2(curves, params)
+            if value < collapse._PENALTY:
+                assert value == pytest.approx(direct.chi2 / direct.n_overlap, rel=1e-12)
+            v0 = obj.to_vector(start)
+            simplex = [v0] + [v0 + np.eye(len(free))[i] * collapse._STEP.get(n, 0.25)
+                              * (1 if v0[i] < 0.5 or n != "phi_J" else -1)
+                              for i, n in enumerate(free)]
+            ref = minimize(obj, v0, method="Nelder-Mead", bounds=obj.bounds(),
+                           options={"initial_simplex": np.array(simplex), "xatol": 1e-4,
+                                    "fatol": 1e-6, "maxiter": 4000})
+            assert value == pytest.approx(ref.fun, rel=1e-12, abs=0.0)
+            expected = obj.to_params(ref.x)
+            for n in free:
+                assert params[n] == pytest.approx(expected[n], rel=1e-9, abs=1e-12), n
+
+
 @pytest.mark.parametrize("kwargs,match", [
     ({"quantity": "P"}, "quantity"),
     ({"quantity": ("S", "S")}, "quantity"),

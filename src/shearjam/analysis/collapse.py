@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from numba import njit
-from scipy.optimize import least_squares, minimize
+from scipy.optimize import least_squares
 from scipy.stats import chi2 as chi2_dist
 
 from shearjam._numba_cache import lock_cache_files
@@ -346,6 +346,7 @@ _BOUNDS = {"alpha": (0.05, 20.0)}
 _EXPONENT_BOUNDS = (-20.0, 20.0)
 _PHI_MARGIN = 0.01  # phi_J stays this fraction of its interval away from the data phis
 _PENALTY = 1e6  # objective of a collapse with too little overlap (plus 1e6 per missing point)
+_XATOL, _FATOL, _MAXITER = 1e-4, 1e-6, 4000  # Nelder-Mead stop: parameters, objective, steps
 
 
 #: what to tell a reader of a fit with ``CollapseFit.at_overlap_limit`` set
@@ -358,10 +359,143 @@ def required_overlap(n_points: int) -> int:
     return max(3, n_points // 3)
 
 
+@njit(cache=True, error_model="numpy")
+def _packed_objective(v: np.ndarray, free: np.ndarray, base: np.ndarray, lo: float, hi: float,
+                      curve_offset: np.ndarray, point_offset: np.ndarray,
+                      curve_phi: np.ndarray, curve: np.ndarray, start: np.ndarray,
+                      length: np.ndarray, log_rate: np.ndarray, log_y: np.ndarray,
+                      dlog_y: np.ndarray, n_required: int, n_total: int) -> float:
+    """HH chi^2 per overlapping point of G quantities' curves, packed one after the other
+    (quantity g: curves curve_offset[g] .. curve_offset[g + 1] - 1, points point_offset[g] ..,
+    with its own curve indices and starts), at the parameters base (G + 2,) = (phi_J, alpha,
+    |Phi| exponent of each quantity) with base[free[i]] = v[i]. A free phi_J is v's fraction u
+    of the interval [lo, hi]. A collapse overlapping fewer than n_required points scores the
+    penalty ``_PENALTY`` (1 + n_total - overlap)."""
+    p = base.copy()
+    for i in range(free.shape[0]):
+        p[free[i]] = v[i]
+    phi_j = p[0]
+    for i in range(free.shape[0]):
+        if free[i] == 0:
+            phi_j = lo + (hi - lo) * p[0]
+    chi2, n = 0.0, 0
+    for g in range(curve_offset.shape[0] - 1):
+        c0, c1 = curve_offset[g], curve_offset[g + 1]
+        q0, q1 = point_offset[g], point_offset[g + 1]
+        c2, k = _scaled_chi2(curve_phi[c0:c1], curve[q0:q1], start[c0:c1], length[c0:c1],
+                             log_rate[q0:q1], log_y[q0:q1], dlog_y[q0:q1], phi_j, p[2 + g],
+                             p[1])
+        chi2, n = chi2 + c2, n + k
+    # Too little overlap means the curves were pushed apart, not collapsed.
+    if n < n_required:
+        return _PENALTY * (1 + n_total - n)
+    return chi2 / n
+
+
+@njit(cache=True, error_model="numpy")
+def _trial_value(factor: float, xbar: np.ndarray, worst: np.ndarray, lower: np.ndarray,
+                 upper: np.ndarray, trial: np.ndarray, objective_args: tuple) -> float:
+    """The Nelder-Mead trial point (1 + factor) xbar - factor worst, clipped to [lower, upper],
+    into ``trial``, and its ``_packed_objective``."""
+    for i in range(xbar.shape[0]):
+        x = (1.0 + factor) * xbar[i] - factor * worst[i]
+        trial[i] = min(max(x, lower[i]), upper[i])
+    return _packed_objective(trial, *objective_args)
+
+
+@njit(cache=True, error_model="numpy")
+def _sort_simplex(sim: np.ndarray, fsim: np.ndarray) -> None:
+    """Vertices (n + 1, n) and their values (n + 1,) ordered by value, in place; stable (ties
+    keep their order, as numpy's sort of so few values does)."""
+    for j in range(1, fsim.shape[0]):
+        k = j
+        while k > 0 and fsim[k] < fsim[k - 1]:
+            fsim[k], fsim[k - 1] = fsim[k - 1], fsim[k]
+            for i in range(sim.shape[1]):
+                sim[k, i], sim[k - 1, i] = sim[k - 1, i], sim[k, i]
+            k -= 1
+
+
+@njit(cache=True, error_model="numpy")
+def _converged(sim: np.ndarray, fsim: np.ndarray, xatol: float, fatol: float) -> bool:
+    """Every vertex within xatol of the best (sim[0]) in each parameter, and within fatol of
+    its value."""
+    for j in range(1, fsim.shape[0]):
+        if abs(fsim[j] - fsim[0]) > fatol:
+            return False
+        for i in range(sim.shape[1]):
+            if abs(sim[j, i] - sim[0, i]) > xatol:
+                return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _nelder_mead(simplex: np.ndarray, lower: np.ndarray, upper: np.ndarray, xatol: float,
+                 fatol: float, maxiter: int, objective_args: tuple) -> tuple[np.ndarray, float]:
+    """Nelder-Mead minimum (x, value) of ``_packed_objective(x, *objective_args)`` from an
+    initial simplex (n + 1, n), every trial point clipped to [lower, upper].
+
+    The rules are scipy's ``minimize(method="Nelder-Mead", bounds=...)`` with its standard
+    coefficients (reflection 1, expansion 2, contraction 1/2, shrink 1/2): the same simplex
+    reflected into the bounds at the start, the same trial points, a stable sort of the
+    vertices, and the stop when every vertex lies within xatol of the best one and within
+    fatol of its value, or after maxiter - 1 iterations; on the same objective it takes the
+    same steps (``test_compiled_nelder_mead_takes_scipys_steps``). Compiled, because the fits
+    run about 10^4 minimisations, and scipy's loop costs several times the objective per step.
+    """
+    n = simplex.shape[1]
+    sim = np.empty_like(simplex)
+    fsim = np.empty(n + 1)
+    for j in range(n + 1):
+        for i in range(n):
+            x = simplex[j, i]
+            x = 2.0 * upper[i] - x if x > upper[i] else x
+            sim[j, i] = min(max(x, lower[i]), upper[i])
+        fsim[j] = _packed_objective(sim[j], *objective_args)
+    _sort_simplex(sim, fsim)
+    xbar = np.empty(n)
+    trial = np.empty(n)
+    reflected = np.empty(n)
+    iterations = 1
+    while iterations < maxiter and not _converged(sim, fsim, xatol, fatol):
+        for i in range(n):
+            total = 0.0
+            for j in range(n):
+                total += sim[j, i]
+            xbar[i] = total / n
+        worst = sim[n]
+        f_reflected = _trial_value(1.0, xbar, worst, lower, upper, reflected, objective_args)
+        f_new, new, shrink = f_reflected, reflected, False
+        if f_reflected < fsim[0]:
+            f_expanded = _trial_value(2.0, xbar, worst, lower, upper, trial, objective_args)
+            if f_expanded < f_reflected:
+                f_new, new = f_expanded, trial
+        elif f_reflected >= fsim[n - 1]:
+            inside = f_reflected >= fsim[n]
+            f_contracted = _trial_value(-0.5 if inside else 0.5, xbar, worst, lower, upper,
+                                        trial, objective_args)
+            f_new, new = f_contracted, trial
+            shrink = f_contracted >= fsim[n] if inside else f_contracted > f_reflected
+        if shrink:
+            for j in range(1, n + 1):
+                for i in range(n):
+                    x = sim[0, i] + 0.5 * (sim[j, i] - sim[0, i])
+                    sim[j, i] = min(max(x, lower[i]), upper[i])
+                fsim[j] = _packed_objective(sim[j], *objective_args)
+        else:
+            sim[n] = new
+            fsim[n] = f_new
+        iterations += 1
+        _sort_simplex(sim, fsim)
+    return sim[0].copy(), fsim[0]
+
+
 class _Objective:
     """HH chi^2 per overlapping point as a function of the free parameters, in a phi_J interval.
 
     phi_J is mapped to u in [margin, 1 - margin] of the interval; other parameters as they are.
+    The curves of all quantities are packed into one set of arrays for the compiled
+    ``_packed_objective`` and ``_nelder_mead``.
     """
 
     def __init__(self, curves: Sequence[tuple[str, _Curves]], free: Sequence[str],
@@ -371,6 +505,19 @@ class _Objective:
         self.interval = interval
         self.n_total = sum(c.n_points for _, c in curves)
         self.n_required = required_overlap(self.n_total) if n_required is None else n_required
+        self.names = ["phi_J", "alpha", *(PHI_EXPONENT[q] for q, _ in curves)]
+        base = np.array([float(self.fixed.get(n, 0.0)) for n in self.names])
+        free_index = np.array([self.names.index(n) for n in self.free], dtype=np.int64)
+        parts = [c for _, c in curves]
+        cat = np.concatenate
+        self._args = (
+            free_index, base, float(interval[0]), float(interval[1]),
+            cat([[0], np.cumsum([len(c.curve_phi) for c in parts])]).astype(np.int64),
+            cat([[0], np.cumsum([c.n_points for c in parts])]).astype(np.int64),
+            cat([c.curve_phi for c in parts]), cat([c.curve for c in parts]),
+            cat([c.start for c in parts]), cat([c.length for c in parts]),
+            cat([c.log_rate for c in parts]), cat([c.log_y for c in parts]),
+            cat([c.dlog_y for c in parts]), int(self.n_required), int(self.n_total))
 
     def to_params(self, v: np.ndarray) -> dict[str, float]:
         p = dict(self.fixed)
@@ -396,21 +543,14 @@ class _Objective:
         return out
 
     def __call__(self, v: np.ndarray) -> float:
-        p = self.to_params(v)
-        chi2, n = 0.0, 0
-        for q, c in self.curves:  # _joint_chi2 without its record: this runs ~10^6 times
-            c2, k = c.chi2(p["phi_J"], p[PHI_EXPONENT[q]], p["alpha"])
-            chi2, n = chi2 + c2, n + k
-        # Too little overlap means the curves were pushed apart, not collapsed.
-        if n < self.n_required:
-            return _PENALTY * (1 + self.n_total - n)
-        return chi2 / n
+        return _packed_objective(np.asarray(v, dtype=float), *self._args)
 
     def minimize(self, starts: Iterable[Mapping[str, float]]) -> tuple[dict[str, float], float]:
         """Nelder-Mead from each start; the best (params, objective)."""
         best: tuple[dict[str, float], float] = ({}, math.inf)
         if not self.free:
             return dict(self.fixed), self(np.array([]))
+        lower, upper = (np.array(b, dtype=float) for b in zip(*self.bounds(), strict=True))
         for start in starts:
             v0 = self.to_vector(start)
             simplex = [v0]
@@ -418,11 +558,10 @@ class _Objective:
                 step = np.zeros_like(v0)
                 step[i] = _STEP.get(n, 0.25) * (1 if v0[i] < 0.5 or n != "phi_J" else -1)
                 simplex.append(v0 + step)
-            res = minimize(self, v0, method="Nelder-Mead", bounds=self.bounds(),
-                           options={"initial_simplex": np.array(simplex), "xatol": 1e-4,
-                                    "fatol": 1e-6, "maxiter": 4000})
-            if res.fun < best[1]:
-                best = (self.to_params(res.x), float(res.fun))
+            x, value = _nelder_mead(np.array(simplex), lower, upper, _XATOL, _FATOL, _MAXITER,
+                                    self._args)
+            if value < best[1]:
+                best = (self.to_params(x), float(value))
         return best
 
 

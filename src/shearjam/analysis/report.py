@@ -1597,7 +1597,7 @@ def _run_jobs(jobs: list[tuple[str, str, Callable[..., _Section], tuple]],
         return [futures[i].result() for i in range(len(jobs))]
 
 
-def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 20,
+def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 100,
                  seed: int = 0, ramps: str | Path | None = None, workers: int = 1) -> Report:
     """Analyse every table in ``results`` and write the report into ``out``.
 

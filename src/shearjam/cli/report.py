@@ -34,8 +34,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
                         "(default validation/ramps/results; skipped where missing)")
     parser.add_argument("--out", metavar="DIR", type=Path, default=Path("docs/report"),
                         help="output folder (default docs/report)")
-    parser.add_argument("--bootstrap", metavar="N", type=int, default=20,
-                        help="bootstrap replicas per collapse fit (default 20)")
+    parser.add_argument("--bootstrap", metavar="N", type=int, default=100,
+                        help="bootstrap replicas per collapse fit (default 100)")
     parser.add_argument("--seed", type=int, default=0, help="bootstrap random seed (default 0)")
     parser.add_argument("--workers", metavar="N", type=int, default=os.cpu_count() or 1,
                         help="processes building the sections side by side (default: one "
