@@ -311,10 +311,12 @@ def test_viscosity_plateau_averages_seeds_and_leaves_out_what_it_cannot_show():
 
 
 def test_a_noisy_lowest_rate_checks_the_plateau_and_the_next_rate_gives_its_value():
-    """Bagnold data at 4 rates, 3 % errors; at two phi the lowest rate is too noisy to be
+    """Bagnold data at 4 rates, 3 % errors; at three phi the lowest rate is too noisy to be
     the value (40 % errors): where it agrees, the phi stays on its plateau with the value of
     the next rate (a lower rate that agrees must not take it off, as it did before);
-    where it is 3 times off, the phi is left out, and the reason names that rate."""
+    where it is 3 times off, the phi is left out, and the reason names that rate; where it
+    agrees but the rates above the next one do not (S/rate^2 still rising), it does not make
+    the second rate of a plateau (as it did before), and the phi is left out too."""
     phis = np.round(np.linspace(0.76, 0.80, 6), 6)
     rates = (1e-6, 2e-6, 1e-5, 1e-4)
     table = bagnold_table(lambda p: (0.83 - p) ** -4.0, phis, rates=rates, noise=0.0)
@@ -322,17 +324,19 @@ def test_a_noisy_lowest_rate_checks_the_plateau_and_the_next_rate_gives_its_valu
     lowest = table["rate"] == 1e-6
     table.loc[lowest & (table["phi"] == phis[0]), "S"] *= 1.2
     table.loc[lowest & (table["phi"] == phis[1]), "S"] *= 3.0
-    table.loc[lowest & table["phi"].isin(phis[:2]), "S_err"] = \
-        0.4 * table.loc[lowest & table["phi"].isin(phis[:2]), "S"]
+    table.loc[(table["rate"] >= 1e-5) & (table["phi"] == phis[2]), "S"] *= 0.3
+    noisy = lowest & table["phi"].isin(phis[:3])
+    table.loc[noisy, "S_err"] = 0.4 * table.loc[noisy, "S"]
 
     fit = fit_viscosity(table, dim=2, phi_j=0.83)
     pts = fit.points.set_index("phi")
-    assert sorted(pts.index) == [phis[0], *phis[2:]]
-    assert pts.loc[phis[0], "rate"] == 2e-6 and pts.loc[phis[0], "n_rates"] == 4
+    assert sorted(pts.index) == [phis[0], *phis[3:]]
+    assert pts.loc[phis[0], "rate"] == 2e-6 and pts.loc[phis[0], "n_rates"] == 3
     assert pts.loc[phis[0], "value"] == pytest.approx((0.83 - phis[0]) ** -4.0, rel=1e-9)
-    assert (pts.loc[list(phis[2:]), "rate"] == 1e-6).all()
-    reason = fit.left_out.set_index("phi").loc[phis[1], "reason"]
-    assert "at 1e-06 against" in reason and "at 2e-06" in reason
+    assert (pts.loc[list(phis[3:]), "rate"] == 1e-6).all()
+    left_out = fit.left_out.set_index("phi")["reason"]
+    assert "at 1e-06 against" in left_out[phis[1]] and "at 2e-06" in left_out[phis[1]]
+    assert "at 1e-05 against" in left_out[phis[2]] and "at 2e-06" in left_out[phis[2]]
     assert fit.models["power"].params["beta"] == pytest.approx(4.0, abs=0.05)
 
 

@@ -891,13 +891,14 @@ def _low_rate_plateau(sub: pd.DataFrame, column: str, rtol: float, min_rates: in
 
     The seeds of a rate are averaged first (``_rate_means``). The value is that of the lowest
     rate known to max_rel_err or better (the reference); a phi is on its low-rate plateau
-    when at least min_rates of its rates agree with the reference within rtol (plus two
-    standard errors): every rate below it (measured, but too noisy to be the value: a check
-    that the plateau goes on) and the reference's neighbours above it, up to the first that
-    disagrees. So a lower rate that agrees never takes a phi off its plateau.
-    Returns one row per phi, on the plateau or not: columns phi, value, err, n_rates (rates
-    on the plateau), rate (the reference's), seeds (at that rate), on_plateau and reason
-    (why not; empty when on it).
+    when every rate below the reference (measured, but too noisy to be the value: a check
+    that the plateau goes on) agrees with it within rtol (plus two standard errors), and so
+    do enough of its neighbours above it, up to the first that disagrees, that the reference
+    and they make min_rates. So a lower rate that agrees never takes a phi off its plateau,
+    and a lower rate too noisy to be the value does not put it on one.
+    Returns one row per phi, on the plateau or not: columns phi, value, err, n_rates (the
+    reference and the agreeing rates above it), rate (the reference's), seeds (at that rate),
+    on_plateau and reason (why not; empty when on it).
     """
     rows = []
     for phi, g in sub.groupby("phi"):
@@ -909,9 +910,12 @@ def _low_rate_plateau(sub: pd.DataFrame, column: str, rtol: float, min_rates: in
         ref = int(precise[0]) if len(precise) else 0
         agrees = np.abs(lv - lv[ref]) <= rtol + 2 * np.hypot(dlog, dlog[ref])
         below = np.flatnonzero(~agrees[:ref])
-        n = ref + 1  # rates on the plateau: those below the reference agree (else it is off)
-        while n < len(lv) and agrees[n]:
-            n += 1
+        top = ref + 1
+        while top < len(lv) and agrees[top]:
+            top += 1
+        # the rates too noisy to be the value can take a phi off its plateau but not put it
+        # on one: only the reference and its agreeing neighbours above it count
+        n = top - ref
         reason = ""
         if not len(precise):
             reason = (f"its value at {rates[0]:.2g} is known to {100 * dlog[0]:.3g} % only "
@@ -921,10 +925,11 @@ def _low_rate_plateau(sub: pd.DataFrame, column: str, rtol: float, min_rates: in
             reason = (f"{value[i]:.4g} ± {value[i] * dlog[i]:.2g} at {rates[i]:.2g} against "
                       f"{value[ref]:.4g} ± {value[ref] * dlog[ref]:.2g} at {rates[ref]:.2g}")
         elif n < min_rates:
-            reason = (f"{min_rates} lowest rates needed, {len(lv)} measured" if n == len(lv)
-                      else f"{value[n]:.4g} ± {value[n] * dlog[n]:.2g} at {rates[n]:.2g} "
-                      f"against {value[ref]:.4g} ± {value[ref] * dlog[ref]:.2g} at "
-                      f"{rates[ref]:.2g}")
+            reason = (f"{min_rates} rates known to {100 * max_rel_err:.0f} % or better needed, "
+                      f"{n} measured" if top == len(lv)
+                      else f"{value[top]:.4g} ± {value[top] * dlog[top]:.2g} at "
+                      f"{rates[top]:.2g} against {value[ref]:.4g} ± "
+                      f"{value[ref] * dlog[ref]:.2g} at {rates[ref]:.2g}")
         rows.append({"phi": float(phi), "value": float(value[ref]),
                      "err": float(value[ref] * dlog[ref]), "n_rates": n,
                      "rate": float(rates[ref]), "seeds": int(seeds[ref]),
@@ -1009,8 +1014,8 @@ def fit_viscosity(df: pd.DataFrame, dim: int = 2, phi_j: float | None = None,
 
     The points are, per phi < phi_j (default the paper's phi_J), the rate -> 0 plateau of
     S/rate^2: the value of the lowest rate known to max_rel_err or better, with at least
-    min_rates of the lowest rates agreeing with it within rtol (the noisier rates below it
-    included; the seeds of each rate averaged: ``_low_rate_plateau``), or, with ``rate``, the
+    min_rates rates from it up agreeing with it within rtol, and the noisier rates below it
+    agreeing too (the seeds of each rate averaged: ``_low_rate_plateau``), or, with ``rate``, the
     values at that one rate. Models fitted to all these points, and compared by
     AIC: 'power' B |phi_J - phi|^-beta (B, beta, phi_J free), 'power_beta4' (beta fixed at the
     theory's 4) and 'inverse' C / (phi_c - phi) (phi_c free, above every point). Also, as in
@@ -1105,8 +1110,9 @@ def fit_omega_envelope(df: pd.DataFrame, dim: int = 2, phi_j: float | None = Non
     """Fit omega ~ A_w (phi - phi_J)^z_phi to the jammed phase's rate -> 0 omega (Fig. 3).
 
     Points: per phi > phi_j (default the paper's phi_J), the omega of the lowest rate known
-    to max_rel_err or better, with at least min_rates of the lowest rates agreeing with it
-    within rtol (the seeds of each rate averaged: ``_low_rate_plateau``). phi_J is held fixed
+    to max_rel_err or better, with at least min_rates rates from it up agreeing with it
+    within rtol, and the noisier rates below it agreeing too (the seeds of each rate
+    averaged: ``_low_rate_plateau``). phi_J is held fixed
     unless fit_phi_j.
     """
     _check_positive("rtol", rtol)

@@ -1092,9 +1092,10 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                   f"{', '.join(f'{r:.2g}' for r in pts['rate'])}). A φ's value is that of "
                   "its lowest rate known to "
                   f"{100 * PLATEAU_MAX_REL_ERR:.0f} % or better; the φ is on its plateau "
-                  f"when its lowest rates agree with it within {100 * PLATEAU_RTOL:.0f} % "
-                  "plus two errors (the seeds of a rate averaged), the noisier rates below "
-                  "it included.", ""]
+                  "when it and the next rate up agree within "
+                  f"{100 * PLATEAU_RTOL:.0f} % plus two errors (the seeds of a rate "
+                  "averaged), and so do the noisier rates below it: these can take a φ off "
+                  "its plateau but not put it on one.", ""]
         if not vf.left_out.empty:
             lines += ["Left out, not on a plateau: " + "; ".join(
                 f"φ = {r.phi:.5g} (Φ = {r.phi - PHI_J[ds.dim]:+.4g}): {r.reason}"
