@@ -372,12 +372,11 @@ def _packed_objective(v: np.ndarray, free: np.ndarray, base: np.ndarray, lo: flo
     of the interval [lo, hi]. A collapse overlapping fewer than n_required points scores the
     penalty ``_PENALTY`` (1 + n_total - overlap)."""
     p = base.copy()
-    for i in range(free.shape[0]):
-        p[free[i]] = v[i]
     phi_j = p[0]
     for i in range(free.shape[0]):
-        if free[i] == 0:
-            phi_j = lo + (hi - lo) * p[0]
+        p[free[i]] = v[i]
+        if free[i] == 0:  # a free phi_J is searched as its place in the interval
+            phi_j = lo + (hi - lo) * v[i]
     chi2, n = 0.0, 0
     for g in range(curve_offset.shape[0] - 1):
         c0, c1 = curve_offset[g], curve_offset[g + 1]
@@ -440,8 +439,9 @@ def _nelder_mead(simplex: np.ndarray, lower: np.ndarray, upper: np.ndarray, xato
     reflected into the bounds at the start, the same trial points, a stable sort of the
     vertices, and the stop when every vertex lies within xatol of the best one and within
     fatol of its value, or after maxiter - 1 iterations; on the same objective it takes the
-    same steps (``test_compiled_nelder_mead_takes_scipys_steps``). Compiled, because the fits
-    run about 10^4 minimisations, and scipy's loop costs several times the objective per step.
+    same steps (``test_compiled_nelder_mead_takes_scipys_steps``). Compiled, because a report
+    runs about 46 000 minimisations, and scipy's loop costs several times the objective per
+    step.
     """
     n = simplex.shape[1]
     sim = np.empty_like(simplex)
