@@ -8,7 +8,7 @@ The data set is the paper's model in 2D (inertial, Delta = 1, the paper's mixtur
 paper's rate window, the report's largest collapse fit. The objective is timed at the paper's
 exponents (mean of many calls, best of ``--repeat`` blocks), a minimisation from the paper's
 exponents with phi_J and the exponents free, and the whole fit with ``--bootstrap`` replicas
-(each replica is about 20 minimisations: starts in every phi_J gap). Compilation is excluded
+(each replica minimises again from starts in every phi_J gap). Compilation is excluded
 (one untimed call first). Prints one JSON object.
 """
 
