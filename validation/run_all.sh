@@ -34,6 +34,7 @@ ORDER=(
   p18-2d-lin-N1000-bagnold-branch  # added later; ahead of p04: 0.8 core-hours, Fig. 2's branch
   p19-2d-lin-N4000-off-phiJ  # added later; ahead of p04: 0.8 core-hours, N = 4000 off phi_J
   p12-2d-hertz-N1000-slow  # moved ahead of p04: 1.7 core-hours, Hertz at 2e-6 (a third rate of the paper's window)
+  p25-2d-lin-N4000-phiJ-5e-7  # added later; ahead of p04's jammed points: the paper's N at phi_J, 5e-7
   p04-2d-lin-N1000-5e-7
   p17-2d-lin-N1000-seeds-bagnold  # added later (chain_core2 runs it first; its store lock keeps one)
   p05-2d-lin-N1000-seeds-fast
