@@ -13,6 +13,8 @@ import pytest
 
 from shearjam.analysis.report import (
     DataSet,
+    _lowest_rate_amplitude,
+    amplitudes_at_phi_j,
     build_report,
     collapse_by_size,
     finite_size_table,
@@ -26,7 +28,13 @@ from shearjam.analysis.report import (
     split_datasets,
     stationarity_table,
 )
-from shearjam.analysis.theory import PHI_J, Exponents, exponents, synthetic_table
+from shearjam.analysis.theory import (
+    PAPER_AMPLITUDES,
+    PHI_J,
+    Exponents,
+    exponents,
+    synthetic_table,
+)
 from shearjam.cli import main
 from shearjam.errors import ConfigError
 
@@ -356,6 +364,39 @@ def test_report_fits_one_size_and_compares_the_others(synthetic_results: Path,
     # the collapse fits saw the reference size only
     assert all(e["rows"] <= len(base) + len(again) for e in entry["collapse"])
     assert f"N = {n_ref};" in entry["provenance"] or f"N = {n_ref}," in entry["provenance"]
+
+
+def test_amplitudes_at_phi_j_are_the_papers_for_its_critical_branch() -> None:
+    """Rows at phi_J with X = A (c rate)^p exactly, the paper's critical branch with its
+    amplitude A and time scale c (t_D, s_D, w_D), give the ratio 1 at every rate; a second
+    seed with twice the stress gives 2, and the At-a-glance entry is the weighted mean of the
+    two seeds at the lowest rate. Rows off phi_J or outside the paper's window are left out."""
+    exps, amp = exponents(1.0), PAPER_AMPLITUDES[2]
+    rows = []
+    for rate, seed, factor in ((1e-6, 0, 1.0), (1e-6, 1, 2.0), (1e-5, 0, 1.0), (5e-5, 0, 1.0),
+                               (1e-3, 0, 1.0)):
+        row = {"dim": 2, "n": 1000, "phi": PHI_J[2], "rate": rate, "seed": seed}
+        for q in ("T", "S", "omega"):
+            c, a = amp.of(q)
+            value = a * (c * rate) ** exps.of(q)[1] * (factor if q == "S" else 1.0)
+            row |= {q: value, f"{q}_err": 0.05 * value}
+        rows.append(row)
+    off = {**rows[0], "phi": PHI_J[2] - 0.01}
+    ds = DataSet("inertial", 1.0, "[0.7, 0.8, 0.9, 1.0]", 2, pd.DataFrame([*rows, off]))
+    amps = amplitudes_at_phi_j(ds)
+    assert [(a["quantity"], a["rate"], a["seed"]) for a in amps] == [
+        (q, r, s) for q in ("T", "S", "omega") for r, s in ((1e-6, 0), (1e-6, 1), (1e-5, 0),
+                                                            (5e-5, 0))]
+    ratios = {(a["quantity"], a["seed"]): [] for a in amps}
+    for a in amps:
+        ratios[a["quantity"], a["seed"]].append(a["ratio"])
+    for (q, seed), values in ratios.items():
+        want = 2.0 if (q, seed) == ("S", 1) else 1.0
+        assert values == pytest.approx([want] * len(values), rel=1e-12)
+    # weights (1 / 0.05)^2 and (1 / 0.1)^2 on the ratios 1 and 2: (400 + 200) / 500
+    assert _lowest_rate_amplitude(amps, "S").startswith("1.2 ±")
+    assert _lowest_rate_amplitude(amps, "T").startswith("1 ±")
+    assert _lowest_rate_amplitude(amps, "S").endswith("at 1e-06")
 
 
 def test_hertz_data_are_compared_with_the_general_delta_theory(tmp_path: Path) -> None:

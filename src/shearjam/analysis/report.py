@@ -407,12 +407,14 @@ def _fit_failed(row: Mapping[str, Any]) -> bool:
 
 def amplitudes_at_phi_j(ds: DataSet) -> list[dict[str, Any]]:
     """T / rate^x_gamma, S / rate^y_gamma, omega / rate^z_gamma at phi = phi_J (paper's),
-    per rate in the paper window, against A t_D^x_gamma etc. of the paper's amplitudes (the
-    critical branch of a scaling function normalised to x^x_gamma as x -> infinity)."""
+    per row (rate, seed) in the paper window, against A t_D^x_gamma etc. of the paper's
+    amplitudes (the critical branch of a scaling function normalised to x^x_gamma as
+    x -> infinity)."""
     exps = exponents(ds.delta)
     amp = PAPER_AMPLITUDES[ds.dim]
     at = _window(ds.rows, ds.dim)
-    at = at[np.abs(at["phi"] - PHI_J[ds.dim]) < AT_PHI_J].sort_values("rate")
+    at = at[np.abs(at["phi"] - PHI_J[ds.dim]) < AT_PHI_J]
+    at = at.sort_values(["rate", "seed"] if "seed" in at else "rate")
     out = []
     for q, col in (("T", "T"), ("S", "S"), ("omega", "omega")):
         _, b = exps.of(q)
@@ -421,7 +423,8 @@ def amplitudes_at_phi_j(ds: DataSet) -> list[dict[str, Any]]:
         for _, r in at.iterrows():
             value = r[col] / r["rate"] ** b
             err = r.get(f"{col}_err", math.nan) / r["rate"] ** b
-            out.append({"quantity": q, "rate": float(r["rate"]), "value": float(value),
+            out.append({"quantity": q, "rate": float(r["rate"]),
+                        "seed": int(r["seed"]) if "seed" in r else 0, "value": float(value),
                         "err": float(err), "paper": paper, "ratio": float(value / paper)})
     return out
 
@@ -1124,10 +1127,11 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                   "S = A_S (s_D γ̇)^{y_γ}, ω = A_ω (w_D γ̇)^{z_γ} when the scaling functions "
                   "tend to x^p with unit prefactor (the normalisation shearjam's figures "
                   "draw). Measured X/γ̇^p against the paper's amplitude combination:", "",
-                  "| quantity | rate | measured X/γ̇^p | paper | ratio |", "|---|---|---|---|---|"]
+                  "| quantity | rate | seed | measured X/γ̇^p | paper | ratio |",
+                  "|---|---|---|---|---|---|"]
         for a in amps:
-            lines.append(f"| {a['quantity']} | {a['rate']:.3g} | {_pm(a['value'], a['err'])} | "
-                         f"{a['paper']:.3g} | {a['ratio']:.3g} |")
+            lines.append(f"| {a['quantity']} | {a['rate']:.3g} | {a['seed']} | "
+                         f"{_pm(a['value'], a['err'])} | {a['paper']:.3g} | {a['ratio']:.3g} |")
         lines.append("")
     elif ds.delta == 1.0:
         lines += ["No rows at φ = φ_J in the paper's window yet.", ""]
