@@ -12,4 +12,5 @@ export CHAIN=core2
 # (T and omega still 2.6 and 3.8 errors off the theory over three rates) need its Phi = 0
 # point more than the seeds' error check needs its last six.
 exec /work/main/validation/run_all.sh p21-4d-lin-N2000-5e-6 p14-3d-lin-N2000-slow \
+    p26-3d4d-lin-N2000-bagnold-far p27-3d4d-lin-N2000-bagnold-near \
     p24-3d-lin-N2000-2e-6 p10-2d-lin-N1000-seeds-1e-6 p15-3d-lin-N2000-1e-6 p20-2d-hertz-N1000-1e-6

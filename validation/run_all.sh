@@ -50,6 +50,8 @@ ORDER=(
   p15-3d-lin-N2000-1e-6
   p20-2d-hertz-N1000-1e-6  # split off p12
   p21-4d-lin-N2000-5e-6  # split off p13
+  p26-3d4d-lin-N2000-bagnold-far  # added later (chain_core2 runs it first)
+  p27-3d4d-lin-N2000-bagnold-near  # added later (chain_core2 runs it first)
   p22-2d-lin-N4000-collapse-grid  # added later (chain_core2 runs it first)
   p23-2d-lin-N4000-collapse-grid-near  # added later (chain_core2 runs it first)
 )
