@@ -219,6 +219,29 @@ def test_bagnold_fit_with_phi_j_fixed_and_local_exponents() -> None:
         fit_bagnold_fixed_phi_j(pts.iloc[:2], phi_j)
 
 
+def test_bagnold_distance_window_sees_where_the_power_law_ends() -> None:
+    """B |Phi|^-4.5 up to |Phi| = 0.02 that turns into |Phi|^-2.5 beyond (continuous there):
+    the windows that hold only near points give 4.5 exactly, each far point that joins pulls
+    beta down and the chi2 up, and the glance table's near value is the |Phi| <= 0.02 fit."""
+    from shearjam.analysis.report import _near_beta, bagnold_distance_window
+
+    phi_j = 0.64455
+    absphi = np.array([0.005, 0.0075, 0.01, 0.02, 0.03, 0.04])
+    value = np.where(absphi <= 0.02, absphi**-4.5, 0.02**-2.0 * absphi**-2.5)
+    pts = pd.DataFrame({"phi": phi_j - absphi, "value": value, "err": 0.02 * value})
+    window = bagnold_distance_window(pts, phi_j)
+    assert list(window["n"]) == [3, 4, 5, 6]
+    assert list(window["abs_phi_max"]) == pytest.approx([0.01, 0.02, 0.03, 0.04])
+    assert list(window["beta"][:2]) == pytest.approx([4.5, 4.5], abs=1e-6)
+    assert list(window["chi2_dof"][:2]) == pytest.approx([0.0, 0.0], abs=1e-8)
+    assert window["beta"].iloc[2] < 4.4 and window["beta"].iloc[3] < window["beta"].iloc[2]
+    assert window["chi2_dof"].iloc[3] > 10
+    near = _near_beta({"distance_window": window.to_dict(orient="list")})
+    assert near.startswith("4.5") and near.endswith("4 φ")
+    assert bagnold_distance_window(pts.iloc[:2], phi_j).empty
+    assert _near_beta({"distance_window": window[window["n"] > 4].to_dict(orient="list")}) == "–"
+
+
 def test_corrected_bagnold_fit_needs_four_points() -> None:
     pts = pd.DataFrame({"phi": [0.80, 0.82, 0.83], "value": [1.0, 2.0, 4.0],
                         "err": [0.1, 0.1, 0.1]})

@@ -12,7 +12,9 @@ data set runs what its rows allow:
   the fit, and against the largest |Phi| admitted, with bootstrap errors, next to the
   theory's and Hatano's exponents;
 - the Bagnold coefficient S/rate^2 below phi_J: beta free, beta fixed at the theory's, and
-  with a correction-to-scaling term (``fit_bagnold_corrected``);
+  with a correction-to-scaling term (``fit_bagnold_corrected``); the effective exponent
+  between neighbouring points, and beta against the largest |Phi| admitted
+  (``bagnold_distance_window``);
 - the amplitudes of T, S and omega at phi_J against the paper's;
 - for overdamped data (Olsson & Teitel's model): the Newtonian viscosity S/rate, phi_J and
   beta against the literature.
@@ -82,6 +84,9 @@ OT_PHI_J_LATER = (0.8433, 0.8435)
 OT_BETA_LATER = (2.6, 2.8)
 #: exponent of the correction-to-scaling term of ``fit_bagnold_corrected``
 CORRECTION_OMEGA = 1.0
+#: the near-phi_J Bagnold fit admits points up to this |Phi|: in 3D and 4D the effective
+#: exponent falls from 4.3-5.3 within it to about 3 beyond it (docs/validation.md)
+BAGNOLD_NEAR = 0.02
 #: rows within this |Phi| of the paper's phi_J count as "at phi_J" for the amplitudes
 AT_PHI_J = 1e-4
 #: the contact-law key of frictionless rows
@@ -154,6 +159,34 @@ def local_bagnold_exponents(points: pd.DataFrame, phi_j: float) -> pd.DataFrame:
     err = np.hypot(e[1:] / y[1:], e[:-1] / y[:-1]) / dlnx
     return pd.DataFrame({"abs_phi_lo": x[:-1], "abs_phi_hi": x[1:],
                          "abs_phi": np.sqrt(x[1:] * x[:-1]), "beta": beta, "err": err})
+
+
+def bagnold_distance_window(points: pd.DataFrame, phi_j: float) -> pd.DataFrame:
+    """``fit_bagnold_fixed_phi_j`` on the points nearest phi_J: one fit for each largest
+    |Phi| admitted, from the three nearest points (the fewest it takes) to all of them. A
+    beta that changes as far points join is a correction to scaling (or a Bagnold regime
+    that has ended). Points as ``ViscosityFit.points``. Columns abs_phi_max, n, beta, err,
+    chi2_dof; empty with fewer than 3 points below phi_J."""
+    p = points[points["phi"] < phi_j].sort_values("phi", ascending=False)
+    rows = []
+    for n in range(3, len(p) + 1):
+        fit = fit_bagnold_fixed_phi_j(p.iloc[:n], phi_j)
+        rows.append({"abs_phi_max": float(phi_j - p["phi"].iloc[n - 1]), "n": n,
+                     "beta": fit.params["beta"], "err": fit.errors.get("beta", math.nan),
+                     "chi2_dof": fit.chi2_per_dof})
+    return pd.DataFrame(rows, columns=["abs_phi_max", "n", "beta", "err", "chi2_dof"])
+
+
+def _distance_window_lines(points: pd.DataFrame, phi_j: float) -> list[str]:
+    window = bagnold_distance_window(points, phi_j)
+    if window.empty:
+        return []
+    return ["β with the paper's φ_J fitted to the points nearest φ_J, against the largest "
+            "|Φ| admitted (a β that moves as far points join says the far ones are not yet, "
+            "or no longer, in the scaling regime):", "",
+            "| largest \\|Φ\\| | points | β | χ²/dof |", "|---|---|---|---|",
+            *(f"| {r.abs_phi_max:.4g} | {r.n} | {_pm(r.beta, r.err)} | "
+              f"{r.chi2_dof:.2g} |" for r in window.itertuples()), ""]
 
 
 def _local_beta_lines(points: pd.DataFrame, phi_j: float) -> list[str]:
@@ -672,6 +705,8 @@ def bagnold(ds: DataSet) -> dict[str, Any]:
                             ("power_corrected", fit_bagnold_corrected)):
         fit, why = _try(fit_fixed, vf.points, PHI_J[ds.dim])
         out["models"][name] = fit.to_dict() if fit is not None else {"skipped": why}
+    out["distance_window"] = bagnold_distance_window(vf.points, PHI_J[ds.dim]).to_dict(
+        orient="list")
     out["fit"] = vf
     return out
 
@@ -873,6 +908,18 @@ def _beta_against_four(model: dict[str, Any]) -> str:
     return _against(model["params"]["beta"], model["errors"].get("beta"), 4.0)
 
 
+def _near_beta(bag: dict[str, Any]) -> str:
+    """beta with the paper's phi_J from the points within BAGNOLD_NEAR of it (the widest
+    such fit of the distance window), with its point count; '–' with fewer than 3 there."""
+    window = pd.DataFrame(bag.get("distance_window", {}))
+    near = window[window["abs_phi_max"] <= BAGNOLD_NEAR * (1 + 1e-9)] if not window.empty \
+        else window
+    if near.empty:
+        return "–"
+    r = near.iloc[-1]
+    return f"{_against(r['beta'], r['err'], 4.0)}, {int(r['n'])} φ"
+
+
 def _glance_lines(sets: Sequence[tuple[DataSet, dict[str, Any]]]) -> list[str]:
     """The headline numbers of the paper's model, one table for all its data sets: the rate
     exponents at phi_J, the free collapse in the paper's window, the amplitudes at phi_J and
@@ -918,7 +965,7 @@ def _glance_lines(sets: Sequence[tuple[DataSet, dict[str, Any]]]) -> list[str]:
                          f"{phi_exp} | {alpha} | {quality} | {amplitude} |")
         bag = entry.get("bagnold", {})
         if "skipped" in bag:
-            bagnold_rows.append(f"| {name} | – | skipped: {bag['skipped']} | | |")
+            bagnold_rows.append(f"| {name} | – | skipped: {bag['skipped']} | | | |")
             continue
         models = bag.get("models", {})
         fixed, free = models.get("power_phi_J_fixed", {}), models.get("power", {})
@@ -930,12 +977,14 @@ def _glance_lines(sets: Sequence[tuple[DataSet, dict[str, Any]]]) -> list[str]:
         four_text = (f"{four['params']['phi_J']:.5g} (χ²/dof {four['chi2_per_dof']:.2g})"
                      if "params" in four else "–")
         bagnold_rows.append(f"| {name} | {len(bag['points']['phi'])} | "
-                            f"{_beta_against_four(fixed)} | {free_text} | {four_text} |")
+                            f"{_beta_against_four(fixed)} | {_near_beta(bag)} | {free_text} | "
+                            f"{four_text} |")
     lines += ["", "The Bagnold coefficient S/γ̇² below φ_J, B |φ_J − φ|^−β (the paper's β is 4 "
               "for every Δ; Vågberg, Olsson & Teitel (2016) measured 5.0 ± 0.4 with a "
               "correction to scaling):", "",
-              "| data set | φ on their plateau | β, the paper's φ_J | β, φ_J free "
-              "| φ_J with β = 4 imposed |", "|---|---|---|---|---|", *bagnold_rows, ""]
+              "| data set | φ on their plateau | β, the paper's φ_J "
+              f"| the same, \\|Φ\\| ≤ {BAGNOLD_NEAR:g} | β, φ_J free "
+              "| φ_J with β = 4 imposed |", "|---|---|---|---|---|---|", *bagnold_rows, ""]
     return lines
 
 
@@ -1114,6 +1163,7 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                   "φ_J fixed at the paper's, `power_corrected` "
                   f"B|Φ|^-β(1 + c|Φ|^{CORRECTION_OMEGA:g}) with the same φ_J.", ""]
         lines += _local_beta_lines(pts, PHI_J[ds.dim])
+        lines += _distance_window_lines(pts, PHI_J[ds.dim])
 
     # amplitudes (the paper's table is for linear springs)
     amps = amplitudes_at_phi_j(ds) if ds.delta == 1.0 else []
