@@ -240,6 +240,9 @@ def test_bagnold_distance_window_sees_where_the_power_law_ends() -> None:
     assert near.startswith("4.5") and near.endswith("4 φ")
     assert bagnold_distance_window(pts.iloc[:2], phi_j).empty
     assert _near_beta({"distance_window": window[window["n"] > 4].to_dict(orient="list")}) == "–"
+    assert _near_beta({}) == "–"
+    empty = bagnold_distance_window(pts.iloc[:2], phi_j).to_dict(orient="list")
+    assert _near_beta({"distance_window": empty}) == "–"
 
 
 def test_corrected_bagnold_fit_needs_four_points() -> None:

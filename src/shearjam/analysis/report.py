@@ -85,7 +85,7 @@ OT_BETA_LATER = (2.6, 2.8)
 #: exponent of the correction-to-scaling term of ``fit_bagnold_corrected``
 CORRECTION_OMEGA = 1.0
 #: the near-phi_J Bagnold fit admits points up to this |Phi|: in 3D and 4D the effective
-#: exponent falls from 4.3-5.3 within it to about 3 beyond it (docs/validation.md)
+#: exponent is 4.1-6.6 within it and about 3 beyond it (docs/validation.md)
 BAGNOLD_NEAR = 0.02
 #: rows within this |Phi| of the paper's phi_J count as "at phi_J" for the amplitudes
 AT_PHI_J = 1e-4
@@ -912,8 +912,10 @@ def _near_beta(bag: dict[str, Any]) -> str:
     """beta with the paper's phi_J from the points within BAGNOLD_NEAR of it (the widest
     such fit of the distance window), with its point count; '–' with fewer than 3 there."""
     window = pd.DataFrame(bag.get("distance_window", {}))
-    near = window[window["abs_phi_max"] <= BAGNOLD_NEAR * (1 + 1e-9)] if not window.empty \
-        else window
+    if window.empty:
+        return "–"
+    # |Phi| = phi_J - phi carries rounding: 0.64455 - 0.62455 is not exactly 0.02
+    near = window[window["abs_phi_max"] <= BAGNOLD_NEAR * (1 + 1e-9)]
     if near.empty:
         return "–"
     r = near.iloc[-1]
