@@ -85,7 +85,7 @@ OT_BETA_LATER = (2.6, 2.8)
 #: exponent of the correction-to-scaling term of ``fit_bagnold_corrected``
 CORRECTION_OMEGA = 1.0
 #: the near-phi_J Bagnold fit admits points up to this |Phi|: in 3D and 4D the effective
-#: exponent is 4.1-6.6 within it and about 3 beyond it (docs/validation.md)
+#: exponent is 3.9-6.6 within it and 3.1-3.7 beyond it (docs/validation.md)
 BAGNOLD_NEAR = 0.02
 #: rows within this |Phi| of the paper's phi_J count as "at phi_J" for the amplitudes
 AT_PHI_J = 1e-4
