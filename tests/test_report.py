@@ -89,6 +89,32 @@ def test_window_figure_leaves_out_failed_fits() -> None:
     assert list(drawn) == [5e-6, 2e-5]
 
 
+def test_window_figure_gives_each_quantity_one_colour() -> None:
+    """The y_phi panel has only the S fit; it must be drawn in the colour of the S fits of
+    phi_J and alpha, not in the first colour, which the other panels give to T."""
+    from matplotlib.colors import to_hex
+
+    from shearjam.analysis.report import window_figure
+
+    limits = [5e-6, 1e-5, 2e-5]
+    study = pd.DataFrame([
+        {"window": "rate_max", "limit": lim, "quantity": q, "phi_J": 0.8414,
+         "phi_J_err": 1e-4, "alpha": 2.1, "alpha_err": 0.05, "x_phi": 2.8, "x_phi_err": 0.1,
+         "y_phi": 1.2, "y_phi_err": 0.05, "skipped": "", "at_overlap_limit": False,
+         "fit_failed": False}
+        for q in ("T", "S") for lim in limits])
+    fig = window_figure(study, "rate_max", 2, 1.0)
+
+    def colours(ax: object) -> dict[str, str]:
+        return {line.get_label(): to_hex(line.get_color()) for line in ax.lines
+                if line.get_label().startswith("fit of")}
+
+    phi_j, alpha, x_phi, y_phi = (colours(ax) for ax in fig.axes[:4])
+    assert phi_j == alpha and phi_j["fit of T"] != phi_j["fit of S"]
+    assert x_phi == {"fit of T": phi_j["fit of T"]}
+    assert y_phi == {"fit of S": phi_j["fit of S"]}
+
+
 def test_fit_window_keeps_a_window_whose_curves_do_not_overlap(synthetic_results: Path
                                                                ) -> None:
     """The lowest rate window of a grid whose rates are far apart has one rate per phi: no

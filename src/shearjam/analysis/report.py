@@ -767,6 +767,11 @@ _WINDOW_AXES = {"rate_max": r"largest $\dot\gamma$ in the fit",
                 "phi_min": r"smallest $|\Phi|$ in the fit (paper's rates)"}
 
 
+# one colour per quantity in every panel, so that the S fit of y_phi reads as the S fits of
+# phi_J and alpha beside it
+_WINDOW_COLORS = {"T": "C0", "S": "C3"}
+
+
 def window_figure(study: pd.DataFrame, kind: str, dim: int, delta: float) -> Any:
     """Fitted phi_J, alpha and |Phi| exponents against the window limit, with the theory's
     (solid) and Hatano's (dashed) values; the fits that failed (column fit_failed), sit at the
@@ -780,7 +785,8 @@ def window_figure(study: pd.DataFrame, kind: str, dim: int, delta: float) -> Any
               & (sub["skipped"].fillna("") == "")]
     hatano = {**hatano_for(delta), "alpha": None}
     for ax, (name, quantities) in zip(axes, panels, strict=True):
-        for q, color in zip(quantities, ("C0", "C3"), strict=False):
+        for q in quantities:
+            color = _WINDOW_COLORS[q]
             g = sub[sub["quantity"] == q]
             if name not in g or not len(g):
                 continue
