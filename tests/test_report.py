@@ -416,6 +416,22 @@ def test_report_fits_one_size_and_compares_the_others(synthetic_results: Path,
     # the collapse fits saw the reference size only
     assert all(e["rows"] <= len(base) + len(again) for e in entry["collapse"])
     assert f"N = {n_ref};" in entry["provenance"] or f"N = {n_ref}," in entry["provenance"]
+    # the larger size's amplitude at phi_J is X / rate^p with the theory's p: 1 at every
+    # rate for T and omega (their p is the rows'), rate^0.1 for S (p = 0.4); in units of
+    # the paper's A c^p, per size in its own section and in the At-a-glance table
+    exps, amp = exponents(1.0), PAPER_AMPLITUDES[2]
+    big_amps = entry["amplitudes_by_size"][str(n_big)]
+    assert {a["rate"] for a in big_amps} == set(rates)
+    for a in big_amps:
+        c, a_paper = amp.of(a["quantity"])
+        value = a["rate"] ** 0.1 if a["quantity"] == "S" else 1.0
+        assert a["ratio"] == pytest.approx(value / (a_paper * c ** exps.of(a["quantity"])[1]))
+    c, a_paper = amp.of("S")
+    want = f"{1e-6 ** 0.1 / (a_paper * c ** 0.4):.2g}"
+    assert "The amplitudes at φ_J (X/γ̇^p" in page.split("### Finite size")[1]
+    glance_s = next(line for line in page.split("## At a glance")[1].splitlines()
+                    if line.startswith("| D = 2, Δ = 1, N = ") and "| S |" in line)
+    assert f"{want} ± " in glance_s and f"at 1e-06, N = {n_big}" in glance_s
 
 
 def test_amplitudes_at_phi_j_are_the_papers_for_its_critical_branch() -> None:

@@ -449,13 +449,13 @@ def amplitudes_at_phi_j(ds: DataSet) -> list[dict[str, Any]]:
     at = at[np.abs(at["phi"] - PHI_J[ds.dim]) < AT_PHI_J]
     at = at.sort_values(["rate", "seed"] if "seed" in at else "rate")
     out = []
-    for q, col in (("T", "T"), ("S", "S"), ("omega", "omega")):
+    for q in (q for q in ("T", "S", "omega") if q in at):  # a table may lack a quantity
         _, b = exps.of(q)
         c, A = amp.of(q)
         paper = A * c**b
         for _, r in at.iterrows():
-            value = r[col] / r["rate"] ** b
-            err = r.get(f"{col}_err", math.nan) / r["rate"] ** b
+            value = r[q] / r["rate"] ** b
+            err = r.get(f"{q}_err", math.nan) / r["rate"] ** b
             out.append({"quantity": q, "rate": float(r["rate"]),
                         "seed": int(r["seed"]) if "seed" in r else 0, "value": float(value),
                         "err": float(err), "paper": paper, "ratio": float(value / paper)})
@@ -486,6 +486,17 @@ def rate_exponents_at_phi_j(ds: DataSet) -> list[dict[str, Any]]:
                     "theory": exps.of(q)[1], "hatano": hatano[q],
                     "n_rates": int(g["rate"].nunique()), "n_rows": len(x),
                     "chi2_per_dof": chi2 / dof if dof > 0 else math.nan})
+    return out
+
+
+def amplitudes_by_size(ds: DataSet) -> dict[int, list[dict[str, Any]]]:
+    """``amplitudes_at_phi_j`` for each system size of the rows on its own; sizes without
+    rows at phi_J in the paper window are left out."""
+    out = {}
+    for n in sorted(int(n) for n in pd.unique(ds.rows["n"])):
+        amps = amplitudes_at_phi_j(replace(ds, rows=ds.rows[ds.rows["n"] == n]))
+        if amps:
+            out[n] = amps
     return out
 
 
@@ -941,8 +952,8 @@ def _glance_lines(sets: Sequence[tuple[DataSet, dict[str, Any]]]) -> list[str]:
              "exponents: straight-line fits at the paper's φ_J over the rates of its window "
              "(x_γ, y_γ, z_γ for T, S, ω), per system size. |Φ| exponent and α: the free "
              "collapse fits of the paper's window (φ_J free too). Amplitude: X/γ̇^(rate "
-             "exponent) at φ_J and the lowest rate run there, in units of the paper's. Each "
-             "section names the rows behind its numbers.", "",
+             "exponent) at φ_J and the lowest rate run there, in units of the paper's, per "
+             "system size. Each section names the rows behind its numbers.", "",
              "| data set | X | rate exponent at φ_J | free \\|Φ\\| exponent | free α "
              "| collapse quality, free / theory | amplitude at φ_J (× paper's) |",
              "|---|---|---|---|---|---|---|"]
@@ -953,6 +964,8 @@ def _glance_lines(sets: Sequence[tuple[DataSet, dict[str, Any]]]) -> list[str]:
         main_n = reference_n(ds.rows)
         by_size = {int(n): fits for n, fits in entry.get("rate_exponents_by_size", {}).items()}
         by_size.setdefault(main_n, entry.get("rate_exponents_at_phi_j", []))
+        amps_by_size = {int(n): a for n, a in entry.get("amplitudes_by_size", {}).items()}
+        amps_by_size.setdefault(main_n, entry.get("amplitudes", []))
         for q in ("T", "S", "omega"):
             slopes = [_against(r["exponent"], r["err"], r["theory"])
                       + (f", N = {n}" if len(by_size) > 1 else "")
@@ -967,7 +980,9 @@ def _glance_lines(sets: Sequence[tuple[DataSet, dict[str, Any]]]) -> list[str]:
                 quality = f"{_pm(fit['quality_fit'])} / {_pm(fit['quality_theory'])}"
             else:
                 phi_exp, alpha, quality = "skipped", "–", "–"
-            amplitude = (_lowest_rate_amplitude(entry.get("amplitudes", []), q)
+            amplitude = ("; ".join(_lowest_rate_amplitude(amps, q)
+                                   + (f", N = {n}" if len(amps_by_size) > 1 else "")
+                                   for n, amps in sorted(amps_by_size.items()))
                          if ds.delta == 1.0 else "none (the paper's are for Δ = 1)")
             lines.append(f"| {name}, N = {main_n} | {q} | {'; '.join(slopes) or '–'} | "
                          f"{phi_exp} | {alpha} | {quality} | {amplitude} |")
@@ -1324,6 +1339,17 @@ def _finite_size_section(ds: DataSet, table: pd.DataFrame, out: Path,
             cells = [_pm(by_size[n][k]["exponent"], by_size[n][k]["err"]) for n in sizes]
             lines.append(f"| {fit['quantity']} | " + " | ".join(cells)
                          + f" | {fit['theory']:.3g} |")
+    amps_by_size = amplitudes_by_size(ds) if ds.delta == 1.0 else {}
+    numbers["amplitudes_by_size"] = {str(n): amps for n, amps in amps_by_size.items()}
+    if any(n in amps_by_size for n in others):
+        sizes = [ref_n, *others]
+        lines += ["", "The amplitudes at φ_J (X/γ̇^p, in units of the paper's, at the lowest "
+                  "rate each size ran at φ_J) for each size on its own:", "",
+                  "| quantity | " + " | ".join(f"N = {n}" for n in sizes) + " |",
+                  "|---|" + "---|" * len(sizes)]
+        for q in ("T", "S", "omega"):
+            lines.append(f"| {q} | " + " | ".join(
+                _lowest_rate_amplitude(amps_by_size.get(n, []), q) for n in sizes) + " |")
     lines += _collapse_by_size_lines(collapse_by_size(ds, ref_n, n_bootstrap=n_bootstrap,
                                                       seed=seed), numbers)
     return lines + [""]
