@@ -489,26 +489,28 @@ def rate_exponents_at_phi_j(ds: DataSet) -> list[dict[str, Any]]:
     return out
 
 
+def _per_size(ds: DataSet, analysis: Callable[[DataSet], list[dict[str, Any]]]
+              ) -> dict[int, list[dict[str, Any]]]:
+    """``analysis`` of the rows of each system size on its own; sizes it gives nothing for
+    are left out."""
+    out = {}
+    for n in sorted(int(n) for n in pd.unique(ds.rows["n"])):
+        result = analysis(replace(ds, rows=ds.rows[ds.rows["n"] == n]))
+        if result:
+            out[n] = result
+    return out
+
+
 def amplitudes_by_size(ds: DataSet) -> dict[int, list[dict[str, Any]]]:
     """``amplitudes_at_phi_j`` for each system size of the rows on its own; sizes without
     rows at phi_J in the paper window are left out."""
-    out = {}
-    for n in sorted(int(n) for n in pd.unique(ds.rows["n"])):
-        amps = amplitudes_at_phi_j(replace(ds, rows=ds.rows[ds.rows["n"] == n]))
-        if amps:
-            out[n] = amps
-    return out
+    return _per_size(ds, amplitudes_at_phi_j)
 
 
 def rate_exponents_by_size(ds: DataSet) -> dict[int, list[dict[str, Any]]]:
     """``rate_exponents_at_phi_j`` for each system size of the rows on its own; sizes with
     fewer than 3 rates at phi_J in the paper window are left out."""
-    out = {}
-    for n in sorted(int(n) for n in pd.unique(ds.rows["n"])):
-        fits = rate_exponents_at_phi_j(replace(ds, rows=ds.rows[ds.rows["n"] == n]))
-        if fits:
-            out[n] = fits
-    return out
+    return _per_size(ds, rate_exponents_at_phi_j)
 
 
 #: the quantities the finite-size check compares
