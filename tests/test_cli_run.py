@@ -11,7 +11,7 @@ import pytest
 
 FIELDS = ("dim", "n", "phi", "rate", "delta", "dt", "seed", "T", "T_err", "S", "S_err", "P",
           "P_err", "Z", "Z_err", "omega", "omega_err", "energy_balance", "steps", "wall_s",
-          "ns_per_particle_step", "version")
+          "resumed_from_step", "stepping_wall_s", "ns_per_particle_step", "version")
 
 
 def shearjam(*args: str) -> subprocess.CompletedProcess:

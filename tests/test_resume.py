@@ -34,6 +34,9 @@ def test_resumed_run_is_identical(tmp_path, dynamics):
     resumed = simulate(cfg, checkpoint_dir=tmp_path).summary
     for key in OBSERVABLES:
         assert resumed[key] == reference[key], key
+    # the summary tells a resumed run (whose wall_s is its last session's) from a whole one
+    assert (reference["resumed_from_step"], resumed["resumed_from_step"]) == (0, 7_777)
+    assert resumed["stepping_wall_s"] > 0.0
 
 
 def test_checkpoint_of_other_config_is_refused(tmp_path):
@@ -119,6 +122,7 @@ def test_sigkill_and_resume_gives_the_uninterrupted_result(tmp_path):
     resumed = json.loads(stdout)
     for key in OBSERVABLES:
         assert resumed[key] == reference[key], key
+    assert reference["resumed_from_step"] == 0 < resumed["resumed_from_step"] < resumed["steps"]
     assert json.loads((out / "summary.json").read_text())["S"] == reference["S"]
 
 

@@ -18,9 +18,6 @@ from shearjam.errors import ConfigError, Interrupted, RunDirError
 #: exit status of a run stopped by SIGINT/SIGTERM (its checkpoint, if any, kept)
 EXIT_INTERRUPTED = 3
 
-SUMMARY_FIELDS = ("dim", "n", "phi", "rate", "delta", "dt", "seed", "T", "T_err", "S", "S_err",
-                  "P", "P_err", "Z", "Z_err", "omega", "omega_err", "energy_balance", "steps",
-                  "wall_s", "ns_per_particle_step", "version")
 
 #: defaults of the options that define a run (None in the parser, so that --resume can tell
 #: which were given)
@@ -421,7 +418,9 @@ def _print_table(s: dict, out: Path | None) -> None:
         print(f"  energy balance <-rate P_yx V>/<Dis> - 1 = {s['energy_balance']:+.3%}")
     else:
         print(f"  energy balance <rate S V>/<Dis> - 1 = {s['energy_balance']:+.3%}")
-    print(f"  {s['steps']} steps in {s['wall_s']:.1f} s, "
+    resumed = s.get("resumed_from_step") or 0
+    session = f" (this session, resumed at step {resumed})" if resumed else ""
+    print(f"  {s['steps']} steps in {s['wall_s']:.1f} s{session}, "
           f"{s['ns_per_particle_step']:.1f} ns per particle-step")
     if not s["errors_converged"]:
         print("  note: the blocking errors did not reach a plateau; measure a longer strain")

@@ -129,6 +129,7 @@ def load(directory: str | Path | None, config: RunConfig,
                             **arrays)
     except (KeyError, TypeError, ValueError) as exc:
         raise _damaged(path, f"its metadata is incomplete: {exc}") from None
+    state.resumed_from_step = state.step
     return state
 
 

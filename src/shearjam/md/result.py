@@ -149,7 +149,11 @@ def summarize(state: EngineState, wall_total: float) -> RunResult:
         "equil_steps": state.schedule.equil_steps,
         "records": int(steady.sum()),
         "fire_iterations": state.fire_iterations,
+        # wall_s is this session's; a resumed run (resumed_from_step > 0) took longer in all,
+        # and stepping_wall_s and ns_per_particle_step count the stepping of every session
         "wall_s": wall_total,
+        "resumed_from_step": state.resumed_from_step,
+        "stepping_wall_s": state.wall_s,
         "ns_per_particle_step": (1e9 * state.wall_s / (state.timed_steps * cfg.n)
                                  if state.timed_steps else float("nan")),
         "threads": state.settings.threads,

@@ -92,6 +92,9 @@ class EngineState:
     strain0: float = 0.0
     wall_s: float = 0.0  # timed stepping wall time so far, all sessions of the run
     timed_steps: int = 0  # steps in wall_s (the first chunk of a session compiles: not timed)
+    # the step this session began at: 0 for a run from its start, the checkpoint's step for a
+    # resumed one (set by ``checkpoint.load``, not saved)
+    resumed_from_step: int = 0
     scratch: dict[str, np.ndarray] = field(default_factory=dict)
     backend: Backend | None = field(default=None, repr=False)  # set by start_backend
 
