@@ -18,7 +18,6 @@ from shearjam.errors import ConfigError, Interrupted, RunDirError
 #: exit status of a run stopped by SIGINT/SIGTERM (its checkpoint, if any, kept)
 EXIT_INTERRUPTED = 3
 
-
 #: defaults of the options that define a run (None in the parser, so that --resume can tell
 #: which were given)
 DEFAULTS: dict[str, Any] = {
@@ -418,7 +417,7 @@ def _print_table(s: dict, out: Path | None) -> None:
         print(f"  energy balance <-rate P_yx V>/<Dis> - 1 = {s['energy_balance']:+.3%}")
     else:
         print(f"  energy balance <rate S V>/<Dis> - 1 = {s['energy_balance']:+.3%}")
-    resumed = s.get("resumed_from_step") or 0
+    resumed = s["resumed_from_step"]
     session = f" (this session, resumed at step {resumed})" if resumed else ""
     print(f"  {s['steps']} steps in {s['wall_s']:.1f} s{session}, "
           f"{s['ns_per_particle_step']:.1f} ns per particle-step")
