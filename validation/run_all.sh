@@ -1,9 +1,8 @@
 #!/usr/bin/env bash
 # Validation campaign, issue 11 part 1: run every campaign of validation/campaigns/ in
 # priority order (or the campaigns named as arguments, in their order), one after the other,
-# each with ONE worker, on a frozen engine: $SHEARJAM, default /work/v06 (a detached worktree
-# of 3045aee, with `sweep --done`, the numba cache lock and resumed points first, and its own
-# non-editable venv; README, "The frozen engines"). The points up to 2026-12-15 ran on v0.1 (/work/v01); each
+# each with $WORKERS workers (default one), on a frozen engine: $SHEARJAM, default /work/v07
+# (a detached worktree of 51bfe41 with its own non-editable venv; README, "The frozen engines"). The points up to 2026-12-15 ran on v0.1 (/work/v01); each
 # row records its version.
 #
 # Resumable, also on a new machine without the stores: each campaign is swept with
@@ -24,8 +23,9 @@ set -u
 # goes, so an edit of this file while a chain runs would otherwise break the running chain.
 {
 HERE=/work/main/validation
-SJ=${SHEARJAM:-/work/v06/.venv/bin/shearjam}
+SJ=${SHEARJAM:-/work/v07/.venv/bin/shearjam}
 CHAIN=${CHAIN:-run_all}
+WORKERS=${WORKERS:-1}   # points side by side (one core each)
 ORDER=(
   p01-2d-lin-N1000-fast
   p02-2d-lin-N1000-mid
@@ -98,8 +98,8 @@ for stem in "${ORDER[@]}"; do
   done_arg=()
   [ -f "$table" ] && done_arg=(--done "$table")
   echo "$(date -Is) start $name (store $store, log $log)"
-  echo "=== $(date -Is) run_all.sh: sweep $toml --workers 1 --store $store ${done_arg[*]}" >> "$log"
-  "$SJ" sweep "$toml" --workers 1 --store "$store" "${done_arg[@]}" >> "$log" 2>&1 &
+  echo "=== $(date -Is) run_all.sh: sweep $toml --workers $WORKERS --store $store ${done_arg[*]}" >> "$log"
+  "$SJ" sweep "$toml" --workers "$WORKERS" --store "$store" "${done_arg[@]}" >> "$log" 2>&1 &
   child=$!
   echo "$child" > "$HERE/logs/$CHAIN.sweep.pid"
   # wait returns early when a trapped signal arrives: keep waiting for the sweep to finish
