@@ -232,6 +232,11 @@ class _Curves:
                             float(alpha))
 
 
+def not_determined(reason: str) -> str:
+    """How every printer renders a number the data do not determine."""
+    return f"not determined ({reason})"
+
+
 @dataclass(frozen=True)
 class CollapseQuality:
     """Houdayer-Hartmann chi^2 of a collapse, its number of overlapping points and chi2/n."""
@@ -242,11 +247,31 @@ class CollapseQuality:
 
     @property
     def per_point(self) -> float:
-        """chi2 / n_overlap (HH's S: about 1 for a collapse within the errors)."""
-        return self.chi2 / self.n_overlap if self.n_overlap else math.inf
+        """chi2 / n_overlap (HH's S: about 1 for a collapse within the errors); NaN when no
+        point overlaps."""
+        return self.chi2 / self.n_overlap if self.n_overlap else math.nan
+
+    @property
+    def undetermined(self) -> str:
+        """Why this collapse has no quality ('' when it has one): fewer points overlap another
+        curve of their branch than a fitted collapse needs (``required_overlap``), so the
+        chi^2 compares almost nothing (and at zero overlap, nothing)."""
+        need = required_overlap(self.n_points)
+        if self.n_overlap == 0:
+            return f"none of the {self.n_points} points overlaps another curve of its branch"
+        if self.n_overlap < need:
+            return (f"only {self.n_overlap} of {self.n_points} points overlap another curve of "
+                    f"their branch; a collapse needs {need}")
+        return ""
+
+    @property
+    def quality(self) -> float:
+        """``per_point`` where the collapse has a quality, else NaN (``undetermined`` says why)."""
+        return math.nan if self.undetermined else self.per_point
 
     def to_dict(self) -> dict[str, Any]:
-        return to_jsonable({**asdict(self), "quality": self.per_point})
+        return to_jsonable({**asdict(self), "quality": self.quality,
+                            "undetermined": self.undetermined})
 
 
 def _as_quantities(quantity: str | Sequence[str]) -> tuple[str, ...]:
@@ -298,11 +323,15 @@ class CollapseFit:
     exponent(s) and the derived rate exponent(s) (e.g. y_gamma = y_phi / alpha); fixed: the
     parameters held fixed; theory: the paper's values; quality: chi2/dof of the HH measure
     (dof = overlapping points - free parameters); quality_theory: the same at the theory's
-    parameters (paper phi_J and exponents), on its n_overlap_theory overlapping points.
+    parameters (paper phi_J and exponents), on its n_overlap_theory overlapping points, NaN
+    where those are fewer than a collapse needs (quality_theory_undetermined says why).
     at_overlap_limit: the overlap limit is active: the fit overlaps no more points than a
     collapse needs (``required_overlap``), and with fewer required it moves to fewer
     overlapping points and a better HH quality per point, so the limit, not the data, sets
     the parameters.
+    undetermined: the parameters the data do not determine, each with the reason
+    (``_collapse_verdict``); their params and errors are NaN, and ``optimum`` keeps where the
+    search stopped (to draw the scaled data with, not a measurement).
     """
 
     dim: int
@@ -321,12 +350,22 @@ class CollapseFit:
     at_overlap_limit: bool
     n_bootstrap: int
     phi_j_interval: tuple[float, float]
+    undetermined: dict[str, str] = field(default_factory=dict)
+    quality_theory_undetermined: str = ""
+    optimum: dict[str, float] = field(default_factory=dict, repr=False)
     bootstrap: dict[str, list[float]] = field(default_factory=dict, repr=False)
 
+    @property
+    def determined(self) -> bool:
+        """Whether the data determine every fitted parameter."""
+        return not self.undetermined
+
     def to_dict(self) -> dict[str, Any]:
-        """A JSON-ready dict (bootstrap samples left out)."""
+        """A JSON-ready dict (bootstrap samples and the search's optimum left out: an
+        undetermined parameter is null, with its reason in 'undetermined')."""
         d = asdict(self)
         d.pop("bootstrap")
+        d.pop("optimum")
         return to_jsonable(d)
 
 
@@ -663,18 +702,85 @@ def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int
     derived = _add_derived(params, quantities)
     errors = {k: (float(np.std(v, ddof=1)) if len(v) > 1 and k not in fixed else math.nan)
               for k, v in samples.items()}
+    n_replicas = len(next(iter(samples.values())))
+    undetermined = _collapse_verdict(curves, quantities, derived, errors, free, intervals,
+                                     interval, limited, n_bootstrap, n_replicas)
     theory_q = _joint_chi2(curves, theory) if "phi_J" in theory else None
+    theory_why = theory_q.undetermined if theory_q else f"no paper phi_J for dim = {dim}"
     return CollapseFit(
-        dim=dim, quantities=quantities, params=derived, errors=errors, fixed=fixed,
-        theory={k: theory[k] for k in derived if k in theory},
+        dim=dim, quantities=quantities,
+        params={k: math.nan if k in undetermined else v for k, v in derived.items()},
+        errors={k: math.nan if k in undetermined else v for k, v in errors.items()},
+        fixed=fixed, theory={k: theory[k] for k in derived if k in theory},
         quality=quality.chi2 / dof, chi2=quality.chi2, dof=dof, n_points=quality.n_points,
         n_overlap=quality.n_overlap,
-        quality_theory=(theory_q.chi2 / max(theory_q.n_overlap, 1)) if theory_q else math.nan,
+        quality_theory=theory_q.quality if theory_q else math.nan,
         n_overlap_theory=theory_q.n_overlap if theory_q else 0,
-        at_overlap_limit=limited,
-        n_bootstrap=len(next(iter(samples.values()))), phi_j_interval=interval,
+        at_overlap_limit=limited, n_bootstrap=n_replicas, phi_j_interval=interval,
+        undetermined=undetermined, quality_theory_undetermined=theory_why, optimum=derived,
         bootstrap=samples,
     )
+
+
+#: how close (as a fraction of its gap) to the end of its allowed range a free phi_J counts as
+#: pressed against it
+_AT_EDGE = 1e-3
+
+
+def _collapse_verdict(curves: Sequence[tuple[str, _Curves]], quantities: Sequence[str],
+                      params: Mapping[str, float], errors: Mapping[str, float],
+                      free: Sequence[str], intervals: Sequence[tuple[float, float]],
+                      interval: tuple[float, float], limited: bool, n_requested: int,
+                      n_replicas: int) -> dict[str, str]:
+    """The free parameters (and rate exponents) of a collapse fit that the data do not
+    determine, each with the reason.
+
+    - the overlap limit sets the fit (``_check_limit``): every free parameter;
+    - a free phi_J outside the range of the data's phis (every curve on one branch: nothing
+      locates the transition) or pressed against an end of its gap (the curve there, which a
+      collapse cannot put phi_J on, or the end of the search): phi_J, and every exponent,
+      which is measured from it;
+    - a bootstrap error that spans the parameter's whole allowed range (phi_J: its search
+      range), or none where replicas were asked for but too few could be fitted;
+    - a rate exponent x/alpha whose x or alpha is not determined.
+    """
+    why: dict[str, str] = {}
+    if "phi_J" in free:
+        phis = np.concatenate([c.curve_phi for _, c in curves])
+        pj, (a, b) = params["phi_J"], interval
+        u = (pj - a) / (b - a)
+        if not phis.min() < pj < phis.max():
+            why["phi_J"] = (f"the fit would put it at {pj:.4g}, outside the data's phi range "
+                            f"{phis.min():.4g} .. {phis.max():.4g}: every curve lies on one "
+                            "side of it")
+        elif min(u - _PHI_MARGIN, 1 - _PHI_MARGIN - u) <= _AT_EDGE:
+            edge = a if u < 0.5 else b
+            why["phi_J"] = (f"the fit presses it against the curve at phi = {edge:.5g}, a "
+                            "bound of its search that a collapse cannot pass")
+        if "phi_J" in why:
+            why.update({n: "measured from phi_J, which the data do not determine"
+                        for n in free if n != "phi_J"})
+    if limited:
+        for n in free:
+            why.setdefault(n, "the overlap limit, not the data, sets it (a third of the points "
+                           "must overlap); more rates per phi would free it")
+    ranges = {"phi_J": (intervals[0][0], intervals[-1][1]), **_BOUNDS}
+    for n in free:
+        if n in why:
+            continue
+        lo, hi = ranges.get(n, _EXPONENT_BOUNDS)
+        err = errors[n]
+        if math.isfinite(err) and 2 * err >= hi - lo:
+            why[n] = (f"its bootstrap error {err:.2g} spans its whole allowed range "
+                      f"{lo:.5g} .. {hi:.5g}")
+        elif n_requested > 1 and not math.isfinite(err):
+            why[n] = (f"no error: {n_replicas} of {n_requested} bootstrap replicas reached the "
+                      "overlap a collapse needs")
+    for q in quantities:
+        source = [n for n in (PHI_EXPONENT[q], "alpha") if n in why]
+        if source:
+            why[RATE_EXPONENT[q]] = f"{PHI_EXPONENT[q]} / alpha, and {source[0]} is not determined"
+    return why
 
 
 def _search(curves: Sequence[tuple[str, _Curves]], free: Sequence[str],
@@ -766,6 +872,9 @@ class ModelFit:
     errors: standard errors from the covariance, scaled by sqrt(chi2/dof) where that exceeds 1.
     at_bound: free parameters that ended on a bound of their allowed range (the model wants to
     go beyond it, e.g. phi_c pressed against the largest phi); aic: chi2 + 2 (free parameters).
+    undetermined: the free parameters the data do not determine, with the reason
+    (``_model_verdict``); their params and errors are NaN, and ``optimum`` keeps where the
+    least squares stopped (the curve ``predict`` draws, not a measurement).
     """
 
     model: str
@@ -778,6 +887,13 @@ class ModelFit:
     dof: int
     n_points: int
     at_bound: list[str] = field(default_factory=list)
+    undetermined: dict[str, str] = field(default_factory=dict)
+    optimum: dict[str, float] = field(default_factory=dict, repr=False)
+
+    @property
+    def determined(self) -> bool:
+        """Whether the data determine every fitted parameter."""
+        return not self.undetermined
 
     @property
     def chi2_per_dof(self) -> float:
@@ -793,12 +909,14 @@ class ModelFit:
         return self.chi2 + 2 * (len(self.params) - len(self.fixed))
 
     def predict(self, phi: np.ndarray) -> np.ndarray:
-        """The model at volume fractions phi (array)."""
-        return MODELS[self.model][0](np.asarray(phi, dtype=float), self.params)
+        """The fitted curve at volume fractions phi (array), at ``optimum``."""
+        return MODELS[self.model][0](np.asarray(phi, dtype=float), self.optimum or self.params)
 
     def to_dict(self) -> dict[str, Any]:
-        return to_jsonable({**asdict(self), "chi2_per_dof": self.chi2_per_dof, "aic": self.aic,
-                          "p_value": self.p_value})
+        d = asdict(self)
+        d.pop("optimum")
+        return to_jsonable({**d, "chi2_per_dof": self.chi2_per_dof, "aic": self.aic,
+                            "p_value": self.p_value})
 
 
 def _fit_model(model: str, phi: np.ndarray, y: np.ndarray, dlog_y: np.ndarray,
@@ -841,8 +959,43 @@ def _fit_model(model: str, phi: np.ndarray, y: np.ndarray, dlog_y: np.ndarray,
     tol = 1e-6 * np.where(np.isfinite(hi - lo), hi - lo, 1.0)
     at_bound = [n for n, x, a, b, t in zip(free, res.x, lo, hi, tol, strict=True)
                 if x - a <= t or b - x <= t]
-    return ModelFit(model, formula, params, errors, dict(fixed),
-                    {k: v for k, v in theory.items() if k in params}, chi2, dof, len(y), at_bound)
+    ranges = {n: (float(a), float(b)) for n, a, b in zip(free, lo, hi, strict=True)}
+    undetermined = _model_verdict(params, errors, ranges, at_bound)
+    return ModelFit(model, formula,
+                    {k: math.nan if k in undetermined else v for k, v in params.items()},
+                    {k: math.nan if k in undetermined else v for k, v in errors.items()},
+                    dict(fixed), {k: v for k, v in theory.items() if k in params}, chi2, dof,
+                    len(y), at_bound, undetermined, params)
+
+
+#: parameters of a model that the others are measured from: where one is not determined,
+#: neither are they
+_ORIGINS = ("phi_J", "phi_c")
+
+
+def _model_verdict(params: Mapping[str, float], errors: Mapping[str, float],
+                   ranges: Mapping[str, tuple[float, float]], at_bound: Sequence[str]
+                   ) -> dict[str, str]:
+    """The free parameters of a least-squares model fit (``ranges``: their allowed ranges)
+    that the data do not determine, with the reason: one on a bound of its range (the data
+    push it beyond), one whose error cannot be computed (a singular covariance: the data do
+    not constrain that direction) or spans its whole range; and, where phi_J or phi_c is
+    not determined, every other free parameter, measured from it."""
+    why: dict[str, str] = {}
+    for n, (lo, hi) in ranges.items():
+        if n in at_bound:
+            edge = lo if abs(params[n] - lo) <= abs(hi - params[n]) else hi
+            why[n] = f"at the bound {edge:.5g} of its allowed range: the data push it beyond"
+        elif not math.isfinite(errors[n]):
+            why[n] = "its error cannot be computed: the data do not constrain it"
+        elif n not in _AMPLITUDES and math.isfinite(hi - lo) and 2 * errors[n] >= hi - lo:
+            why[n] = (f"its error {errors[n]:.2g} spans its whole allowed range "
+                      f"{lo:.5g} .. {hi:.5g}")
+    origin = next((n for n in _ORIGINS if n in why), None)
+    if origin is not None:
+        why.update({n: f"measured from {origin}, which the data do not determine"
+                    for n in ranges if n not in why})
+    return why
 
 
 #: Largest relative error of a plateau value: one known no better than this cannot show
@@ -948,7 +1101,8 @@ class ViscosityFit:
     preferred: of 'power', 'power_beta4', 'inverse' (same points), the lowest AIC; delta_aic:
     AIC - lowest AIC of each. n_beyond_phi_c: rows of the table (any rate) with
     phi_c <= phi < phi_J for the phi_c of 'inverse_restricted', where the viscosity is finite
-    although C/(phi_c - phi) would diverge (the paper's argument of Fig. 2(b)).
+    although C/(phi_c - phi) would diverge (the paper's argument of Fig. 2(b)); None where
+    that phi_c is not determined.
     """
 
     dim: int
@@ -956,7 +1110,7 @@ class ViscosityFit:
     models: dict[str, ModelFit]
     preferred: str
     delta_aic: dict[str, float]
-    n_beyond_phi_c: int
+    n_beyond_phi_c: int | None
 
     @property
     def points(self) -> pd.DataFrame:
@@ -1066,7 +1220,8 @@ def fit_viscosity(df: pd.DataFrame, dim: int = 2, phi_j: float | None = None,
     models["inverse_restricted"] = _fit_inverse_restricted(phi, y, dlog, c0, above[1], p_min)
     phi_c = models["inverse_restricted"].params["phi_c"]
     rows = _select(df, dim, ["S"])
-    beyond = int(((rows["phi"] >= phi_c) & (rows["phi"] < phi_sel) & (rows["S"] > 0)).sum())
+    beyond = (int(((rows["phi"] >= phi_c) & (rows["phi"] < phi_sel) & (rows["S"] > 0)).sum())
+              if math.isfinite(phi_c) else None)
     return ViscosityFit(dim, candidates, models, best,
                         {k: v - aic[best] for k, v in aic.items()}, beyond)
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +29,7 @@ from shearjam.analysis.collapse import (
     fit_collapse,
     fit_omega_envelope,
     fit_viscosity,
+    not_determined,
 )
 from shearjam.analysis.theory import (
     PHI_J,
@@ -119,22 +120,80 @@ def usable_rows(df: pd.DataFrame) -> pd.Series:
     return ok
 
 
-def clean_table(df: pd.DataFrame) -> pd.DataFrame:
-    """The usable rows (``usable_rows``) with numeric dim, phi, rate and quantity columns;
-    a warning counts the rows left out."""
+def _measured(lower: float) -> Callable[[pd.Series], pd.Series]:
+    """A measured value: missing (NaN: not measured) or finite and >= lower."""
+    return lambda v: v.isna() | (np.isfinite(v) & (v >= lower))
+
+
+#: The physical domain of every column the analysis reads, where the table has it: (what a
+#: value outside it is, whether each value is inside). dim, phi and rate must be there; a
+#: measured quantity or error may be missing (NaN), never infinite or negative.
+DOMAIN: dict[str, tuple[str, Callable[[pd.Series], pd.Series]]] = {
+    "dim": ("dim missing or not 2, 3 or 4", lambda v: v.isin([2, 3, 4])),
+    "phi": ("phi missing or outside (0, 1)", lambda v: (v > 0) & (v < 1)),
+    "rate": ("rate missing, <= 0 or infinite", lambda v: np.isfinite(v) & (v > 0)),
+    "n": ("n not a whole number >= 1",
+          lambda v: v.isna() | (np.isfinite(v) & (v >= 1) & (v == v.round()))),
+    "delta": ("delta <= 0 or infinite", lambda v: v.isna() | (np.isfinite(v) & (v > 0))),
+    **{q: (f"{q} < 0 or infinite", _measured(0.0)) for q in (*QUANTITIES, "Z")},
+    **{f"{q}_err": (f"{q}_err < 0 or infinite", _measured(0.0))
+       for q in (*QUANTITIES, "Z", "P")},
+}
+
+#: ``DataFrame.attrs`` key of what ``clean_table`` left out: {domain violation: rows}
+DROPPED = "rows_left_out"
+
+
+def domain_check(df: pd.DataFrame) -> tuple[pd.Series, dict[str, int]]:
+    """Which rows lie inside the physical domain (``DOMAIN``) of every column they have, and
+    how many rows each violation holds (a row may count under several)."""
+    ok = pd.Series(True, index=df.index)
+    counts: dict[str, int] = {}
+    for column, (what, inside) in DOMAIN.items():
+        if column not in df.columns:
+            continue
+        values = pd.to_numeric(df[column], errors="coerce").astype(float)
+        bad = ~inside(values).astype(bool)
+        if bad.any():
+            counts[what] = int(bad.sum())
+            ok &= ~bad
+    return ok, counts
+
+
+def dropped_text(dropped: Mapping[str, int], n_rows: int) -> str:
+    """'left out 3 of 40 rows outside the physical domain (phi missing or outside (0, 1): 1;
+    ...)'."""
+    total = dropped.get("total", 0)
+    parts = "; ".join(f"{what}: {k}" for what, k in dropped.items() if what != "total")
+    return f"left out {total} of {n_rows} rows outside the physical domain ({parts})"
+
+
+def clean_table(df: pd.DataFrame, source: str = "the summary table") -> pd.DataFrame:
+    """The rows inside the physical domain of every column the analysis reads
+    (``domain_check``), with numeric dim, phi, rate and quantity columns. A warning names
+    ``source``, each violation and its rows; ``attrs[DROPPED]`` of the result counts them
+    ({violation: rows, 'total': rows}, added to what an earlier cleaning left out)."""
     import warnings
 
     _check_table(df)
-    ok = usable_rows(df)
+    ok, counts = domain_check(df)
+    dropped = dict(df.attrs.get(DROPPED, {}))
     if not ok.all():
-        warnings.warn(f"{int((~ok).sum())} row(s) of the summary table without a valid dim, "
-                      "phi and rate left out", stacklevel=2)
+        counts["total"] = int((~ok).sum())
+        warnings.warn(f"{source}: {dropped_text(counts, len(df))}", stacklevel=2)
+        for what, k in counts.items():
+            dropped[what] = dropped.get(what, 0) + k
+    if not ok.any():
+        raise ConfigError(f"no row of {source} lies in the physical domain "
+                          f"({dropped_text(counts, len(df))})")
     out = df[ok].copy()
     out["dim"] = pd.to_numeric(out["dim"]).astype(int)
     for col in ("phi", "rate", *[c for q in QUANTITIES for c in (q, f"{q}_err")]):
         if col in out.columns:
             out[col] = pd.to_numeric(out[col], errors="coerce").astype(float)
-    return out.reset_index(drop=True)
+    out = out.reset_index(drop=True)
+    out.attrs = {**df.attrs, DROPPED: dropped}
+    return out
 
 
 def _attempt(results: dict[str, Any], key: str, run: Callable[..., Any], *args: Any,
@@ -151,18 +210,29 @@ def _attempt(results: dict[str, Any], key: str, run: Callable[..., Any], *args: 
 
 
 def _rows(dim: int, analysis: str, values: dict[str, float], errors: dict[str, float],
-          theory: dict[str, float], quality: float, fixed: Iterable[str] = ()) -> list[dict]:
-    fixed = set(fixed)
-    return [{"dim": dim, "analysis": analysis, "parameter": k, "value": v,
-             "error": errors.get(k, math.nan), "theory": theory.get(k, math.nan),
-             "quality": quality, "note": "fixed" if k in fixed else ""}
+          theory: dict[str, float], quality: float, fixed: Iterable[str] = (),
+          undetermined: Mapping[str, str] | None = None) -> list[dict]:
+    """fits.csv rows: a parameter the data do not determine has no value or error (NaN) and
+    its reason as the note."""
+    fixed, undetermined = set(fixed), undetermined or {}
+    return [{"dim": dim, "analysis": analysis, "parameter": k,
+             "value": math.nan if k in undetermined else v,
+             "error": math.nan if k in undetermined else errors.get(k, math.nan),
+             "theory": theory.get(k, math.nan), "quality": quality,
+             "note": ("fixed" if k in fixed else
+                      not_determined(undetermined[k]) if k in undetermined else "")}
             for k, v in values.items()]
 
 
-def _fmt(value: float, error: float | None = None, theory: float | None = None) -> str:
-    text = f"{value:.5g}"
-    if error is not None and math.isfinite(error):
-        text += f" +- {error:.2g}"
+def _fmt(value: float | None, error: float | None = None, theory: float | None = None,
+         undetermined: str = "") -> str:
+    """'0.8431 +- 0.0004   (theory 0.84285)', or 'not determined (why)' in its place."""
+    if undetermined or value is None or not math.isfinite(value):
+        text = not_determined(undetermined or "no value")
+    else:
+        text = f"{value:.5g}"
+        if error is not None and math.isfinite(error):
+            text += f" +- {error:.2g}"
     if theory is not None and math.isfinite(theory):
         text += f"   (theory {theory:.5g})"
     return text
@@ -176,8 +246,12 @@ def analyze_table(df: pd.DataFrame, out_dir: str | Path, n_bootstrap: int = 50, 
     Per dimension in the table: the collapse quality at the paper's values; collapse fits of
     phi_J, alpha and each quantity's |Phi| exponent (and a joint T, S, omega fit when joint);
     the Bagnold viscosity fits and the jammed omega envelope. Analyses without enough data are
-    recorded as skipped with the reason. Returns the dict written to fits.json (plus 'files').
+    recorded as skipped with the reason, and parameters the data do not determine as null
+    with theirs ('undetermined'). Rows outside the physical domain are left out
+    (``clean_table``) and counted under 'rows_left_out'. Returns the dict written to
+    fits.json (plus 'files').
     """
+    df = clean_table(df)
     quantities = _check_table(df)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -187,7 +261,8 @@ def analyze_table(df: pd.DataFrame, out_dir: str | Path, n_bootstrap: int = 50, 
     # the exponents of the data's dynamics (overdamped / drag: beta fitted from the data)
     exps = exponents(delta) if dynamics == "inertial" else table_exponents(df)
     result: dict[str, Any] = {
-        "shearjam_version": __version__, "n_rows": len(df), "dims": dims, "delta": delta,
+        "shearjam_version": __version__, "n_rows": len(df),
+        "rows_left_out": df.attrs.get(DROPPED, {}), "dims": dims, "delta": delta,
         "dynamics": dynamics, "n_bootstrap": n_bootstrap, "seed": seed,
         "theory": {**exps.as_dict(), **derived_exponents(exps, dynamics),
                    "phi_J": {str(d): PHI_J[d] for d in dims if d in PHI_J}},
@@ -213,13 +288,13 @@ def analyze_table(df: pd.DataFrame, out_dir: str | Path, n_bootstrap: int = 50, 
             fit = _attempt(fits, q, fit_collapse, df, q, dim, n_bootstrap=n_bootstrap, seed=seed)
             if fit is not None:
                 rows += _rows(dim, f"collapse_{q}", fit.params, fit.errors, fit.theory,
-                              fit.quality, fit.fixed)
+                              fit.quality, fit.fixed, fit.undetermined)
         if joint and len(quantities) > 1:
             fit = _attempt(fits, "joint", fit_collapse, df, quantities, dim,
                            n_bootstrap=n_bootstrap, seed=seed)
             if fit is not None:
                 rows += _rows(dim, "collapse_joint", fit.params, fit.errors, fit.theory,
-                              fit.quality, fit.fixed)
+                              fit.quality, fit.fixed, fit.undetermined)
         if dim not in PHI_J:
             reason = f"no paper phi_J for dim = {dim}"
             result["viscosity"][key] = result["omega_envelope"][key] = {"skipped": reason}
@@ -230,13 +305,14 @@ def analyze_table(df: pd.DataFrame, out_dir: str | Path, n_bootstrap: int = 50, 
                 viscosity_fits[dim] = vf
                 for name, m in vf.models.items():
                     rows += _rows(dim, f"viscosity_{name}", m.params, m.errors, m.theory,
-                                  m.chi2_per_dof, m.fixed)
+                                  m.chi2_per_dof, m.fixed, m.undetermined)
         if "omega" in quantities:
             ef = _attempt(result["omega_envelope"], key, fit_omega_envelope, df, dim)
             if ef is not None:
                 omega_fits[dim] = ef
                 rows += _rows(dim, "omega_envelope", ef.fit.params, ef.fit.errors,
-                              ef.fit.theory, ef.fit.chi2_per_dof, ef.fit.fixed)
+                              ef.fit.theory, ef.fit.chi2_per_dof, ef.fit.fixed,
+                              ef.fit.undetermined)
 
     pd.DataFrame(rows, columns=["dim", "analysis", "parameter", "value", "error", "theory",
                                 "quality", "note"]).to_csv(out / "fits.csv", index=False)
@@ -270,34 +346,44 @@ def _summary_text(result: dict[str, Any]) -> str:
         f"omega ~ Phi^{th['omega_jammed']:.3g} (jammed, rate -> 0)",
         "quality = Houdayer-Hartmann chi2 per degree of freedom (about 1 for a collapse within "
         "the errors)",
-        "",
     ]
+    if result.get("rows_left_out"):
+        lines.append(dropped_text(result["rows_left_out"],
+                                  result["n_rows"] + result["rows_left_out"]["total"]))
+    lines.append("")
     for dim in map(str, result["dims"]):
         lines.append(f"D = {dim}")
         for q, entry in result["paper_collapse"].get(dim, {}).items():
             if "skipped" not in entry:
-                quality = _none_fmt(entry["quality"])
+                quality = _quality_fmt(entry["quality"], entry.get("undetermined", ""))
                 lines.append(f"  paper-value collapse of {q}: quality {quality} "
                              f"({entry['n_overlap']} overlapping points)")
         for name, fit in result["collapse"][dim].items():
             if "skipped" in fit:
                 lines.append(f"  collapse {name}: skipped ({fit['skipped']})")
                 continue
+            theory_quality = _quality_fmt(fit["quality_theory"],
+                                          fit.get("quality_theory_undetermined", ""))
             lines.append(f"  collapse {name}: quality {_none_fmt(fit['quality'])} "
-                         f"(paper values: {_none_fmt(fit['quality_theory'])}), "
+                         f"(paper values: {theory_quality}), "
                          f"{fit['n_overlap']} of {fit['n_points']} points overlapping, "
                          f"{fit['n_bootstrap']} bootstrap replicas")
             if fit["at_overlap_limit"]:
                 lines.append(f"    {OVERLAP_LIMIT_NOTE}")
+            if fit.get("undetermined"):
+                lines.append("    not a meaningful fit: the data do not determine "
+                             f"{', '.join(fit['undetermined'])}")
             for k, v in fit["params"].items():
-                text = _fmt(v, _nan(fit["errors"].get(k)), _nan(fit["theory"].get(k)))
+                text = _fmt(v, _nan(fit["errors"].get(k)), _nan(fit["theory"].get(k)),
+                            fit.get("undetermined", {}).get(k, ""))
                 lines.append(f"    {k:8s} = {text}{' (fixed)' if k in fit['fixed'] else ''}")
         lines += _viscosity_lines(result["viscosity"].get(dim, {}), -th["bagnold_viscosity"])
         env = result["omega_envelope"].get(dim, {})
         if "skipped" in env:
             lines.append(f"  omega envelope: skipped ({env['skipped']})")
         elif env:
-            z = _fmt(env["params"]["z_phi"], _nan(env["errors"]["z_phi"]), th["z_phi"])
+            z = _fmt(env["params"]["z_phi"], _nan(env["errors"]["z_phi"]), th["z_phi"],
+                     env.get("undetermined", {}).get("z_phi", ""))
             lines.append(f"  omega envelope: z_phi = {z}, "
                          f"chi2/dof {_none_fmt(env['chi2_per_dof'])}")
         lines.append("")
@@ -312,6 +398,11 @@ def _none_fmt(value: float | None) -> str:
     return "n/a" if value is None or not np.isfinite(value) else f"{value:.3g}"
 
 
+def _quality_fmt(value: float | None, undetermined: str) -> str:
+    """A collapse quality, or 'n/a (why)' where the collapse has none."""
+    return f"n/a ({undetermined})" if undetermined else _none_fmt(value)
+
+
 def _viscosity_lines(entry: dict[str, Any], beta_theory: float) -> list[str]:
     if not entry:
         return []
@@ -321,7 +412,8 @@ def _viscosity_lines(entry: dict[str, Any], beta_theory: float) -> list[str]:
     power, inv, restricted = m["power"], m["inverse"], m["inverse_restricted"]
 
     def value(model: dict[str, Any], name: str, theory: float | None = None) -> str:
-        return _fmt(model["params"][name], _nan(model["errors"][name]), theory)
+        return _fmt(model["params"][name], _nan(model["errors"][name]), theory,
+                    model.get("undetermined", {}).get(name, ""))
 
     left = entry.get("left_out") or {}
     left_line = (["    left out, not on a plateau: " + "; ".join(
@@ -338,6 +430,7 @@ def _viscosity_lines(entry: dict[str, Any], beta_theory: float) -> list[str]:
         f"    C/(phi_c - phi): phi_c = {value(inv, 'phi_c')}, "
         f"chi2/dof {_none_fmt(inv['chi2_per_dof'])}, dAIC {entry['delta_aic']['inverse']:.3g}",
         f"    C/(phi_c - phi) on phi < phi_c only ({restricted['n_points']} phis): "
-        f"phi_c = {restricted['params']['phi_c']:.5g}, p = {_none_fmt(restricted['p_value'])}; "
-        f"{entry['n_beyond_phi_c']} rows with finite viscosity at phi_c <= phi < phi_J",
+        f"phi_c = {value(restricted, 'phi_c')}, p = {_none_fmt(restricted['p_value'])}"
+        + ("" if entry["n_beyond_phi_c"] is None else
+           f"; {entry['n_beyond_phi_c']} rows with finite viscosity at phi_c <= phi < phi_J"),
     ]

@@ -13,7 +13,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from shearjam.analysis.collapse import OVERLAP_LIMIT_NOTE, fit_collapse
+from shearjam.analysis.collapse import OVERLAP_LIMIT_NOTE, fit_collapse, not_determined
 from shearjam.analysis.fits import analyze_table
 from shearjam.analysis.report import PAPER_WINDOW
 from shearjam.analysis.theory import PHI_J, exponents
@@ -72,7 +72,9 @@ def paper_window_fit(table: Any, n_bootstrap: int) -> dict[str, Any]:
     return {**fit.to_dict(), "rows": len(rows)}
 
 
-def _pm(value: Any, err: Any) -> str:
+def _pm(value: Any, err: Any, undetermined: str = "") -> str:
+    if undetermined:
+        return not_determined(undetermined)
     if not isinstance(value, int | float) or not math.isfinite(value):
         return "n/a"
     if isinstance(err, int | float) and math.isfinite(err):
@@ -102,17 +104,24 @@ def summary_text(campaign: Campaign, report: Any, fits: dict[str, Any], out: Pat
 def _fit_lines(title: str, joint: dict[str, Any], exps: Any) -> list[str]:
     if "params" not in joint:
         return [f"{title}: {joint.get('skipped', 'not available')}"]
-    p, e = joint["params"], joint["errors"]
-    lines = [f"{title}:",
-             f"  phi_J = {_pm(p.get('phi_J'), e.get('phi_J'))}   (paper: {PHI_J[2]})",
-             f"  alpha = x_Phi/x_gamma = {_pm(p.get('alpha'), e.get('alpha'))}   "
-             f"(theory: {exps.alpha:g})"]
+    p, e, why = joint["params"], joint["errors"], joint.get("undetermined", {})
+
+    def value(key: str) -> str:
+        return _pm(p.get(key), e.get(key), why.get(key, ""))
+
+    lines = [f"{title}:"]
+    if why:
+        lines.append(f"  not a meaningful fit: the data do not determine {', '.join(why)}")
+    lines += [f"  phi_J = {value('phi_J')}   (paper: {PHI_J[2]})",
+              f"  alpha = x_Phi/x_gamma = {value('alpha')}   (theory: {exps.alpha:g})"]
     for key, theory in (("x_phi", exps.x_phi), ("y_phi", exps.y_phi), ("z_phi", exps.z_phi)):
         if key in p:
-            lines.append(f"  {key} = {_pm(p[key], e.get(key))}   (theory: {theory:g})")
+            lines.append(f"  {key} = {value(key)}   (theory: {theory:g})")
     if "quality" in joint and "quality_theory" in joint:
-        lines.append(f"  collapse quality (chi2 per dof): free fit {joint['quality']:.3g}, "
-                     f"paper's values {joint['quality_theory']:.3g}")
+        paper_why = joint.get("quality_theory_undetermined", "")
+        paper = f"n/a ({paper_why})" if paper_why else _pm(joint["quality_theory"], None)
+        lines.append(f"  collapse quality (chi2 per dof): free fit "
+                     f"{_pm(joint['quality'], None)}, paper's values {paper}")
     if joint.get("at_overlap_limit"):
         lines.append(f"  {OVERLAP_LIMIT_NOTE}")
     return lines

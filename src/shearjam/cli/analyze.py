@@ -45,7 +45,8 @@ def handler(args: argparse.Namespace) -> int:
     if args.bootstrap < 0:
         raise ConfigError(f"--bootstrap must be >= 0, got {args.bootstrap}")
     out = args.out if args.out is not None else default_out_dir(args.table)
-    result = analyze_table(clean_table(load_table(args.table)), out, n_bootstrap=args.bootstrap,
+    table = clean_table(load_table(args.table), source=str(args.table))
+    result = analyze_table(table, out, n_bootstrap=args.bootstrap,
                            seed=args.seed, figures=not args.no_figures)
     if args.json:
         print(json.dumps(result, indent=2))

@@ -49,7 +49,7 @@ def handler(args: argparse.Namespace) -> int:
     table = args.table
     out = args.out if args.out is not None else (
         (table if table.is_dir() else table.parent) / "figures")
-    paths = plot_all(clean_table(load_table(table)), out, which=args.which)
+    paths = plot_all(clean_table(load_table(table), source=str(table)), out, which=args.which)
     for path in paths:
         print(path)
     return 0
