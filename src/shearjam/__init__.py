@@ -3,7 +3,8 @@
 The public API, by layer (``docs/model.md`` fixes the physics and conventions):
 
 - configuration: ``RunConfig`` (the physics of a state point), ``EngineSettings`` (speed only);
-- the engine: ``simulate(config, settings) -> RunResult``;
+- the engine: ``simulate(config, settings, initial=...) -> RunResult`` (``initial``: an
+  ``InitialState``, a GSD or .npz file, or arrays; by default a random packing);
 - campaigns: ``load_campaign``, ``run_campaign``, ``Store``;
 - analysis: ``exponents(delta)``, ``fit_collapse``, ``collapse_quality``, ``analyze_table``,
   ``plot_all``.
@@ -28,6 +29,7 @@ _numba_cache.configure()
 _LAZY = {
     "simulate": "shearjam.md.engine",
     "RunResult": "shearjam.md.result",
+    "InitialState": "shearjam.md.start_state",
     "Campaign": "shearjam.campaign.spec",
     "load_campaign": "shearjam.campaign.spec",
     "point_id": "shearjam.campaign.spec",

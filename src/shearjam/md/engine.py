@@ -14,7 +14,7 @@ import signal
 import threading
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -34,8 +34,9 @@ from shearjam.md.initial import Packing, random_packing
 from shearjam.md.kernels import compiled, for_config
 from shearjam.md.neighbors import NBR_DTYPE, Lists, grow_lists, neighbor_capacity
 from shearjam.md.result import RunResult, summarize
+from shearjam.md.start_state import InitialState, as_initial, note_start, resumed_record
 from shearjam.md.state import EngineState, Schedule
-from shearjam.md.trajectory import TrajectoryWriter, truncate_after
+from shearjam.md.trajectory import D4_TRAJECTORY, TrajectoryWriter, truncate_after
 from shearjam.progress import ProgressBar
 
 #: seconds of wall time between checkpoints when a checkpoint directory is given
@@ -44,11 +45,12 @@ DEFAULT_CHECKPOINT_INTERVAL = 300.0
 
 def initial_state(cfg: RunConfig, settings: EngineSettings | None = None,
                   packing: Packing | None = None, velocities: np.ndarray | None = None,
-                  schedule: Schedule | None = None) -> EngineState:
+                  schedule: Schedule | None = None, strain0: float = 0.0) -> EngineState:
     """Relaxed random packing with u = 0, its forces and neighbour list, empty records.
 
     ``packing``, ``velocities`` (peculiar, [N, D]) and ``schedule`` replace the defaults, e.g.
-    for a hand-made two-body collision.
+    for a hand-made two-body collision or a given initial state (``start_state``), whose
+    Lees-Edwards offset is ``strain0`` L.
     """
     settings = EngineSettings() if settings is None else settings
     settings.check_for(cfg)
@@ -72,6 +74,7 @@ def initial_state(cfg: RunConfig, settings: EngineSettings | None = None,
         fstate=np.zeros(itg.N_FSTATE),
         acc=np.zeros(nobs), records=np.full((sched.n_records, nobs), np.nan),
         record_steps=np.zeros(sched.n_records, np.int64), fire_iterations=packing.fire_iterations,
+        strain0=strain0,
     )
     if frictional:  # at rest, no springs yet
         r = fr.rotation_components(d)
@@ -406,7 +409,8 @@ def simulate(config: RunConfig, settings: EngineSettings | None = None, *,
              checkpoint_dir: str | Path | None = None,
              checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
              resume: bool = True, trajectory_path: str | Path | None = None,
-             trajectory_every: int = 0, checkpoint_strain: float | None = None) -> RunResult:
+             trajectory_every: int = 0, checkpoint_strain: float | None = None,
+             initial: InitialState | str | Path | Mapping[str, Any] | None = None) -> RunResult:
     """Run one state point to the end and return its time series and steady-state averages.
 
     settings: how to compute it (skins, record limit, threads); changes speed, not physics.
@@ -417,6 +421,12 @@ def simulate(config: RunConfig, settings: EngineSettings | None = None, *,
         and (if given) every time the strain passes a multiple of ``checkpoint_strain``.
     trajectory_path, trajectory_every: a GSD file (D = 2, 3) that gets a frame every
         ``trajectory_every`` steps; on resume, frames past the checkpoint are dropped.
+    initial: start from this state instead of the random packing of ``config.seed``: an
+        ``InitialState``, the path of a .gsd file (its last frame;
+        ``InitialState.from_gsd(path, frame)`` for another) or of an .npz (as
+        final_state.npz), or a mapping of ``positions``, ``diameters``, ``box``, optionally
+        ``velocities`` and ``offset``. It must fit ``config`` (``md.start_state``: N, D, the
+        mixture, and the box of ``config.phi``); the summary records it as ``initial``.
     """
     if not isinstance(config, RunConfig):
         raise TypeError(f"config must be a RunConfig, got {type(config).__name__}")
@@ -442,10 +452,18 @@ def simulate(config: RunConfig, settings: EngineSettings | None = None, *,
                 or trajectory_every < 1:
             raise ConfigError(f"trajectory_every must be an integer >= 1, got {trajectory_every!r}")
         if config.dim not in (2, 3):
-            raise ConfigError(f"GSD trajectories need dim 2 or 3, got dim = {config.dim}")
+            raise ConfigError(D4_TRAJECTORY)
+    start = None if initial is None else as_initial(initial).for_config(config)
     state = ckpt.load(ckpt_dir, config, settings) if (ckpt_dir is not None and resume) else None
-    if state is None:
-        state = initial_state(config, settings)
+    if state is not None:
+        record = resumed_record(ckpt_dir, start)
+    else:
+        state = initial_state(config, settings) if start is None else initial_state(
+            config, settings, Packing(start.positions, start.diameters, start.box, 0,
+                                      float("nan")), start.velocities, strain0=start.strain0)
+        record = None if start is None else start.record()
+        if ckpt_dir is not None:
+            note_start(ckpt_dir, start)
     if trajectory_path is not None:
         kept = truncate_after(trajectory_path, state.step)
         expected = state.step // trajectory_every
@@ -455,14 +473,23 @@ def simulate(config: RunConfig, settings: EngineSettings | None = None, *,
                           "written again", stacklevel=2)
     writer = (TrajectoryWriter(trajectory_path, config.dim) if trajectory_path is not None
               else contextlib.nullcontext())
-    with writer as traj:
-        run_state(state, progress=progress, checkpoint_dir=ckpt_dir,
-                  checkpoint_interval=checkpoint_interval, trajectory=traj,
-                  trajectory_every=trajectory_every, checkpoint_steps=checkpoint_steps)
-    state.backend.sync(state)
-    result = summarize(state, wall_total=time.perf_counter() - t_start)
-    if ckpt_dir is not None:
-        ckpt.write(state, ckpt_dir)
+    # A signal after the last chunk (the trap of run_state is gone then) waits until the end
+    # state is checkpointed: the run is then kept whole, never lost to a half-written file.
+    with _signals.Deferred() if ckpt_dir is not None else contextlib.nullcontext() as late:
+        with writer as traj:
+            run_state(state, progress=progress, checkpoint_dir=ckpt_dir,
+                      checkpoint_interval=checkpoint_interval, trajectory=traj,
+                      trajectory_every=trajectory_every, checkpoint_steps=checkpoint_steps)
+        state.backend.sync(state)
+        if ckpt_dir is not None:
+            path = ckpt.write(state, ckpt_dir)
+        result = summarize(state, wall_total=time.perf_counter() - t_start)
+        if record is not None:
+            result.summary["initial"] = record
+    if late is not None and late.caught is not None:
+        raise Interrupted(f"stopped by signal {late.caught} after the last step "
+                          f"({state.step}); the end state is checkpointed in {path}",
+                          checkpoint=str(path))
     return result
 
 
