@@ -7,12 +7,17 @@ Whoever restores the signal handlers afterwards calls ``cancel_resends`` first, 
 resent signal cannot meet the default action (a silent kill). ``received`` tells whether any
 signal came: the interpreter may then hold an "unhandled KeyboardInterrupt" flag and kill
 itself at exit, so the command line exits directly.
+
+``Deferred`` holds SIGINT/SIGTERM back while a consistent state is being written (the end
+state of a run, its results): the block finishes, then its owner acts on ``caught``.
 """
 
 from __future__ import annotations
 
 import os
+import signal
 import threading
+from typing import Any
 
 _pending: list[threading.Timer] = []
 _received = False
@@ -47,3 +52,28 @@ def cancel_resends() -> None:
     """Cancel the resent signals not yet delivered (before the handlers are restored)."""
     while _pending:
         _pending.pop().cancel()
+
+
+class Deferred:
+    """SIGINT/SIGTERM are recorded in ``caught`` until the block is done (main thread only;
+    elsewhere signals are not delivered to Python anyway)."""
+
+    def __init__(self) -> None:
+        self.caught: int | None = None
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> Deferred:
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                previous = signal.getsignal(sig)
+                if previous is not signal.SIG_IGN:  # an ignored SIGINT (background) stays so
+                    self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: object) -> None:
+        note_signal()
+        self.caught = signum
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)

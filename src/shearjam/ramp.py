@@ -17,7 +17,8 @@ Layout of the directory ``DIR`` of a ramp::
     DIR/stage-KK/       checkpoint.npz: the stage's state (mid-stage, then its end state,
                         which stage KK + 1 starts from); timeseries.h5, final_state.npz,
                         final_state.gsd and, last, summary.json once the stage is finished
-    DIR/flowcurve.csv   one row per finished stage (``flow_table``), rewritten after each
+    DIR/flowcurve.csv   one row per finished stage (``flow_table``), rewritten from the
+                        stages after each one and whenever ``run_ramp`` returns
     DIR/straintrace.csv block means along the accumulated strain (``strain_trace``), written
                         with the figures by ``shearjam ramp``
 
@@ -39,10 +40,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from shearjam import _locks
+from shearjam import _locks, _signals
 from shearjam._version import __version__
 from shearjam.config import EngineSettings, RunConfig, check_memory
-from shearjam.errors import ConfigError, RunDirError
+from shearjam.errors import ConfigError, Interrupted, RunDirError
 from shearjam.rundir import probe_writable, write_json_atomic
 
 MARKER = "ramp.json"
@@ -230,18 +231,26 @@ def run_ramp(ramp: Ramp, directory: str | Path, settings: EngineSettings | None 
                             f"its end state, which stage {k} starts from; remove its "
                             "summary.json to run that stage again")
                     state = continue_state(previous, cfg, settings)
-            run_state(state, progress=progress, checkpoint_dir=sdir,
-                      checkpoint_interval=checkpoint_interval)
-            state.backend.sync(state)
-            result = summarize(state, wall_total=time.perf_counter() - t0)
-            result.summary.update(_stage_fields(ramp, k, state, result.timeseries))
-            ckpt.write(state, sdir)  # the end state, for the next stage
-            result.save(sdir)  # summary.json last: the stage is finished
-            table = flow_table(out)
-            write_table(table, out / TABLE)
+            # a signal after the stage's last step waits until the stage is finished
+            with _signals.Deferred() as late:
+                run_state(state, progress=progress, checkpoint_dir=sdir,
+                          checkpoint_interval=checkpoint_interval)
+                state.backend.sync(state)
+                ckpt.write(state, sdir)  # the end state, for the next stage
+                result = summarize(state, wall_total=time.perf_counter() - t0)
+                result.summary.update(_stage_fields(ramp, k, state, result.timeseries))
+                result.save(sdir)  # summary.json last: the stage is finished
+                write_table(flow_table(out), out / TABLE)
             if on_stage is not None:
                 on_stage(k, result.summary)
-        return flow_table(out)
+            if late.caught is not None:
+                raise Interrupted(f"stopped by signal {late.caught} after stage {k} was "
+                                  f"finished ({sdir})", checkpoint=str(sdir / ckpt.FILENAME))
+        # rebuilt from the stages every time: a kill between a stage's summary.json and the
+        # table leaves a stale one, which a rerun with nothing left to run must not trust
+        table = flow_table(out)
+        write_table(table, out / TABLE)
+        return table
     finally:
         _locks.release(fd)
 

@@ -5,7 +5,8 @@ Layout::
     DIR/run.json          marker: format, status ("running" or "complete"), configuration,
                           run options; when complete, the sha256 of every result file
     DIR/lock              fcntl.flock'ed by the run that writes here; holds its pid
-    DIR/checkpoint/       the engine checkpoint (removed once the run is complete)
+    DIR/checkpoint/       the engine checkpoint (its file removed once the run is complete;
+                          the folder too when nothing else is in it)
     DIR/trajectory.gsd    frames (--trajectory-every), flushed with every checkpoint
     DIR/summary.json, timeseries.h5, final_state.npz, final_state.gsd   the results
 
@@ -21,7 +22,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import shutil
 import socket
 import time
 from pathlib import Path
@@ -196,11 +196,26 @@ class RunDir:
 
     # -- writing -------------------------------------------------------------------------------
     def clear(self) -> None:
-        """Remove the results, checkpoint and trajectory of an earlier run (``--force``)."""
+        """Remove the results, checkpoint and trajectory of an earlier run (``--force``):
+        the files a run writes, nothing else (a user's files in DIR/checkpoint/ stay)."""
         for name in (*RESULT_FILES, TRAJECTORY, MARKER):
             with contextlib.suppress(FileNotFoundError):
                 (self.path / name).unlink()
-        shutil.rmtree(self.checkpoint_dir, ignore_errors=True)
+        self._remove_checkpoint()
+
+    def _remove_checkpoint(self) -> None:
+        """Remove the checkpoint file and its temporaries; the folder only when that leaves
+        it empty (a damaged copy set aside there, or anyone's file, is kept)."""
+        from shearjam.md.checkpoint import FILENAME
+
+        if not self.checkpoint_dir.is_dir():
+            return
+        for entry in self.checkpoint_dir.iterdir():
+            if entry.name == FILENAME or (_is_tmp(entry.name) and entry.is_file()):
+                with contextlib.suppress(FileNotFoundError):
+                    entry.unlink()
+        with contextlib.suppress(OSError):  # not empty: what is left is not ours to remove
+            self.checkpoint_dir.rmdir()
 
     def start(self, config: dict[str, Any], options: dict[str, Any]) -> None:
         """Mark the directory as holding a run in progress of ``config``."""
@@ -219,7 +234,7 @@ class RunDir:
                        "files": {Path(f).name: sha256_file(Path(f)) for f in files
                                  if Path(f).is_file()}})
         write_json_atomic(self.marker_path, marker)
-        shutil.rmtree(self.checkpoint_dir, ignore_errors=True)
+        self._remove_checkpoint()
 
     def verify(self) -> list[str]:
         """Problems of a complete directory: result files missing or changed since."""

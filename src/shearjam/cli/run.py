@@ -6,12 +6,11 @@ import argparse
 import contextlib
 import json
 import math
-import signal
 import sys
-import threading
 from pathlib import Path
 from typing import Any
 
+from shearjam import _signals
 from shearjam.config import EngineSettings, RunConfig
 from shearjam.errors import ConfigError, Interrupted, RunDirError
 
@@ -334,27 +333,6 @@ def _already_finished(rd: Any, args: argparse.Namespace) -> int:
     return 0
 
 
-class _DeferredSignals:
-    """SIGINT/SIGTERM wait until the block is done (the final write is short)."""
-
-    def __init__(self) -> None:
-        self.caught: int | None = None
-        self._old: dict[int, Any] = {}
-
-    def __enter__(self) -> _DeferredSignals:
-        if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                self._old[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def _handle(self, signum: int, frame: object) -> None:
-        self.caught = signum
-
-    def __exit__(self, *exc: object) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-
-
 def _execute(rd: Any, cfg: RunConfig, settings: EngineSettings, options: dict[str, Any],
              args: argparse.Namespace) -> int:
     from shearjam.md.engine import simulate
@@ -383,7 +361,7 @@ def _execute(rd: Any, cfg: RunConfig, settings: EngineSettings, options: dict[st
                   f"{again}", file=sys.stderr)
         return EXIT_INTERRUPTED
     try:
-        with _DeferredSignals() as deferred:
+        with _signals.Deferred() as deferred:
             if rd is not None:
                 paths = result.save(out)
                 rd.complete(paths)

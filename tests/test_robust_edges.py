@@ -1,0 +1,116 @@
+"""Issue 38: the edges of run, ramp and the store. Derived tables rebuilt from their sources,
+signals after the last step, damage advice that keeps what it names, --force touching only
+its own files, trajectories verified on resume, damaged ramp files named, store formats,
+full disks."""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import re
+import shlex
+import signal
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from shearjam.cli import main
+from shearjam.config import RunConfig
+from shearjam.md import checkpoint
+from shearjam.ramp import TABLE, Ramp, flow_table, run_ramp, stage_dir, write_table
+
+TINY = ["--n", "64", "--rate", "1e-2", "--equil-strain", "0.05", "--strain", "0.05"]
+BASE = RunConfig(dim=2, n=64, phi=0.75, equil_strain=0.1, strain=0.2)
+RAMP_ARGS = ["ramp", "--n", "64", "--phi", "0.75", "--rates", "1e-2,3e-3",
+             "--equil-strain", "0.1", "--strain", "0.2"]
+
+
+def run_main(capsys, *argv: str) -> tuple[int, str, str]:
+    rc = main(list(argv))
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+# -- 1. a ramp's flowcurve.csv is rebuilt from the stages whenever the ramp finishes ---------
+def test_stale_flowcurve_is_rebuilt_by_the_rerun(tmp_path, capsys):
+    out = tmp_path / "r"
+    rc, _, err = run_main(capsys, *RAMP_ARGS, "--out", str(out))
+    assert rc == 0, err
+    # a kill between stage 1's summary.json and the table leaves the table of stage 0 only
+    write_table(flow_table(out).iloc[:1], out / TABLE)
+    rc, _, err = run_main(capsys, *RAMP_ARGS, "--out", str(out))
+    assert rc == 0, err
+    assert list(pd.read_csv(out / TABLE)["stage"]) == [0, 1]
+    write_table(flow_table(out).iloc[:1], out / TABLE)
+    run_ramp(Ramp(BASE, (1e-2, 3e-3)), out)  # the Python entry point too
+    assert list(pd.read_csv(out / TABLE)["stage"]) == [0, 1]
+
+
+# -- 2. a signal after the last step keeps the run -------------------------------------------
+@pytest.mark.parametrize("where", ["summarize", "final checkpoint"])
+def test_signal_after_the_last_step_keeps_the_run(tmp_path, capsys, monkeypatch, where):
+    import shearjam.md.engine as engine
+
+    out = tmp_path / "w"
+    if where == "summarize":
+        real = engine.summarize
+
+        def signalled(*a, **k):
+            os.kill(os.getpid(), signal.SIGTERM)
+            return real(*a, **k)
+
+        monkeypatch.setattr(engine, "summarize", signalled)
+    else:
+        real_write = checkpoint.write
+
+        def signalled_write(state, directory, **kw):
+            if state.step == state.schedule.total_steps:  # the end state, after the trap
+                os.kill(os.getpid(), signal.SIGTERM)
+            return real_write(state, directory, **kw)
+
+        monkeypatch.setattr(checkpoint, "write", signalled_write)
+    rc, _, err = run_main(capsys, "run", *TINY, "--out", str(out))
+    assert rc == 3, err
+    assert "before the first checkpoint" not in err and f"--resume {out}" in err
+    state = checkpoint.load(out / "checkpoint", RunConfig.from_dict(
+        json.loads((out / "run.json").read_text())["config"]))
+    assert state.step == state.schedule.total_steps  # every step kept
+    monkeypatch.undo()
+    rc, _, err = run_main(capsys, "run", "--resume", str(out))
+    assert rc == 0, err
+    assert json.loads((out / "run.json").read_text())["status"] == "complete"
+
+
+# -- 4. the damaged-checkpoint advice keeps the copy it names ----------------------------------
+def test_damaged_checkpoint_copy_survives_the_completed_run(tmp_path, capsys):
+    out = tmp_path / "w"
+    (out / "checkpoint").mkdir(parents=True)
+    (out / "checkpoint" / checkpoint.FILENAME).write_bytes(b"not a checkpoint")
+    rc, _, err = run_main(capsys, "run", *TINY, "--out", str(out))
+    assert rc == 2
+    move = re.search(r"mv (\S+) (\S+?),", err)
+    assert move, err
+    os.rename(move.group(1), move.group(2))
+    rc, _, err = run_main(capsys, "run", *TINY, "--out", str(out))
+    assert rc == 0, err
+    assert Path(move.group(2)).read_bytes() == b"not a checkpoint"
+
+
+# -- 8. --force replaces only the files a run writes -----------------------------------------
+def test_force_keeps_foreign_files(tmp_path, capsys):
+    out = tmp_path / "u"
+    (out / "checkpoint").mkdir(parents=True)
+    (out / "checkpoint" / "model.pt").write_text("w")
+    (out / "notes.txt").write_text("mine")
+    rc, _, err = run_main(capsys, "run", *TINY, "--out", str(out), "--force")
+    assert rc == 0, err
+    assert (out / "checkpoint" / "model.pt").read_text() == "w"
+    assert (out / "notes.txt").read_text() == "mine"
+    assert not (out / "checkpoint" / checkpoint.FILENAME).exists()
+    rc, _, err = run_main(capsys, "run", *TINY, "--seed", "4", "--out", str(out), "--force")
+    assert rc == 0, err
+    assert (out / "checkpoint" / "model.pt").read_text() == "w"
