@@ -22,12 +22,143 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shearjam._version import __version__
+from shearjam.config import RunConfig
 from shearjam.jsonable import to_jsonable
 from shearjam.md import integrator as itg
 from shearjam.md.stats import Estimate, block_estimate, halves_z, ratio_estimate
 
 if TYPE_CHECKING:
+    import pandas as pd
+    import xarray as xr
+
     from shearjam.md.state import EngineState
+
+#: the axis names of vectors and tensors: x (flow), y (gradient), then the neutral z, w
+AXES = "xyzw"
+
+#: units as powers of the unit mass m, length sigma0 and time tau = m/eta (docs/model.md,
+#: section 1); the power of sigma0 is (a, b) for a + b D, D the dimension
+_UNITS: dict[str, tuple[int, tuple[int, int], int]] = {
+    "1": (0, (0, 0), 0),
+    "length": (0, (1, 0), 0),
+    "time": (0, (0, 0), 1),
+    "rate": (0, (0, 0), -1),
+    "energy": (1, (2, 0), -2),
+    "power": (1, (2, 0), -3),
+    "stress": (1, (2, -1), -2),
+    "viscosity": (1, (2, -1), -1),
+    "density": (0, (0, -1), 0),
+    "mass": (1, (0, 0), 0),
+    "damping": (1, (0, 0), -1),
+    "stiffness": (1, (1, 0), -2),  # force / length^Delta for Delta = 1 (docs/model.md)
+}
+
+
+def unit(kind: str, dim: int | None = None) -> str:
+    """The unit of a quantity of ``kind`` (a key of ``_UNITS``) in m, sigma0 and tau = m/eta,
+    e.g. "m sigma0^-1 tau^-2" for a stress in D = 3, "m sigma0^(2-D) tau^-2" without ``dim``;
+    "1" for a pure number, "s" for wall-clock seconds."""
+    if kind == "s":
+        return "s"
+    m, (a, b), t = _UNITS[kind]
+    if dim is not None or not b:
+        length = str(a + b * (dim or 0))
+    else:
+        d = "D" if abs(b) == 1 else f"{abs(b)}D"
+        length = (f"({a}{'+' if b > 0 else '-'}{d})" if a else d if b > 0 else f"-{d}")
+    parts = ["m"] if m else []
+    if length != "0":
+        parts.append("sigma0" if length == "1" else f"sigma0^{length}")
+    if t:
+        parts.append("tau" if t == 1 else f"tau^{t}")
+    return " ".join(parts) or "1"
+
+
+#: each time series of a run (``time_series``, timeseries.h5): (kind of unit, description)
+SERIES_INFO: dict[str, tuple[str, str]] = {
+    "step": ("1", "MD step at the end of the record"),
+    "time": ("time", "time at the end of the record, step dt"),
+    "strain": ("1", "accumulated shear strain at the end of the record, rate time"),
+    "transient": ("1", "True for the records of the discarded transient (equil_strain)"),
+    "T": ("energy", "granular temperature sum m |u|^2 / (D N), peculiar velocities u"),
+    "S": ("stress", "shear stress S = -P_xy"),
+    "P": ("stress", "pressure, trace of the pressure tensor / D"),
+    "Z": ("1", "mean coordination number 2 N_contacts / N, rattlers included"),
+    "Z_nr": ("1", "coordination number without rattlers (exclude_rattlers; else NaN)"),
+    "omega": ("rate", "rate S / (n T), the paper's eq. (3), n = N / V"),
+    "dissipation": ("power", "total dissipation rate of the contacts (energy per time)"),
+    "power": ("power", "power of the shear -rate V P_yx (rate S V for central forces)"),
+    "epot": ("energy", "elastic energy per particle"),
+    "max_overlap": ("1", "largest overlap / contact distance (mean over the record)"),
+    "pressure_tensor": ("stress", "pressure tensor P_ab, kinetic plus contact part [D, D]"),
+    "bath_dissipation": ("power", "dissipation of the background bath zeta sum |u|^2"),
+    "sliding_fraction": ("1", "fraction of the contacts sliding at the Coulomb limit"),
+    "omega_z": ("rate", "mean angular velocity about z (compare -rate / 2)"),
+}
+
+#: the fields of a run's summary (summary.json, a store's summary table) that are not
+#: ``SERIES_INFO`` means or ``RunConfig`` fields: (kind of unit, description)
+SUMMARY_INFO: dict[str, tuple[str, str]] = {
+    "mu": ("viscosity", "shear viscosity <S> / rate"),
+    "energy_balance": ("1", "<power> / <total dissipation> - 1, zero in steady state"),
+    "n_eff": ("1", "effective number of independent samples of each mean"),
+    "errors_converged": ("1", "whether every blocking error reached its plateau"),
+    "halves_z": ("1", "second half against first half of the measured window, in errors"),
+    "box": ("length", "box side L"),
+    "number_density": ("density", "number density n = N / L^D"),
+    "steps": ("1", "MD steps of the run"),
+    "equil_steps": ("1", "steps of the discarded transient"),
+    "records": ("1", "records averaged (after the transient)"),
+    "fire_iterations": ("1", "FIRE iterations of the initial packing (0 from a given state)"),
+    "wall_s": ("s", "wall time of this session"),
+    "resumed_from_step": ("1", "step this session resumed from (0: from the start)"),
+    "stepping_wall_s": ("s", "wall time of the stepping over all sessions"),
+    "ns_per_particle_step": ("1", "wall time per particle and step, in nanoseconds"),
+    "threads": ("1", "threads of the force loop"),
+    "engine": ("1", "engine settings (speed only, no physics)"),
+    "version": ("1", "shearjam version that ran the point"),
+    "friction_mu": ("1", "Coulomb friction coefficient (RunConfig.mu)"),
+    "initial": ("1", "where the initial state came from (simulate(initial=...))"),
+}
+
+#: RunConfig fields: (kind of unit, description) (docs/model.md, section 11.1)
+CONFIG_INFO: dict[str, tuple[str, str]] = {
+    "dim": ("1", "dimension D"),
+    "n": ("1", "number of particles N"),
+    "phi": ("1", "volume fraction"),
+    "rate": ("rate", "shear rate"),
+    "delta": ("1", "contact exponent Delta (1 linear, 1.5 Hertz)"),
+    "k": ("stiffness", "spring constant, force / length^Delta"),
+    "eta": ("damping", "dashpot coefficient"),
+    "mass": ("mass", "particle mass"),
+    "diameters": ("length", "diameters of the species"),
+    "fractions": ("1", "number fraction of each species"),
+    "dt": ("time", "time step"),
+    "equil_strain": ("1", "strain discarded as transient"),
+    "strain": ("1", "strain averaged over"),
+    "sample_every": ("1", "steps between measurements"),
+    "seed": ("1", "seed of the initial packing"),
+    "clamp": ("1", "normal force clamped at zero"),
+    "tangential_damping": ("1", "dashpot on the full relative velocity"),
+    "exclude_rattlers": ("1", "rattler-free coordination Z_nr measured"),
+    "dynamics": ("1", "inertial, drag or overdamped"),
+    "zeta": ("damping", "drag coefficient of the bath"),
+    "contact_law": ("1", "power_law (frictionless) or frictional"),
+    "mu": ("1", "Coulomb friction coefficient"),
+    "kt": ("stiffness", "tangential spring constant"),
+    "eta_t": ("damping", "tangential dashpot coefficient"),
+}
+
+
+def field_info(name: str, dim: int | None = None) -> tuple[str, str] | None:
+    """(unit, description) of a time series or summary field (``<x>_err``: the error of
+    ``x``), the unit for dimension ``dim`` (in terms of D without it); None if unknown."""
+    base, suffix = (name[:-4], " (blocking error)") if name.endswith("_err") else (name, "")
+    for table in (SERIES_INFO, SUMMARY_INFO, CONFIG_INFO):
+        if base in table:
+            kind, text = table[base]
+            return unit(kind, dim), text + suffix
+    return None
 
 def time_series(state: EngineState) -> dict[str, np.ndarray]:
     """Named arrays over the finished records; pressure_tensor has shape [R, D, D]."""
@@ -167,6 +298,14 @@ def summarize(state: EngineState, wall_total: float) -> RunResult:
                          steps, cfg.dt, cfg.rate, state.box, state.strain0)))
 
 
+def _series_name(column: str, series: dict[str, np.ndarray]) -> str:
+    """The time series a ``RunResult.to_pandas`` column comes from (``pressure_tensor_xy``:
+    ``pressure_tensor``)."""
+    if column in series:
+        return column
+    return column.rsplit("_", 1)[0]
+
+
 def read_timeseries(path: str | Path) -> dict[str, np.ndarray]:
     """The named arrays of a run's timeseries.h5 (as ``RunResult.save`` wrote them), with
     ``transient`` as booleans."""
@@ -178,10 +317,24 @@ def read_timeseries(path: str | Path) -> dict[str, np.ndarray]:
     return ts
 
 
+def _observable(name: str, doc: str) -> property:
+    """A typed, documented attribute that reads ``summary[name]``."""
+
+    def get(self: RunResult) -> float:
+        return self.summary[name]
+
+    return property(get, doc=doc)
+
+
 @dataclass
 class RunResult:
     """Outcome of ``simulate``: ``summary`` (flat, JSON-able), ``timeseries`` (arrays) and the
-    final configuration (positions [N, D] in [0, L), peculiar velocities, diameters)."""
+    final configuration (positions [N, D] in [0, L), peculiar velocities, diameters).
+
+    The steady-state means are attributes (``result.T``, ``result.S_err``, ...; every other
+    summary field too, and ``dir(result)`` lists them all); ``to_pandas`` and ``to_xarray``
+    give the time series as a table; ``field_info`` the unit and meaning of every name.
+    """
 
     summary: dict[str, Any]
     timeseries: dict[str, np.ndarray]
@@ -191,11 +344,111 @@ class RunResult:
     box: float
     final_offset: float
 
+    T = _observable("T", "granular temperature [m sigma0^2 tau^-2]")
+    T_err = _observable("T_err", "blocking error of T")
+    S = _observable("S", "shear stress -P_xy [m sigma0^(2-D) tau^-2]")
+    S_err = _observable("S_err", "blocking error of S")
+    P = _observable("P", "pressure [m sigma0^(2-D) tau^-2]")
+    P_err = _observable("P_err", "blocking error of P")
+    Z = _observable("Z", "mean coordination number")
+    Z_err = _observable("Z_err", "blocking error of Z")
+    omega = _observable("omega", "rate S / (n T) [tau^-1]")
+    omega_err = _observable("omega_err", "error of omega")
+    mu = _observable("mu", "shear viscosity S / rate [m sigma0^(2-D) tau^-1]")
+    mu_err = _observable("mu_err", "error of mu")
+    dissipation = _observable("dissipation", "dissipation rate [m sigma0^2 tau^-3]")
+    dissipation_err = _observable("dissipation_err", "blocking error of dissipation")
+    power = _observable("power", "power of the shear [m sigma0^2 tau^-3]")
+    power_err = _observable("power_err", "blocking error of power")
+    epot = _observable("epot", "elastic energy per particle [m sigma0^2 tau^-2]")
+    epot_err = _observable("epot_err", "blocking error of epot")
+    energy_balance = _observable("energy_balance", "<power> / <dissipation> - 1")
+    energy_balance_err = _observable("energy_balance_err", "error of energy_balance")
+
+    @property
+    def n_eff(self) -> dict[str, float]:
+        """Effective number of independent samples of each mean."""
+        return self.summary["n_eff"]
+
+    @property
+    def errors_converged(self) -> bool:
+        """Whether every blocking error reached its plateau."""
+        return bool(self.summary["errors_converged"])
+
+    @property
+    def config(self) -> RunConfig:
+        """The configuration of the run."""
+        return RunConfig.from_dict(self.summary["config"])
+
     def __getattr__(self, name: str) -> Any:
         summary = self.__dict__.get("summary", {})
         if name in summary:
             return summary[name]
-        raise AttributeError(name)
+        raise AttributeError(f"{type(self).__name__!r} has no attribute {name!r} (nor a "
+                             "summary field of that name)")
+
+    def __dir__(self) -> list[str]:
+        return sorted(set(super().__dir__()) | {k for k in self.summary if k.isidentifier()})
+
+    def _columns(self) -> dict[str, np.ndarray]:
+        """The time series as 1-D columns: each component of a [R, D, D] series is its own
+        column ``<name>_<ab>`` (``pressure_tensor_xy``: row x, column y)."""
+        columns: dict[str, np.ndarray] = {}
+        for key, arr in self.timeseries.items():
+            if arr.ndim == 3:
+                d = arr.shape[1]
+                for a in range(d):
+                    for b in range(d):
+                        columns[f"{key}_{AXES[a]}{AXES[b]}"] = arr[:, a, b]
+            else:
+                columns[key] = arr
+        return columns
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The time series as a DataFrame, one row per record and one column per scalar
+        (``step``, ``time``, ``strain``, ``transient``, ``T``, ``S``, ...; the tensor as
+        ``pressure_tensor_xx``, ``pressure_tensor_xy``, ...). ``df.attrs["units"]`` and
+        ``df.attrs["descriptions"]`` map each column to its unit and meaning; the records of
+        the steady state are ``df[~df.transient]``."""
+        import pandas as pd
+
+        dim = int(self.summary["dim"])
+        df = pd.DataFrame(self._columns())
+        info = {col: field_info(_series_name(col, self.timeseries), dim) for col in df.columns}
+        df.attrs["units"] = {col: i[0] for col, i in info.items() if i is not None}
+        df.attrs["descriptions"] = {col: i[1] for col, i in info.items() if i is not None}
+        return df
+
+    def to_xarray(self) -> xr.Dataset:
+        """The time series as an ``xarray.Dataset`` over the dimension ``record`` (with
+        ``step``, ``time`` and ``strain`` as its coordinates; ``pressure_tensor`` also over
+        ``row`` and ``column``, labelled x, y, ...), each variable with the attributes
+        ``units`` and ``description``, the run's summary as the dataset's attributes
+        ``config`` and ``summary`` (JSON). Needs xarray, which shearjam does not install."""
+        try:
+            import xarray as xr
+        except ImportError:
+            raise ImportError("RunResult.to_xarray needs xarray, which shearjam does not "
+                              "install: pip install xarray (or use RunResult.to_pandas)"
+                              ) from None
+        dim = int(self.summary["dim"])
+        coords = {key: ("record", self.timeseries[key]) for key in ("step", "time", "strain")}
+        data_vars = {}
+        for key, arr in self.timeseries.items():
+            if key in coords:
+                continue
+            dims = ("record", "row", "column") if arr.ndim == 3 else ("record",)
+            units, text = field_info(key, dim) or ("", "")
+            data_vars[key] = (dims, arr, {"units": units, "description": text})
+        ds = xr.Dataset(data_vars, coords={**coords, "row": list(AXES[:dim]),
+                                           "column": list(AXES[:dim])})
+        for key in coords:
+            units, text = field_info(key, dim) or ("", "")
+            ds[key].attrs.update(units=units, description=text)
+        ds.attrs["config"] = json.dumps(self.summary["config"])
+        ds.attrs["summary"] = json.dumps(to_jsonable(self.summary))
+        ds.attrs["version"] = __version__
+        return ds
 
     def to_json(self) -> str:
         return json.dumps(to_jsonable(self.summary), sort_keys=False)
@@ -203,20 +456,30 @@ class RunResult:
     def save(self, directory: str | Path) -> list[Path]:
         """Write timeseries.h5, final_state.{npz,gsd} and, last, summary.json into
         ``directory`` (each through a temporary file, fsynced and renamed), so that a
-        summary.json is never newer than the files it describes; returns their paths."""
+        summary.json is never newer than the files it describes; returns their paths.
+
+        Every dataset of timeseries.h5 has the attributes ``units`` and ``description``
+        (``field_info``). GSD holds at most three dimensions: for D = 4 there is no
+        final_state.gsd (final_state.npz holds the state in any D)."""
         import h5py
 
         out = Path(directory)
         out.mkdir(parents=True, exist_ok=True)
         paths = [out / "timeseries.h5", out / "final_state.npz", out / "final_state.gsd",
                  out / "summary.json"]
+        dim = int(self.summary["dim"])
         tmp = paths[0].with_suffix(".h5.tmp")
         with h5py.File(tmp, "w") as h5:
             h5.attrs["config"] = json.dumps(self.summary["config"])
             h5.attrs["version"] = __version__
             h5.attrs["summary"] = json.dumps(to_jsonable(self.summary))
+            h5.attrs["units"] = ("m (particle mass), sigma0 (largest default diameter), "
+                                 "tau = m / eta (docs/model.md, section 1)")
             for key, arr in self.timeseries.items():
-                h5.create_dataset(key, data=arr)
+                dataset = h5.create_dataset(key, data=arr)
+                units, text = field_info(key, dim) or ("", "")
+                dataset.attrs["units"] = units
+                dataset.attrs["description"] = text
         _fsync_replace(tmp, paths[0])
         tmp = paths[1].with_suffix(".tmp.npz")
         np.savez(tmp, positions=self.final_positions, velocities=self.final_velocities,

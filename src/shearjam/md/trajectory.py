@@ -1,5 +1,9 @@
 """GSD output of configurations (readable by OVITO, freud and HOOMD-blue), D = 2 and 3.
 
+GSD holds at most three dimensions: D = 4 has no GSD output (a trajectory is refused, and a
+run's final state is in final_state.npz only). Each species is its own particle type, named
+by its diameter (``species_types``).
+
 Positions are shifted to [-L/2, L/2) as GSD expects; the Lees-Edwards offset is written as the
 box tilt xy = offset / L (mapped to [-1/2, 1/2)), which is how a triclinic box expresses the
 shifted images, and also as the log quantity ``lees_edwards/offset``.
@@ -13,6 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from shearjam.errors import ConfigError, DamagedFileError
+
+#: why a D = 4 run writes no trajectory, and where its configurations are
+D4_TRAJECTORY = ("trajectories are GSD files, which hold at most three dimensions: D = 4 "
+                 "writes none (its final state is in final_state.npz, float64, positions "
+                 "[N, 4]); run without a trajectory")
 
 
 def _frame(positions: np.ndarray, velocities: np.ndarray, diameters: np.ndarray, box: float,
@@ -35,15 +44,24 @@ def _frame(positions: np.ndarray, velocities: np.ndarray, diameters: np.ndarray,
     frame.particles.position = pos
     frame.particles.velocity = vel
     frame.particles.diameter = diameters.astype(np.float32)
-    frame.particles.types = ["A"]
-    frame.particles.typeid = np.zeros(n, np.uint32)
+    frame.particles.types, frame.particles.typeid = species_types(diameters)
     frame.log["lees_edwards/offset"] = np.array([offset], np.float64)
     return frame
 
 
+def species_types(diameters: np.ndarray) -> tuple[list[str], np.ndarray]:
+    """GSD particle types, one per species: named by the diameter ("d0.7", "d1"), in
+    increasing size, and each particle's type id."""
+    values, typeid = np.unique(np.asarray(diameters, np.float64), return_inverse=True)
+    # the shortest decimal that reads back as the diameter: distinct species, distinct names
+    return ([f"d{np.format_float_positional(v, trim='-')}" for v in values],
+            typeid.astype(np.uint32))
+
+
 def write_frame_file(path: str | Path, positions: np.ndarray, velocities: np.ndarray,
                      diameters: np.ndarray, box: float, offset: float, step: int = 0) -> None:
-    """Write one frame to a new GSD file (skipped silently for D = 4, which GSD cannot hold)."""
+    """Write one frame to a new GSD file (nothing for D = 4, which GSD cannot hold: callers
+    keep the state in final_state.npz)."""
     import gsd.hoomd
 
     if positions.shape[1] not in (2, 3):
@@ -57,7 +75,7 @@ class TrajectoryWriter:
 
     def __init__(self, path: str | Path, dim: int):
         if dim not in (2, 3):
-            raise ConfigError(f"GSD trajectories need dim 2 or 3, got dim = {dim}")
+            raise ConfigError(D4_TRAJECTORY)
         self.path = Path(path)
         self._file = None
 
