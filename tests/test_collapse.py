@@ -198,9 +198,12 @@ def test_the_overlap_limit_flag_means_the_limit_sets_the_fit(monkeypatch, tiers,
     assert (fit.n_overlap == collapse.required_overlap(fit.n_points)) is touching
     assert fit.at_overlap_limit is limited
     assert fit.to_dict()["at_overlap_limit"] is limited
+    if limited:  # the limit, not the data, sets them: no value, and why
+        assert set(fit.undetermined) == set(fit.params)
+        assert all(math.isnan(v) for v in fit.params.values())
     monkeypatch.setattr(collapse, "required_overlap", lambda n: max(3, n // 5))
     relaxed = fit_collapse(rows, "T", dim=dim, n_bootstrap=0)
-    moved = abs(relaxed.params["x_phi"] - fit.params["x_phi"])
+    moved = abs(relaxed.optimum["x_phi"] - fit.optimum["x_phi"])
     if limited:
         assert relaxed.n_overlap < fit.n_overlap and moved > 0.3
     else:

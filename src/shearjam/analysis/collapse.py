@@ -703,8 +703,9 @@ def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int
     errors = {k: (float(np.std(v, ddof=1)) if len(v) > 1 and k not in fixed else math.nan)
               for k, v in samples.items()}
     n_replicas = len(next(iter(samples.values())))
-    undetermined = _collapse_verdict(curves, quantities, derived, errors, free, intervals,
-                                     interval, limited, n_bootstrap, n_replicas)
+    undetermined = _collapse_verdict(curves, quantities, derived, errors, free, interval,
+                                     limited, quality.n_overlap, n_bootstrap,
+                                     n_replicas)
     theory_q = _joint_chi2(curves, theory) if "phi_J" in theory else None
     theory_why = theory_q.undetermined if theory_q else f"no paper phi_J for dim = {dim}"
     return CollapseFit(
@@ -727,26 +728,41 @@ def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int
 _AT_EDGE = 1e-3
 
 
+def _spans_range(err: float, lo: float, hi: float) -> bool:
+    """Whether an error is at least that of a value spread evenly over [lo, hi],
+    (hi - lo) / sqrt(12): the data then say no more than that the value lies in the range."""
+    return math.isfinite(err) and math.isfinite(hi - lo) and err >= (hi - lo) / math.sqrt(12)
+
+
+def _spread_text(err: float, lo: float, hi: float) -> str:
+    return (f"{err:.2g} is that of a value spread evenly over its whole range "
+            f"{lo:.5g} .. {hi:.5g}")
+
+
 def _collapse_verdict(curves: Sequence[tuple[str, _Curves]], quantities: Sequence[str],
                       params: Mapping[str, float], errors: Mapping[str, float],
-                      free: Sequence[str], intervals: Sequence[tuple[float, float]],
-                      interval: tuple[float, float], limited: bool, n_requested: int,
-                      n_replicas: int) -> dict[str, str]:
+                      free: Sequence[str], interval: tuple[float, float], limited: bool,
+                      n_overlap: int, n_requested: int, n_replicas: int) -> dict[str, str]:
     """The free parameters (and rate exponents) of a collapse fit that the data do not
     determine, each with the reason.
 
-    - the overlap limit sets the fit (``_check_limit``): every free parameter;
+    - the overlap limit sets the fit (``_check_limit``), or fewer points overlap than twice
+      the free parameters (a chi^2 with fewer degrees of freedom than parameters fits its
+      noise): every free parameter;
     - a free phi_J outside the range of the data's phis (every curve on one branch: nothing
       locates the transition) or pressed against an end of its gap (the curve there, which a
       collapse cannot put phi_J on, or the end of the search): phi_J, and every exponent,
       which is measured from it;
-    - a bootstrap error that spans the parameter's whole allowed range (phi_J: its search
-      range), or none where replicas were asked for but too few could be fitted;
+    - alpha or an exponent on a bound of its search (``_BOUNDS``, ``_EXPONENT_BOUNDS``);
+    - a bootstrap error as large as that of a value spread evenly over the parameter's whole
+      range, (hi - lo) / sqrt(12) (phi_J: the data's phis; the others: their bounds in the
+      search): the data say no more than that it lies in the range; or no error where
+      replicas were asked for but too few could be fitted;
     - a rate exponent x/alpha whose x or alpha is not determined.
     """
     why: dict[str, str] = {}
+    phis = np.concatenate([c.curve_phi for _, c in curves])
     if "phi_J" in free:
-        phis = np.concatenate([c.curve_phi for _, c in curves])
         pj, (a, b) = params["phi_J"], interval
         u = (pj - a) / (b - a)
         if not phis.min() < pj < phis.max():
@@ -757,25 +773,35 @@ def _collapse_verdict(curves: Sequence[tuple[str, _Curves]], quantities: Sequenc
             edge = a if u < 0.5 else b
             why["phi_J"] = (f"the fit presses it against the curve at phi = {edge:.5g}, a "
                             "bound of its search that a collapse cannot pass")
-        if "phi_J" in why:
-            why.update({n: "measured from phi_J, which the data do not determine"
-                        for n in free if n != "phi_J"})
     if limited:
         for n in free:
             why.setdefault(n, "the overlap limit, not the data, sets it (a third of the points "
                            "must overlap); more rates per phi would free it")
-    ranges = {"phi_J": (intervals[0][0], intervals[-1][1]), **_BOUNDS}
+    if n_overlap < 2 * len(free):
+        for n in free:
+            why.setdefault(n, f"only {n_overlap} points overlap another curve for {len(free)} "
+                           "free parameters; a collapse fit needs twice as many")
+    for n in free:
+        lo, hi = _BOUNDS.get(n, _EXPONENT_BOUNDS)
+        if n == "phi_J" or n in why:
+            continue
+        if min(params[n] - lo, hi - params[n]) <= 1e-6 * (hi - lo):
+            edge = lo if params[n] - lo < hi - params[n] else hi
+            why[n] = f"at the bound {edge:g} of its search: the data push it beyond"
+    ranges = {"phi_J": (float(phis.min()), float(phis.max())), **_BOUNDS}
     for n in free:
         if n in why:
             continue
         lo, hi = ranges.get(n, _EXPONENT_BOUNDS)
         err = errors[n]
-        if math.isfinite(err) and 2 * err >= hi - lo:
-            why[n] = (f"its bootstrap error {err:.2g} spans its whole allowed range "
-                      f"{lo:.5g} .. {hi:.5g}")
+        if _spans_range(err, lo, hi):
+            why[n] = f"its bootstrap error {_spread_text(err, lo, hi)}"
         elif n_requested > 1 and not math.isfinite(err):
             why[n] = (f"no error: {n_replicas} of {n_requested} bootstrap replicas reached the "
                       "overlap a collapse needs")
+    if "phi_J" in why:
+        for n in free:
+            why.setdefault(n, "measured from phi_J, which the data do not determine")
     for q in quantities:
         source = [n for n in (PHI_EXPONENT[q], "alpha") if n in why]
         if source:
@@ -979,8 +1005,8 @@ def _model_verdict(params: Mapping[str, float], errors: Mapping[str, float],
     """The free parameters of a least-squares model fit (``ranges``: their allowed ranges)
     that the data do not determine, with the reason: one on a bound of its range (the data
     push it beyond), one whose error cannot be computed (a singular covariance: the data do
-    not constrain that direction) or spans its whole range; and, where phi_J or phi_c is
-    not determined, every other free parameter, measured from it."""
+    not constrain that direction) or spans its whole range (``_spans_range``); and, where
+    phi_J or phi_c is not determined, every other free parameter, measured from it."""
     why: dict[str, str] = {}
     for n, (lo, hi) in ranges.items():
         if n in at_bound:
@@ -988,9 +1014,8 @@ def _model_verdict(params: Mapping[str, float], errors: Mapping[str, float],
             why[n] = f"at the bound {edge:.5g} of its allowed range: the data push it beyond"
         elif not math.isfinite(errors[n]):
             why[n] = "its error cannot be computed: the data do not constrain it"
-        elif n not in _AMPLITUDES and math.isfinite(hi - lo) and 2 * errors[n] >= hi - lo:
-            why[n] = (f"its error {errors[n]:.2g} spans its whole allowed range "
-                      f"{lo:.5g} .. {hi:.5g}")
+        elif n not in _AMPLITUDES and _spans_range(errors[n], lo, hi):
+            why[n] = f"its error {_spread_text(errors[n], lo, hi)}"
     origin = next((n for n in _ORIGINS if n in why), None)
     if origin is not None:
         why.update({n: f"measured from {origin}, which the data do not determine"

@@ -354,10 +354,15 @@ def _summary_text(result: dict[str, Any]) -> str:
     for dim in map(str, result["dims"]):
         lines.append(f"D = {dim}")
         for q, entry in result["paper_collapse"].get(dim, {}).items():
-            if "skipped" not in entry:
-                quality = _quality_fmt(entry["quality"], entry.get("undetermined", ""))
-                lines.append(f"  paper-value collapse of {q}: quality {quality} "
-                             f"({entry['n_overlap']} overlapping points)")
+            if "skipped" in entry:
+                continue
+            if entry.get("undetermined"):
+                lines.append(f"  paper-value collapse of {q}: quality n/a "
+                             f"({entry['undetermined']})")
+            else:
+                lines.append(f"  paper-value collapse of {q}: quality "
+                             f"{_none_fmt(entry['quality'])} ({entry['n_overlap']} of "
+                             f"{entry['n_points']} points overlapping)")
         for name, fit in result["collapse"][dim].items():
             if "skipped" in fit:
                 lines.append(f"  collapse {name}: skipped ({fit['skipped']})")

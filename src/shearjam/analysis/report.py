@@ -316,14 +316,15 @@ def collapse_table(ds: DataSet, n_bootstrap: int, seed: int) -> list[dict[str, A
         for q in ("T", "S", "omega"):
             entry: dict[str, Any] = {"window": label, "quantity": q, "rows": len(rows)}
             th, why = _try(collapse_quality, rows, q, ds.dim)
-            entry["quality_theory"] = th.per_point if th is not None else math.nan
+            entry["quality_theory"] = th.quality if th is not None else math.nan
             fit, why_fit = _try(fit_collapse, rows, q, ds.dim, n_bootstrap=n_bootstrap,
                                 seed=seed)
             if fit is None:
                 entry["skipped"] = why_fit or why
             else:
                 entry.update(fit=fit.params, errors=fit.errors, quality_fit=fit.quality,
-                             n_points=fit.n_points, at_overlap_limit=fit.at_overlap_limit)
+                             n_points=fit.n_points, at_overlap_limit=fit.at_overlap_limit,
+                             undetermined=fit.undetermined)
             out.append(entry)
     return out
 
@@ -395,6 +396,8 @@ def _free_fit_frame(rows: list[dict[str, Any]], quantities: Sequence[str]) -> pd
             table[column] = math.nan
     limited = table.get("at_overlap_limit", pd.Series(False, index=table.index))
     table["at_overlap_limit"] = limited.astype("boolean").fillna(False).astype(bool)
+    table["undetermined"] = table.get("undetermined", pd.Series("", index=table.index)
+                                      ).fillna("")
     return table
 
 
@@ -409,11 +412,12 @@ def _free_fit_row(rows: pd.DataFrame, quantity: str, dim: int, n_bootstrap: int,
         fit, why = _try(fit_collapse, rows, quantity, dim, n_bootstrap=n_bootstrap, seed=seed)
     row: dict[str, Any] = {
         "n_points": th.n_points if th is not None else len(rows),
-        "quality_theory": th.per_point if th is not None else math.nan,
+        "quality_theory": th.quality if th is not None else math.nan,
         "n_overlap_theory": th.n_overlap if th is not None else 0, "skipped": why or ""}
     if fit is not None:
         row.update(quality=fit.quality, n_overlap=fit.n_overlap,
-                   at_overlap_limit=fit.at_overlap_limit)
+                   at_overlap_limit=fit.at_overlap_limit,
+                   undetermined=_why_text(fit.undetermined))
         for name, value in fit.params.items():
             row[name], row[f"{name}_err"] = value, fit.errors.get(name, math.nan)
     return row
@@ -760,7 +764,8 @@ def overdamped_collapse(ds: DataSet, n_bootstrap: int, seed: int) -> list[dict[s
             continue
         p, e = fit.params, fit.errors
         beta = np.asarray(fit.bootstrap["alpha"]) - np.asarray(fit.bootstrap["y_phi"])
-        out.append({"fit": label, "phi_J": p["phi_J"], "phi_J_err": e["phi_J"],
+        out.append({"fit": label, "undetermined": fit.undetermined,
+                    "phi_J": p["phi_J"], "phi_J_err": e["phi_J"],
                     "alpha": p["alpha"], "alpha_err": e["alpha"], "y_phi": p["y_phi"],
                     "y_phi_err": e.get("y_phi"), "beta": p["alpha"] - p["y_phi"],
                     "beta_err": float(np.std(beta, ddof=1)) if beta.size > 1 else math.nan,
@@ -838,12 +843,45 @@ def _pm(value: float, err: float | None = None, digits: int = 3) -> str:
     return f"{value:.{digits}g} ± {err:.2g}"
 
 
+#: a table cell whose parameter the data do not determine; the reasons follow the table
+_UNDETERMINED = "not determined ¶"
+
+
+def _why_text(why: Mapping[str, str]) -> str:
+    """'phi_J: why; alpha, x_phi: why' (the parameters of one reason together)."""
+    by_reason: dict[str, list[str]] = {}
+    for name, reason in why.items():
+        by_reason.setdefault(reason, []).append(name)
+    return "; ".join(f"{', '.join(names)}: {reason}" for reason, names in by_reason.items())
+
+
+def _fit_cell(value: float | None, err: float | None, undetermined: bool,
+              digits: int = 3) -> str:
+    """A fitted value with its error, or ``_UNDETERMINED``."""
+    return _UNDETERMINED if undetermined else _pm(value, err, digits)
+
+
+def _undetermined_note(whys: Sequence[tuple[str, str]]) -> list[str]:
+    """The footnote of the ``_UNDETERMINED`` cells of a table: (row, ``_why_text``) pairs."""
+    whys = [(label, why) for label, why in whys if why]
+    if not whys:
+        return []
+    return ["", "¶ Not determined by these data: "
+            + "; ".join(f"{label}: {why}" for label, why in whys) + "."]
+
+
+def _model_value(m: dict[str, Any], name: str, digits: int = 3) -> str:
+    why = m.get("undetermined", {}).get(name)
+    return f"not determined ({why})" if why else _pm(m["params"].get(name),
+                                                     m["errors"].get(name), digits)
+
+
 def _model_line(m: dict[str, Any], name: str) -> str:
     if "skipped" in m:
         return f"| {name} | skipped: {m['skipped']} | | |"
-    p, e = m["params"], m["errors"]
-    beta = _pm(p.get("beta"), e.get("beta")) if "beta" in p else "–"
-    pj = _pm(p.get("phi_J", p.get("phi_c")), e.get("phi_J", e.get("phi_c")), 5)
+    p = m["params"]
+    beta = _model_value(m, "beta") if "beta" in p else "–"
+    pj = _model_value(m, "phi_J" if "phi_J" in p else "phi_c", 5)
     return f"| {name} | {beta} | {pj} | {m['chi2_per_dof']:.3g} ({m['dof']} dof) |"
 
 
@@ -881,6 +919,10 @@ def _verdict(table: list[dict[str, Any]], exps: Any, delta: float) -> list[str]:
         q = e["quantity"]
         name = {"T": "x_phi", "S": "y_phi", "omega": "z_phi"}[q]
         f, r = e["fit"], e["errors"]
+        if e["undetermined"]:
+            out.append(f"- {q}: not a meaningful fit; not determined by these data: "
+                       f"{_why_text(e['undetermined'])}.")
+            continue
         out.append(f"- {q}: {name} = {_pm(f[name], r[name])} "
                    f"({_closer(f[name], r[name], getattr(exps, name), hat.get(name))}); "
                    f"α = {_pm(f['alpha'], r['alpha'])} "
@@ -924,6 +966,8 @@ def _beta_against_four(model: dict[str, Any]) -> str:
     """A Bagnold fit's beta against the theory's 4 ('–' for a skipped fit)."""
     if "params" not in model:
         return "–"
+    if "beta" in model.get("undetermined", {}):
+        return _model_value(model, "beta")
     return _against(model["params"]["beta"], model["errors"].get("beta"), 4.0)
 
 
@@ -960,6 +1004,7 @@ def _glance_lines(sets: Sequence[tuple[DataSet, dict[str, Any]]]) -> list[str]:
              "| collapse quality, free / theory | amplitude at φ_J (× paper's) |",
              "|---|---|---|---|---|---|---|"]
     bagnold_rows = []
+    undetermined: list[tuple[str, str]] = []
     for ds, entry in sets:
         exps = exponents(ds.delta)
         name = f"D = {ds.dim}, Δ = {ds.delta:g}"
@@ -976,9 +1021,13 @@ def _glance_lines(sets: Sequence[tuple[DataSet, dict[str, Any]]]) -> list[str]:
                         if e["window"] == "paper window" and e["quantity"] == q), None)
             key = _PHI_EXPONENT_OF[q]
             if fit is not None and "fit" in fit:
-                f, r = fit["fit"], fit["errors"]
-                phi_exp = _against(f[key], r[key], getattr(exps, key))
-                alpha = _against(f["alpha"], r["alpha"], exps.alpha)
+                f, r, why = fit["fit"], fit["errors"], fit["undetermined"]
+                phi_exp = (_UNDETERMINED if key in why else
+                           _against(f[key], r[key], getattr(exps, key)))
+                alpha = (_UNDETERMINED if "alpha" in why else
+                         _against(f["alpha"], r["alpha"], exps.alpha))
+                if why:
+                    undetermined.append((f"{name} {q}", _why_text(why)))
                 quality = f"{_pm(fit['quality_fit'])} / {_pm(fit['quality_theory'])}"
             else:
                 phi_exp, alpha, quality = "skipped", "–", "–"
@@ -998,12 +1047,13 @@ def _glance_lines(sets: Sequence[tuple[DataSet, dict[str, Any]]]) -> list[str]:
 
         free_text = _beta_against_four(free)
         if "params" in free:
-            free_text += f" at φ_J = {_pm(free['params']['phi_J'], free['errors'].get('phi_J'), 5)}"
-        four_text = (f"{four['params']['phi_J']:.5g} (χ²/dof {four['chi2_per_dof']:.2g})"
+            free_text += f" at φ_J = {_model_value(free, 'phi_J', 5)}"
+        four_text = (f"{_model_value(four, 'phi_J', 5)} (χ²/dof {four['chi2_per_dof']:.2g})"
                      if "params" in four else "–")
         bagnold_rows.append(f"| {name} | {len(bag['points']['phi'])} | "
                             f"{_beta_against_four(fixed)} | {_near_beta(bag)} | {free_text} | "
                             f"{four_text} |")
+    lines += _undetermined_note(undetermined)
     lines += ["", "The Bagnold coefficient S/γ̇² below φ_J, B |φ_J − φ|^−β (the paper's β is 4 "
               "for every Δ; Vågberg, Olsson & Teitel (2016) measured 5.0 ± 0.4 with a "
               "correction to scaling):", "",
@@ -1072,16 +1122,19 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
             lines.append(f"| {e['window']} | {e['quantity']} | {e['rows']} | "
                          f"{_pm(e['quality_theory'])} | skipped | | | |")
             continue
-        f, r = e["fit"], e["errors"]
+        f, r, why = e["fit"], e["errors"], e["undetermined"]
         key = {"T": "x_phi", "S": "y_phi", "omega": "z_phi"}[e["quantity"]]
         lines.append(f"| {e['window']} | {e['quantity']} | {e['rows']} | "
                      f"{_pm(e['quality_theory'])} | {_pm(e['quality_fit'])}"
                      f"{' §' if e['at_overlap_limit'] else ''} | "
-                     f"{_pm(f['phi_J'], r['phi_J'], 5)} | {_pm(f['alpha'], r['alpha'])} | "
-                     f"{key} = {_pm(f[key], r[key])} |")
+                     f"{_fit_cell(f['phi_J'], r['phi_J'], 'phi_J' in why, 5)} | "
+                     f"{_fit_cell(f['alpha'], r['alpha'], 'alpha' in why)} | "
+                     f"{key} = {_fit_cell(f[key], r[key], key in why)} |")
     notes = [f"{e['window']} {e['quantity']}: {e['skipped']}" for e in table if "fit" not in e]
     if notes:
         lines += ["", "Skipped: " + "; ".join(notes) + "."]
+    lines += _undetermined_note([(f"{e['window']} {e['quantity']}",
+                                  _why_text(e.get("undetermined", {}))) for e in table])
     if any(e.get("at_overlap_limit") for e in table):
         lines += ["", f"§ {OVERLAP_LIMIT_NOTE}."]
     hatano_text = (" Hatano (linear springs): x_Φ = 2.5, x_γ = 1.3 (α = 1.92), y_Φ = 1.2, "
@@ -1123,11 +1176,12 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                 lines.append(head + f"skipped ‡ | | | | – / {_pm(r['quality_theory'])} |")
                 continue
             a, b = ("x_phi", "x_gamma") if r["quantity"] == "T" else ("y_phi", "y_gamma")
-            lines.append(head + f"{_pm(r['phi_J'], r['phi_J_err'], 5)} | "
-                         f"{_pm(r['alpha'], r['alpha_err'])} | {_pm(r[a], r[a + '_err'])} | "
-                         f"{_pm(r[b], r[b + '_err'])} | {_pm(r['quality'])} / "
-                         f"{_pm(r['quality_theory'])}{' †' if r['fit_failed'] else ''}"
-                         f"{' §' if r['at_overlap_limit'] else ''} |")
+            lines.append(head + " | ".join(
+                _fit_cell(r[n], r[n + "_err"], bool(r["undetermined"]) and np.isnan(r[n]), d)
+                for n, d in (("phi_J", 5), ("alpha", 3), (a, 3), (b, 3)))
+                + f" | {_pm(r['quality'])} / "
+                f"{_pm(r['quality_theory'])}{' †' if r['fit_failed'] else ''}"
+                f"{' §' if r['at_overlap_limit'] else ''} |")
         failed = study[study["fit_failed"].astype(bool)]
         if len(failed):
             lines += ["", "† The free fit collapses these rows worse than the theory's values "
@@ -1146,6 +1200,8 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
             lines += ["", "‡ No fit: " + "; ".join(
                 f"{r['window']} {r['limit']:.3g} {r['quantity']}: {r['skipped']}"
                 for _, r in skipped.iterrows()) + "."]
+        lines += _undetermined_note([(f"{r['window']} {r['limit']:.3g} {r['quantity']}",
+                                      r["undetermined"]) for _, r in study.iterrows()])
         lines.append("")
     else:
         lines += ["Not enough rows for any window yet.", ""]
@@ -1375,11 +1431,16 @@ def _collapse_by_size_lines(fits: pd.DataFrame, numbers: dict[str, Any]) -> list
             lines.append(head + f"skipped: {r.skipped} | | | – / {_pm(r.quality_theory)} |")
             continue
         a = "x_phi" if r.quantity == "T" else "y_phi"
-        lines.append(head + f"{_pm(r.phi_J, r.phi_J_err, 5)} | {_pm(r.alpha, r.alpha_err)} | "
-                     f"{_pm(getattr(r, a), getattr(r, a + '_err'))} | {_pm(r.quality)} / "
-                     f"{_pm(r.quality_theory)}{' §' if r.at_overlap_limit else ''} |")
+        lines.append(head + " | ".join(
+            _fit_cell(getattr(r, n), getattr(r, n + "_err"),
+                      bool(r.undetermined) and np.isnan(getattr(r, n)), d)
+            for n, d in (("phi_J", 5), ("alpha", 3), (a, 3)))
+            + f" | {_pm(r.quality)} / "
+            f"{_pm(r.quality_theory)}{' §' if r.at_overlap_limit else ''} |")
     if fits["at_overlap_limit"].any():
         lines += ["", f"§ {OVERLAP_LIMIT_NOTE}."]
+    lines += _undetermined_note([(f"{r.quantity} N = {r.n}", r.undetermined)
+                                 for r in fits.itertuples()])
     return lines
 
 
@@ -1429,10 +1490,15 @@ def _overdamped_section(ds: DataSet, numbers: dict[str, Any], out: Path,
         if "skipped" in c:
             lines.append(f"| {c['fit']} | skipped: {c['skipped']} | | | | | |")
             continue
-        lines.append(f"| {c['fit']} | {_pm(c['phi_J'], c['phi_J_err'], 5)} | "
-                     f"{_pm(c['alpha'], c['alpha_err'])} | {_pm(c['y_phi'], c['y_phi_err'])} | "
-                     f"{_pm(c['beta'], c['beta_err'])} | {c['quality']:.3g} | "
-                     f"{c['jammed_phis']} |")
+        why = c["undetermined"]
+        lines.append(f"| {c['fit']} | {_fit_cell(c['phi_J'], c['phi_J_err'], 'phi_J' in why, 5)}"
+                     f" | {_fit_cell(c['alpha'], c['alpha_err'], 'alpha' in why)} | "
+                     f"{_fit_cell(c['y_phi'], c['y_phi_err'], 'y_phi' in why)} | "
+                     f"{_fit_cell(c['beta'], c['beta_err'], bool({'alpha', 'y_phi'} & set(why)))}"
+                     f" | {c['quality']:.3g} | "
+                     f"{c['jammed_phis'] if 'phi_J' not in why else '–'} |")
+    lines += _undetermined_note([(c["fit"], _why_text(c.get("undetermined", {})))
+                                 for c in collapse])
     if any(c.get("jammed_phis", 0) < MIN_PHIS_PER_SIDE for c in collapse):
         lines += ["", f"A fit with fewer than {MIN_PHIS_PER_SIDE} φ above its φ_J has no "
                   "jammed branch to hold φ_J, and its β is no better than the plateau fit's "
