@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from shearjam import RunConfig, simulate
-from shearjam.md.result import SERIES_INFO, field_info, unit
+from shearjam.units import SERIES_INFO, field_info, unit
 
 CFG = RunConfig(dim=3, n=64, phi=0.60, rate=1e-2, equil_strain=0.05, strain=0.1,
                 exclude_rattlers=True)

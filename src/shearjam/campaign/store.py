@@ -13,6 +13,9 @@ Layout::
     STORE/checkpoints/<point_id>/  engine checkpoints of unfinished points
     STORE/tmp/                     work area; emptied whenever a sweep opens the store
     STORE/summary.parquet, summary.csv   one row per finished point, rebuilt from points/
+                                   (Parquet: nested fields as structs and lists, each
+                                   column's units and description as field metadata;
+                                   CSV: nested fields as JSON)
 
 A point is written into ``tmp/<id>.<pid>/``, every file and the directory fsynced, and then
 renamed to ``points/<id>`` in one ``os.rename``, so a point directory exists only when
@@ -500,10 +503,13 @@ class Store:
                 warnings.warn(f"{exc}; left out (`shearjam store verify {self.path} --repair` "
                               "sets it aside to be computed again)", stacklevel=2)
 
-    def table(self, skip: set[str] | frozenset[str] = frozenset()) -> pd.DataFrame:
+    def table(self, skip: set[str] | frozenset[str] = frozenset(),
+              nested: bool = False) -> pd.DataFrame:
         """One row per finished point, built from ``points/`` (the source of truth); the ids
-        in ``skip`` and damaged summaries are left out."""
-        rows = [_row(s) for s in self.iter_summaries(skip)]
+        in ``skip`` and damaged summaries are left out. Nested fields (``n_eff``,
+        ``halves_z``, ``engine``, the mixture) are JSON strings, or with ``nested`` the
+        dicts and lists themselves."""
+        rows = [_row(s, nested) for s in self.iter_summaries(skip)]
         df = pd.DataFrame(rows)
         if df.empty:
             return pd.DataFrame(columns=list(LEADING_COLUMNS))
@@ -522,8 +528,12 @@ class Store:
     def rebuild_summary(self, csv: bool = True) -> pd.DataFrame:
         """Rewrite summary.parquet (and summary.csv) from the points, atomically."""
         self._require_lock()
-        df = self.table()
-        targets = [(self.summary_parquet, lambda p: _parquet_safe(df).to_parquet(p, index=False))]
+        nested = self.table(nested=True)
+        df = nested.copy()
+        for col in df.columns:
+            if df[col].dtype == object:
+                df[col] = [_cell(v) for v in df[col]]
+        targets = [(self.summary_parquet, lambda p: _write_parquet(nested, p))]
         if csv:
             targets.append((self.summary_csv, lambda p: df.to_csv(p, index=False)))
         for final, write in targets:
@@ -576,15 +586,16 @@ def _probe_writable(directory: Path) -> None:
                          "writes there: fix its permissions or use another --store")
 
 
-def _row(summary: Mapping[str, Any]) -> dict[str, Any]:
+def _row(summary: Mapping[str, Any], nested: bool = False) -> dict[str, Any]:
+    cell = (lambda v: v) if nested else _cell
     row: dict[str, Any] = {}
     for k, v in summary.items():
         if k in NON_COLUMNS:
             continue
-        row[k] = _cell(v)
+        row[k] = cell(v)
     for k, v in (summary.get("config") or {}).items():
         if k not in row:
-            row[k] = _cell(v)
+            row[k] = cell(v)
     return row
 
 
@@ -595,14 +606,38 @@ def _cell(v: Any) -> Any:
 
 
 def _parquet_safe(df: pd.DataFrame) -> pd.DataFrame:
-    """Object columns mixing types become strings so that pyarrow can write them."""
+    """Object columns mixing types become strings (JSON for nested values) so that pyarrow
+    can write them."""
     out = df.copy()
     for col in out.columns:
         if out[col].dtype == object:
             kinds = {type(v) for v in out[col] if v is not None and v == v}
             if len(kinds) > 1:
-                out[col] = [None if v is None else str(v) for v in out[col]]
+                out[col] = [v if v is None or isinstance(v, str) else
+                            json.dumps(_jsonable(v)) if isinstance(v, dict | list) else str(v)
+                            for v in out[col]]
     return out
+
+
+def _write_parquet(df: pd.DataFrame, path: Path) -> None:
+    """Write ``df`` (``Store.table(nested=True)``) as Parquet: nested fields as structs and
+    lists, and each known column's unit and description (``units.field_info``; the units in
+    terms of D where the table mixes dimensions) as its field metadata."""
+    import pyarrow as pa
+
+    from shearjam.units import UNITS_NOTE, field_info
+
+    dims = df["dim"].dropna().unique() if "dim" in df.columns else ()
+    dim = int(dims[0]) if len(dims) == 1 else None
+    safe = _parquet_safe(df)
+    schema = pa.Schema.from_pandas(safe, preserve_index=False)
+    fields = []
+    for column in schema:
+        info = field_info(column.name, dim)
+        fields.append(column if info is None else
+                      column.with_metadata({"units": info[0], "description": info[1]}))
+    schema = pa.schema(fields, metadata={**(schema.metadata or {}), b"units": UNITS_NOTE})
+    safe.to_parquet(path, index=False, schema=schema)
 
 
 # -- migration ----------------------------------------------------------------------------
