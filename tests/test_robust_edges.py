@@ -114,3 +114,49 @@ def test_force_keeps_foreign_files(tmp_path, capsys):
     rc, _, err = run_main(capsys, "run", *TINY, "--seed", "4", "--out", str(out), "--force")
     assert rc == 0, err
     assert (out / "checkpoint" / "model.pt").read_text() == "w"
+
+
+# -- 5. a trajectory is verified on resume and recorded in run.json --------------------------
+def _flip_frame_positions(path: Path, frame: int) -> None:
+    """Change one position of ``frame`` in place, as a bad disk block would."""
+    import gsd.hoomd
+
+    with gsd.hoomd.open(str(path), "r") as traj:
+        pos = traj[frame].particles.position.tobytes()
+    data = bytearray(path.read_bytes())
+    at = data.find(pos)
+    assert at > 0
+    data[at:at + 8] = bytes(b ^ 0x5A for b in data[at:at + 8])
+    path.write_bytes(bytes(data))
+
+
+def test_damaged_trajectory_is_named_on_resume_and_after_completion(tmp_path, capsys,
+                                                                    monkeypatch):
+    import shearjam.md.engine as engine
+
+    out = tmp_path / "w"
+    real = engine.summarize
+
+    def signalled(*a, **k):  # stop after the last step: the end state is checkpointed
+        os.kill(os.getpid(), signal.SIGTERM)
+        return real(*a, **k)
+
+    monkeypatch.setattr(engine, "summarize", signalled)
+    args = ["run", *TINY, "--trajectory-every", "10", "--out", str(out)]
+    rc, _, err = run_main(capsys, *args)
+    assert rc == 3, err
+    monkeypatch.undo()
+    traj = out / "trajectory.gsd"
+    good = traj.read_bytes()
+    _flip_frame_positions(traj, 3)
+    rc, _, err = run_main(capsys, "run", "--resume", str(out))
+    assert rc == 2, err
+    assert str(traj) in err and "damaged" in err and "Traceback" not in err
+    traj.write_bytes(good)
+    rc, _, err = run_main(capsys, "run", "--resume", str(out))
+    assert rc == 0, err
+    marker = json.loads((out / "run.json").read_text())
+    assert "trajectory.gsd" in marker["files"]
+    _flip_frame_positions(traj, 3)
+    rc, _, err = run_main(capsys, *args)
+    assert rc == 2 and str(traj) in err and "changed" in err

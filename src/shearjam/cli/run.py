@@ -364,7 +364,8 @@ def _execute(rd: Any, cfg: RunConfig, settings: EngineSettings, options: dict[st
         with _signals.Deferred() as deferred:
             if rd is not None:
                 paths = result.save(out)
-                rd.complete(paths)
+                # the trajectory is a result too: its checksum goes into run.json
+                rd.complete([*paths, rd.trajectory_path] if every else paths)
     except KeyboardInterrupt:  # only where signals cannot be deferred (not the main thread)
         print(f"shearjam run: interrupted during the final write; the final checkpoint is "
               f"kept: write the results with: {again}", file=sys.stderr)

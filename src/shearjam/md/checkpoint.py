@@ -49,8 +49,10 @@ def layout() -> dict[str, int]:
             if name.startswith(_TABLE_PREFIXES) and isinstance(getattr(integrator, name), int)}
 
 
-def write(state: EngineState, directory: str | Path) -> Path:
-    """Write the checkpoint of ``state`` into ``directory``; returns its path."""
+def write(state: EngineState, directory: str | Path, trajectory: str | None = None) -> Path:
+    """Write the checkpoint of ``state`` into ``directory``; returns its path.
+    ``trajectory``: the digest of the run's trajectory frames so far
+    (``trajectory.chain_digest``), which a resumed run checks the file against."""
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     final = out / FILENAME
@@ -66,6 +68,8 @@ def write(state: EngineState, directory: str | Path) -> Path:
         from shearjam.md import friction
 
         meta["friction_layout"] = friction.layout()
+    if trajectory is not None:
+        meta["trajectory_chain"] = trajectory
     try:
         with open(tmp, "wb") as fh:
             np.savez(fh, meta=np.array(json.dumps(meta)), **state.arrays())
@@ -140,6 +144,14 @@ def load_config(directory: str | Path) -> RunConfig:
         raise ShearjamError(f"no checkpoint in {directory} (looked for {path})")
     meta, _arrays = _read(path, arrays=False)
     return _configs(meta, path)[0]
+
+
+def trajectory_chain(directory: str | Path) -> str | None:
+    """The digest of the trajectory frames recorded with the checkpoint in ``directory``
+    (``write``); None where it recorded none (no trajectory, or an older version)."""
+    meta, _arrays = _read(Path(directory) / FILENAME, arrays=False)
+    chain = meta.get("trajectory_chain")
+    return chain if isinstance(chain, str) else None
 
 
 def progress(directory: str | Path) -> float | None:

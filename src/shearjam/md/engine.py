@@ -36,7 +36,7 @@ from shearjam.md.neighbors import NBR_DTYPE, Lists, grow_lists, neighbor_capacit
 from shearjam.md.result import RunResult, summarize
 from shearjam.md.start_state import InitialState, as_initial, note_start, resumed_record
 from shearjam.md.state import EngineState, Schedule
-from shearjam.md.trajectory import D4_TRAJECTORY, TrajectoryWriter, truncate_after
+from shearjam.md.trajectory import D4_TRAJECTORY, TrajectoryWriter, resume_frames
 from shearjam.progress import ProgressBar
 
 #: seconds of wall time between checkpoints when a checkpoint directory is given
@@ -392,7 +392,7 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
                 backend.sync(state)
                 if trajectory is not None and checkpoint_dir is not None:
                     trajectory.flush()  # every frame up to the checkpoint is on disk first
-                path = ckpt.write(state, checkpoint_dir) if checkpoint_dir else None
+                path = _checkpoint(state, checkpoint_dir, trajectory) if checkpoint_dir else None
                 raise Interrupted(f"stopped by signal {trap.caught} at step {state.step}; "
                                   f"checkpoint written to {path}", checkpoint=str(path))
             on_strain = checkpoint_steps > 0 and state.step % checkpoint_steps == 0
@@ -400,8 +400,16 @@ def run_state(state: EngineState, *, progress: bool | Callable[[int, int], None]
                 backend.sync(state)
                 if trajectory is not None:
                     trajectory.flush()  # every frame up to the checkpoint is on disk first
-                ckpt.write(state, checkpoint_dir)
+                _checkpoint(state, checkpoint_dir, trajectory)
                 last_ckpt = now
+
+
+def _checkpoint(state: EngineState, directory: Path, trajectory: TrajectoryWriter | None
+                ) -> Path:
+    """The checkpoint of ``state``, with the digest of the trajectory frames so far."""
+    if trajectory is None:
+        return ckpt.write(state, directory)
+    return ckpt.write(state, directory, trajectory=trajectory.chain)
 
 
 def simulate(config: RunConfig, settings: EngineSettings | None = None, *,
@@ -464,15 +472,18 @@ def simulate(config: RunConfig, settings: EngineSettings | None = None, *,
         record = None if start is None else start.record()
         if ckpt_dir is not None:
             note_start(ckpt_dir, start)
+    chain = ""
     if trajectory_path is not None:
-        kept = truncate_after(trajectory_path, state.step)
+        # frames that differ from the ones the checkpoint saw written are damage, not data
+        recorded = ckpt.trajectory_chain(ckpt_dir) if state.step > 0 and ckpt_dir else None
+        kept, chain = resume_frames(trajectory_path, state.step, recorded)
         expected = state.step // trajectory_every
         if kept < expected:
             warnings.warn(f"{trajectory_path} holds {kept} of the {expected} frames up to the "
                           f"checkpoint (step {state.step}); the missing ones cannot be "
                           "written again", stacklevel=2)
-    writer = (TrajectoryWriter(trajectory_path, config.dim) if trajectory_path is not None
-              else contextlib.nullcontext())
+    writer = (TrajectoryWriter(trajectory_path, config.dim, chain)
+              if trajectory_path is not None else contextlib.nullcontext())
     # A signal after the last chunk (the trap of run_state is gone then) waits until the end
     # state is checkpointed: the run is then kept whole, never lost to a half-written file.
     with _signals.Deferred() if ckpt_dir is not None else contextlib.nullcontext() as late:
@@ -482,7 +493,7 @@ def simulate(config: RunConfig, settings: EngineSettings | None = None, *,
                       trajectory_every=trajectory_every, checkpoint_steps=checkpoint_steps)
         state.backend.sync(state)
         if ckpt_dir is not None:
-            path = ckpt.write(state, ckpt_dir)
+            path = _checkpoint(state, ckpt_dir, traj)
         result = summarize(state, wall_total=time.perf_counter() - t_start)
         if record is not None:
             result.summary["initial"] = record

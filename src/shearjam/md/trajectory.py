@@ -11,8 +11,10 @@ shifted images, and also as the log quantity ``lees_edwards/offset``.
 
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -70,13 +72,28 @@ def write_frame_file(path: str | Path, positions: np.ndarray, velocities: np.nda
         traj.append(_frame(positions, velocities, diameters, box, offset, step))
 
 
-class TrajectoryWriter:
-    """Appends frames to one GSD file; use as a context manager."""
+def chain_digest(chain: str, frame: Any) -> str:
+    """The digest of a trajectory after ``frame``, given the digest ``chain`` of the frames
+    before it ("" for none): sha256 over the step, box, positions, velocities and diameters
+    as GSD stores them (float32). GSD keeps no checksums, so a checkpoint records this
+    chain and a resumed run checks the frames on disk against it."""
+    digest = hashlib.sha256(chain.encode())
+    digest.update(np.int64(frame.configuration.step).tobytes())
+    for values in (frame.configuration.box, frame.particles.position,
+                   frame.particles.velocity, frame.particles.diameter):
+        digest.update(np.ascontiguousarray(values, np.float32).tobytes())
+    return digest.hexdigest()
 
-    def __init__(self, path: str | Path, dim: int):
+
+class TrajectoryWriter:
+    """Appends frames to one GSD file; use as a context manager. ``chain`` is the digest of
+    the frames already in the file (``chain_digest``), carried on by every frame appended."""
+
+    def __init__(self, path: str | Path, dim: int, chain: str = ""):
         if dim not in (2, 3):
             raise ConfigError(D4_TRAJECTORY)
         self.path = Path(path)
+        self.chain = chain
         self._file = None
 
     def __enter__(self) -> TrajectoryWriter:
@@ -94,7 +111,9 @@ class TrajectoryWriter:
 
     def append(self, positions: np.ndarray, velocities: np.ndarray, diameters: np.ndarray,
                box: float, offset: float, step: int) -> None:
-        self._file.append(_frame(positions, velocities, diameters, box, offset, step))
+        frame = _frame(positions, velocities, diameters, box, offset, step)
+        self._file.append(frame)
+        self.chain = chain_digest(self.chain, frame)
 
     def __exit__(self, *exc: object) -> None:
         if self._file is not None:
@@ -105,22 +124,32 @@ def truncate_after(path: str | Path, step: int) -> int:
     """Drop the frames of a GSD file written after ``step`` (a run resumed from a checkpoint
     would write them again); returns the number of frames kept. A file that cannot be read is
     a ``DamagedFileError`` (nothing is changed)."""
+    return resume_frames(path, step)[0]
+
+
+def resume_frames(path: str | Path, step: int, expected: str | None = None) -> tuple[int, str]:
+    """``truncate_after``, and the digest (``chain_digest``) of the frames kept: (frames
+    kept, digest). With ``expected`` (the digest a checkpoint recorded at ``step``), frames
+    that differ from those written are a ``DamagedFileError`` naming the file."""
     import gsd.hoomd
 
     path = Path(path)
     if not path.exists():
-        return 0
+        return 0, ""
     try:
         with gsd.hoomd.open(str(path), "r") as traj:
             frames = list(traj)
         kept = [f for f in frames if int(f.configuration.step) <= step]
-        if len(kept) == len(frames):
-            return len(kept)
+        chain = ""
+        for frame in kept:
+            chain = chain_digest(chain, frame)
     except (RuntimeError, OSError, ValueError, KeyError) as exc:
-        raise DamagedFileError(
-            f"trajectory {path} is damaged ({exc}); move it aside (mv {path} {path}.damaged) "
-            "and run again: the frames from the checkpoint on are written to a new file",
-            str(path)) from None
+        raise _damaged(path, str(exc)) from None
+    if expected is not None and chain != expected:
+        raise _damaged(path, f"its {len(kept)} frames up to step {step} are not the ones "
+                       "written (checksum of the checkpoint)")
+    if len(kept) == len(frames):
+        return len(kept), chain
     tmp = path.with_name(f".{path.name}.tmp")
     with gsd.hoomd.open(str(tmp), "w") as out:
         for frame in kept:
@@ -128,4 +157,11 @@ def truncate_after(path: str | Path, step: int) -> int:
     with open(tmp, "rb") as fh:
         os.fsync(fh.fileno())
     tmp.replace(path)
-    return len(kept)
+    return len(kept), chain
+
+
+def _damaged(path: Path, why: str) -> DamagedFileError:
+    return DamagedFileError(
+        f"trajectory {path} is damaged ({why}); move it aside (mv {path} {path}.damaged) "
+        "and run again: the frames from the checkpoint on are written to a new file",
+        str(path))
