@@ -160,3 +160,25 @@ def test_damaged_trajectory_is_named_on_resume_and_after_completion(tmp_path, ca
     _flip_frame_positions(traj, 3)
     rc, _, err = run_main(capsys, *args)
     assert rc == 2 and str(traj) in err and "changed" in err
+
+
+# -- 6. damaged files of a ramp are named, with a remedy that works ---------------------------
+@pytest.mark.parametrize("name,damage", [("summary.json", "truncate"),
+                                         ("timeseries.h5", "garbage")])
+def test_damaged_ramp_files_are_named(tmp_path, capsys, name, damage):
+    out = tmp_path / "r"
+    rc, _, err = run_main(capsys, *RAMP_ARGS, "--out", str(out))
+    assert rc == 0, err
+    before = flow_table(out)
+    path = stage_dir(out, 1) / name
+    data = path.read_bytes()
+    path.write_bytes(data[:len(data) // 2] if damage == "truncate" else b"\x00garbage" * 64)
+    rc, _, err = run_main(capsys, *RAMP_ARGS, "--out", str(out))
+    assert rc == 2, err
+    assert str(path) in err and "internal error" not in err and "Traceback" not in err
+    remove = re.search(r"rm (\S+)", err)
+    assert remove, err
+    os.unlink(remove.group(1))
+    rc, _, err = run_main(capsys, *RAMP_ARGS, "--out", str(out))
+    assert rc == 0, err
+    pd.testing.assert_series_equal(flow_table(out)["S"], before["S"])

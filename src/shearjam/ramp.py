@@ -43,7 +43,7 @@ import pandas as pd
 from shearjam import _locks, _signals
 from shearjam._version import __version__
 from shearjam.config import EngineSettings, RunConfig, check_memory
-from shearjam.errors import ConfigError, Interrupted, RunDirError
+from shearjam.errors import ConfigError, DamagedFileError, Interrupted, RunDirError
 from shearjam.rundir import probe_writable, write_json_atomic
 
 MARKER = "ramp.json"
@@ -277,7 +277,7 @@ def flow_table(directory: str | Path) -> pd.DataFrame:
     while stage_dir(out, k).is_dir():
         path = stage_dir(out, k) / "summary.json"
         if path.is_file():
-            s = json.loads(path.read_text())
+            s = _read_summary(path)
             row = {"stage": k, "branch": s["branch"], "rate": s["rate"], "phi": s["phi"],
                    "dim": s["dim"], "n": s["n"]}
             for key in QUANTITIES:
@@ -311,9 +311,14 @@ def strain_trace(directory: str | Path, block_strain: float = 0.1) -> pd.DataFra
     out = Path(directory)
     frames, offset, k = [], 0.0, 0
     while stage_done(out, k):
-        with h5py.File(stage_dir(out, k) / "timeseries.h5", "r") as h5:
-            series = {key: h5[key][()] for key in ("strain", "transient", *TRACE_QUANTITIES)}
-        summary = json.loads((stage_dir(out, k) / "summary.json").read_text())
+        path = stage_dir(out, k) / "timeseries.h5"
+        try:
+            with h5py.File(path, "r") as h5:
+                series = {key: h5[key][()] for key in ("strain", "transient",
+                                                       *TRACE_QUANTITIES)}
+        except (OSError, KeyError, ValueError) as exc:  # h5py raises OSError for garbage
+            raise _damaged_stage(path, str(exc)) from None
+        summary = _read_summary(stage_dir(out, k) / "summary.json")
         block = np.ceil(series["strain"] / block_strain - 1e-9).astype(int)
         # a block that straddles the end of the equilibration is split in two
         g = pd.DataFrame({"block": block, **series}).groupby(["block", "transient"])
@@ -332,6 +337,29 @@ def strain_trace(directory: str | Path, block_strain: float = 0.1) -> pd.DataFra
         return pd.DataFrame(columns=["stage", "branch", "rate", "strain", "stage_strain",
                                      "transient", "records", *TRACE_QUANTITIES])
     return pd.concat(frames, ignore_index=True)
+
+
+def _read_summary(path: Path) -> dict[str, Any]:
+    """A stage's summary.json, checked for the fields the ramp's tables read."""
+    try:
+        s = json.loads(path.read_text(encoding="utf-8"))
+        missing = [key for key in ("branch", "rate", "phi", "dim", "n", "config", *QUANTITIES,
+                                   *(f"{q}_err" for q in QUANTITIES)) if key not in s]
+        if missing:
+            raise ValueError(f"no {', '.join(missing)}")
+    except (OSError, ValueError, TypeError) as exc:
+        raise _damaged_stage(path, str(exc)) from None
+    return s
+
+
+def _damaged_stage(path: Path, why: str) -> DamagedFileError:
+    """A damaged result file of a finished stage: removing the summary.json that marks the
+    stage finished makes the next run write its results again from the stage's checkpoint
+    (its end state), to the same numbers."""
+    summary = path.with_name("summary.json")
+    return DamagedFileError(
+        f"{path} is damaged ({why}); rm {summary} and run the same command again: the "
+        "stage's results are written again from its checkpoint", str(path))
 
 
 def write_table(table: pd.DataFrame, path: Path) -> None:
