@@ -21,8 +21,8 @@ from shearjam import _signals
 from shearjam._version import __version__
 
 #: Sub-command modules; each defines ``register(subparsers)`` that sets ``func(args) -> int``.
-COMMANDS = ("run", "ramp", "sweep", "analyze", "report", "plot", "exponents", "demo", "snapshot",
-            "store", "crosscheck")
+COMMANDS = ("run", "ramp", "sweep", "jam", "analyze", "report", "plot", "exponents", "demo",
+            "snapshot", "store", "crosscheck")
 
 EXIT_OK = 0
 EXIT_FAILED = 1

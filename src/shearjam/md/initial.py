@@ -15,7 +15,7 @@ from numba import njit
 
 from shearjam.config import RunConfig
 from shearjam.md.contact import law_for
-from shearjam.md.forces import N_PAIR_MEASURES, PairOutput, Pairs, pair_forces
+from shearjam.md.forces import M_CONTACTS, M_EPOT, N_PAIR_MEASURES, PairOutput, Pairs, pair_forces
 from shearjam.md.geometry import image_shifts, n_image_codes, wrap_positions
 from shearjam.md.neighbors import (
     build_near,
@@ -42,15 +42,27 @@ def particle_diameters(cfg: RunConfig) -> np.ndarray:
     return np.repeat(np.asarray(cfg.diameters, float), cfg.counts)
 
 
+#: iterations between the energy checks of ``fire`` (when it makes them)
+ENERGY_CHECK_EVERY = 20
+
+
 @njit(cache=True, error_model="numpy")
-def fire(x, diam, box, skin, lists, par, mass, max_iter, ftol, max_step, dim):
+def fire(x, diam, box, skin, lists, par, mass, max_iter, ftol, max_step, energy_tol, force_rel,
+         dim):
     """FIRE relaxation of x[N, D] in place under the contact law ``par`` (its elastic part,
     ``law.elastic_part``), with the Verlet list of ``skin`` as the pair list (``lists``, a
     ``neighbors.Lists``). ``dim`` (= D) is a compile-time constant (``kernels``).
 
+    It stops when max |F| < ftol. With energy_tol > 0 it also measures the energy every
+    ``ENERGY_CHECK_EVERY`` iterations and stops when the energy per particle is below
+    energy_tol (the packing is unjammed: FIRE only descends, so its minimum is lower still)
+    or max |F| is below force_rel times the mean contact force (a jammed minimum, converged
+    relative to its own forces: near jamming they are tiny, and an absolute tolerance would
+    take most of the time). energy_tol = 0 makes the same steps as FIRE without the checks.
+
     Returns (iterations, max |F|, status): status 0 converged or finished, 1 the lists
     overflowed (grow them, ``neighbors.grow_lists``, and call again: FIRE restarts from the
-    positions reached).
+    positions reached), 2 the energy fell below energy_tol.
     """
     numba.literally(dim)
     n = x.shape[0]
@@ -68,7 +80,9 @@ def fire(x, diam, box, skin, lists, par, mass, max_iter, ftol, max_step, dim):
         return 0, np.inf, 1
     npairs = build_near(x, diam, nbr, image, count, shifts, skin, all_i, all_j, all_image, d)
     pairs = Pairs(all_i[:npairs], all_j[:npairs], all_image[:npairs])
-    pair_forces(x, zero_u, diam, pairs, shifts, 0.0, par, f, False, out, False, d)
+    checks = energy_tol > 0.0
+    mean_diam = diam.mean()
+    pair_forces(x, zero_u, diam, pairs, shifts, 0.0, par, f, checks, out, False, d)
     dt, dt_max, alpha, alpha0 = 0.05, 0.5, 0.1, 0.1
     n_positive = 0
     fmax = np.inf
@@ -84,6 +98,18 @@ def fire(x, diam, box, skin, lists, par, mass, max_iter, ftol, max_step, dim):
         if fmax < ftol:
             wrap_positions(x, box, 0.0, d)
             return it, fmax, 0
+        if checks and it % ENERGY_CHECK_EVERY == 0:
+            if out.measures[M_EPOT] < energy_tol * n:
+                wrap_positions(x, box, 0.0, d)
+                return it, fmax, 2
+            contacts = out.measures[M_CONTACTS]
+            trace = 0.0
+            for a in range(d):
+                trace += out.virial[a, a]
+            # |r_ij| F_ij summed over contacts, over their number and a typical distance
+            if contacts > 0.0 and fmax < force_rel * trace / (contacts * mean_diam):
+                wrap_positions(x, box, 0.0, d)
+                return it, fmax, 0
         power = 0.0
         vnorm2 = 0.0
         fnorm2 = 0.0
@@ -132,7 +158,8 @@ def fire(x, diam, box, skin, lists, par, mass, max_iter, ftol, max_step, dim):
             npairs = build_near(x, diam, nbr, image, count, shifts, skin, all_i, all_j,
                                 all_image, d)
             pairs = Pairs(all_i[:npairs], all_j[:npairs], all_image[:npairs])
-        pair_forces(x, zero_u, diam, pairs, shifts, 0.0, par, f, False, out, False, d)
+        measure = checks and (it + 1) % ENERGY_CHECK_EVERY == 0
+        pair_forces(x, zero_u, diam, pairs, shifts, 0.0, par, f, measure, out, False, d)
     wrap_positions(x, box, 0.0, d)
     return max_iter, fmax, 0
 
@@ -187,7 +214,7 @@ def random_packing(cfg: RunConfig, max_iter: int = 20000, ftol: float = 1e-7) ->
     lists = empty_lists(cfg.n, capacity, cfg.n * capacity)  # room: the rows could not overflow
     while True:
         iters, fmax, status = relax(x, diam, box, PACKING_SKIN, lists, par, cfg.mass, max_iter,
-                                    ftol * cfg.k, 0.1 * float(diam.min()))
+                                    ftol * cfg.k, 0.1 * float(diam.min()), 0.0, 0.0)
         if status == 0:
             return Packing(x, diam, box, int(iters), float(fmax))
         lists = grow_lists(lists)  # overflow: continue relaxing from where FIRE stopped

@@ -96,8 +96,10 @@ def compiled(dim: int, tangential: bool = False, dynamics: int = 0) -> Kernels:
                                     pair_i, pair_j, pair_image, D)
 
     @njit(**_OPTIONS)
-    def fire(x, diam, box, skin, lists, par, mass, max_iter, ftol, max_step):
-        return initial.fire(x, diam, box, skin, lists, par, mass, max_iter, ftol, max_step, D)
+    def fire(x, diam, box, skin, lists, par, mass, max_iter, ftol, max_step, energy_tol,
+             force_rel):
+        return initial.fire(x, diam, box, skin, lists, par, mass, max_iter, ftol, max_step,
+                            energy_tol, force_rel, D)
 
     return Kernels(advance, rebuild_lists, pair_forces, thread_forces, rattler_free_contacts,
                    build_neighbors, build_near, fire)
