@@ -182,3 +182,67 @@ def test_damaged_ramp_files_are_named(tmp_path, capsys, name, damage):
     rc, _, err = run_main(capsys, *RAMP_ARGS, "--out", str(out))
     assert rc == 0, err
     pd.testing.assert_series_equal(flow_table(out)["S"], before["S"])
+
+
+# -- 9, 10. a store of another format is refused with the right advice; a broken table is
+# found by verify and info, and rebuilt ---------------------------------------------------
+CAMPAIGN = ('name = "c"\n[grid]\ndims = [2]\nphi = [0.8]\nrates = [1e-2]\n[n]\ndefault = 64\n'
+            '[strain]\nequil = 0.05\nmeasure = 0.05\n')
+
+
+@pytest.fixture
+def one_point_store(tmp_path, capsys) -> tuple[Path, Path]:
+    camp = tmp_path / "c.toml"
+    camp.write_text(CAMPAIGN)
+    store = tmp_path / "c.store"
+    rc, _, err = run_main(capsys, "sweep", str(camp), "--store", str(store), "--workers", "1")
+    assert rc == 0, err
+    return camp, store
+
+
+def _set_format(store: Path, fmt: int) -> None:
+    marker = json.loads((store / "store.json").read_text())
+    marker["format"] = fmt
+    (store / "store.json").write_text(json.dumps(marker))
+
+
+def test_store_of_a_newer_format_is_refused_everywhere(one_point_store, capsys):
+    camp, store = one_point_store
+    _set_format(store, 99)
+    for argv in (["sweep", str(camp), "--store", str(store)],
+                 ["sweep", str(camp), "--store", str(store), "--dry-run"],
+                 ["store", "verify", str(store)], ["store", "migrate", str(store)],
+                 ["analyze", str(store), "--no-figures"]):
+        rc, _, err = run_main(capsys, *argv)
+        assert rc == 2, (argv, err)
+        assert "format 99" in err and "newer" in err and "0.1" not in err, (argv, err)
+        assert "migrate" not in err.split("error:")[1], (argv, err)
+    rc, out, _ = run_main(capsys, "store", "info", str(store))
+    assert rc == 0 and "format 99" in out and "newer" in out and "migrate" not in out
+
+
+def test_dry_run_on_an_unmigrated_store_refuses_like_the_sweep(one_point_store, capsys):
+    camp, store = one_point_store
+    _set_format(store, 1)
+    rc, out, err = run_main(capsys, "sweep", str(camp), "--store", str(store), "--dry-run")
+    assert rc == 2 and "store migrate" in err and "to run" not in out, err
+    run = store.parent / "run"  # nor is a run directory a store, dry run or not
+    rc, _, err = run_main(capsys, "run", *TINY, "--out", str(run))
+    assert rc == 0, err
+    rc, out, err = run_main(capsys, "sweep", str(camp), "--store", str(run), "--dry-run")
+    assert rc == 2 and "not a shearjam store" in err, err
+
+
+def test_broken_summary_table_is_found_and_rebuilt(one_point_store, capsys):
+    _camp, store = one_point_store
+    parquet = store / "summary.parquet"
+    parquet.write_bytes(parquet.read_bytes()[:200])
+    rc, out, _ = run_main(capsys, "store", "verify", str(store))
+    assert rc == 1 and str(parquet) in out, out
+    rc, out, _ = run_main(capsys, "store", "info", str(store))
+    assert rc == 0 and str(parquet) in out and "unreadable" in out, out
+    rc, out, _ = run_main(capsys, "store", "verify", str(store), "--repair")
+    assert rc == 1 and "rebuilt" in out, out
+    assert len(pd.read_parquet(parquet)) == 1
+    rc, out, _ = run_main(capsys, "store", "verify", str(store))
+    assert rc == 0, out

@@ -196,18 +196,7 @@ class Store:
         """
         if self._lock_fd is not None:
             return self
-        if self.exists() and not migrating and self.format() != FORMAT:
-            raise StoreError(
-                f"store {self.path} has format {self.format()} (shearjam 0.1), whose point ids "
-                f"this version does not use; run `shearjam store migrate {self.path}` once "
-                "(every finished point is kept, under its new id)")
-        if self.path.exists() and not self.path.is_dir():
-            raise StoreError(f"store {self.path} exists and is not a directory")
-        if self.path.is_dir() and not self.exists() and not self._being_created():
-            raise StoreError(
-                f"{self.path} is a non-empty directory but not a shearjam store (no {MARKER}); "
-                "choose another --store"
-            )
+        self.check_openable(migrating=migrating)
         try:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -236,6 +225,48 @@ class Store:
             self.close()
             raise
         return self
+
+    def check_openable(self, *, migrating: bool = False) -> None:
+        """StoreError unless ``open`` could use this path: a store of this version's format
+        (any format when ``migrating``), or a new or empty directory. Writes nothing (a
+        dry run asks this too, so that it refuses what the sweep would)."""
+        if self.exists() and not migrating:
+            self.require_current_format()
+        if self.path.exists() and not self.path.is_dir():
+            raise StoreError(f"store {self.path} exists and is not a directory")
+        if self.path.is_dir() and not self.exists() and not self._being_created():
+            raise StoreError(
+                f"{self.path} is a non-empty directory but not a shearjam store (no {MARKER}); "
+                "choose another --store"
+            )
+
+    def format_problem(self) -> str | None:
+        """Why this version cannot use the store's format, with what to do; None: it can."""
+        fmt = self.format()
+        if fmt == FORMAT:
+            return None
+        if fmt == 1:
+            return (f"store {self.path} has format 1 (shearjam 0.1), whose point ids this "
+                    f"version does not use; run `shearjam store migrate {self.path}` once "
+                    "(every finished point is kept, under its new id)")
+        if fmt > FORMAT:
+            return (f"store {self.path} has format {fmt}, written by a newer shearjam than "
+                    f"this one ({__version__}, which reads format {FORMAT}); use that "
+                    "version, or upgrade shearjam")
+        return (f"store {self.path} has format {fmt}, which no shearjam writes; its "
+                f"{MARKER} is damaged or not shearjam's")
+
+    def require_current_format(self) -> None:
+        """StoreError (``format_problem``) unless the store has this version's format."""
+        problem = self.format_problem()
+        if problem is not None:
+            raise StoreError(problem)
+
+    def require_readable_format(self) -> None:
+        """StoreError (``format_problem``) unless this version can read the store's points:
+        its own format, or shearjam 0.1's (read as it is, before any migration)."""
+        if self.format() != 1:
+            self.require_current_format()
 
     def _being_created(self) -> bool:
         """An empty directory, or one that holds only what ``open`` creates before the marker
@@ -462,6 +493,8 @@ class Store:
 
     def check_points(self, files: bool = True) -> dict[str, str]:
         """The damaged finished points: id -> what is wrong (``point_problem``)."""
+        if self.exists():  # points of a newer or unknown format would be misread
+            self.require_readable_format()
         out = {}
         for pid in sorted(self.done_ids()):
             problem = self.point_problem(pid, files=files)
@@ -509,6 +542,8 @@ class Store:
         in ``skip`` and damaged summaries are left out. Nested fields (``n_eff``,
         ``halves_z``, ``engine``, the mixture) are JSON strings, or with ``nested`` the
         dicts and lists themselves."""
+        if self.exists():  # points of a newer or unknown format would be misread
+            self.require_readable_format()
         rows = [_row(s, nested) for s in self.iter_summaries(skip)]
         df = pd.DataFrame(rows)
         if df.empty:
@@ -520,10 +555,34 @@ class Store:
         return df.sort_values(keys, kind="stable").reset_index(drop=True)
 
     def read_table(self) -> pd.DataFrame:
-        """The last written ``summary.parquet`` (fast; may lag the points by one write)."""
+        """The last written ``summary.parquet`` (fast; may lag the points by one write); an
+        unreadable one is named in a warning and the table built from the points instead."""
         if not self.summary_parquet.exists():
             return self.table()
-        return pd.read_parquet(self.summary_parquet)
+        try:
+            return pd.read_parquet(self.summary_parquet)
+        except MemoryError:
+            raise
+        except Exception as exc:  # ArrowInvalid, OSError, ...: a derived file, rebuilt
+            warnings.warn(f"{_table_problem(self.summary_parquet, exc)}; read from the points "
+                          "instead", stacklevel=2)
+            return self.table()
+
+    def table_problems(self) -> list[str]:
+        """Why ``summary.parquet`` or ``summary.csv`` cannot be read (each naming the file
+        and what rebuilds it); empty when both can (or are not there yet)."""
+        problems = []
+        for path, read in ((self.summary_parquet, pd.read_parquet),
+                           (self.summary_csv, pd.read_csv)):
+            if not path.exists():
+                continue
+            try:
+                read(path)
+            except MemoryError:
+                raise
+            except Exception as exc:  # ArrowInvalid, ParserError, EmptyDataError, OSError
+                problems.append(_table_problem(path, exc))
+        return problems
 
     def rebuild_summary(self, csv: bool = True) -> pd.DataFrame:
         """Rewrite summary.parquet (and summary.csv) from the points, atomically."""
@@ -546,6 +605,12 @@ class Store:
                 tmp.unlink(missing_ok=True)
         _fsync_path(self.path, directory=True)
         return df
+
+
+def _table_problem(path: Path, exc: Exception) -> str:
+    why = " ".join(f"{type(exc).__name__}: {exc}".split())
+    return (f"{path} is unreadable ({why}); `shearjam store verify {path.parent} --repair` "
+            "rebuilds it from the points")
 
 
 def summary_digest(summary: Mapping[str, Any]) -> str:
@@ -680,8 +745,8 @@ def migrate(path: str | Path) -> Migration:
         if old_format == FORMAT:
             return report
         if old_format != 1:
-            raise StoreError(f"store {store.path} has format {old_format}, which this "
-                             f"version ({__version__}) cannot migrate")
+            raise StoreError(f"{store.format_problem()}; this version converts stores of format 1 "
+                             "only")
         legacy_to_new: dict[str, str] = {}
         for entry in sorted(store.points_dir.iterdir()):
             if entry.name.startswith(".") or not (entry / "summary.json").is_file():

@@ -606,6 +606,7 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
                          workers=0 if scheduler is not None else n_workers)
 
     if dry_run:
+        st.check_openable()  # what the sweep would refuse, the plan refuses too
         plan, speeds = plan_campaign(campaign, st if st.exists() else None,
                                      ns_per_particle_step, in_tables)
         report.dry_run = True

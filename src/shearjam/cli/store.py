@@ -11,16 +11,18 @@ HELP = "inspect or verify a result store, or migrate one written by an older she
 EPILOG = """\
   shearjam store info STORE       format, points done and failed, unfinished checkpoints
   shearjam store verify STORE     check every finished point: its summary.json and the
-                                  sha256 of each of its files; --repair sets damaged points
-                                  aside into STORE/failed/ (the next sweep runs them again)
+                                  sha256 of each of its files, and the summary tables;
+                                  --repair sets damaged points aside into STORE/failed/ (the
+                                  next sweep runs them again) and rebuilds the tables
   shearjam store migrate STORE    give the points of a shearjam 0.1 store their current ids
 
 A migration keeps every finished point (its results are not touched; a second point that
 differed from another only in engine settings is kept in STORE/duplicates/), moves the
 checkpoints of unfinished points along, and can be rerun after an interruption.
 
-exit status: 0 done (verify: every point sound), 1 verify found damaged points (also
-with --repair), 2 bad input, an unreadable store or one in use by a sweep (migrate,
+exit status: 0 done (verify: every point and table sound), 1 verify found damaged points
+or an unreadable summary table (also with --repair, which rebuilds the tables), 2 bad
+input, an unreadable store, one of another format or one in use by a sweep (migrate,
 verify --repair), 130 interrupted.
 """
 
@@ -62,18 +64,20 @@ def handle(args: argparse.Namespace) -> int:
     if args.action == "verify":
         return _verify(store, args)
     info = {"store": str(store.path), "format": store.format(),
-            "current_format": store_mod.FORMAT, "done": len(store.done_ids()),
-            "failed": len(store.failed()),
+            "current_format": store_mod.FORMAT, "format_problem": store.format_problem(),
+            "done": len(store.done_ids()), "failed": len(store.failed()),
             "unfinished": sorted(p.name for p in store.checkpoints_dir.glob("*")
-                                 if p.is_dir()) if store.checkpoints_dir.is_dir() else []}
+                                 if p.is_dir()) if store.checkpoints_dir.is_dir() else [],
+            "table_problems": store.table_problems()}
     if args.json:
         print(json.dumps(info))
         return 0
     print(f"store {info['store']}: format {info['format']}"
-          + ("" if info["format"] == info["current_format"] else
-             f" (this version writes {info['current_format']}: run shearjam store migrate)"))
+          + ("" if info["format_problem"] is None else f" ({info['format_problem']})"))
     print(f"  {info['done']} points done, {info['failed']} failed, "
           f"{len(info['unfinished'])} with a checkpoint")
+    for problem in info["table_problems"]:
+        print(f"  {problem}")
     if info["unfinished"]:
         from shearjam.md import checkpoint
 
@@ -90,21 +94,27 @@ def handle(args: argparse.Namespace) -> int:
 
 
 def _verify(store: object, args: argparse.Namespace) -> int:
+    store.require_readable_format()
     if args.repair:
         with store:
             damaged = store.repair()
-            if damaged:
+            tables = store.table_problems()
+            if damaged or tables:  # the tables are derived: rebuilt from the points
                 store.rebuild_summary()
     else:
         damaged = store.check_points()
+        tables = store.table_problems()
     checked = len(store.done_ids()) + (len(damaged) if args.repair else 0)
     if args.json:
         print(json.dumps({"store": str(store.path), "checked": checked, "damaged": damaged,
-                          "repaired": bool(args.repair)}))
+                          "tables": tables, "repaired": bool(args.repair)}))
     else:
         print(f"store {store.path}: {checked} finished points checked, {len(damaged)} damaged")
         for pid, why in damaged.items():
             action = f"set aside into {store.failed_dir}" if args.repair else \
                 "run `shearjam store verify STORE --repair`, then the sweep again"
             print(f"  {pid}: {why} ({action})")
-    return 1 if damaged else 0
+        for problem in tables:
+            print(f"  {problem.split('; ')[0]}: rebuilt from the points" if args.repair
+                  else f"  {problem}")
+    return 1 if damaged or tables else 0
