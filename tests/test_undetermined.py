@@ -113,6 +113,12 @@ def test_too_few_overlapping_points_for_the_parameters():
     assert fit.n_overlap == 4 and not fit.at_overlap_limit
     assert_not_determined(fit, ["phi_J", "alpha", "y_phi", "y_gamma"],
                           "only 4 points overlap another curve for 3 free parameters")
+    # the demo's summary of the joint fit on this grid says it means nothing
+    joint = fit_collapse(quick, ("T", "S", "omega"), dim=2, n_bootstrap=0)
+    assert not joint.determined
+    text = "\n".join(_fit_lines("joint", joint.to_dict(), exponents(1.0)))
+    assert "not a meaningful fit: the data do not determine phi_J" in text
+    assert "+-" not in text
 
 
 def test_an_error_that_spans_the_whole_range_is_not_determined():
@@ -229,3 +235,17 @@ def test_a_model_parameter_without_an_error_is_not_determined():
                      {"B": 1.0, "beta": 4.0, "phi_J": 1.5}, {"phi_J": 1.5},
                      {"beta": (0.0, 50.0)}, {})
     assert_not_determined(fit, ["beta"], "its error cannot be computed")
+
+
+def test_the_fit_window_figure_leaves_out_what_is_not_determined(tmp_path):
+    """A window study whose every fit is undetermined (NaN values) still draws: a log axis
+    without a single value used to stop the report."""
+    from shearjam.analysis.report import window_figure
+
+    names = ("phi_J", "alpha", "x_phi", "y_phi")
+    rows = [{"window": "rate_max", "limit": limit, "quantity": q, "fit_failed": False,
+             "at_overlap_limit": False, "skipped": "", "undetermined": "phi_J: outside",
+             **{n: math.nan for n in names}, **{f"{n}_err": math.nan for n in names}}
+            for limit in (1e-5, 1e-4) for q in ("T", "S")]
+    window_figure(pd.DataFrame(rows), "rate_max", 2, 1.0).savefig(tmp_path / "w.png")
+    assert (tmp_path / "w.png").stat().st_size > 1000

@@ -793,7 +793,8 @@ _WINDOW_COLORS = {"T": "C0", "S": "C3"}
 def window_figure(study: pd.DataFrame, kind: str, dim: int, delta: float) -> Any:
     """Fitted phi_J, alpha and |Phi| exponents against the window limit, with the theory's
     (solid) and Hatano's (dashed) values; the fits that failed (column fit_failed), sit at the
-    overlap limit (at_overlap_limit) or were skipped (skipped) left out."""
+    overlap limit (at_overlap_limit) or were skipped (skipped), and the parameters they do not
+    determine (NaN), left out."""
     exps = exponents(delta).as_dict()
     panels = [("phi_J", ("T", "S")), ("alpha", ("T", "S")), ("x_phi", ("T",)),
               ("y_phi", ("S",))]
@@ -806,7 +807,10 @@ def window_figure(study: pd.DataFrame, kind: str, dim: int, delta: float) -> Any
         for q in quantities:
             color = _WINDOW_COLORS[q]
             g = sub[sub["quantity"] == q]
-            if name not in g or not len(g):
+            if name not in g:
+                continue
+            g = g[np.isfinite(g[name].astype(float))]  # a parameter not determined: no value
+            if not len(g):
                 continue
             err = g[f"{name}_err"].fillna(0.0)
             ax.plot(g["limit"], g[name], "o-", color=color, ms=4, label=f"fit of {q}")

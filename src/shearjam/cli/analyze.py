@@ -10,10 +10,14 @@ HELP = "fit phi_J and the critical exponents of a summary table and make the pap
 
 EPILOG = """\
 STORE_OR_TABLE is a result store (its finished points are read and verified: a damaged
-one is left out with a warning naming it) or a .parquet/.csv table.
+one is left out with a warning naming it) or a .parquet/.csv table. Rows outside the
+physical domain of a column (phi outside (0, 1), a rate <= 0, negative T, S, omega or
+errors, infinite values, ...) are left out, counted in a warning and in the summary.
 Writes fits.json, fits.csv, summary.txt, scaled.csv and the figures (PNG and PDF) into
 --out (default STORE/analysis, or an 'analysis' folder beside the table), and prints the
-summary (or, with --json, the fits.json object).
+summary (or, with --json, the fits.json object). A parameter the data do not determine
+(phi_J outside the data, the overlap limit, too few overlapping points, an error spanning
+its range, ...) is printed as "not determined (why)" and written as null / NaN.
 
 exit status: 0 done, 2 bad input or an unreadable table, 130 interrupted.
 """
