@@ -22,6 +22,8 @@ exclude_docs: |
 
 theme:
   name: material
+  # the system's fonts: the site loads nothing from the network (no Google Fonts)
+  font: false
   features:
     - navigation.sections
     - navigation.top
@@ -39,6 +41,7 @@ theme:
 
 nav:
   - Home: index.md
+  - Installation: install.md
   - Model specification: model.md
   - Command line reference: cli.md
   - Tutorial: tutorial.ipynb
@@ -54,6 +57,8 @@ nav:
       - shearjam.md.engine: api/engine.md
       - shearjam.md.backend: api/backend.md
       - shearjam.md.result: api/result.md
+      - shearjam.md.start_state: api/start_state.md
+      - shearjam.units: api/units.md
       - shearjam.campaign.spec: api/spec.md
       - shearjam.campaign.store: api/store.md
       - shearjam.campaign.sweep: api/sweep.md
@@ -87,9 +92,11 @@ markdown_extensions:
   - pymdownx.inlinehilite
   - pymdownx.superfences
 
+# MathJax 3 from the site itself (copied in by the hook from the docs extra's
+# django-static-mathjax): the equations render offline, from the files too
 extra_javascript:
   - javascripts/mathjax.js
-  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+  - javascripts/mathjax/tex-svg.js
 
 plugins:
   - search
@@ -124,7 +131,10 @@ plugins:
             separate_signature: true
             signature_crossrefs: true
             merge_init_into_class: true
-            members_order: source
+            # the public API first: the extension gives each module an __all__ (above),
+            # in which order the members follow, classes and functions before constants
+            members_order: [__all__, source]
+            group_by_category: false
             filters: ["!^_"]
             show_if_no_docstring: true
             heading_level: 2

@@ -1,10 +1,14 @@
 """Griffe extension of the shearjam site: how the package's docstring conventions render.
 
-Two conventions of the sources are shown as meant, without touching the sources:
+Three conventions of the sources are shown as meant, without touching the sources:
 
 1. ``#:`` comments above a module or class attribute are its documentation (the Sphinx
    convention; Griffe alone reads only a string literal after the assignment).
 2. Plain-text parameter lists become Markdown lists (below).
+3. The public API comes first on a module's page: a module without ``__all__`` is given one
+   (``public_first``), which mkdocs.yml's ``members_order: [__all__, source]`` follows: the
+   names that ``shearjam.__all__`` takes from the module, then its other classes and
+   functions, then its constants, each in source order.
 
 Many docstrings of the package describe their parameters in plain text, one per line::
 
@@ -125,11 +129,36 @@ def comment_docstring(attribute: griffe.Attribute) -> str | None:
     return "\n".join(comment) or None
 
 
+def _top_level_sources() -> dict[str, list[str]]:
+    """module -> the names of ``shearjam.__all__`` defined there, in ``__all__``'s order."""
+    import shearjam
+
+    sources: dict[str, list[str]] = {}
+    for name in shearjam.__all__:
+        module = shearjam._LAZY.get(name) or getattr(getattr(shearjam, name), "__module__", "")
+        sources.setdefault(module, []).append(name)
+    return sources
+
+
+def public_first(module: griffe.Module, api: list[str]) -> None:
+    """Give ``module`` (if it has no ``__all__``) the exports ``api`` (the top-level names
+    it defines), its other public classes and functions, then its public attributes."""
+    if module.exports is not None:
+        return
+    own = sorted((m for m in module.members.values()
+                  if not m.is_alias and not m.name.startswith("_") and m.name not in api
+                  and not isinstance(m, griffe.Module)), key=lambda m: m.lineno or 0)
+    module.exports = [n for n in api if n in module.members] + \
+        [m.name for m in own if not isinstance(m, griffe.Attribute)] + \
+        [m.name for m in own if isinstance(m, griffe.Attribute)]
+
+
 class ShearjamDocstrings(griffe.Extension):
     """``#:`` attribute comments as docstrings; plain parameter paragraphs as lists."""
 
     def __init__(self) -> None:
         self._done: set[str] = set()
+        self._api = _top_level_sources()
 
     def _walk(self, obj: Any) -> None:
         for member in obj.members.values():
@@ -143,6 +172,8 @@ class ShearjamDocstrings(griffe.Extension):
                                                         parent=member)
             elif isinstance(member, griffe.Function | griffe.Class) and member.docstring:
                 member.docstring.value = convert(member.docstring.value, _names(member))
+            if isinstance(member, griffe.Module):
+                public_first(member, self._api.get(member.path, []))
             if isinstance(member, griffe.Module | griffe.Class):
                 self._walk(member)
 

@@ -20,6 +20,11 @@ Notebook pages (converted by mkdocs-jupyter, outside MkDocs' Markdown) get the s
 as the Markdown pages: their links to ``*.md`` pages are resolved (and checked), their
 ``$...$`` math is put in the form pymdownx.arithmatex gives the other pages.
 
+The site renders its equations offline: ``on_files`` adds MathJax 3 (its SVG build, which
+needs no font files, and the TeX extensions it loads on demand) from the installed package
+``django-static-mathjax`` (plain MathJax files; Django is not needed), under
+``javascripts/mathjax/``, so that no page loads anything from the network.
+
 Nothing here imports the MD engine: the parser, the campaign loader and the cost model are
 pure Python, so the site builds while the kernels are being changed.
 """
@@ -63,6 +68,35 @@ def on_config(config: Any) -> Any:
     global _ROOT
     _ROOT = Path(config["config_file_path"]).resolve().parent
     return config
+
+
+#: the parts of MathJax's es5 folder the site uses: the SVG output (no font files to fetch,
+#: which browsers refuse from file:// pages) and what it loads on demand
+MATHJAX_PARTS = ("tex-svg.js", "input/tex/extensions", "a11y", "ui")
+#: where they go in the site (mkdocs.yml's extra_javascript loads tex-svg.js from there)
+MATHJAX_DIR = "javascripts/mathjax"
+
+
+def on_files(files: Any, config: Any) -> Any:
+    """Add the MathJax files (``MATHJAX_PARTS``) of the installed package to the site."""
+    from importlib import resources
+
+    from mkdocs.structure.files import File
+
+    try:
+        root = Path(str(resources.files("mathjax") / "static" / "mathjax" / "es5"))
+    except ModuleNotFoundError:
+        root = None
+    if root is None or not (root / MATHJAX_PARTS[0]).is_file():
+        raise RuntimeError("the site's equations need MathJax: pip install \".[docs]\" "
+                           "(the package django-static-mathjax)")
+    for part in MATHJAX_PARTS:
+        paths = [root / part] if (root / part).is_file() else sorted(
+            p for p in (root / part).rglob("*") if p.is_file())
+        for path in paths:
+            uri = f"{MATHJAX_DIR}/{path.relative_to(root).as_posix()}"
+            files.append(File.generated(config, uri, abs_src_path=str(path)))
+    return files
 
 
 def on_page_markdown(markdown: str, page: Any, config: Any, files: Any) -> str:

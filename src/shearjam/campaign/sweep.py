@@ -721,8 +721,10 @@ def _client(scheduler: Any) -> tuple[Any, bool]:
     if isinstance(scheduler, str):
         try:
             from distributed import Client
-        except ImportError as exc:
-            raise ShearjamError(f"--scheduler needs dask distributed: {exc}") from None
+        except ImportError:
+            raise ShearjamError(f"a Dask scheduler ({scheduler}) needs dask's distributed, "
+                                "which local sweeps do without: install the cluster extra, "
+                                'pip install ".[cluster]" from a checkout of shearjam') from None
         try:
             return Client(scheduler, timeout="30s"), True
         except (OSError, TimeoutError) as exc:
