@@ -263,7 +263,7 @@ def load_results(results: str | Path) -> pd.DataFrame:
     for f in files:
         df = load_table(f)
         if len(df):
-            frames.append(clean_table(df).assign(campaign=f.stem))
+            frames.append(clean_table(df, source=str(f)).assign(campaign=f.stem))
     if not frames:
         raise ConfigError(f"the tables in {folder} have no rows")
     return pd.concat(frames, ignore_index=True)
