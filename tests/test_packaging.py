@@ -50,3 +50,12 @@ def test_citation_file_has_the_version_and_the_paper() -> None:
     assert "Universal scaling for the jamming transition" in text and "start: 647" in text
     assert f"## [Unreleased] — {BASE_VERSION.split('.dev')[0]}" in \
         (ROOT / "CHANGELOG.md").read_text()
+
+
+def test_the_site_loads_nothing_from_the_network() -> None:
+    """The docs render offline: MathJax comes from the site (docs/hooks/shearjam_docs.py
+    copies it in), and the theme uses the system's fonts."""
+    config = (ROOT / "mkdocs.yml").read_text()
+    scripts = re.search(r"^extra_javascript:\n((?:  - .*\n)+)", config, re.M)[1]
+    assert "javascripts/mathjax/tex-svg.js" in scripts and "://" not in scripts
+    assert re.search(r"^  font: false$", config, re.M)
