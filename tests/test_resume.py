@@ -12,6 +12,7 @@ import time
 import numpy as np
 import pytest
 
+from shearjam._files import StorageError
 from shearjam.config import RunConfig
 from shearjam.errors import BlowUpError, ConfigError, ShearjamError
 from shearjam.md import checkpoint
@@ -57,8 +58,9 @@ def test_failed_checkpoint_write_keeps_previous(tmp_path, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(np, "savez", broken_savez)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(StorageError, match="disk full") as failed:  # named, with a remedy
         checkpoint.write(state, tmp_path)
+    assert str(tmp_path / checkpoint.FILENAME) in str(failed.value)
     monkeypatch.undo()
     restored = checkpoint.load(tmp_path, CFG)
     assert restored.step == 100

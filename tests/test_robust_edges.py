@@ -9,7 +9,6 @@ import errno
 import json
 import os
 import re
-import shlex
 import signal
 import subprocess
 from pathlib import Path
@@ -246,3 +245,116 @@ def test_broken_summary_table_is_found_and_rebuilt(one_point_store, capsys):
     assert len(pd.read_parquet(parquet)) == 1
     rc, out, _ = run_main(capsys, "store", "verify", str(store))
     assert rc == 0, out
+
+
+# -- 11. a full disk names the file, keeps what was done, and the rerun completes ------------
+class FullDiskAt:
+    """Within the block, the ``k``-th ``os.fsync`` (every atomic write of shearjam ends in
+    one) fails with ENOSPC, as on a disk that filled up there; ``calls`` counts them."""
+
+    def __init__(self, k: int, monkeypatch: pytest.MonkeyPatch):
+        self.k, self.calls, self._monkeypatch = k, 0, monkeypatch
+        self._real = os.fsync
+
+    def _fsync(self, fd: int) -> None:
+        self.calls += 1
+        if self.calls == self.k:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        self._real(fd)
+
+    def __enter__(self) -> FullDiskAt:
+        self._monkeypatch.setattr(os, "fsync", self._fsync)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._monkeypatch.setattr(os, "fsync", self._real)
+
+
+def _reference_summary(tmp_path_factory, *args: str) -> dict:
+    out = tmp_path_factory.mktemp("ref") / "w"
+    assert main(["run", *args, "--out", str(out)]) == 0
+    return json.loads((out / "summary.json").read_text())
+
+
+def _same_physics(a: dict, b: dict) -> None:
+    for key in ("T", "S", "P", "Z", "steps", "energy_balance"):
+        assert a[key] == b[key], key
+
+
+def test_each_failed_write_of_a_run_is_named_and_the_rerun_completes(tmp_path,
+                                                                     tmp_path_factory,
+                                                                     capsys, monkeypatch):
+    """ENOSPC at the k-th fsync, for every k of a short run with a trajectory: the run
+    stops with exit 2 and a message naming where, and the same command then completes to
+    the numbers of a run that saw no fault."""
+    args = [*TINY, "--trajectory-every", "20", "--checkpoint-strain", "0.02"]
+    reference = _reference_summary(tmp_path_factory, *args)
+    capsys.readouterr()
+    k = 0
+    while True:
+        k += 1
+        out = tmp_path / f"w{k}"
+        with FullDiskAt(k, monkeypatch) as disk:
+            rc, _, err = run_main(capsys, "run", *args, "--out", str(out))
+        if disk.calls < k:  # every write of the run has failed once
+            assert rc == 0
+            break
+        assert rc == 2, (k, err)
+        assert str(out) in err and "No space left" in err and "run the same command" in err, \
+            (k, err)
+        assert "Traceback" not in err
+        rc, _, err = run_main(capsys, "run", *args, "--out", str(out))
+        assert rc == 0, (k, err)
+        _same_physics(json.loads((out / "summary.json").read_text()), reference)
+        assert json.loads((out / "run.json").read_text())["status"] == "complete"
+    assert k > 6  # run.json, checkpoints, results, trajectory
+
+
+@pytest.fixture
+def small_tmpfs(tmp_path) -> Path:
+    """A 200 kB tmpfs (unmounted afterwards); skipped where mounting is not allowed."""
+    mnt = tmp_path / "mnt"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(mnt)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("mounting a tmpfs is not allowed here")
+    yield mnt
+    subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+def test_full_tmpfs_names_the_path_and_the_rerun_completes(small_tmpfs, tmp_path_factory,
+                                                          capsys):
+    args = ["--n", "1000", "--rate", "1e-2", "--equil-strain", "0.05", "--strain", "0.05"]
+    reference = _reference_summary(tmp_path_factory, *args)
+    out = small_tmpfs / "w"
+    rc, _, err = run_main(capsys, "run", *args, "--out", str(out))
+    assert rc == 2
+    assert str(out) in err and "No space left" in err and "free space" in err, err
+    assert not [p for p in out.rglob("*") if p.is_file() and ".tmp" in p.name]  # cleaned
+    subprocess.run(["mount", "-o", "remount,size=4m", str(small_tmpfs)], check=True)
+    rc, _, err = run_main(capsys, "run", *args, "--out", str(out))
+    assert rc == 0, err
+    _same_physics(json.loads((out / "summary.json").read_text()), reference)
+
+
+def test_each_failed_write_of_a_ramp_is_named_and_the_rerun_completes(tmp_path, monkeypatch):
+    from shearjam._files import StorageError
+
+    ramp = Ramp(BASE, (1e-2, 3e-3))
+    reference = run_ramp(ramp, tmp_path / "ref")
+    k = 0
+    while True:
+        k += 1
+        out = tmp_path / f"r{k}"
+        with FullDiskAt(k, monkeypatch) as disk:
+            try:
+                run_ramp(ramp, out)
+            except StorageError as exc:
+                assert str(out) in str(exc) and "No space left" in str(exc), (k, exc)
+        if disk.calls < k:
+            break
+        table = run_ramp(ramp, out)
+        for key in ("S", "T", "Z", "steps"):
+            np.testing.assert_array_equal(table[key], reference[key], err_msg=f"{k} {key}")
+        assert list(pd.read_csv(out / TABLE)["stage"]) == [0, 1]
+    assert k > 8

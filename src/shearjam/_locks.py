@@ -30,9 +30,13 @@ def acquire(path: Path) -> int:
         if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
             raise LockHeld(holder(path)) from None
         raise
-    os.ftruncate(fd, 0)
-    os.write(fd, f"{os.getpid()} {socket.gethostname()}\n".encode())
-    os.fsync(fd)
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()} {socket.gethostname()}\n".encode())
+        os.fsync(fd)
+    except OSError:  # a full disk: not held, or this process would lock itself out
+        release(fd)
+        raise
     return fd
 
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -41,10 +42,11 @@ import numpy as np
 import pandas as pd
 
 from shearjam import _locks, _signals
+from shearjam._files import storage_error
 from shearjam._version import __version__
 from shearjam.config import EngineSettings, RunConfig, check_memory
 from shearjam.errors import ConfigError, DamagedFileError, Interrupted, RunDirError
-from shearjam.rundir import probe_writable, write_json_atomic
+from shearjam.rundir import is_tmp, probe_writable, write_json_atomic
 
 MARKER = "ramp.json"
 TABLE = "flowcurve.csv"
@@ -239,7 +241,13 @@ def run_ramp(ramp: Ramp, directory: str | Path, settings: EngineSettings | None 
                 ckpt.write(state, sdir)  # the end state, for the next stage
                 result = summarize(state, wall_total=time.perf_counter() - t0)
                 result.summary.update(_stage_fields(ramp, k, state, result.timeseries))
-                result.save(sdir)  # summary.json last: the stage is finished
+                try:
+                    result.save(sdir)  # summary.json last: the stage is finished
+                except OSError as exc:  # a full disk: the end state is in the checkpoint
+                    _remove_tmp(sdir)
+                    raise storage_error(exc, sdir, "the stage's end state is kept in its "
+                                        "checkpoint, from which its results are written "
+                                        "again") from None
                 write_table(flow_table(out), out / TABLE)
             if on_stage is not None:
                 on_stage(k, result.summary)
@@ -253,6 +261,13 @@ def run_ramp(ramp: Ramp, directory: str | Path, settings: EngineSettings | None 
         return table
     finally:
         _locks.release(fd)
+
+
+def _remove_tmp(directory: Path) -> None:
+    """The temporary files of failed writes, which would hold the space a rerun needs."""
+    for entry in directory.iterdir():
+        if is_tmp(entry.name) and entry.is_file():
+            entry.unlink(missing_ok=True)
 
 
 def _stage_fields(ramp: Ramp, k: int, state: Any, ts: dict[str, np.ndarray]) -> dict[str, Any]:
@@ -365,8 +380,16 @@ def _damaged_stage(path: Path, why: str) -> DamagedFileError:
 def write_table(table: pd.DataFrame, path: Path) -> None:
     """``table`` as CSV at ``path``, replaced in one step (a reader never sees half)."""
     tmp = path.with_name(f".{path.name}.tmp")
-    table.to_csv(tmp, index=False)
-    tmp.replace(path)
+    try:
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+            table.to_csv(fh, index=False)
+            fh.flush()
+            os.fsync(fh.fileno())
+        tmp.replace(path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise storage_error(exc, path, "it is rebuilt from the files it is read from "
+                            "whenever the command finishes") from None
 
 
 def _check_same_ramp(out: Path, ramp: Ramp) -> None:
@@ -403,10 +426,16 @@ def _open(out: Path, ramp: Ramp, settings: EngineSettings) -> int:
     except _locks.LockHeld as held:
         raise RunDirError(f"{out} is in use by pid {held.holder}; wait for that ramp to "
                           "finish or choose another directory") from None
+    except OSError as exc:
+        raise storage_error(exc, out / "lock", "nothing was written") from None
     if not marker.is_file():
-        write_json_atomic(marker, {"format": FORMAT, "ramp": ramp.to_dict(),
-                                   "settings": settings.to_dict(), "version": __version__,
-                                   "created": time.time()})
+        try:
+            write_json_atomic(marker, {"format": FORMAT, "ramp": ramp.to_dict(),
+                                       "settings": settings.to_dict(),
+                                       "version": __version__, "created": time.time()})
+        except BaseException:  # a full disk: unlocked again, for the rerun
+            _locks.release(fd)
+            raise
     return fd
 
 

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from shearjam import _locks
-from shearjam._files import sha256_file, write_problem
+from shearjam._files import sha256_file, storage_error, write_problem
 from shearjam._version import __version__
 from shearjam.errors import DamagedFileError, RunDirError
 
@@ -43,11 +43,14 @@ OWN_NAMES = {MARKER, LOCK, CHECKPOINT, TRAJECTORY, *RESULT_FILES, "snapshot.png"
 FORMAT = 1
 
 
-def _is_tmp(name: str) -> bool:
+def is_tmp(name: str) -> bool:
+    """A temporary file of an atomic write (left by a kill or a full disk)."""
     return name.endswith((".tmp", ".tmp.npz", ".tmp.h5")) or ".tmp." in name
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
+    """``data`` as JSON at ``path``, replaced in one step; a failed write (a full disk)
+    leaves the previous file and is a ``StorageError`` naming it."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         with open(tmp, "w", encoding="utf-8") as fh:
@@ -55,6 +58,8 @@ def write_json_atomic(path: Path, data: Any) -> None:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        raise storage_error(exc, path, f"{path.name} is as it was") from None
     finally:
         with contextlib.suppress(OSError):
             tmp.unlink()
@@ -117,7 +122,7 @@ class RunDir:
         holds only a lock (a run starting there)."""
         if self.marker_path.is_file():
             return True
-        names = {p.name for p in self.path.iterdir() if not _is_tmp(p.name)}
+        names = {p.name for p in self.path.iterdir() if not is_tmp(p.name)}
         if names <= {LOCK}:  # empty, or another run is just starting here (its lock says who)
             return True
         return names <= OWN_NAMES and bool(names & {CHECKPOINT, "summary.json"})
@@ -161,7 +166,7 @@ class RunDir:
                 raise RunDirError(f"{target} is a directory; shearjam writes a file there: "
                                   "move it away or choose another --out")
         self._lock()
-        self._clean_tmp()
+        self.clean_tmp()
         return self
 
     def _lock(self) -> None:
@@ -172,14 +177,13 @@ class RunDir:
                 f"--out {self.path} is in use by pid {held.holder}; wait for "
                 "that run to finish or choose another directory") from None
         except OSError as exc:
-            raise RunDirError(f"cannot create or lock {self.path / LOCK}: "
-                              f"{exc.strerror or exc}") from None
+            raise storage_error(exc, self.path / LOCK, "nothing was written") from None
 
-    def _clean_tmp(self) -> None:
+    def clean_tmp(self) -> None:
         for d in (self.path, self.checkpoint_dir):
             if d.is_dir():
                 for entry in d.iterdir():
-                    if _is_tmp(entry.name) and entry.is_file():
+                    if is_tmp(entry.name) and entry.is_file():
                         with contextlib.suppress(OSError):
                             entry.unlink()
 
@@ -211,7 +215,7 @@ class RunDir:
         if not self.checkpoint_dir.is_dir():
             return
         for entry in self.checkpoint_dir.iterdir():
-            if entry.name == FILENAME or (_is_tmp(entry.name) and entry.is_file()):
+            if entry.name == FILENAME or (is_tmp(entry.name) and entry.is_file()):
                 with contextlib.suppress(FileNotFoundError):
                     entry.unlink()
         with contextlib.suppress(OSError):  # not empty: what is left is not ours to remove

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from shearjam import _signals
+from shearjam._files import storage_error
 from shearjam.config import EngineSettings, RunConfig
 from shearjam.errors import ConfigError, Interrupted, RunDirError
 
@@ -363,7 +364,13 @@ def _execute(rd: Any, cfg: RunConfig, settings: EngineSettings, options: dict[st
     try:
         with _signals.Deferred() as deferred:
             if rd is not None:
-                paths = result.save(out)
+                try:
+                    paths = result.save(out)
+                except OSError as exc:  # a full disk: the end state is in the checkpoint
+                    rd.clean_tmp()  # the half-written results take no space
+                    raise storage_error(exc, out, "the run's end state is kept in "
+                                        f"{ckpt_dir}, from which the results are written "
+                                        "again") from None
                 # the trajectory is a result too: its checksum goes into run.json
                 rd.complete([*paths, rd.trajectory_path] if every else paths)
     except KeyboardInterrupt:  # only where signals cannot be deferred (not the main thread)

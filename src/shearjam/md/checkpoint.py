@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from shearjam._files import storage_error
 from shearjam._version import __version__
 from shearjam.config import EngineSettings, RunConfig, split_settings
 from shearjam.errors import DamagedFileError, ShearjamError
@@ -76,6 +77,9 @@ def write(state: EngineState, directory: str | Path, trajectory: str | None = No
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, final)
+    except OSError as exc:  # a full disk: the checkpoint before this one is still there
+        raise storage_error(exc, final, "the checkpoint before this one, if any, is kept") \
+            from None
     finally:
         if tmp.exists():
             tmp.unlink()

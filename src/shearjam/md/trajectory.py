@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from shearjam._files import storage_error
 from shearjam.errors import ConfigError, DamagedFileError
 
 #: why a D = 4 run writes no trajectory, and where its configurations are
@@ -105,9 +106,13 @@ class TrajectoryWriter:
     def flush(self) -> None:
         """Write the buffered frames to the file and fsync it (before each checkpoint)."""
         if self._file is not None:
-            self._file.flush()
-            with open(self.path, "rb") as fh:
-                os.fsync(fh.fileno())
+            try:
+                self._file.flush()
+                with open(self.path, "rb") as fh:
+                    os.fsync(fh.fileno())
+            except OSError as exc:  # the checkpoint that would count these frames is not written
+                raise storage_error(exc, self.path, "the frames up to the last checkpoint "
+                                    "are kept") from None
 
     def append(self, positions: np.ndarray, velocities: np.ndarray, diameters: np.ndarray,
                box: float, offset: float, step: int) -> None:
