@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from importlib import resources
 
@@ -67,6 +68,8 @@ def test_observables_are_attributes_and_listed(result):
     assert type(result).S.__doc__.startswith("shear stress")
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):
         result.nothing  # noqa: B018
+    trimmed = dataclasses.replace(result, summary={"T": 1.0})
+    assert trimmed.T == 1.0 and not hasattr(trimmed, "S")  # an absent field: AttributeError
 
 
 def test_saved_files_carry_units_and_species(result, tmp_path):

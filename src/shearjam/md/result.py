@@ -195,7 +195,10 @@ def _observable(name: str, doc: str) -> property:
     """A typed, documented attribute that reads ``summary[name]``."""
 
     def get(self: RunResult) -> float:
-        return self.summary[name]
+        try:
+            return self.summary[name]
+        except KeyError:
+            raise AttributeError(f"this run's summary has no {name!r}") from None
 
     return property(get, doc=doc)
 
