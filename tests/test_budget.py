@@ -8,7 +8,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from shearjam.analysis.budget import PARAMETERS, exponent_budget, phi_j_scan
+from shearjam.analysis.budget import (
+    PARAMETERS,
+    exponent_budget,
+    phi_j_scan,
+    seed_error_scale,
+)
 from shearjam.analysis.theory import exponents, synthetic_table
 from shearjam.errors import ConfigError
 
@@ -38,6 +43,7 @@ def test_budget_recovers_the_exponents_within_the_total_error(table):
     budget = exponent_budget(table, 2, (PHI_TRUE, 0.0, "exact"), _theory(), n_bootstrap=30)
     assert set(budget.systematics) == {"rate window", "Phi window", "system size"}
     assert "phi_J" not in budget.systematics  # phi_J exact: nothing to vary
+    assert budget.missing == {"phi_J": "its error is not known"}
     for name in PARAMETERS:
         assert abs(budget.values[name] - _theory()[name]) <= 3 * budget.total(name), name
         assert budget.stat[name] > 0
@@ -52,7 +58,7 @@ def test_an_uncertain_phi_j_adds_its_systematic_and_grows_the_total(table):
         assert loose.systematics["phi_J"][name] > 0
         assert loose.total(name) > exact.total(name)
     text = loose.markdown()
-    assert "phi_J = 0.84300 +- 0.00200 (loose)" in text
+    assert "φ_J = 0.84300 ± 0.00200 (loose)" in text
     assert "lower bounds" not in text
 
 
@@ -73,6 +79,24 @@ def test_sources_that_cannot_be_evaluated_are_named(table):
     assert budget.missing["system size"] == "one system size"
     assert "Phi window" in budget.missing
     assert "lower bounds" in budget.markdown()
+
+
+def test_seed_error_scale_measures_the_scatter_beyond_the_errors():
+    """Packings drawn with twice the scatter their errors state: chi2/dof about 4, a
+    scale about 2; packings within their errors: 1."""
+    rng = np.random.default_rng(0)
+    rows = []
+    for phi in (0.84, 0.85):
+        for seed in range(6):
+            for q_true in (1.0,):
+                rows.append({"dim": 2, "n": 1000, "phi": phi, "rate": 1e-5, "seed": seed,
+                             "T": q_true + 0.02 * rng.standard_normal(), "T_err": 0.01,
+                             "S": q_true + 0.01 * rng.standard_normal(), "S_err": 0.01})
+    df = pd.DataFrame(rows)
+    both = seed_error_scale(df)
+    assert 1.3 < both < 2.3
+    assert seed_error_scale(df, ("S",)) < 1.5
+    assert seed_error_scale(df.drop_duplicates(["phi"])) == 1.0
 
 
 def test_phi_j_scan_moves_the_exponents(table):

@@ -89,25 +89,46 @@ class Budget:
     def markdown(self) -> str:
         """A table: value +- stat +- sys, each systematic source, the theory, the distance."""
         sources = list(self.systematics)
-        head = ["exponent", "value +- stat +- sys", *sources, "theory", "distance"]
+        head = ["exponent", "value ± stat ± sys", *sources, "theory", "distance"]
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for r in self.rows():
             dist = r["distance"]
             cells = [r["parameter"],
-                     f"{r['value']:.3f} +- {r['stat']:.3f} +- {r['sys']:.3f}",
+                     f"{r['value']:.3f} ± {r['stat']:.3f} ± {r['sys']:.3f}",
                      *(f"{r[f'sys_{s}']:.3f}" for s in sources),
                      f"{r['theory']:g}",
                      "n/a" if dist is None else f"{dist:+.1f} total"]
             lines.append("| " + " | ".join(cells) + " |")
         value, err, source = self.phi_j
         lines.append("")
-        lines.append(f"phi_J = {value:.5f} +- {err:.5f} ({source}), held fixed; "
+        lines.append(f"φ_J = {value:.5f} ± {err:.5f} ({source}), held fixed; "
                      f"{self.n_points} points; statistical errors scaled by "
                      f"{self.error_scale:.2f} (the packings' scatter).")
         if self.missing:
             lines.append("Not evaluated, so the totals are lower bounds: " + "; ".join(
                 f"{k} ({v})" for k, v in self.missing.items()) + ".")
         return "\n".join(lines)
+
+
+def seed_error_scale(rows: pd.DataFrame, quantities: tuple[str, ...] = ("T", "S")) -> float:
+    """sqrt of the pooled chi2/dof of the packings (seeds) about their weighted mean, over
+    every (D, N, phi, rate) with two or more seeds and the quantities given; 1 where there
+    are none or the scatter is within the errors. The factor by which single runs' blocking
+    errors understate the packing-to-packing scatter."""
+    chi2, dof = 0.0, 0
+    for _key, group in rows.groupby(["dim", "n", "phi", "rate"]):
+        if len(group) < 2:
+            continue
+        for q in quantities:
+            x, e = group[q].to_numpy(float), group[f"{q}_err"].to_numpy(float)
+            ok = np.isfinite(x) & (e > 0)
+            if ok.sum() < 2:
+                continue
+            w = 1.0 / e[ok] ** 2
+            mean = np.sum(w * x[ok]) / np.sum(w)
+            chi2 += float(np.sum(w * (x[ok] - mean) ** 2))
+            dof += int(ok.sum()) - 1
+    return math.sqrt(max(1.0, chi2 / dof)) if dof else 1.0
 
 
 def _fit(rows: pd.DataFrame, dim: int, phi_j: float, n_bootstrap: int, seed: int
@@ -174,6 +195,8 @@ def exponent_budget(rows: pd.DataFrame, dim: int, phi_j: tuple[float, float, str
         ups = [shift("phi_J", base, value + s * err) for s in (1, -1)]
         if all(u is not None for u in ups):
             budget.systematics["phi_J"] = {k: max(u[k] for u in ups) for k in PARAMETERS}
+    else:
+        budget.missing["phi_J"] = "its error is not known"
     top = base["rate"].max()
     lower = base[base["rate"] < top * (1 - 1e-9)]
     s = shift("rate window", lower if len(lower) else None, why_none="one rate only")

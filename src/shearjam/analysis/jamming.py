@@ -8,7 +8,9 @@ the distribution of phi_J scale with the system's linear size: with omega = 1 / 
 
 nu about 0.7 in 2D and 3D. Both are fitted here, each with its own omega, so that the width
 gives an estimate of nu that does not lean on the extrapolation. Errors come from a bootstrap
-over packings (resampled within each size), so they contain the packing-to-packing scatter.
+over packings (resampled within each size; half the 16-84 % range of the refitted values,
+robust to the heavy tails of an extrapolation), so they contain the packing-to-packing
+scatter.
 A fit that its data cannot constrain (too few sizes or packings, an exponent at the bound of
 its range, an error as wide as that range) is reported as not determined, with the reason,
 and carries no value.
@@ -71,7 +73,7 @@ def size_statistics(table: pd.DataFrame) -> pd.DataFrame:
 class ScalingFit:
     """One finite-size fit. quantity: "mean" (phi_J(inf) - a N^-omega) or "width"
     (w_0 N^-omega). value: phi_J(inf) or w_0; amplitude: a (mean only); nu = 1 / (omega D);
-    *_err: bootstrap standard deviations over packings; chi2 / dof of the weighted fit.
+    *_err: half the 16-84 % range of the bootstrap over packings; chi2 / dof of the weighted fit.
     determined: False when the data cannot constrain it (then reason says why and the
     values are NaN)."""
 
@@ -196,16 +198,24 @@ def fit_finite_size(table: pd.DataFrame, dim: int, quantity: str = "mean",
                       "the sizes do not constrain it")
         return fit
     fit.nu = 1.0 / (omega * dim)
-    fit.nu_err = float(np.std(1.0 / (omegas * dim), ddof=1))
+    fit.nu_err = _spread(1.0 / (omegas * dim))
     if quantity == "mean":
         fit.value, fit.amplitude = float(params[0]), float(params[1])
-        fit.value_err = float(np.std(boot[:, 0], ddof=1))
-        fit.amplitude_err = float(np.std(boot[:, 1], ddof=1))
+        fit.value_err = _spread(boot[:, 0])
+        fit.amplitude_err = _spread(boot[:, 1])
     else:
         fit.value = float(np.exp(params[0]))
-        fit.value_err = float(np.std(np.exp(boot[:, 0]), ddof=1))
+        fit.value_err = _spread(np.exp(boot[:, 0]))
     fit.determined = True
     return fit
+
+
+def _spread(values: np.ndarray) -> float:
+    """Half the 16-84 % range of bootstrap values: the standard deviation for a normal
+    distribution, and not blown up by the few resamplings whose fit lands far away (the
+    extrapolation's distribution has heavy tails)."""
+    low, high = np.percentile(values, [16, 84])
+    return float(0.5 * (high - low))
 
 
 def _fast_stats(df: pd.DataFrame) -> pd.DataFrame:
