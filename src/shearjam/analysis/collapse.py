@@ -782,9 +782,9 @@ def _collapse_verdict(curves: Sequence[tuple[str, _Curves]], quantities: Sequenc
             why.setdefault(n, f"only {n_overlap} points overlap another curve for {len(free)} "
                            "free parameters; a collapse fit needs twice as many")
     for n in free:
-        lo, hi = _BOUNDS.get(n, _EXPONENT_BOUNDS)
         if n == "phi_J" or n in why:
             continue
+        lo, hi = _BOUNDS.get(n, _EXPONENT_BOUNDS)
         if min(params[n] - lo, hi - params[n]) <= 1e-6 * (hi - lo):
             edge = lo if params[n] - lo < hi - params[n] else hi
             why[n] = f"at the bound {edge:g} of its search: the data push it beyond"
