@@ -358,3 +358,41 @@ def test_each_failed_write_of_a_ramp_is_named_and_the_rerun_completes(tmp_path, 
             np.testing.assert_array_equal(table[key], reference[key], err_msg=f"{k} {key}")
         assert list(pd.read_csv(out / TABLE)["stage"]) == [0, 1]
     assert k > 8
+
+
+# -- 3. an interrupt that lands in a callback of compiled code ends the command with 130 -----
+def test_interrupt_inside_compiled_code_is_an_interrupt(monkeypatch, capsys):
+    """A compiled function that calls back into Python (numba unpickles objects at run time)
+    may meet the Ctrl-C there; numba then returns with the exception set, a SystemError.
+    The command must still end as interrupted (130), never as an internal error."""
+    import threading
+    import time
+
+    from numba import njit
+
+    import shearjam.cli.exponents as exponents
+
+    @njit(error_model="numpy")
+    def compiled(x, args):
+        s = np.empty(3)
+        for i in range(3):
+            s[i] = x[i] * args[0][i] + args[1][i]
+        return s.copy(), s[0]
+
+    x, args = np.ones(3), (np.ones(3), np.ones(3), 1.0, np.arange(3))
+    compiled(x, args)
+
+    def busy(_args) -> int:
+        while True:
+            compiled(x, args)
+
+    monkeypatch.setattr(exponents, "handler", busy)
+    codes = []
+    for k in range(150):
+        timer = threading.Timer(0.002 + 0.0001 * k, os.kill, (os.getpid(), signal.SIGINT))
+        timer.start()
+        codes.append(main(["exponents"]))
+        timer.join()
+        time.sleep(0.06)  # a resent signal (50 ms) is delivered within the same call
+    err = capsys.readouterr().err
+    assert "internal error" not in err and set(codes) == {130}, err[-500:]

@@ -1,8 +1,12 @@
-"""Signals that arrive while numba compiles, and what a process must do after one.
+"""Signals that arrive while numba compiles or runs compiled code, and what a process must
+do after one.
 
 A Python exception raised by a signal handler inside a ctypes callback of llvmlite (numba's
-compiler) is printed and lost, so a handler that wants to raise asks ``resend_if_compiling``
-first: inside such a callback the signal is sent again 50 ms later, and the handler returns.
+compiler) is printed and lost, and one raised inside a Python function that compiled code
+calls back (numba unpickles objects at run time) comes out of the compiled function as a
+SystemError "returned a result with an exception set". So a handler that wants to raise asks
+``resend_if_in_callback`` first: inside such a callback the signal is sent again 50 ms
+later, and the handler returns.
 Whoever restores the signal handlers afterwards calls ``cancel_resends`` first, so that a
 resent signal cannot meet the default action (a silent kill). ``received`` tells whether any
 signal came: the interpreter may then hold an "unhandled KeyboardInterrupt" flag and kill
@@ -33,12 +37,19 @@ def received() -> bool:
     return _received
 
 
-def resend_if_compiling(signum: int, frame: object) -> bool:
-    """True (and ``signum`` resent to this process in 50 ms) when ``frame`` is inside llvmlite."""
+#: where an exception raised by a signal handler cannot propagate: llvmlite's callbacks
+#: (compiling) and the Python that compiled code calls back into (running)
+_CALLBACK_FILES = ("llvmlite", os.path.join("numba", "core", "serialize.py"))
+
+
+def resend_if_in_callback(signum: int, frame: object) -> bool:
+    """True (and ``signum`` resent to this process in 50 ms) when ``frame`` is inside a
+    callback of llvmlite or of numba-compiled code (``_CALLBACK_FILES``)."""
     note_signal()
     f = frame
     while f is not None:
-        if "llvmlite" in getattr(getattr(f, "f_code", None), "co_filename", ""):
+        name = getattr(getattr(f, "f_code", None), "co_filename", "")
+        if any(part in name for part in _CALLBACK_FILES):
             timer = threading.Timer(0.05, os.kill, (os.getpid(), signum))
             timer.daemon = True
             _pending.append(timer)

@@ -49,10 +49,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _interrupt(signum: int, frame: object) -> None:
-    """SIGINT/SIGTERM -> KeyboardInterrupt, except inside a ctypes callback of llvmlite (numba
-    compiling), where an exception would be printed and lost: the signal comes again 50 ms
-    later instead."""
-    if _signals.resend_if_compiling(signum, frame):
+    """SIGINT/SIGTERM -> KeyboardInterrupt, except inside a callback of llvmlite (numba
+    compiling) or of compiled code, where the exception would be lost or become a
+    SystemError: the signal comes again 50 ms later instead."""
+    if _signals.resend_if_in_callback(signum, frame):
         return
     raise KeyboardInterrupt(f"signal {signum}")
 
@@ -153,14 +153,23 @@ def _dispatch(args: argparse.Namespace, command: str) -> int:
         return EXIT_BAD_INPUT
     except (KeyboardInterrupt, BrokenPipeError, SystemExit):
         raise
-    except Exception as exc:  # a bug: one line, the traceback on request
-        if os.environ.get(DEBUG_ENV):
-            import traceback
+    except SystemError as exc:
+        if isinstance(exc.__cause__, KeyboardInterrupt):  # a resend that came too late
+            raise exc.__cause__ from None
+        return _internal_error(command, exc)
+    except Exception as exc:
+        return _internal_error(command, exc)
 
-            traceback.print_exc()
-        _error(command, f"internal error: {type(exc).__name__}: {exc} (please report it; "
-               f"set {DEBUG_ENV}=1 to see the traceback)")
-        return EXIT_FAILED
+
+def _internal_error(command: str, exc: Exception) -> int:
+    """A bug: one line, the traceback on request."""
+    if os.environ.get(DEBUG_ENV):
+        import traceback
+
+        traceback.print_exception(exc)
+    _error(command, f"internal error: {type(exc).__name__}: {exc} (please report it; "
+           f"set {DEBUG_ENV}=1 to see the traceback)")
+    return EXIT_FAILED
 
 
 def _error(command: str, message: str) -> None:

@@ -320,7 +320,7 @@ class _SignalTrap:
         self.caught = signum
         _signals.note_signal()
         if self.immediate:
-            if _signals.resend_if_compiling(signum, frame):  # an exception would be lost there
+            if _signals.resend_if_in_callback(signum, frame):  # an exception would be lost there
                 return
             self.immediate = False
             raise Interrupted(f"stopped by signal {signum} before the first steps of this "
