@@ -396,3 +396,28 @@ def test_interrupt_inside_compiled_code_is_an_interrupt(monkeypatch, capsys):
         time.sleep(0.06)  # a resent signal (50 ms) is delivered within the same call
     err = capsys.readouterr().err
     assert "internal error" not in err and set(codes) == {130}, err[-500:]
+
+
+# -- the confusing cases ------------------------------------------------------------------------
+def test_negative_values_get_the_range_message(capsys, tmp_path):
+    for argv, words in ((["run", "--rate", "-1e-3"], ("rate = -0.001", "allowed range")),
+                        (["ramp", "--rates", "-1e-3,1e-4", "--out", str(tmp_path / "r")],
+                         ("rates[0]", "allowed range"))):
+        rc, _, err = run_main(capsys, *argv)
+        assert rc == 2 and "usage:" not in err, err
+        assert all(w in err for w in words), err
+
+
+def test_unrecognized_arguments_show_the_commands_usage(capsys, tmp_path):
+    with pytest.raises(SystemExit) as stop:
+        main(["report", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2
+    assert "usage: shearjam report" in err and f"unrecognized arguments: {tmp_path}" in err
+
+
+def test_a_gas_prints_no_warnings_and_no_nan(capsys, tmp_path):
+    rc, out, err = run_main(capsys, "run", "--n", "64", "--phi", "1e-3", "--rate", "1e-2",
+                            "--equil-strain", "0.05", "--strain", "0.05")
+    assert rc == 0 and err == "", err
+    assert "nan" not in out.lower() and "omega  = n/a" in out and "energy balance: n/a" in out

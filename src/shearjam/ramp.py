@@ -239,7 +239,8 @@ def run_ramp(ramp: Ramp, directory: str | Path, settings: EngineSettings | None 
                           checkpoint_interval=checkpoint_interval)
                 state.backend.sync(state)
                 ckpt.write(state, sdir)  # the end state, for the next stage
-                result = summarize(state, wall_total=time.perf_counter() - t0)
+                with np.errstate(invalid="ignore", divide="ignore"):  # a gas: omega NaN
+                    result = summarize(state, wall_total=time.perf_counter() - t0)
                 result.summary.update(_stage_fields(ramp, k, state, result.timeseries))
                 try:
                     result.save(sdir)  # summary.json last: the stage is finished

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import signal
 import sys
 import threading
@@ -31,6 +32,25 @@ EXIT_RUN_INTERRUPTED = 3
 EXIT_INTERRUPTED = 130
 #: set (to anything) to see the traceback of an internal error
 DEBUG_ENV = "SHEARJAM_DEBUG"
+
+
+#: a negative number or list of numbers, as an option's value ("-1e-3", "-0.5,1")
+_NEGATIVE_VALUE = re.compile(r"-(inf|nan|(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?)"
+                             r"(,[-+]?(inf|nan|(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?))*", re.I)
+
+
+def attach_negative_values(words: list[str]) -> list[str]:
+    """``--rate -1e-3`` -> ``--rate=-1e-3``: argparse reads "-1e-3" as an option (it takes
+    only plain forms like -1 and -1.5 for numbers) and answers with its usage; attached,
+    the value reaches the check that names the parameter and its allowed range."""
+    out: list[str] = []
+    for word in words:
+        if out and out[-1].startswith("--") and "=" not in out[-1] \
+                and _NEGATIVE_VALUE.fullmatch(word):
+            out[-1] = f"{out[-1]}={word}"
+        else:
+            out.append(word)
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -103,7 +123,12 @@ def _main(argv: list[str] | None, restore_signals: bool) -> int:
                 if previous is not signal.SIG_IGN:
                     old[sig] = signal.signal(sig, _interrupt)
         parser = build_parser()
-        args = parser.parse_args(argv)
+        args, extra = parser.parse_known_args(attach_negative_values(words))
+        if extra:  # the command's usage, not the top level's (which lists no options)
+            commands = next(a for a in parser._actions
+                            if isinstance(a, argparse._SubParsersAction))
+            target = commands.choices.get(getattr(args, "command", None), parser)
+            target.error(f"unrecognized arguments: {' '.join(extra)}")
         if not getattr(args, "func", None):
             parser.print_help()
             return EXIT_BAD_INPUT

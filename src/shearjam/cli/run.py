@@ -393,20 +393,29 @@ def _print_table(s: dict, out: Path | None) -> None:
     print(f"D = {s['dim']}  N = {s['n']}  phi = {s['phi']}  rate = {s['rate']:g}  "
           f"Delta = {s['delta']}  dt = {s['dt']}  seed = {s['seed']}")
     for key in ("T", "S", "P", "Z", "omega", "mu"):
-        n_eff = s["n_eff"].get(key, float("nan"))
-        print(f"  {key:6s} = {s[key]:.6g} +- {s[key + '_err']:.2g}   (n_eff {n_eff:.0f})")
+        value, err = s[key], s[key + "_err"]
+        if not math.isfinite(value):  # omega of a gas (T = 0): undefined, not a number
+            print(f"  {key:6s} = n/a")
+        elif err == 0 and value == 0:  # nothing moved or touched: no samples to count
+            print(f"  {key:6s} = 0 (every record)")
+        else:
+            n_eff = s["n_eff"].get(key, float("nan"))
+            print(f"  {key:6s} = {value:.6g} +- {err:.2g}   (n_eff {n_eff:.0f})")
     if s.get("contact_law") == "frictional":
         print(f"  friction mu = {s['friction_mu']:g}: sliding fraction = "
               f"{s['sliding_fraction']:.4g} +- {s['sliding_fraction_err']:.2g}, mean spin "
               f"omega_z = {s['omega_z']:.4g} +- {s['omega_z_err']:.2g} (vorticity/2 = "
               f"{-s['rate'] / 2:.4g})")
         print(f"  energy balance <-rate P_yx V>/<Dis> - 1 = {s['energy_balance']:+.3%}")
-    else:
+    elif math.isfinite(s["energy_balance"]):
         print(f"  energy balance <rate S V>/<Dis> - 1 = {s['energy_balance']:+.3%}")
+    else:
+        print("  energy balance: n/a (no dissipation: no contacts)")
     resumed = s["resumed_from_step"]
     session = f" (this session, resumed at step {resumed})" if resumed else ""
-    print(f"  {s['steps']} steps in {s['wall_s']:.1f} s{session}, "
-          f"{s['ns_per_particle_step']:.1f} ns per particle-step")
+    speed = s["ns_per_particle_step"]  # NaN when every step was in the untimed first chunk
+    speed_text = f", {speed:.1f} ns per particle-step" if math.isfinite(speed) else ""
+    print(f"  {s['steps']} steps in {s['wall_s']:.1f} s{session}{speed_text}")
     if not s["errors_converged"]:
         print("  note: the blocking errors did not reach a plateau; measure a longer strain")
     drifting = [f"{k} ({z:+.1f})" for k, z in (s.get("halves_z") or {}).items()

@@ -494,7 +494,8 @@ def simulate(config: RunConfig, settings: EngineSettings | None = None, *,
         state.backend.sync(state)
         if ckpt_dir is not None:
             path = _checkpoint(state, ckpt_dir, traj)
-        result = summarize(state, wall_total=time.perf_counter() - t_start)
+        with np.errstate(invalid="ignore", divide="ignore"):  # a gas: omega = S/(nT) NaN
+            result = summarize(state, wall_total=time.perf_counter() - t_start)
         if record is not None:
             result.summary["initial"] = record
     if late is not None and late.caught is not None:
