@@ -421,3 +421,117 @@ def test_a_gas_prints_no_warnings_and_no_nan(capsys, tmp_path):
                             "--equil-strain", "0.05", "--strain", "0.05")
     assert rc == 0 and err == "", err
     assert "nan" not in out.lower() and "omega  = n/a" in out and "energy balance: n/a" in out
+
+
+def test_resume_edges(tmp_path, capsys):
+    """--resume on someone's directory says what --resume is for (not --force); the thread
+    count a run continues with is recorded and a change told; --out "" and a dangling
+    symlink are named as what they are; one list of --resume's options everywhere."""
+    from shearjam.cli.run import EPILOG, RESUME_OPTIONS
+
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("x")
+    rc, _, err = run_main(capsys, "run", "--resume", str(mine))
+    assert rc == 2 and "not a directory written by shearjam run" in err and "--force" not in err
+    rc, _, err = run_main(capsys, "run", "--resume", str(mine), "--n", "10")
+    assert rc == 2
+    for name in RESUME_OPTIONS:
+        flag = "--" + name.replace("_", "-")
+        assert flag in err and flag in " ".join(EPILOG.split()), flag
+    readme = " ".join((Path(__file__).parents[1] / "README.md").read_text().split())
+    assert "accepts only " + ", ".join(
+        f"`--{n.replace('_', '-')}`" for n in RESUME_OPTIONS[:-1]) in readme
+    link = tmp_path / "link"
+    link.symlink_to(tmp_path / "gone")
+    rc, _, err = run_main(capsys, "run", *TINY, "--out", str(link))
+    assert rc == 2 and "symbolic link" in err and "File exists" not in err, err
+    with pytest.raises(SystemExit):
+        main(["run", *TINY, "--out", ""])
+    assert "empty path" in capsys.readouterr().err
+    # threads: kept on resume, a change recorded and told
+    import shearjam.md.engine as engine
+
+    out = tmp_path / "w"
+    real = engine.summarize
+
+    def signalled(*a, **k):
+        os.kill(os.getpid(), signal.SIGTERM)
+        return real(*a, **k)
+
+    engine.summarize = signalled
+    try:
+        rc, _, err = run_main(capsys, "run", *TINY, "--threads", "2", "--out", str(out))
+        assert rc == 3, err
+        rc, _, err = run_main(capsys, "run", "--resume", str(out))  # keeps 2, says nothing
+        assert rc == 3 and "thread" not in err, err
+        assert json.loads((out / "run.json").read_text())["options"]["threads_history"] == [2]
+        rc, _, err = run_main(capsys, "run", "--resume", str(out), "--threads", "1")
+        assert rc == 3 and "ran with 2 thread(s) and continues with 1" in err, err
+    finally:
+        engine.summarize = real
+    rc, _, err = run_main(capsys, "run", "--resume", str(out))
+    assert rc == 0 and "thread" not in err, err
+    marker = json.loads((out / "run.json").read_text())
+    assert marker["options"]["threads_history"] == [2, 1]
+    assert marker["options"]["settings"]["threads"] == 1
+
+
+def test_random_bytes_checkpoint_message_gives_no_pickle_advice(tmp_path, capsys):
+    (tmp_path / "checkpoint.npz").write_bytes(np.random.default_rng(1).bytes(5000))
+    np.save(tmp_path / "obj.npy", np.array([{"a": 1}], dtype=object), allow_pickle=True)
+    os.replace(tmp_path / "obj.npy", tmp_path / "checkpoint.npz")
+    with pytest.raises(Exception) as damaged:
+        checkpoint.load_config(tmp_path)
+    assert "allow_pickle" not in str(damaged.value) and "damaged" in str(damaged.value)
+
+
+@pytest.fixture
+def read_only_copy(tmp_path) -> tuple[Path, Path]:
+    """A read-only bind mount of tmp_path/src at tmp_path/ro; skipped where not allowed."""
+    src, ro = tmp_path / "src", tmp_path / "ro"
+    src.mkdir()
+    ro.mkdir()
+    if subprocess.run(["mount", "--bind", str(src), str(ro)], capture_output=True).returncode:
+        pytest.skip("bind mounts are not allowed here")
+    if subprocess.run(["mount", "-o", "remount,bind,ro", str(ro)],
+                      capture_output=True).returncode:
+        subprocess.run(["umount", "-l", str(ro)], capture_output=True)
+        pytest.skip("read-only remounts are not allowed here")
+    yield src, ro
+    subprocess.run(["umount", "-l", str(ro)], capture_output=True)
+
+
+def test_finished_run_on_a_read_only_mount_is_told_finished(read_only_copy, capsys):
+    src, ro = read_only_copy
+    rc, _, err = run_main(capsys, "run", *TINY, "--out", str(src / "w"))
+    assert rc == 0, err
+    rc, out, err = run_main(capsys, "run", *TINY, "--out", str(ro / "w"), "--json")
+    assert rc == 0 and "already holds this finished run" in err, err
+    assert json.loads(out)["S"] == json.loads((src / "w" / "summary.json").read_text())["S"]
+
+
+def test_sigint_ignored_by_the_caller_stays_ignored_while_running(tmp_path):
+    """A background job (SIGINT ignored by the shell) keeps running through a Ctrl-C, in
+    every phase, as it does at start-up; SIGTERM still stops it."""
+    import sys
+    import time
+
+    out = tmp_path / "w"
+    args = ["run", "--n", "128", "--rate", "1e-3", "--equil-strain", "0.05", "--strain",
+            "0.3", "--checkpoint-strain", "0.01", "--out", str(out)]
+    proc = subprocess.Popen([sys.executable, "-m", "shearjam.cli", *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    t0 = time.monotonic()
+    ckpt = out / "checkpoint" / checkpoint.FILENAME
+    while not ckpt.exists() and proc.poll() is None and time.monotonic() - t0 < 300:
+        time.sleep(0.02)
+    assert proc.poll() is None, proc.stderr.read()
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.5)
+    still_running = proc.poll() is None
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert still_running, err
+    assert proc.returncode in (0, 3), err  # SIGTERM: stopped with its checkpoint

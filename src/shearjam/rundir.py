@@ -138,6 +138,9 @@ class RunDir:
         """Check that the directory may be written (module docstring), create it, lock it,
         remove leftovers of a killed write. Raises RunDirError before anything is written."""
         p = self.path
+        if p.is_symlink() and not p.exists():
+            raise RunDirError(f"--out {p} is a symbolic link to {os.readlink(p)}, which does "
+                              "not exist; create that directory or choose another --out")
         if p.exists() and not p.is_dir():
             kind = "a file" if p.is_file() else "not a directory"
             raise RunDirError(f"--out {p} is {kind}; give a directory (new or empty, or one "

@@ -56,6 +56,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         add_model_options,
         add_state_point_options,
         comma_floats,
+        directory_path,
     )
 
     p = sub.add_parser("ramp", help=HELP, description=HELP + ".", epilog=EPILOG,
@@ -64,7 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the shear rates of the stages, in the order they run")
     p.add_argument("--and-back", action="store_true",
                    help="after the last rate, return through the same rates to the first")
-    p.add_argument("--out", type=Path, required=True, metavar="OUT",
+    p.add_argument("--out", type=directory_path, required=True, metavar="OUT",
                    help="directory of the ramp (new or empty, or this ramp's to continue it)")
     p.add_argument("--from", dest="origin", type=Path, default=None, metavar="DIR",
                    help="start stage 0 from the end state saved in DIR (a finished stage-KK/ "
@@ -105,7 +106,7 @@ def handle(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.checkpoint_every) and args.checkpoint_every > 0):
         raise ConfigError(f"--checkpoint-every must be a number of seconds > 0, got "
                           f"{args.checkpoint_every:g}")
-    if args.threads < 1:
+    if args.threads is not None and args.threads < 1:
         raise ConfigError(f"--threads must be an integer >= 1, got {args.threads}")
     if args.seeds is not None and args.seed is not None:
         raise ConfigError("give --seed (one ramp) or --seeds (one ramp per seed), not both")

@@ -28,26 +28,43 @@ DEFAULTS: dict[str, Any] = {
     "contact_law": "power_law", "mu": 0.5, "kt": 0.5, "eta_t": 0.5, "skin": 0.2,
     "near_skin": 0.01, "max_records": 20000,
 }
-#: options --resume takes (the run's own configuration and files are fixed)
-RESUME_OPTIONS = ("threads", "backend", "checkpoint_every", "checkpoint_strain", "trajectory_every",
-                  "json")
+#: options --resume takes (the run's own configuration and files are fixed); the help, the
+#: refusal and the README list these
+RESUME_OPTIONS = ("threads", "backend", "checkpoint_every", "checkpoint_strain",
+                  "trajectory_every", "json")
+
+
+def _flags(names: tuple[str, ...] | list[str]) -> str:
+    """--a, --b and --c"""
+    flags = ["--" + name.replace("_", "-") for name in names]
+    return flags[0] if len(flags) == 1 else ", ".join(flags[:-1]) + " and " + flags[-1]
+
+
 DEFAULT_CHECKPOINT_EVERY = 300.0
 #: |halves_z| above which the table warns that the measured window is not stationary
 HALVES_Z_WARN = 3.0
 
-EPILOG = """\
+EPILOG = f"""\
 With --out DIR the directory must be new, empty, or one written by shearjam run (--force
 writes into any directory, replacing the run there); it is locked while the run writes
 (a second run on it is refused). Rerunning the same command continues an interrupted run
 from its checkpoint; DIR/run.json says "complete" once every result file is written.
 --resume DIR continues the run stored in DIR with its stored configuration and options;
-only --threads, --backend, --checkpoint-every, --checkpoint-strain and --json may be given
-with it (a checkpoint of either backend resumes on either).
+only {_flags(RESUME_OPTIONS)} may be given with it (--trajectory-every unchanged; a
+checkpoint of either backend resumes on either; another --threads is recorded and told, as
+the trajectory from there on differs in the last digits).
 
 exit status: 0 done (or already finished), 2 bad input, an unusable --out or a damaged
 file (the message names it), 3 interrupted by SIGINT/SIGTERM (the checkpoint is kept:
 continue with the printed command), 1 an internal error.
 """
+
+
+def directory_path(text: str) -> Path:
+    """An argparse type: a directory path, not empty (Path("") would be the current one)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a directory, got an empty path")
+    return Path(text)
 
 
 def comma_floats(text: str) -> tuple[float, ...]:
@@ -137,9 +154,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_state_point_options(p, dims="2, 3 or 4")
     add_model_options(p)
     add_engine_options(p)
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=directory_path, default=None,
                    help="directory for summary.json, timeseries.h5 and the final configuration")
-    p.add_argument("--resume", type=Path, default=None, metavar="DIR",
+    p.add_argument("--resume", type=directory_path, default=None, metavar="DIR",
                    help="continue the interrupted run that was started with --out DIR (its "
                    "stored configuration is used)")
     p.add_argument("--force", action="store_true",
@@ -153,7 +170,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--trajectory-every", type=int, default=None, metavar="K",
                    help="with --out: append a GSD frame to OUT/trajectory.gsd every K steps")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
-    p.set_defaults(func=handle)
+    # None: not given, so that --resume keeps the threads the run was started with
+    p.set_defaults(func=handle, threads=None)
 
 
 def _given(args: argparse.Namespace, name: str) -> bool:
@@ -178,7 +196,7 @@ def settings_from_args(args: argparse.Namespace) -> EngineSettings:
     v = {name: (getattr(args, name) if getattr(args, name, None) is not None else DEFAULTS[name])
          for name in ("skin", "near_skin", "max_records")}
     return EngineSettings(skin=v["skin"], near_skin=v["near_skin"],
-                          max_records=v["max_records"], threads=args.threads,
+                          max_records=v["max_records"], threads=args.threads or 1,
                           backend=args.backend or "cpu")
 
 
@@ -219,6 +237,9 @@ def handle(args: argparse.Namespace) -> int:
     from shearjam.rundir import RunDir
 
     rd = RunDir(args.out)
+    if not args.force and rd.path.is_dir() and rd.is_complete() \
+            and _existing_run(rd)[1] == cfg:
+        return _already_finished(rd, args)  # nothing to write: no lock (a read-only mount)
     with rd.open(force=args.force):
         if args.force:
             rd.clear()
@@ -256,6 +277,13 @@ def _existing_run(rd: Any) -> tuple[str | None, RunConfig | None]:
     return None, None
 
 
+def _stored_threads(rd: Any) -> int | None:
+    """The threads the run in ``rd`` last ran with (None: not recorded)."""
+    settings = (_stored_options(rd) or {}).get("settings")
+    threads = settings.get("threads") if isinstance(settings, dict) else None
+    return threads if isinstance(threads, int) and threads >= 1 else None
+
+
 def _stored_options(rd: Any) -> dict[str, Any] | None:
     marker = rd.marker()
     options = marker.get("options") if marker is not None else None
@@ -287,18 +315,21 @@ def _resume(args: argparse.Namespace) -> int:
         flags = ", ".join("--" + name.replace("_", "-") for name in fixed)
         raise ConfigError(
             f"--resume {args.resume} continues the run stored there with its own configuration "
-            f"and files; it takes only --threads, --backend, --checkpoint-every, "
-            f"--checkpoint-strain, "
-            f"--trajectory-every (unchanged) and --json, not {flags}; start a new run with "
-            "--out instead")
+            f"and files; it takes only {_flags(RESUME_OPTIONS)} (--trajectory-every "
+            f"unchanged), not {flags}; start a new run with --out instead")
     rd = RunDir(args.resume)
     if not rd.path.is_dir():
         raise RunDirError(f"--resume {rd.path}: there is no such directory")
+    if not rd.is_run_dir():
+        raise RunDirError(f"--resume {rd.path}: not a directory written by shearjam run (no "
+                          "run.json, no checkpoint); --resume continues a run started with "
+                          "shearjam run --out DIR")
     with rd.open():
         marker = rd.marker()
         if marker is not None and marker["status"] == "complete":
             return _already_finished(rd, args)
-        settings = EngineSettings(threads=args.threads or 1, backend=args.backend or "cpu")
+        threads = args.threads or _stored_threads(rd) or 1
+        settings = EngineSettings(threads=threads, backend=args.backend or "cpu")
         if (rd.checkpoint_dir / checkpoint.FILENAME).is_file():
             cfg = checkpoint.load_config(rd.checkpoint_dir)
         elif marker is not None:
@@ -308,7 +339,7 @@ def _resume(args: argparse.Namespace) -> int:
             with contextlib.suppress(ConfigError, TypeError, ValueError):
                 settings = EngineSettings.from_dict(
                     {**((marker.get("options") or {}).get("settings") or {}),
-                     "threads": args.threads or 1, "backend": args.backend or "cpu"})
+                     "threads": threads, "backend": args.backend or "cpu"})
         else:
             raise RunDirError(f"--resume {rd.path}: no run to continue there (no run.json and "
                               "no checkpoint); start one with --out")
@@ -316,6 +347,23 @@ def _resume(args: argparse.Namespace) -> int:
 
         check_backend(settings.backend, cfg)
         return _execute(rd, cfg, settings, _options(args, _stored_options(rd)), args)
+
+
+def _threads_history(rd: Any, threads: int) -> list[int]:
+    """The thread counts the run in ``rd`` has run with, ``threads`` last; a change is told:
+    the sums of the force loop then go in another order, so the trajectory from the resume
+    on differs in the last digits from one run throughout with the first count."""
+    stored = _stored_options(rd) or {}
+    history = [t for t in stored.get("threads_history") or [] if isinstance(t, int)]
+    before = history[-1] if history else _stored_threads(rd)
+    if before is not None and not history:
+        history = [before]
+    if before is not None and before != threads:
+        print(f"shearjam run: note: {rd.path} ran with {before} thread(s) and continues with "
+              f"{threads}: the trajectory from here on differs in the last digits from a run "
+              f"with {before} throughout (the statistics do not); recorded in "
+              f"{rd.marker_path}", file=sys.stderr)
+    return history if history and history[-1] == threads else [*history, threads]
 
 
 def _already_finished(rd: Any, args: argparse.Namespace) -> int:
@@ -339,6 +387,7 @@ def _execute(rd: Any, cfg: RunConfig, settings: EngineSettings, options: dict[st
     from shearjam.md.engine import simulate
 
     if rd is not None:
+        options = {**options, "threads_history": _threads_history(rd, settings.threads)}
         rd.start(cfg.to_dict(), {**options, "settings": settings.to_dict()})
         out, ckpt_dir = rd.path, rd.checkpoint_dir
     else:

@@ -192,7 +192,10 @@ def _read(path: Path, arrays: bool = True) -> tuple[dict, dict[str, np.ndarray]]
     except MemoryError:
         raise
     except Exception as exc:  # BadZipFile, EOFError, ValueError, KeyError, OSError, ...
-        raise _damaged(path, f"{type(exc).__name__}: {exc}") from None
+        why = f"{type(exc).__name__}: {exc}"
+        if "allow_pickle" in why:  # numpy's advice would be to run code from the file
+            why = "not an array file written by shearjam"
+        raise _damaged(path, why) from None
     if not isinstance(meta, dict) or not isinstance(meta.get("config"), dict):
         raise _damaged(path, "its metadata is not a checkpoint's")
     return meta, out

@@ -313,7 +313,8 @@ class _SignalTrap:
     def __enter__(self) -> _SignalTrap:
         if self.enabled:
             for sig in (signal.SIGINT, signal.SIGTERM):
-                self._old[sig] = signal.signal(sig, self._handle)
+                if signal.getsignal(sig) is not signal.SIG_IGN:  # a background job's SIGINT
+                    self._old[sig] = signal.signal(sig, self._handle)
         return self
 
     def _handle(self, signum: int, frame: object) -> None:
