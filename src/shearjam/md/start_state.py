@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from shearjam.config import RunConfig, sphere_volume
+from shearjam.config import RunConfig
 from shearjam.errors import ConfigError, DamagedFileError
 from shearjam.md.geometry import wrap_positions
 
@@ -128,7 +128,7 @@ class InitialState:
         box = float(self.box)
         if not np.isfinite(box) or box <= 0:
             raise ConfigError(f"the initial box side must be > 0, got {self.box!r}")
-        phi = float(sum(sphere_volume(d, v) for v in diam)) / box**d
+        phi = cfg.solid_volume / box**d  # the diameters are the configuration's mixture now
         if abs(phi - cfg.phi) > TOLERANCE * cfg.phi:
             raise ConfigError(
                 f"the initial box L = {box:.9g} holds the diameters at phi = {phi:.9g}, "
