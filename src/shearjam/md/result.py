@@ -210,7 +210,8 @@ class RunResult:
 
     The steady-state means are attributes (``result.T``, ``result.S_err``, ...; every other
     summary field too, and ``dir(result)`` lists them all); ``to_pandas`` and ``to_xarray``
-    give the time series as a table; ``field_info`` the unit and meaning of every name.
+    give the time series as a table; ``shearjam.units.field_info`` the unit and meaning of
+    every name.
     """
 
     summary: dict[str, Any]
