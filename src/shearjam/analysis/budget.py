@@ -256,7 +256,7 @@ def plot_phi_j_scan(scan: pd.DataFrame, theory: dict[str, float], path: Path,
     axes[0].legend(fontsize=7)
     files = []
     for suffix in (".png", ".pdf"):
-        out = path.with_suffix(suffix)
+        out = path.with_name(path.name + suffix)  # not with_suffix: names may hold dots
         fig.savefig(out, dpi=150)
         files.append(out)
     plt.close(fig)

@@ -143,7 +143,8 @@ def dataset_lines(ds: Any, studies: list[tuple[str, JamAnalysis]], window_rates:
     centre = chosen[0]
     scan = phi_j_scan(window[window["n"] == window["n"].min()], dim,
                       [centre + d for d in (-0.002, -0.001, -0.0005, 0.0, 0.0005, 0.001,
-                                            0.002)], n_bootstrap=10, seed=seed)
+                                            0.002)], n_bootstrap=min(10, n_bootstrap),
+                      seed=seed)
     name = f"claims-{key}-phi_j_scan"
     files += plot_phi_j_scan(scan, theory, figdir / name, marks)
     out["phi_j_scan"] = to_jsonable(scan.to_dict(orient="records"))

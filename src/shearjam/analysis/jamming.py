@@ -40,9 +40,9 @@ MIN_PACKINGS = 3
 #: published phi_J of isotropic jamming, by (D, mixture label of ``campaign.jam``): value,
 #: error (None: not given), source. The paper's values are those of its sheared systems.
 LITERATURE: dict[tuple[int, str], tuple[float, float | None, str]] = {
-    (2, "1,1.4:0.5,0.5"): (0.842, 0.001, "O'Hern et al. 2003, N -> inf"),
-    (3, "1:1"): (0.639, 0.001, "O'Hern et al. 2003, monodisperse, N -> inf"),
-    (3, "1,1.4:0.5,0.5"): (0.648, 0.001, "O'Hern et al. 2003, N -> inf"),
+    (2, "1,1.4:0.5,0.5"): (0.842, 0.001, "O'Hern et al. 2003, N → ∞"),
+    (3, "1:1"): (0.639, 0.001, "O'Hern et al. 2003, monodisperse, N → ∞"),
+    (3, "1,1.4:0.5,0.5"): (0.648, 0.001, "O'Hern et al. 2003, N → ∞"),
     (2, "0.7,0.8,0.9,1:0.25,0.25,0.25,0.25"): (0.84285, None, "Otsuki & Hayakawa 2009 (shear)"),
     (3, "0.7,0.8,0.9,1:0.25,0.25,0.25,0.25"): (0.64455, None, "Otsuki & Hayakawa 2009 (shear)"),
     (4, "0.7,0.8,0.9,1:0.25,0.25,0.25,0.25"): (0.4615, None, "Otsuki & Hayakawa 2009 (shear)"),
@@ -298,7 +298,7 @@ def analyze_jamming(table: pd.DataFrame, n_bootstrap: int = 200, seed: int = 0
 
 def plot_jamming(analysis: JamAnalysis, path: Path) -> list[Path]:
     """Two panels: <phi_J> against N^(-1/(nu D)) with the extrapolation, and the width
-    against N; written as PNG and PDF (``path`` without suffix). Returns the files."""
+    against N; written as PNG and PDF (``path`` plus .png, .pdf). Returns the files."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -339,13 +339,15 @@ def plot_jamming(analysis: JamAnalysis, path: Path) -> list[Path]:
                                      rf"$\pm$ {wfit.nu_err:.2f}")
     right.set_xscale("log")
     right.set_yscale("log")
+    right.minorticks_off()  # the sizes themselves as ticks: minor labels overlap on a decade
+    right.set_xticks(n, [str(int(v)) for v in n])
     right.set_xlabel(r"$N$")
     right.set_ylabel(r"width of $\phi_J$")
     right.legend(fontsize=7)
     fig.suptitle(f"Jamming points, D = {analysis.dim}, mixture {analysis.mixture}", fontsize=10)
     files = []
     for suffix in (".png", ".pdf"):
-        out = path.with_suffix(suffix)
+        out = path.with_name(path.name + suffix)  # not with_suffix: names may hold dots
         fig.savefig(out, dpi=150)
         files.append(out)
     plt.close(fig)

@@ -39,6 +39,7 @@ import pandas as pd
 
 from shearjam._version import __version__
 from shearjam.analysis import plots
+from shearjam.analysis.claims import claims_job
 from shearjam.analysis.collapse import (
     MODELS,
     OVERLAP_LIMIT_NOTE,
@@ -1759,7 +1760,8 @@ def _run_jobs(jobs: list[tuple[str, str, Callable[..., _Section], tuple]],
 
 
 def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 100,
-                 seed: int = 0, ramps: str | Path | None = None, workers: int = 1) -> Report:
+                 seed: int = 0, ramps: str | Path | None = None, workers: int = 1,
+                 jam: str | Path | None = None) -> Report:
     """Analyse every table in ``results`` and write the report into ``out``.
 
     out/report.md (the page; figures referenced as figures/<name>.png), out/report.json,
@@ -1767,7 +1769,10 @@ def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 100,
     per collapse fit (the errors' precision; the run time grows with it). ramps: a folder of
     rate-ramp tables (``shearjam ramp``'s flowcurve.csv, one per ramp), reported in a
     section of their own; None or a missing folder leaves the section out. workers: processes
-    that build the sections side by side (the page is the same for any number).
+    that build the sections side by side (the page is the same for any number). jam: a folder
+    of packing tables (``shearjam jam``'s packings.csv, one per study), the isotropic jamming
+    points of the section "What the data can claim" (``analysis.claims``); None or a missing
+    folder: that section holds phi_J at the paper's values.
     """
     if workers < 1:
         raise ConfigError(f"workers must be >= 1, got {workers}")
@@ -1803,6 +1808,11 @@ def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 100,
     # one job per section, each returning its lines, numbers and files: independent, so
     # they run in parallel, and are put together in this order whatever order they end in
     jobs: list[tuple[str, str, Callable[..., _Section], tuple]] = []
+    paper_sets = [ds for ds in datasets if ds.paper_model]
+    if paper_sets:
+        jam_dir = Path(jam) if jam is not None and Path(jam).is_dir() else None
+        jobs.append(("claims", "", claims_job,
+                     (paper_sets, jam_dir, PAPER_WINDOW, figdir, n_bootstrap, seed)))
     frictional: dict[int, list[DataSet]] = {}
     for ds in datasets:
         if ds.law != FRICTIONLESS:

@@ -32,6 +32,11 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
                         default=Path("validation/ramps/results"),
                         help="folder of rate-ramp tables, one flowcurve .csv per ramp "
                         "(default validation/ramps/results; skipped where missing)")
+    parser.add_argument("--jam", metavar="DIR", type=Path,
+                        default=Path("validation/jam/results"),
+                        help="folder of isotropic jamming tables, one packings .csv per "
+                        "`shearjam jam` study (default validation/jam/results; skipped "
+                        "where missing)")
     parser.add_argument("--out", metavar="DIR", type=Path, default=Path("docs/report"),
                         help="output folder (default docs/report)")
     parser.add_argument("--bootstrap", metavar="N", type=int, default=100,
@@ -48,7 +53,7 @@ def handler(args: argparse.Namespace) -> int:
     from shearjam.analysis.report import build_report
 
     report = build_report(args.results, args.out, n_bootstrap=args.bootstrap, seed=args.seed,
-                          ramps=args.ramps, workers=args.workers)
+                          ramps=args.ramps, workers=args.workers, jam=args.jam)
     print(f"wrote {len(report.files)} files to {args.out} in {report.seconds:.1f} s "
           f"({args.out / 'report.md'})")
     return 0
