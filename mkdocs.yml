@@ -50,6 +50,7 @@ nav:
       - Running on a cluster: cluster.md
       - The GPU (cuda) backend: cuda.md
       - Rate ramps (hysteresis): ramp.md
+      - Jamming points without shear: jamming.md
   - Python API reference:
       - Overview (package shearjam): api/index.md
       - shearjam.config: api/config.md
@@ -63,12 +64,18 @@ nav:
       - shearjam.campaign.store: api/store.md
       - shearjam.campaign.sweep: api/sweep.md
       - shearjam.campaign.tables: api/tables.md
+      - shearjam.campaign.jam: api/jam.md
+      - shearjam.md.jamming: api/md_jamming.md
       - shearjam.ramp: api/ramp.md
       - shearjam.analysis.theory: api/theory.md
       - shearjam.analysis.collapse: api/collapse.md
       - shearjam.analysis.fits: api/fits.md
       - shearjam.analysis.plots: api/plots.md
       - shearjam.analysis.report: api/report.md
+      - shearjam.analysis.jamming: api/jamming.md
+      - shearjam.analysis.budget: api/budget.md
+      - shearjam.analysis.branches: api/branches.md
+      - shearjam.analysis.claims: api/claims.md
       - shearjam.crosscheck.lammps: api/crosscheck.md
   - Cross-check with LAMMPS: crosscheck.md
   - Validation:

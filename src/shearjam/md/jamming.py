@@ -45,9 +45,9 @@ class JamProtocol:
     step: first change of phi, in (0, 0.1].
     tolerance: the step below which the protocol stops, in [1e-9, step); phi_J is then known
         to within the bracket, at most 2 tolerance wide.
-    energy_tol: energy per particle above which a minimum is jammed [k sigma0^(Delta+1)],
+    energy_tol: energy per particle above which a minimum is jammed (units of k sigma0^(Delta+1)),
         in (0, 1e-6].
-    force_tol: FIRE's absolute convergence: largest force on a particle [k sigma0^Delta],
+    force_tol: FIRE's absolute convergence: largest force on a particle (units of k sigma0^Delta),
         in (0, 1e-8].
     force_rel: FIRE's convergence relative to the mean contact force of the packing, in
         (0, 1e-2]: a jammed minimum is converged when no particle feels more than this
@@ -87,8 +87,9 @@ class JamProtocol:
 
 @dataclass(frozen=True)
 class Minimum:
-    """An energy minimum at one phi: energy per particle [k sigma0^(Delta+1)], pressure (the
-    contact virial over D V) [k sigma0^(Delta - D + 1)], mean contacts per particle Z, the
+    """An energy minimum at one phi: energy per particle (units of k sigma0^(Delta+1)),
+    pressure (the contact virial over D V; units of k sigma0^(Delta - D + 1)), mean contacts
+    per particle Z, the
     rattler-free Z_nr (particles with fewer than D + 1 contacts removed, repeatedly) and the
     number of rattlers, FIRE iterations, and whether FIRE converged (else it hit max_fire)."""
 
@@ -215,7 +216,7 @@ def jam_from(positions: np.ndarray, diameters: np.ndarray, box: float,
              protocol: JamProtocol | None = None, delta: float = 1.0, k: float = 1.0
              ) -> JammedPacking:
     """The protocol from a given configuration: positions [N, D] in a periodic cube of side
-    ``box`` [sigma0], diameters [N] [sigma0]; ``protocol.phi_start`` is not used (the start
+    ``box`` (length), diameters [N] (length); ``protocol.phi_start`` is not used (the start
     is this configuration's phi). The arrays are copied, not changed."""
     protocol = protocol or JamProtocol()
     start = time.perf_counter()
