@@ -41,7 +41,7 @@ def table() -> pd.DataFrame:
 
 def test_budget_recovers_the_exponents_within_the_total_error(table):
     budget = exponent_budget(table, 2, (PHI_TRUE, 0.0, "exact"), _theory(), n_bootstrap=30)
-    assert set(budget.systematics) == {"rate window", "Phi window", "system size"}
+    assert set(budget.systematics) == {"rate window", "Phi window", "system size", "correction"}
     assert "phi_J" not in budget.systematics  # phi_J exact: nothing to vary
     assert budget.missing == {"phi_J": "its error is not known"}
     for name in PARAMETERS:

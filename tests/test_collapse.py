@@ -360,3 +360,26 @@ def test_a_better_optimum_beyond_the_limits_way_is_taken():
     assert collapse._joint_chi2(curves, strict).n_overlap == need
     assert fit.n_overlap > need and not fit.at_overlap_limit
     assert fit.chi2 / fit.n_overlap < strict_value
+
+
+def test_joint_fit_with_a_correction_to_scaling_recovers_the_exponents():
+    """T and S made with the theory's exponents and phi_J times exp(c |Phi|) (c = 8 for T,
+    -6 for S), 3 % noise (the real data's level): the plain joint fit is pulled off its
+    exponents by many errors; with the correction term it recovers phi_J, alpha and the
+    |Phi| exponents within three errors."""
+    phis = np.concatenate([PHI_TRUE - OFFSETS[::-1], PHI_TRUE + OFFSETS])
+    df = synthetic_table(dim=2, phis=phis, rates=np.geomspace(5e-7, 5e-5, 6), phi_j=PHI_TRUE,
+                         noise=0.03, seed=3)
+    distance = np.abs(df["phi"] - PHI_TRUE)
+    for q, c in (("T", 8.0), ("S", -6.0)):
+        df[q] = df[q] * np.exp(c * distance)
+    plain = fit_collapse(df, ["T", "S"], 2, n_bootstrap=20)
+    assert max(abs(plain.params[n] - TRUE[n]) / plain.errors[n] for n in ("x_phi", "y_phi")) > 4
+    fit = fit_collapse(df, ["T", "S"], 2, n_bootstrap=20, correction=True)
+    assert fit.determined, fit.undetermined
+    assert abs(fit.params["phi_J"] - PHI_TRUE) <= max(3 * fit.errors["phi_J"], 1e-3)
+    for name in ("alpha", "x_phi", "y_phi"):
+        assert abs(fit.params[name] - TRUE[name]) <= 3 * fit.errors[name], name
+        assert fit.errors[name] < 0.15, name
+    assert fit.params["corr_T"] > 0 > fit.params["corr_S"]
+    assert fit.quality < plain.quality

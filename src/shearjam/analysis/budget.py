@@ -10,7 +10,9 @@ systematic error is a variation of one choice, refitted:
 - ``rate window``: the fit window without its largest rate;
 - ``Phi window``: without the points farthest from phi_J (|Phi| above ``phi_cut``);
 - ``system size``: the larger system's rows in place of the smaller one's where both exist
-  (at the same phi and rate).
+  (at the same phi and rate);
+- ``correction``: the fit with the leading correction to scaling (``fit_collapse``'s
+  ``correction``) against the one without.
 
 The statistical error is the central fit's bootstrap error, scaled by the square root of the
 packings' chi2/dof about their mean (``error_scale``, from the seed campaigns: the blocking
@@ -131,12 +133,12 @@ def seed_error_scale(rows: pd.DataFrame, quantities: tuple[str, ...] = ("T", "S"
     return math.sqrt(max(1.0, chi2 / dof)) if dof else 1.0
 
 
-def _fit(rows: pd.DataFrame, dim: int, phi_j: float, n_bootstrap: int, seed: int
-         ) -> tuple[dict[str, float], dict[str, float]]:
+def _fit(rows: pd.DataFrame, dim: int, phi_j: float, n_bootstrap: int, seed: int,
+         correction: bool = False) -> tuple[dict[str, float], dict[str, float]]:
     """Joint T + S collapse at fixed phi_J: (params, errors) of ``PARAMETERS``; raises
     ConfigError when the rows cannot be fitted or a parameter is not determined."""
     fit = fit_collapse(rows, ["T", "S"], dim, fix={"phi_J": phi_j}, n_bootstrap=n_bootstrap,
-                       seed=seed)
+                       seed=seed, correction=correction)
     undetermined = set(getattr(fit, "undetermined", {}) or {}) & set(PARAMETERS)
     if undetermined:
         raise ConfigError(f"not determined: {', '.join(sorted(undetermined))}")
@@ -180,12 +182,12 @@ def exponent_budget(rows: pd.DataFrame, dim: int, phi_j: tuple[float, float, str
                     n_points=len(base))
 
     def shift(name: str, variant: pd.DataFrame | None, at: float = value,
-              why_none: str = "") -> dict[str, float] | None:
+              why_none: str = "", correction: bool = False) -> dict[str, float] | None:
         if variant is None:
             budget.missing[name] = why_none
             return None
         try:
-            p, _ = _fit(variant, dim, at, 0, seed)
+            p, _ = _fit(variant, dim, at, 0, seed, correction)
         except ConfigError as exc:
             budget.missing[name] = str(exc).split(";")[0]
             return None
@@ -210,6 +212,9 @@ def exponent_budget(rows: pd.DataFrame, dim: int, phi_j: tuple[float, float, str
     s = shift("system size", _larger_size(rows), why_none="one system size")
     if s:
         budget.systematics["system size"] = s
+    s = shift("correction", base, correction=True)
+    if s:
+        budget.systematics["correction"] = s
     return budget
 
 

@@ -44,6 +44,10 @@ lock_cache_files()  # before the kernels below are compiled or loaded from the c
 #: Name of the |Phi| exponent of each quantity, and of its rate exponent.
 PHI_EXPONENT = {q: spec[0] for q, spec in QUANTITIES.items()}
 RATE_EXPONENT = {q: spec[1] for q, spec in QUANTITIES.items()}
+#: Names of the optional correction to scaling (``fit_collapse(correction=True)``): an
+#: amplitude per quantity and one exponent, log Q -> log Q - corr_Q |Phi|^omega_corr
+CORRECTION = {q: f"corr_{q}" for q in QUANTITIES}
+CORRECTION_EXPONENT = "omega_corr"
 
 
 class InsufficientDataError(ConfigError):
@@ -159,11 +163,13 @@ def _hh_kernel(X: np.ndarray, Y: np.ndarray, dY: np.ndarray, start: np.ndarray,
 @njit(cache=True, error_model="numpy")
 def _scaled_chi2(curve_phi: np.ndarray, curve: np.ndarray, start: np.ndarray,
                  length: np.ndarray, log_rate: np.ndarray, log_y: np.ndarray,
-                 dlog_y: np.ndarray, phi_j: float, a: float, alpha: float
-                 ) -> tuple[float, int]:
+                 dlog_y: np.ndarray, phi_j: float, a: float, alpha: float, corr: float,
+                 omega_corr: float) -> tuple[float, int]:
     """``_hh_kernel`` of the points scaled with (phi_J, a, alpha): X = log rate - alpha
-    log|Phi|, Y = log y - a log|Phi|; a curve at Phi = 0 cannot be scaled and is left out.
-    (One compiled call per evaluation: the fits evaluate it about a million times.)"""
+    log|Phi|, Y = log y - a log|Phi| - corr |Phi|^omega_corr (the leading correction to
+    scaling, Q = |Phi|^a F(x) exp(corr |Phi|^omega_corr); corr = 0: none); a curve at Phi = 0
+    cannot be scaled and is left out. (One compiled call per evaluation: the fits evaluate it
+    about a million times.)"""
     m = curve_phi.shape[0]
     log_phi = np.empty(m)
     branch = np.empty(m, dtype=np.int64)
@@ -178,6 +184,8 @@ def _scaled_chi2(curve_phi: np.ndarray, curve: np.ndarray, start: np.ndarray,
         lp = log_phi[curve[k]]
         X[k] = log_rate[k] - alpha * lp
         Y[k] = log_y[k] - a * lp
+        if corr != 0.0:
+            Y[k] -= corr * np.exp(omega_corr * lp)
     return _hh_kernel(X, Y, dlog_y, start, length, branch, curve)
 
 
@@ -224,12 +232,14 @@ class _Curves:
         noise = self.dlog_y * rng.standard_normal(self.n_points)
         return replace(self, log_y=self.log_y + noise)
 
-    def chi2(self, phi_j: float, a: float, alpha: float) -> tuple[float, int]:
+    def chi2(self, phi_j: float, a: float, alpha: float, corr: float = 0.0,
+             omega_corr: float = 0.0) -> tuple[float, int]:
         """(sum of HH chi^2 terms, number of points that overlap another curve of their branch)
-        for the collapse log y - a log|Phi| against log rate - alpha log|Phi|."""
+        for the collapse log y - a log|Phi| - corr |Phi|^omega_corr against log rate - alpha
+        log|Phi|."""
         return _scaled_chi2(self.curve_phi, self.curve, self.start, self.length,
                             self.log_rate, self.log_y, self.dlog_y, float(phi_j), float(a),
-                            float(alpha))
+                            float(alpha), float(corr), float(omega_corr))
 
 
 def not_determined(reason: str) -> str:
@@ -288,7 +298,8 @@ def _joint_chi2(curves: Sequence[tuple[str, _Curves]], params: Mapping[str, floa
                 ) -> CollapseQuality:
     chi2, n = 0.0, 0
     for q, c in curves:
-        c2, k = c.chi2(params["phi_J"], params[PHI_EXPONENT[q]], params["alpha"])
+        c2, k = c.chi2(params["phi_J"], params[PHI_EXPONENT[q]], params["alpha"],
+                       params.get(CORRECTION[q], 0.0), params.get(CORRECTION_EXPONENT, 0.0))
         chi2, n = chi2 + c2, n + k
     return CollapseQuality(chi2, n, sum(c.n_points for _, c in curves))
 
@@ -381,7 +392,7 @@ def _phi_j_intervals(curve_phis: np.ndarray, phi_j0: float, scan: int) -> list[t
 
 
 _STEP = {"phi_J": 0.15, "alpha": 0.25}  # initial simplex steps (phi_J: fraction of its interval)
-_BOUNDS = {"alpha": (0.05, 20.0)}
+_BOUNDS = {"alpha": (0.05, 20.0), "omega_corr": (0.25, 3.0)}
 _EXPONENT_BOUNDS = (-20.0, 20.0)
 _PHI_MARGIN = 0.01  # phi_J stays this fraction of its interval away from the data phis
 _PENALTY = 1e6  # objective of a collapse with too little overlap (plus 1e6 per missing point)
@@ -406,8 +417,9 @@ def _packed_objective(v: np.ndarray, free: np.ndarray, base: np.ndarray, lo: flo
                       dlog_y: np.ndarray, n_required: int, n_total: int) -> float:
     """HH chi^2 per overlapping point of G quantities' curves, packed one after the other
     (quantity g: curves curve_offset[g] .. curve_offset[g + 1] - 1, points point_offset[g] ..,
-    with its own curve indices and starts), at the parameters base (G + 2,) = (phi_J, alpha,
-    |Phi| exponent of each quantity) with base[free[i]] = v[i]. A free phi_J is v's fraction u
+    with its own curve indices and starts), at the parameters base (2 G + 3,) = (phi_J, alpha,
+    |Phi| exponent of each quantity, correction amplitude of each, correction exponent) with
+    base[free[i]] = v[i]. A free phi_J is v's fraction u
     of the interval [lo, hi]. A collapse overlapping fewer than n_required points scores the
     penalty ``_PENALTY`` (1 + n_total - overlap)."""
     p = base.copy()
@@ -417,12 +429,13 @@ def _packed_objective(v: np.ndarray, free: np.ndarray, base: np.ndarray, lo: flo
         if free[i] == 0:  # a free phi_J is searched as its place in the interval
             phi_j = lo + (hi - lo) * v[i]
     chi2, n = 0.0, 0
-    for g in range(curve_offset.shape[0] - 1):
+    groups = curve_offset.shape[0] - 1
+    for g in range(groups):
         c0, c1 = curve_offset[g], curve_offset[g + 1]
         q0, q1 = point_offset[g], point_offset[g + 1]
         c2, k = _scaled_chi2(curve_phi[c0:c1], curve[q0:q1], start[c0:c1], length[c0:c1],
                              log_rate[q0:q1], log_y[q0:q1], dlog_y[q0:q1], phi_j, p[2 + g],
-                             p[1])
+                             p[1], p[2 + groups + g], p[2 + 2 * groups])
         chi2, n = chi2 + c2, n + k
     # Too little overlap means the curves were pushed apart, not collapsed.
     if n < n_required:
@@ -544,7 +557,8 @@ class _Objective:
         self.interval = interval
         self.n_total = sum(c.n_points for _, c in curves)
         self.n_required = required_overlap(self.n_total) if n_required is None else n_required
-        self.names = ["phi_J", "alpha", *(PHI_EXPONENT[q] for q, _ in curves)]
+        self.names = ["phi_J", "alpha", *(PHI_EXPONENT[q] for q, _ in curves),
+                      *(CORRECTION[q] for q, _ in curves), CORRECTION_EXPONENT]
         base = np.array([float(self.fixed.get(n, 0.0)) for n in self.names])
         free_index = np.array([self.names.index(n) for n in self.free], dtype=np.int64)
         parts = [c for _, c in curves]
@@ -635,7 +649,7 @@ def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int
                  initial: Mapping[str, float] | None = None,
                  fix: Mapping[str, float] | Iterable[str] | None = None,
                  n_bootstrap: int = 100, seed: int = 0, scan: int = 2,
-                 rel_err_floor: float = 1e-3) -> CollapseFit:
+                 rel_err_floor: float = 1e-3, correction: bool = False) -> CollapseFit:
     """Fit phi_J, alpha and the |Phi| exponent(s) by collapsing one dimension's curves.
 
     quantity: 'T', 'S', 'omega', or a sequence of them for a joint fit sharing phi_J and alpha
@@ -645,6 +659,10 @@ def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int
     gap between data phis holding its start value and ``scan`` gaps on either side (it cannot
     sit on a data phi). n_bootstrap: parametric bootstrap replicas for the errors (0: none).
     rel_err_floor: smallest relative error of a point (also used where errors are missing).
+    correction: also fit a leading correction to scaling, log Q - corr_Q |Phi|^omega_corr
+    (an amplitude ``corr_<Q>`` per quantity and one exponent ``omega_corr``, started at 0 and
+    1), in the manner of the corrections of Vagberg, Olsson & Teitel: it vanishes at phi_J,
+    and takes up the drift of the curves far from it that would otherwise bend the exponents.
     """
     quantities = _as_quantities(quantity)
     n_bootstrap = _check_int("n_bootstrap", n_bootstrap, 0)
@@ -653,8 +671,12 @@ def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int
     curves = _load_curves(df, quantities, dim, rel_err_floor)
     theory = _theory(dim, _select(df, dim, []))
     names = ["phi_J", "alpha", *(PHI_EXPONENT[q] for q in quantities)]
+    if correction:
+        names += [*(CORRECTION[q] for q in quantities), CORRECTION_EXPONENT]
     all_phi = np.concatenate([c.curve_phi for _, c in curves])
     start = {n: theory[n] for n in names if n in theory}
+    if correction:
+        start.update({CORRECTION[q]: 0.0 for q in quantities}, **{CORRECTION_EXPONENT: 1.0})
     start.setdefault("phi_J", float(np.median(all_phi)))
     if initial:
         unknown = sorted(set(initial) - set(names))
