@@ -14,6 +14,7 @@ from shearjam.analysis.budget import (
     phi_j_scan,
     seed_error_scale,
 )
+from shearjam.analysis.collapse import fit_collapse
 from shearjam.analysis.theory import exponents, synthetic_table
 from shearjam.errors import ConfigError
 
@@ -62,12 +63,19 @@ def test_an_uncertain_phi_j_adds_its_systematic_and_grows_the_total(table):
     assert "lower bounds" not in text
 
 
-def test_error_scale_multiplies_the_statistical_error(table):
+def test_stat_is_the_larger_bootstrap_and_error_scale_multiplies_the_parametric_one(table):
+    """The statistical error is never below the parametric bootstrap's; with the errors
+    scaled by 6 (packings scattering far beyond their blocking errors) it is that bootstrap,
+    6 times as large."""
+    rows = table[table["n"] == 1000]
+    parametric = fit_collapse(rows, ["T", "S"], 2, fix={"phi_J": PHI_TRUE},
+                              n_bootstrap=20).errors
     one = exponent_budget(table, 2, (PHI_TRUE, 0.0, "x"), _theory(), n_bootstrap=20)
-    two = exponent_budget(table, 2, (PHI_TRUE, 0.0, "x"), _theory(), error_scale=2.0,
+    six = exponent_budget(table, 2, (PHI_TRUE, 0.0, "x"), _theory(), error_scale=6.0,
                           n_bootstrap=20)
     for name in ("alpha", "y_phi"):
-        assert two.stat[name] == pytest.approx(2 * one.stat[name], rel=0.35)
+        assert one.stat[name] >= parametric[name] * (1 - 1e-9)
+        assert six.stat[name] == pytest.approx(6 * parametric[name], rel=0.4)
     with pytest.raises(ConfigError, match="error_scale"):
         exponent_budget(table, 2, (PHI_TRUE, 0.0, "x"), _theory(), error_scale=0.5)
 

@@ -383,3 +383,15 @@ def test_joint_fit_with_a_correction_to_scaling_recovers_the_exponents():
         assert fit.errors[name] < 0.15, name
     assert fit.params["corr_T"] > 0 > fit.params["corr_S"]
     assert fit.quality < plain.quality
+
+
+def test_point_resampling_bootstrap_sees_scatter_beyond_the_stated_errors(table):
+    """Errors stated 5x too small: the parametric bootstrap believes them, resampling the
+    points sees the real scatter, so its errors come out several times larger."""
+    small = table.assign(T_err=table["T_err"] / 5, S_err=table["S_err"] / 5)
+    parametric = fit_collapse(small, "S", 2, fix=["phi_J"], n_bootstrap=30)
+    points = fit_collapse(small, "S", 2, fix=["phi_J"], n_bootstrap=30, bootstrap="points")
+    assert points.errors["y_phi"] > 2.5 * parametric.errors["y_phi"]
+    assert abs(points.params["y_phi"] - TRUE["y_phi"]) <= 4 * points.errors["y_phi"]
+    with pytest.raises(ConfigError, match="bootstrap"):
+        fit_collapse(table, "S", 2, bootstrap="jackknife")

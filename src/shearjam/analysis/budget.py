@@ -14,9 +14,11 @@ systematic error is a variation of one choice, refitted:
 - ``correction``: the fit with the leading correction to scaling (``fit_collapse``'s
   ``correction``) against the one without.
 
-The statistical error is the central fit's bootstrap error, scaled by the square root of the
-packings' chi2/dof about their mean (``error_scale``, from the seed campaigns: the blocking
-errors of single runs are that much too small). The total is stat and every systematic shift
+The statistical error is the larger of two bootstrap errors of the central fit: the
+parametric one (noise of each point's error, scaled by the square root of the packings'
+chi2/dof about their mean, ``error_scale``, from the seed campaigns: the blocking errors of
+single runs are that much too small) and the one that resamples the points of each curve
+(the data's own scatter about the collapse). The total is stat and every systematic shift
 added in quadrature; a distance from the theory is quoted in units of the total. A variation
 that cannot be fitted (too few points left, a parameter not determined) is named in
 ``missing``, and the total then says it is a lower bound.
@@ -134,11 +136,12 @@ def seed_error_scale(rows: pd.DataFrame, quantities: tuple[str, ...] = ("T", "S"
 
 
 def _fit(rows: pd.DataFrame, dim: int, phi_j: float, n_bootstrap: int, seed: int,
-         correction: bool = False) -> tuple[dict[str, float], dict[str, float]]:
+         correction: bool = False, bootstrap: str = "parametric"
+         ) -> tuple[dict[str, float], dict[str, float]]:
     """Joint T + S collapse at fixed phi_J: (params, errors) of ``PARAMETERS``; raises
     ConfigError when the rows cannot be fitted or a parameter is not determined."""
     fit = fit_collapse(rows, ["T", "S"], dim, fix={"phi_J": phi_j}, n_bootstrap=n_bootstrap,
-                       seed=seed, correction=correction)
+                       seed=seed, correction=correction, bootstrap=bootstrap)
     undetermined = set(getattr(fit, "undetermined", {}) or {}) & set(PARAMETERS)
     if undetermined:
         raise ConfigError(f"not determined: {', '.join(sorted(undetermined))}")
@@ -177,6 +180,9 @@ def exponent_budget(rows: pd.DataFrame, dim: int, phi_j: tuple[float, float, str
     for q in ("T", "S"):
         scaled[f"{q}_err"] = scaled[f"{q}_err"] * error_scale
     params, errors = _fit(scaled, dim, value, n_bootstrap, seed)
+    if n_bootstrap > 1:  # and the data's own scatter about the collapse, if that is larger
+        _, by_points = _fit(base, dim, value, n_bootstrap, seed, bootstrap="points")
+        errors = {k: max(errors[k], by_points[k]) for k in errors}
     budget = Budget(dim, phi_j, params, errors, error_scale,
                     theory={k: float(v) for k, v in theory.items() if k in PARAMETERS},
                     n_points=len(base))

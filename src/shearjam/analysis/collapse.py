@@ -232,6 +232,15 @@ class _Curves:
         noise = self.dlog_y * rng.standard_normal(self.n_points)
         return replace(self, log_y=self.log_y + noise)
 
+    def resampled(self, rng: np.random.Generator) -> _Curves:
+        """A case-resampling replica: each curve's points drawn again with replacement (as
+        many as it has, kept in rate order), so that the spread of the replicas is that of
+        the data about the collapse, whatever their stated errors."""
+        pick = np.concatenate([np.sort(a + rng.integers(0, n, n))
+                               for a, n in zip(self.start, self.length, strict=True)])
+        return replace(self, log_rate=self.log_rate[pick], log_y=self.log_y[pick],
+                       dlog_y=self.dlog_y[pick])
+
     def chi2(self, phi_j: float, a: float, alpha: float, corr: float = 0.0,
              omega_corr: float = 0.0) -> tuple[float, int]:
         """(sum of HH chi^2 terms, number of points that overlap another curve of their branch)
@@ -649,7 +658,8 @@ def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int
                  initial: Mapping[str, float] | None = None,
                  fix: Mapping[str, float] | Iterable[str] | None = None,
                  n_bootstrap: int = 100, seed: int = 0, scan: int = 2,
-                 rel_err_floor: float = 1e-3, correction: bool = False) -> CollapseFit:
+                 rel_err_floor: float = 1e-3, correction: bool = False,
+                 bootstrap: str = "parametric") -> CollapseFit:
     """Fit phi_J, alpha and the |Phi| exponent(s) by collapsing one dimension's curves.
 
     quantity: 'T', 'S', 'omega', or a sequence of them for a joint fit sharing phi_J and alpha
@@ -663,9 +673,13 @@ def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int
     (an amplitude ``corr_<Q>`` per quantity and one exponent ``omega_corr``, started at 0 and
     1), in the manner of the corrections of Vagberg, Olsson & Teitel: it vanishes at phi_J,
     and takes up the drift of the curves far from it that would otherwise bend the exponents.
+    bootstrap: "parametric" (each point's log y + N(0, its error)) or "points" (each curve's
+    points resampled with replacement: the data's own scatter about the collapse).
     """
     quantities = _as_quantities(quantity)
     n_bootstrap = _check_int("n_bootstrap", n_bootstrap, 0)
+    if bootstrap not in ("parametric", "points"):
+        raise ConfigError(f"bootstrap must be 'parametric' or 'points', got {bootstrap!r}")
     scan = _check_int("scan", scan, 0)
     rel_err_floor = _check_positive("rel_err_floor", rel_err_floor)
     curves = _load_curves(df, quantities, dim, rel_err_floor)
@@ -710,7 +724,8 @@ def fit_collapse(df: pd.DataFrame, quantity: str | Sequence[str] = "S", dim: int
     for _ in range(n_bootstrap):
         # every replica searches all phi_J gaps again: the best gap itself can change, and an
         # error confined to one gap would understate the uncertainty of phi_J
-        replica = [(q, c.with_noise(rng)) for q, c in curves]
+        replica = [(q, c.with_noise(rng) if bootstrap == "parametric" else c.resampled(rng))
+                   for q, c in curves]
         p, value = {}, math.inf
         for iv in intervals:
             inside = "phi_J" in fixed or iv[0] < params["phi_J"] < iv[1]
