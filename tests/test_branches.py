@@ -63,3 +63,27 @@ def test_branches_without_their_plateau_are_not_determined():
     assert relation.holds is None and "S_bagnold" in relation.missing
     away = fit_branches(table, PHI_J + 0.003, exps)["T_critical"]
     assert not away.determined and "within" in away.reason
+
+
+def test_contact_number_locates_phi_j():
+    """Z_nr = 4 + 3.5 (phi - phi_J)^(1/2) above phi_J (and below 4 under it), 0.5 % noise:
+    the fit finds phi_J within three errors and a small error; without Z_nr, or with too
+    few jammed phi, it says so."""
+    import pandas as pd
+
+    from shearjam.analysis.branches import fit_contact_number
+
+    rng = np.random.default_rng(1)
+    rows = []
+    for phi in PHI_J + np.array([-0.01, -0.004, 0.002, 0.005, 0.01, 0.02, 0.03]):
+        for rate in (1e-6, 1e-5):
+            z = 4.0 + 3.5 * np.sqrt(phi - PHI_J) if phi > PHI_J else 3.9
+            rows.append({"phi": phi, "rate": rate, "Z_nr": z + 0.005 * rng.standard_normal(),
+                         "Z_nr_err": 0.005})
+    df = pd.DataFrame(rows)
+    fit = fit_contact_number(df, 2)
+    assert fit.determined, fit.reason
+    assert abs(fit.phi_j - PHI_J) <= 3 * fit.phi_j_err and fit.phi_j_err < 1e-3
+    assert "no rattler-free" in fit_contact_number(df.drop(columns="Z_nr"), 2).reason
+    few = fit_contact_number(df[df["phi"] < PHI_J + 0.006], 2)
+    assert not few.determined and "the fit needs" in few.reason

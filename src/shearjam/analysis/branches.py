@@ -221,3 +221,82 @@ def relations_table(fits: dict[str, BranchFit], delta: float) -> list[Relation]:
         diff("bag (13)", "omega_bagnold = T_bagnold / 2 - 1",
              {"omega_bagnold": 1, "T_bagnold": -0.5}, 1.0, False),
     ]
+
+
+@dataclass
+class ContactFit:
+    """Z_nr - 2D = c (phi - phi_J)^(1/2) on the jammed side (O'Hern et al. 2003): phi_J and
+    c with their errors (NaN when not determined, with the reason), the phi used, chi2/dof."""
+
+    phi_j: float = math.nan
+    phi_j_err: float = math.nan
+    amplitude: float = math.nan
+    amplitude_err: float = math.nan
+    points: int = 0
+    chi2_dof: float = math.nan
+    determined: bool = False
+    reason: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return to_jsonable(asdict(self))
+
+    def text(self) -> str:
+        if not self.determined:
+            return f"phi_J from Z_nr: not determined ({self.reason})"
+        return (f"phi_J from Z_nr = {self.phi_j:.5f} ± {self.phi_j_err:.5f} "
+                f"(c = {self.amplitude:.2f} ± {self.amplitude_err:.2f}, {self.points} phi, "
+                f"chi2/dof {self.chi2_dof:.2f})")
+
+
+def fit_contact_number(rows: pd.DataFrame, dim: int) -> ContactFit:
+    """phi_J from the rattler-free coordination number at the lowest rate of each phi: the
+    excess over the isostatic 2D grows as (phi - phi_J)^(1/2) above jamming. Uses the phi
+    whose Z_nr exceeds 2D (jammed at that rate); phi_J is searched below the smallest of them
+    and above the largest phi whose Z_nr is below 2D."""
+    from scipy.optimize import curve_fit
+
+    fit = ContactFit()
+    if "Z_nr" not in rows or rows["Z_nr"].isna().all():
+        fit.reason = "no rattler-free Z_nr in these rows (exclude_rattlers was off)"
+        return fit
+    data = _averaged(rows[rows["Z_nr"].notna()].rename(columns={"Z_nr": "Znr"}).assign(
+        Znr_err=lambda d: d["Z_nr_err"] if "Z_nr_err" in d else 0.01), "Znr")
+    lowest = data.sort_values("rate").groupby("phi", as_index=False).first()
+    iso = 2.0 * dim
+    above = lowest[lowest["Znr"] > iso]
+    below = lowest[lowest["Znr"] <= iso]
+    if len(above) < MIN_PHIS:
+        fit.reason = (f"{len(above)} volume fractions with Z_nr above 2D = {iso:g} at their "
+                      f"lowest rate; the fit needs {MIN_PHIS}")
+        return fit
+    phi = above["phi"].to_numpy(float)
+    z = above["Znr"].to_numpy(float)
+    err = np.maximum(above["Znr_err"].to_numpy(float), 1e-4)
+    lo = float(below["phi"].max()) if len(below) else float(phi.min()) - 0.05
+    hi = float(phi.min())
+
+    def model(p: np.ndarray, pj: float, c: float) -> np.ndarray:
+        return iso + c * np.sqrt(np.clip(p - pj, 0.0, None))
+
+    try:
+        popt, pcov = curve_fit(model, phi, z, p0=[0.5 * (lo + hi), 3.0], sigma=err,
+                               absolute_sigma=True, bounds=([lo, 0.0], [hi, 100.0]))
+    except (RuntimeError, ValueError) as exc:
+        fit.reason = f"the fit did not converge ({exc})"
+        return fit
+    resid = (z - model(phi, *popt)) / err
+    dof = max(len(phi) - 2, 1)
+    chi2 = float(np.sum(resid**2)) / dof
+    perr = np.sqrt(np.diag(pcov) * max(chi2, 1.0))
+    fit.points, fit.chi2_dof = len(phi), chi2
+    span = hi - lo
+    if min(popt[0] - lo, hi - popt[0]) <= 1e-6 * span:
+        fit.reason = f"phi_J at the end of its range {lo:.5g} .. {hi:.5g}"
+        return fit
+    if not np.isfinite(perr[0]) or perr[0] >= span / math.sqrt(12):
+        fit.reason = f"its error spans its whole range {lo:.5g} .. {hi:.5g}"
+        return fit
+    fit.phi_j, fit.amplitude = float(popt[0]), float(popt[1])
+    fit.phi_j_err, fit.amplitude_err = float(perr[0]), float(perr[1])
+    fit.determined = True
+    return fit

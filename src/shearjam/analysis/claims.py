@@ -8,7 +8,8 @@ For each data set of the paper's model (``report.DataSet.paper_model``) it gives
 2. the joint T + S collapse at the chosen phi_J as value +- stat +- sys (``analysis.budget``),
    and the exponents against the phi_J they were fitted with (a figure);
 3. the limiting branches at the same phi_J and the paper's six relations on them
-   (``analysis.branches``).
+   (``analysis.branches``), and phi_J from the rattler-free contact number where the rows
+   have it.
 
 The phi_J of the budget is the isotropic one where a study of the data set's mixture and
 dimension determines phi_J(inf); otherwise the paper's, whose error is unknown, so that the
@@ -23,7 +24,7 @@ from typing import Any
 
 import pandas as pd
 
-from shearjam.analysis.branches import fit_branches, relations_table
+from shearjam.analysis.branches import fit_branches, fit_contact_number, relations_table
 from shearjam.analysis.budget import (
     exponent_budget,
     phi_j_scan,
@@ -171,6 +172,14 @@ def dataset_lines(ds: Any, studies: list[tuple[str, JamAnalysis]], window_rates:
         value = r.missing if r.missing else f"{r.difference:+.3f} ± {r.error:.3f}"
         lines.append(f"| {r.name} | {r.equation} | {value} | {verdict} |")
     lines.append("")
+    contacts = {}
+    for n, group in ds.rows.groupby("n"):
+        contacts[int(n)] = fit_contact_number(group, dim)
+    lines += ["A second φ_J from the flow data: the rattler-free coordination number at each "
+              "φ's lowest rate, Z_nr − 2D = c (φ − φ_J)^(1/2) on the jammed side:", ""]
+    lines += [f"- N = {n}: {c.text()}" for n, c in contacts.items()]
+    lines.append("")
+    out["contact_number"] = {str(n): c.to_dict() for n, c in contacts.items()}
     out["branches"] = {k: f.to_dict() for k, f in fits.items()}
     out["relations"] = [r.to_dict() for r in relations]
     entry[key] = out
