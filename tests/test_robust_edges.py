@@ -535,3 +535,15 @@ def test_sigint_ignored_by_the_caller_stays_ignored_while_running(tmp_path):
     _, err = proc.communicate(timeout=120)
     assert still_running, err
     assert proc.returncode in (0, 3), err  # SIGTERM: stopped with its checkpoint
+
+
+def test_blow_up_of_an_absurd_mixture_blames_the_mixture():
+    from shearjam.md import integrator as itg
+    from shearjam.md.engine import blowup_error
+
+    absurd = RunConfig(dim=2, n=64, phi=0.8, rate=1e-2, diameters=(1.0, 1e6),
+                       fractions=(0.5, 0.5))
+    text = str(blowup_error(absurd, itg.STATUS_OVERLAP, 10))
+    assert "diameters span a factor 1e+06" in text and "lower dt" not in text
+    text = str(blowup_error(absurd.replace(diameters=(1.0, 1.4)), itg.STATUS_OVERLAP, 10))
+    assert "lower dt or k" in text

@@ -286,14 +286,25 @@ def _step_chunk(state: EngineState, nsteps: int) -> None:
         raise blowup_error(cfg, status, state.step)
 
 
+#: a diameter ratio above which a blow-up is blamed on the mixture, not on dt and k
+MAX_SANE_DIAMETER_RATIO = 10.0
+
+
 def blowup_error(cfg: RunConfig, status: int, step: int) -> BlowUpError:
     """The error of a run that blew up at ``step`` with ``integrator.STATUS_*`` ``status``
     (shared by the backends)."""
-    return BlowUpError(
-        f"the run blew up at step {step} (strain {cfg.rate * cfg.dt * step:.4g}): "
-        f"{_BLOWUP_CAUSES[status]}. Likely cause: the time step dt = {cfg.dt} is too large "
-        f"for the contact stiffness k = {cfg.k} (contact time ~ pi sqrt(m/2k)); lower dt or k"
-    )
+    spread = max(cfg.diameters) / min(cfg.diameters)
+    if spread > MAX_SANE_DIAMETER_RATIO:  # dt and k are not what to change then
+        cause = (f"the mixture's diameters span a factor {spread:.3g} (diameters "
+                 f"{', '.join(f'{d:g}' for d in cfg.diameters)}): overlaps and forces of "
+                 "such sizes are far outside what one time step resolves; use diameters "
+                 f"within a factor of {MAX_SANE_DIAMETER_RATIO:g}")
+    else:
+        cause = (f"the time step dt = {cfg.dt} is too large for the contact stiffness "
+                 f"k = {cfg.k} (contact time ~ pi sqrt(m/2k)); lower dt or k")
+    return BlowUpError(f"the run blew up at step {step} (strain "
+                       f"{cfg.rate * cfg.dt * step:.4g}): {_BLOWUP_CAUSES[status]}. Likely "
+                       f"cause: {cause}")
 
 
 class _SignalTrap:
