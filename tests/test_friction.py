@@ -358,6 +358,7 @@ def test_flow_exponent_and_jamming_estimate():
     np.testing.assert_allclose(expo["n"], 2 - 25 * (expo["phi"] - 0.76), atol=1e-12)
     est = jamming_from_flow_exponent(df, 2, crossing=0.4)
     assert est["phi_J"].iloc[0] == pytest.approx(0.76 + 1.6 / 25, abs=1e-12)
+    assert est["resolution"].iloc[0] == pytest.approx(0.01)  # half the grid step 0.02
     assert table_friction(df) == 1.0
     mixed = pd.concat([df, df.assign(friction_mu=0.1)])
     with pytest.raises(ConfigError, match="mixes contact laws"):

@@ -41,7 +41,9 @@ def jamming_from_flow_exponent(df: pd.DataFrame, dim: int, crossing: float = 0.4
                                ) -> pd.DataFrame:
     """For each pair of neighbouring rates, the lowest phi at which the flow exponent falls
     through ``crossing`` (in (0, 2)), interpolated linearly between the two volume fractions
-    around it; NaN where it does not cross in the table's range. Columns rate, phi_J."""
+    around it; NaN where it does not cross in the table's range. Columns rate, phi_J and
+    resolution, half the phi step it was interpolated in (where in that step the exponent
+    crosses is only as good as the linear interpolation: the grid sets the precision)."""
     if not 0.0 < crossing < 2.0:
         raise ConfigError(f"crossing must be in (0, 2), got {crossing!r}")
     expo = flow_exponents(df, dim)
@@ -53,7 +55,8 @@ def jamming_from_flow_exponent(df: pd.DataFrame, dim: int, crossing: float = 0.4
         if below.size:
             k = below[0]
             est = phi[k] + (phi[k + 1] - phi[k]) * (n[k] - crossing) / (n[k] - n[k + 1])
+            resolution = 0.5 * (phi[k + 1] - phi[k])
         else:
-            est = float("nan")
-        rows.append({"rate": float(rate), "phi_J": float(est)})
-    return pd.DataFrame(rows, columns=["rate", "phi_J"])
+            est = resolution = float("nan")
+        rows.append({"rate": float(rate), "phi_J": float(est), "resolution": float(resolution)})
+    return pd.DataFrame(rows, columns=["rate", "phi_J", "resolution"])

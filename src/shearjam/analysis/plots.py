@@ -8,6 +8,7 @@ functions return the Figure; ``plot_*`` functions save them and return the writt
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
@@ -243,9 +244,16 @@ def viscosity_figures(df: pd.DataFrame, dim: int = 2, fit: ViscosityFit | None =
                       label=rf"fit $B|\phi_J-\phi|^{{-{beta:.3g}}}$, "
                             rf"$\phi_J$ = {ref.params['phi_J']:.5g}")
             free = fit.models["power"]
-            ax_a.plot(absphi, free.predict(pj - absphi), "k--", lw=1.0,
-                      label=rf"fit, free $\beta$ = {free.params['beta']:.3g}"
-                            rf" $\pm$ {free.errors['beta']:.2g}")
+            own = free.params.get("phi_J", math.nan)
+            if math.isfinite(own) and math.isfinite(free.params.get("beta", math.nan)):
+                # the free fit diverges at its own phi_J: draw it only below that, on this
+                # axis measured from the paper's phi_J
+                phi = pj - absphi
+                below = phi < own - 1e-3 * (own - phi.min())
+                ax_a.plot(absphi[below], free.predict(phi[below]), "k--", lw=1.0,
+                          label=rf"fit, free $\beta$ = {free.params['beta']:.3g}"
+                                rf" $\pm$ {free.errors['beta']:.2g}, "
+                                rf"own $\phi_J$ = {own:.5g}")
         else:
             far = rows.loc[(pj - rows["phi"]).idxmax()]
             ax_a.plot(absphi, far["B"] * (absphi / (pj - far["phi"])) ** -beta, "k-",

@@ -52,7 +52,9 @@ from shearjam.analysis.collapse import (
     _fit_model,
     collapse_quality,
     fit_collapse,
+    fit_omega_envelope,
     fit_viscosity,
+    not_determined,
     required_overlap,
 )
 from shearjam.analysis.fits import clean_table, load_table
@@ -1250,6 +1252,7 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                   f"B|Φ|^-β(1 + c|Φ|^{CORRECTION_OMEGA:g}) with the same φ_J.", ""]
         lines += _local_beta_lines(pts, PHI_J[ds.dim])
         lines += _distance_window_lines(pts, PHI_J[ds.dim])
+    lines += _omega_envelope_lines(ds, out, numbers, files)
 
     # amplitudes (the paper's table is for linear springs)
     amps = amplitudes_at_phi_j(ds) if ds.delta == 1.0 else []
@@ -1284,6 +1287,31 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                          f"{r['theory']:.3g} | {_pm(r['hatano'])} | "
                          f"{_pm(r['chi2_per_dof'])} |")
         lines.append("")
+    return lines
+
+
+def _omega_envelope_lines(ds: DataSet, out: Path, numbers: dict[str, Any],
+                          files: list[Path]) -> list[str]:
+    """Fig. 3: omega in the jammed phase as the rate goes to zero, against Phi^z_phi."""
+    z_theory = exponents(ds.delta).z_phi
+    lines = ["### Fig. 3: ω in the jammed phase", ""]
+    try:
+        env = fit_omega_envelope(ds.rows, ds.dim, phi_j=PHI_J[ds.dim])
+    except ConfigError as exc:
+        numbers["omega_envelope"] = {"error": str(exc)}
+        return lines + [f"Not fitted: {exc}.", ""]
+    numbers["omega_envelope"] = env.to_dict()
+    name = f"{ds.key}-omega-envelope"
+    files += plots.save_figure(plots.omega_figure(ds.rows, ds.dim, env, PHI_J[ds.dim]), out,
+                               name, ("png",))
+    fit = env.fit
+    z = fit.params.get("z_phi", math.nan)
+    value = (_pm(z, fit.errors.get("z_phi")) if math.isfinite(z)
+             else not_determined(fit.undetermined.get("z_phi", "the fit failed")))
+    lines += [f"[![omega envelope](figures/{name}.png){{ width=48% }}](figures/{name}.png)", "",
+              f"The rate → 0 plateau of ω at {len(env.points)} φ above φ_J, fitted with "
+              f"A_ω Φ^z_Φ at the paper's φ_J: z_Φ = {value} (theory {z_theory:g}; "
+              f"χ²/dof = {fit.chi2_per_dof:.3g}).", ""]
     return lines
 
 
@@ -1533,10 +1561,17 @@ def _friction_section(sets: list[DataSet], numbers: dict[str, Any], out: Path,
         mu = float(ds.rows["friction_mu"].iloc[0])
         lines.append(f"- μ = {mu:g}: {ds.provenance()}.")
         phis = sorted(pd.unique(ds.rows["phi"]))
+        sizes = sorted(int(n) for n in pd.unique(ds.rows["n"]))
+        markers = dict(zip(sizes, "os^D", strict=False))
         for color, phi in zip(plots._colors(len(phis)), phis, strict=True):
-            g = ds.rows[(ds.rows["phi"] == phi) & (ds.rows["S"] > 0)].sort_values("rate")
-            ax.errorbar(g["rate"], g["S"], yerr=g["S_err"], fmt="o-", ms=3, lw=0.8,
-                        color=color, label=f"$\\phi$ = {phi:.4g}")
+            for n in sizes:  # one curve per size: sizes are not mixed in one line
+                g = ds.rows[(ds.rows["phi"] == phi) & (ds.rows["S"] > 0)
+                            & (ds.rows["n"] == n)].sort_values("rate")
+                if g.empty:
+                    continue
+                size = f", N = {n}" if len(sizes) > 1 else ""
+                ax.errorbar(g["rate"], g["S"], yerr=g["S_err"], fmt=f"{markers.get(n, 'o')}-",
+                            ms=3, lw=0.8, color=color, label=f"$\\phi$ = {phi:.4g}{size}")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel(plots.RATE_LABEL)
@@ -1547,7 +1582,9 @@ def _friction_section(sets: list[DataSet], numbers: dict[str, Any], out: Path,
             est = jamming_from_flow_exponent(rows, dim, FLOW_CROSSING)
             for _, r in est.iterrows():
                 rows_out.append({"mu": mu, "n": int(n), "rate": float(r["rate"]),
-                                 "phi_J": float(r["phi_J"]), "phis": int(rows["phi"].nunique()),
+                                 "phi_J": float(r["phi_J"]),
+                                 "resolution": float(r["resolution"]),
+                                 "phis": int(rows["phi"].nunique()),
                                  "phi_min": float(rows["phi"].min()),
                                  "phi_max": float(rows["phi"].max())})
         spin = (ds.rows["omega_z"] / (-ds.rows["rate"] / 2)) if "omega_z" in ds.rows else None
@@ -1562,12 +1599,13 @@ def _friction_section(sets: list[DataSet], numbers: dict[str, Any], out: Path,
     lines += ["", f"![flow curves](figures/{name}.png)", "",
               f"φ_J estimate: the lowest φ at which the flow exponent d ln S / d ln γ̇ between "
               f"neighbouring rates falls through {FLOW_CROSSING:g} (linear interpolation in φ;"
-              " `shearjam.analysis.friction`). A finite-rate estimate: it approaches φ_J from "
-              "above as the rates go down.", "",
+              " `shearjam.analysis.friction`), ± half the φ step it was interpolated in (the "
+              "grid's resolution). A finite-rate estimate: it approaches φ_J from above as the "
+              "rates go down.", "",
               "| μ | N | rate (geometric mean of the pair) | φ_J estimate | φ range |",
               "|---|---|---|---|---|"]
     for r in rows_out:
-        estimate = (_pm(r["phi_J"], None, 4) if np.isfinite(r["phi_J"])
+        estimate = (_pm(r["phi_J"], r["resolution"], 3) if np.isfinite(r["phi_J"])
                     else "no crossing in range")
         lines.append(f"| {r['mu']:g} | {r['n']} | {r['rate']:.3g} | {estimate} | "
                      f"{r['phi_min']:.4g} .. {r['phi_max']:.4g} ({r['phis']} φ) |")
