@@ -152,7 +152,7 @@ def test_killed_final_write_does_not_look_finished(tmp_path, capsys, monkeypatch
         real(tmp, final)
 
     monkeypatch.setattr(result_mod, "_fsync_replace", dies_on_second_file)
-    monkeypatch.setattr("shearjam.cli.run._DeferredSignals.__enter__", lambda self: self)
+    monkeypatch.setattr("shearjam._signals.Deferred.__enter__", lambda self: self)
     rc, _, err = run_main(capsys, "run", *TINY, "--out", str(out))
     assert rc == 3 and "Traceback" not in err and "--resume" in err
     assert not (out / "summary.json").exists()
