@@ -247,14 +247,11 @@ def plot_phi_j_scan(scan: pd.DataFrame, theory: dict[str, float], path: Path,
                     marks: dict[str, tuple[float, float]] | None = None) -> list[Path]:
     """Each exponent against the phi_J it was fitted with, the theory as lines and the
     phi_J estimates of ``marks`` (label -> (value, error)) as bands; PNG and PDF."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from shearjam.analysis.plots import new_figure, save_figure
 
     labels = {"alpha": r"$\alpha$", "x_phi": r"$x_\Phi$", "y_phi": r"$y_\Phi$",
               "x_gamma": r"$x_{\dot\gamma}$", "y_gamma": r"$y_{\dot\gamma}$"}
-    fig, axes = plt.subplots(1, len(PARAMETERS), figsize=(14, 3.2), constrained_layout=True)
+    fig, axes = new_figure(ncols=len(PARAMETERS), width=2.8, height=3.2)
     for ax, name in zip(axes, PARAMETERS, strict=True):
         if name in scan:
             ax.errorbar(scan["phi_J"], scan[name], yerr=scan[f"{name}_err"], fmt="o-", ms=3)
@@ -265,10 +262,4 @@ def plot_phi_j_scan(scan: pd.DataFrame, theory: dict[str, float], path: Path,
         ax.set_xlabel(r"$\phi_J$ held fixed")
         ax.set_ylabel(labels[name])
     axes[0].legend(fontsize=7)
-    files = []
-    for suffix in (".png", ".pdf"):
-        out = path.with_name(path.name + suffix)  # not with_suffix: names may hold dots
-        fig.savefig(out, dpi=150)
-        files.append(out)
-    plt.close(fig)
-    return files
+    return save_figure(fig, path.parent, path.name)

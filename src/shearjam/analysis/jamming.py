@@ -299,13 +299,10 @@ def analyze_jamming(table: pd.DataFrame, n_bootstrap: int = 200, seed: int = 0
 def plot_jamming(analysis: JamAnalysis, path: Path) -> list[Path]:
     """Two panels: <phi_J> against N^(-1/(nu D)) with the extrapolation, and the width
     against N; written as PNG and PDF (``path`` plus .png, .pdf). Returns the files."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from shearjam.analysis.plots import new_figure, save_figure
 
     stats = analysis.stats
-    fig, (left, right) = plt.subplots(1, 2, figsize=(9.0, 3.8), constrained_layout=True)
+    fig, (left, right) = new_figure(ncols=2, width=4.5, height=3.8)
     fit = analysis.mean_fit
     n = stats["n"].to_numpy(float)
     if fit.determined:
@@ -339,16 +336,11 @@ def plot_jamming(analysis: JamAnalysis, path: Path) -> list[Path]:
                                      rf"$\pm$ {wfit.nu_err:.2f}")
     right.set_xscale("log")
     right.set_yscale("log")
-    right.minorticks_off()  # the sizes themselves as ticks: minor labels overlap on a decade
+    # the sizes themselves as ticks: minor labels of a log axis overlap within a decade
     right.set_xticks(n, [str(int(v)) for v in n])
+    right.tick_params(axis="x", which="minor", bottom=False, labelbottom=False)
     right.set_xlabel(r"$N$")
     right.set_ylabel(r"width of $\phi_J$")
     right.legend(fontsize=7)
     fig.suptitle(f"Jamming points, D = {analysis.dim}, mixture {analysis.mixture}", fontsize=10)
-    files = []
-    for suffix in (".png", ".pdf"):
-        out = path.with_name(path.name + suffix)  # not with_suffix: names may hold dots
-        fig.savefig(out, dpi=150)
-        files.append(out)
-    plt.close(fig)
-    return files
+    return save_figure(fig, path.parent, path.name)

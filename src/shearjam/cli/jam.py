@@ -37,15 +37,8 @@ def _ints(text: str) -> tuple[int, ...]:
             from None
 
 
-def _floats(text: str) -> tuple[float, ...]:
-    try:
-        return tuple(float(v) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") \
-            from None
-
-
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    from shearjam.cli.run import comma_floats
     from shearjam.config import DEFAULT_DIAMETERS, DEFAULT_FRACTIONS
 
     p = subparsers.add_parser("jam", help=HELP, description=HELP, epilog=EPILOG,
@@ -56,9 +49,9 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--packings", type=int, default=10,
                    help="packings per size, seeds seed-offset .. (default 10)")
     p.add_argument("--seed-offset", type=int, default=0, help="first seed (default 0)")
-    p.add_argument("--diameters", type=_floats, default=DEFAULT_DIAMETERS,
+    p.add_argument("--diameters", type=comma_floats, default=DEFAULT_DIAMETERS,
                    help="mixture diameters [sigma0] (default the paper's 0.7,0.8,0.9,1)")
-    p.add_argument("--fractions", type=_floats, default=DEFAULT_FRACTIONS,
+    p.add_argument("--fractions", type=comma_floats, default=DEFAULT_FRACTIONS,
                    help="number fractions of the diameters (default 0.25 each)")
     p.add_argument("--delta", type=float, default=1.0,
                    help="contact exponent Delta of the minimised energy (default 1)")
