@@ -382,18 +382,27 @@ def test_interrupt_inside_compiled_code_is_an_interrupt(monkeypatch, capsys):
     x, args = np.ones(3), (np.ones(3), np.ones(3), 1.0, np.arange(3))
     compiled(x, args)
 
-    def busy(_args) -> int:
+    timers: list[threading.Timer] = []
+
+    def busy(_args) -> int:  # Ctrl-C a moment after the compiled loop starts
+        timer = threading.Timer(0.002 + 0.0001 * len(timers), os.kill,
+                                (os.getpid(), signal.SIGINT))
+        timers.append(timer)
+        timer.start()
         while True:
             compiled(x, args)
 
     monkeypatch.setattr(exponents, "handler", busy)
     codes = []
-    for k in range(150):
-        timer = threading.Timer(0.002 + 0.0001 * k, os.kill, (os.getpid(), signal.SIGINT))
-        timer.start()
-        codes.append(main(["exponents"]))
-        timer.join()
-        time.sleep(0.06)  # a resent signal (50 ms) is delivered within the same call
+    # between the calls a signal is harmless (one resent as a call ended may come late)
+    outside = signal.signal(signal.SIGINT, lambda signum, frame: None)
+    try:
+        for _ in range(150):
+            codes.append(main(["exponents"]))
+            timers[-1].join()
+            time.sleep(0.06)
+    finally:
+        signal.signal(signal.SIGINT, outside)
     err = capsys.readouterr().err
     assert "internal error" not in err and set(codes) == {130}, err[-500:]
 
