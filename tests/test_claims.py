@@ -47,7 +47,7 @@ def test_claims_hold_phi_j_at_the_isotropic_estimate(tmp_path):
     figs = tmp_path / "figures"
     figs.mkdir()
     lines, entry, files = claims_job([_dataset()], _jam_table(tmp_path), PAPER_WINDOW, figs,
-                                     10, 0)
+                                     4, 0)
     text = "\n".join(lines)
     assert "## What the data can claim" in text
     assert "isotropic jamming, `jam-2d-paper`" in text
@@ -63,7 +63,7 @@ def test_claims_hold_phi_j_at_the_isotropic_estimate(tmp_path):
 def test_claims_without_a_study_use_the_paper_and_say_the_totals_are_bounds(tmp_path):
     figs = tmp_path / "figures"
     figs.mkdir()
-    lines, entry, _ = claims_job([_dataset()], None, PAPER_WINDOW, figs, 10, 0)
+    lines, entry, _ = claims_job([_dataset()], None, PAPER_WINDOW, figs, 4, 0)
     text = "\n".join(lines)
     assert "the paper's value (no error given)" in text
     assert "lower bounds" in text and "phi_J (its error is not known)" in text

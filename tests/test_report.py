@@ -570,7 +570,8 @@ def test_friction_jamming_estimate_per_system_size(tmp_path: Path) -> None:
     est = {r["n"]: r["phi_J"] for r in report.numbers["datasets"]["friction-D2"]["friction_phi_j"]}
     assert est[500] == pytest.approx(0.812)
     assert est[1000] == pytest.approx(0.796)
-    assert "| 1 | 1000 | 3.16e-05 | 0.796 | 0.78 .. 0.82 (3 φ) |" in report.page
+    # quoted with the grid's resolution, half its step of 0.02
+    assert "| 1 | 1000 | 3.16e-05 | 0.796 ± 0.01 | 0.78 .. 0.82 (3 φ) |" in report.page
 
 
 def test_report_rebuilds_from_the_committed_tables(tmp_path: Path) -> None:

@@ -108,13 +108,18 @@ def _mean_model(p: np.ndarray, n: np.ndarray) -> np.ndarray:
     return phi_inf - a * n ** (-omega)
 
 
-def _fit_mean(n: np.ndarray, y: np.ndarray, err: np.ndarray) -> tuple[np.ndarray, float]:
-    """Weighted fit of the mean; starts from the best linear fit at each omega of a grid."""
-    best = None
-    for omega in np.linspace(0.2, 1.2, 11):
+def _fit_mean(n: np.ndarray, y: np.ndarray, err: np.ndarray,
+              start: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """Weighted fit of the mean: from ``start`` (a bootstrap replica starts from the central
+    fit), else from the best linear fit at each omega of a grid, the best of those."""
+    starts = [start] if start is not None else []
+    for omega in ([] if start is not None else np.linspace(0.2, 1.2, 11)):
         design = np.stack([np.ones_like(n), -n ** (-omega)], axis=1) / err[:, None]
         coef, *_ = np.linalg.lstsq(design, y / err, rcond=None)
-        fit = least_squares(lambda p: (_mean_model(p, n) - y) / err, [coef[0], coef[1], omega],
+        starts.append(np.array([coef[0], coef[1], omega]))
+    best = None
+    for p0 in starts:
+        fit = least_squares(lambda p: (_mean_model(p, n) - y) / err, p0,
                             bounds=([-np.inf, -np.inf, OMEGA_RANGE[0]],
                                     [np.inf, np.inf, OMEGA_RANGE[1]]))
         chi2 = float(np.sum(fit.fun**2))
@@ -157,10 +162,11 @@ def fit_finite_size(table: pd.DataFrame, dim: int, quantity: str = "mean",
         return fit
     sizes = usable["n"].to_numpy(float)
 
-    def solve(stat: pd.DataFrame) -> tuple[np.ndarray, float]:
+    def solve(stat: pd.DataFrame, start: np.ndarray | None = None
+              ) -> tuple[np.ndarray, float]:
         if quantity == "mean":
             return _fit_mean(sizes, stat["phi_j_mean"].to_numpy(float),
-                             stat["phi_j_sem"].to_numpy(float))
+                             stat["phi_j_sem"].to_numpy(float), start)
         return _fit_width(sizes, stat["width"].to_numpy(float),
                           stat["width_err"].to_numpy(float))
 
@@ -177,7 +183,7 @@ def fit_finite_size(table: pd.DataFrame, dim: int, quantity: str = "mean",
         rstats = _fast_stats(resampled)
         if (rstats["width"] <= 0).any():
             continue
-        samples.append(solve(rstats)[0])
+        samples.append(solve(rstats, params)[0])
     fit.chi2 = chi2
     fit.dof = len(usable) - (3 if quantity == "mean" else 2)
     if quantity == "width" and not OMEGA_RANGE[0] <= omega <= OMEGA_RANGE[1]:
