@@ -73,6 +73,8 @@ def test_bad_protocol_names_the_parameter(kwargs, name):
 def test_study_refuses_sizes_that_the_mixture_cannot_split():
     with pytest.raises(ConfigError, match="multiple of 4"):
         JamStudy(sizes=(64, 66))
+    with pytest.raises(ConfigError, match="dim must be 2, 3 or 4"):
+        JamStudy(dim=5)
 
 
 def test_store_resumes_and_keeps_every_packing(tmp_path):

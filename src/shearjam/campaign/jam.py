@@ -29,7 +29,7 @@ from shearjam._files import sha256_file
 from shearjam._version import __version__
 from shearjam.config import DEFAULT_DIAMETERS, DEFAULT_FRACTIONS, RunConfig
 from shearjam.errors import ConfigError, StoreError
-from shearjam.md.jamming import JammedPacking, JamProtocol
+from shearjam.md.jamming import PHI_START, JammedPacking, JamProtocol
 
 #: version of the packing id's recipe (change it only with the physics of a packing)
 JAM_ID_SCHEMA = 1
@@ -38,9 +38,10 @@ JAM_STORE_FORMAT = 1
 MAX_PACKINGS = 100_000
 #: FIRE cost per particle and iteration, and iterations per packing ~ c N^p, fitted to 2D
 #: packings of 256 .. 4096 particles on one core (for --dry-run; a store with finished
-#: packings uses its own measured times)
+#: packings uses its own measured times); D = 3, 4 scaled as the MD kernels' cost
 _NS_PER_PARTICLE_ITERATION = 65.0
 _ITERATIONS = (1800.0, 0.6)
+_DIMENSION_COST = {2: 1.0, 3: 1.9, 4: 3.2}
 
 
 @dataclass(frozen=True)
@@ -64,6 +65,8 @@ class JamStudy:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        if self.dim not in PHI_START or isinstance(self.dim, bool):
+            raise ConfigError(f"dim must be 2, 3 or 4, got {self.dim!r}")
         sizes = tuple(self.sizes)
         if not sizes:
             raise ConfigError("sizes must name at least one particle number")
@@ -274,7 +277,7 @@ def estimate_seconds(n: int, dim: int, measured: pd.DataFrame | None = None) -> 
             per = float(np.median(same["wall_s"] / same["n"] ** (1.0 + _ITERATIONS[1])))
             return per * n ** (1.0 + _ITERATIONS[1])
     c, p = _ITERATIONS
-    return _NS_PER_PARTICLE_ITERATION * 1e-9 * c * n ** (1.0 + p)
+    return _DIMENSION_COST[dim] * _NS_PER_PARTICLE_ITERATION * 1e-9 * c * n ** (1.0 + p)
 
 
 @dataclass
