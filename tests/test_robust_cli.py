@@ -432,4 +432,4 @@ def test_table_with_nan_rows_is_analysed(tmp_path, capsys):
     df.to_csv(path, index=False)
     rc, _, err = run_main(capsys, "analyze", str(path), "--no-figures", "--bootstrap", "0")
     assert rc == 0, err
-    assert "1 row(s)" in err
+    assert "left out 1 of 85 rows" in err and "phi missing or outside (0, 1): 1" in err
