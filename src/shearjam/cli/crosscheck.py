@@ -14,7 +14,8 @@ HELP = "run one state point in shearjam and in LAMMPS and compare T, S, P, Z"
 EPILOG = """\
 The LAMMPS run starts from shearjam's initial packing for the same configuration and seed
 and uses the same model and units (docs/crosscheck.md: the command mapping and where the
-two integrators differ). Running it needs the optional extra: pip install 'shearjam[lammps]'.
+two integrators differ). Running it needs the optional extra: pip install ".[lammps]" from a
+checkout (or the wheel: pip install "shearjam-VERSION.whl[lammps]").
 --write-only DIR writes the data file and input deck only (run them with
 'cd DIR && lmp -in in.shearjam'; the series goes to DIR/lammps_series.txt).
 Options LAMMPS cannot reproduce (D = 4, Delta other than 1 and 1.5, the clamp together

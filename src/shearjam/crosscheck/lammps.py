@@ -20,7 +20,7 @@ command mapping):
   peculiar velocities), ``compute pressure`` with that temperature (S = -P_xy,
   P = tr P / D), ``compute contact/atom`` summed (Z = 2 N_c / N).
 
-With LAMMPS importable (``pip install 'shearjam[lammps]'``), ``run_lammps`` runs the deck
+With LAMMPS importable (``pip install ".[lammps]"`` from a checkout), ``run_lammps`` runs the deck
 through the ``lammps`` Python module and ``compare`` runs both codes and takes the
 steady-state means and errors of both with shearjam's own statistics (``md.stats``).
 
@@ -60,7 +60,8 @@ MAPPED_DELTAS = (1.0, 1.5)
 #: friction coefficient of the tangential dashpot: a Coulomb cap mu |F_n| that never binds
 TANGENTIAL_MU = 1e20
 #: how to get the optional dependency
-INSTALL_HINT = "pip install 'shearjam[lammps]' (the PyPI packages lammps and mpich)"
+INSTALL_HINT = ('pip install ".[lammps]" from a checkout of shearjam, or the wheel with the '
+                'extra (the PyPI packages lammps and mpich)')
 
 
 class LammpsUnavailable(ShearjamError):
