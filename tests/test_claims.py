@@ -50,7 +50,7 @@ def test_claims_hold_phi_j_at_the_isotropic_estimate(tmp_path):
                                      4, 0)
     text = "\n".join(lines)
     assert "## What the data can claim" in text
-    assert "isotropic jamming, `jam-2d-paper`" in text
+    assert "isotropic jamming, `jam-2d-paper`, N = 64 .. 1024 extrapolated" in text
     phi_j, err, _ = entry["inertial-delta1-D2-paper"]["phi_j"]
     assert abs(phi_j - PHI_TRUE) < 3 * err and 0 < err < 0.005
     relations = entry["inertial-delta1-D2-paper"]["relations"]

@@ -53,8 +53,10 @@ def _isotropic(studies: list[tuple[str, JamAnalysis]], dim: int
                ) -> tuple[float, float, str] | None:
     for stem, a in studies:
         if a.dim == dim and a.mixture == _PAPER_MIXTURE and a.mean_fit.determined:
+            sizes = a.stats["n"]
             return (a.mean_fit.value, a.mean_fit.value_err,
-                    f"isotropic jamming, `{stem}`, N -> inf")
+                    f"isotropic jamming, `{stem}`, N = {int(sizes.min())} .. "
+                    f"{int(sizes.max())} extrapolated to N → ∞")
     return None
 
 
