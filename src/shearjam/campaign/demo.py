@@ -148,6 +148,8 @@ def regime_text(rates: list[float]) -> list[str]:
             "than its own (3, 1), and the collapse with the paper's values to be poor; this "
             "says where the data are, not that the code or the paper is wrong.")
     text.append("  the paper's regime at N = 1000 down to lower rates, with the fit-window study, "
-                "and N = 4000 at phi_J (where the paper's rate exponents hold): the validation "
-                "report (docs/report/report.md, rebuilt by `shearjam report`)")
+                "N = 4000 at phi_J (mean slopes near the paper's, though one power law does not "
+                "fit all seven rates), and the exponents with total errors at an independent "
+                "phi_J: the validation report (docs/report/report.md, rebuilt by `shearjam "
+                "report`)")
     return text
