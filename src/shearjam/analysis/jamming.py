@@ -51,22 +51,12 @@ LITERATURE: dict[tuple[int, str], tuple[float, float | None, str]] = {
 
 def size_statistics(table: pd.DataFrame) -> pd.DataFrame:
     """Per N of one study's packings: packings, mean phi_J and its standard error, the width
-    w (standard deviation, ddof = 1) and its error w / sqrt(2 (n - 1)), the mean rattler-free
-    Z_nr at the jammed end and the mean rattler fraction."""
-    rows = []
-    for n, group in table.groupby("n", sort=True):
-        phi = group["phi_j"].to_numpy(float)
-        count = phi.size
-        width = float(np.std(phi, ddof=1)) if count > 1 else math.nan
-        rows.append({
-            "n": int(n), "packings": count, "phi_j_mean": float(phi.mean()),
-            "phi_j_sem": width / math.sqrt(count) if count > 1 else math.nan,
-            "width": width,
-            "width_err": width / math.sqrt(2 * (count - 1)) if count > 1 else math.nan,
-            "z_nr_mean": float(group["z_nr_jammed"].mean()),
-            "rattler_fraction": float((group["rattlers"] / group["n"]).mean()),
-        })
-    return pd.DataFrame(rows)
+    w (standard deviation, ddof = 1) and its error w / sqrt(2 (n - 1)) (``_phi_statistics``),
+    the mean rattler-free Z_nr at the jammed end and the mean rattler fraction."""
+    by_size = table.groupby("n", sort=True)
+    return _phi_statistics(table).assign(
+        z_nr_mean=by_size["z_nr_jammed"].mean().to_numpy(),
+        rattler_fraction=(table["rattlers"] / table["n"]).groupby(table["n"]).mean().to_numpy())
 
 
 @dataclass
@@ -180,7 +170,7 @@ def fit_finite_size(table: pd.DataFrame, dim: int, quantity: str = "mean",
         resampled = pd.DataFrame([
             {"n": n, "phi_j": v} for n, phi in groups.items()
             for v in rng.choice(phi, size=phi.size, replace=True)])
-        rstats = _fast_stats(resampled)
+        rstats = _phi_statistics(resampled)
         if (rstats["width"] <= 0).any():
             continue
         samples.append(solve(rstats, params)[0])
@@ -224,11 +214,14 @@ def _spread(values: np.ndarray) -> float:
     return float(0.5 * (high - low))
 
 
-def _fast_stats(df: pd.DataFrame) -> pd.DataFrame:
+def _phi_statistics(df: pd.DataFrame) -> pd.DataFrame:
+    """Per N: packings, mean phi_J, its standard error, the width and its error (NaN where
+    a size has one packing); vectorised, as the bootstrap calls it for every replica."""
     g = df.groupby("n", sort=True)["phi_j"]
     count = g.count()
     width = g.std(ddof=1)
-    return pd.DataFrame({"n": count.index.to_numpy(), "phi_j_mean": g.mean().to_numpy(),
+    return pd.DataFrame({"n": count.index.to_numpy().astype(int),
+                         "packings": count.to_numpy(), "phi_j_mean": g.mean().to_numpy(),
                          "phi_j_sem": (width / np.sqrt(count)).to_numpy(),
                          "width": width.to_numpy(),
                          "width_err": (width / np.sqrt(2 * (count - 1))).to_numpy()})
