@@ -27,7 +27,8 @@ import time
 import numba
 
 from shearjam.config import EngineSettings, RunConfig
-from shearjam.md.engine import _ensure_scratch, initial_state, run_state
+from shearjam.md.cpu import ensure_scratch
+from shearjam.md.engine import initial_state, run_state
 
 NEAR_JAMMING = {2: 0.8428, 3: 0.6443, 4: 0.4615}
 CPU = EngineSettings(backend="cpu")
@@ -64,7 +65,7 @@ def gpu_speed(start, batch_size: int, pre_steps: int, steps: int) -> dict:
 def cpu_speed(start, threads: int, steps: int) -> dict:
     state = copy.deepcopy(start)
     numba.set_num_threads(threads)
-    _ensure_scratch(state, threads)
+    ensure_scratch(state, threads)
     run_state(state, stop_after_steps=50)  # compilation
     w0, s0 = state.wall_s, state.timed_steps
     run_state(state, stop_after_steps=steps)

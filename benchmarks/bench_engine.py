@@ -24,7 +24,8 @@ import time
 import numba
 
 from shearjam.config import EngineSettings, RunConfig
-from shearjam.md.engine import _ensure_scratch, initial_state, run_state
+from shearjam.md.cpu import ensure_scratch
+from shearjam.md.engine import initial_state, run_state
 
 NEAR_JAMMING = {2: 0.8428, 3: 0.6443, 4: 0.4615}
 
@@ -43,7 +44,7 @@ def measure(dim: int, n: int, rate: float, steps: int, threads: list[int],
     for k in threads:
         numba.set_num_threads(k)
         state = copy.deepcopy(start)
-        _ensure_scratch(state, k)
+        ensure_scratch(state, k)
         rows.append(_time(state, cfg, steps, setup) | {"threads": k})
     numba.set_num_threads(threads[0])
     for row in rows:

@@ -17,7 +17,8 @@ import pytest
 from shearjam.config import RunConfig
 from shearjam.md.backend import available_backends
 from shearjam.md.contact.power_law import PowerLawParams
-from shearjam.md.engine import EngineState, Schedule, _step_chunk, initial_state
+from shearjam.md.cpu import step_chunk
+from shearjam.md.engine import EngineState, Schedule, initial_state
 from shearjam.md.forces import N_PAIR_MEASURES, PairOutput, Pairs
 from shearjam.md.initial import Packing
 from shearjam.md.kernels import compiled
@@ -51,7 +52,7 @@ def collide(state: EngineState, max_steps: int) -> tuple[np.ndarray, np.ndarray,
     """Step one by one; returns times, separations r and relative x velocities."""
     times, seps, rel = [], [], []
     for _ in range(max_steps):
-        _step_chunk(state, 1)
+        step_chunk(state, 1)
         times.append(state.step * state.config.dt)
         seps.append(abs(state.x[1, 0] - state.x[0, 0]))
         rel.append(state.u[1, 0] - state.u[0, 0])

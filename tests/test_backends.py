@@ -66,3 +66,93 @@ def test_auto_picks_an_available_backend() -> None:
 def test_an_unknown_backend_is_refused_naming_the_choices(name: str) -> None:
     with pytest.raises(ConfigError, match="backend must be one of auto, cpu"):
         EngineSettings(backend=name)
+
+
+# -- capabilities per configuration (issue 35) -----------------------------------------------
+#: a frictional point: the CPU runs it, the cuda backend does not (per-pair history)
+FRICTIONAL = RunConfig(dim=2, n=128, phi=0.84, rate=1e-3, equil_strain=0.1, strain=0.4,
+                       sample_every=10, contact_law="frictional", mu=0.5)
+
+
+@pytest.fixture
+def gpu_here(monkeypatch: pytest.MonkeyPatch) -> None:
+    """This machine as one with a real GPU (``md.cuda.gpu_present``); nothing is run on it."""
+    import shearjam.md.cuda as cuda_pkg
+
+    monkeypatch.setattr(cuda_pkg, "gpu_present", lambda: True)
+
+
+def test_every_backend_answers_whether_it_supports_a_configuration() -> None:
+    from shearjam.md.backend import BACKENDS
+
+    for name, cls in BACKENDS.items():
+        assert cls.supports(CFG) is None, name
+    assert CpuBackend.supports(FRICTIONAL) is None
+    reason = BACKENDS["cuda"].supports(FRICTIONAL)
+    assert isinstance(reason, str) and "contact_law" in reason
+    assert "exclude_rattlers" in BACKENDS["cuda"].supports(CFG.replace(exclude_rattlers=True))
+
+
+def test_auto_chooses_per_configuration(gpu_here) -> None:
+    """On a GPU machine "auto" gives cuda what it supports and the CPU the rest: a
+    frictional run with backend "auto" runs (on the CPU) instead of failing."""
+    from shearjam.md.backend import choose_backend
+
+    assert choose_backend("auto", CFG) == "cuda"
+    assert choose_backend("auto", FRICTIONAL) == "cpu"
+    state = initial_state(FRICTIONAL, EngineSettings(backend="auto"))
+    assert state.backend.name == "cpu"
+
+
+def test_auto_never_picks_cuda_without_a_gpu(monkeypatch: pytest.MonkeyPatch) -> None:
+    import shearjam.md.cuda as cuda_pkg
+    from shearjam.md.backend import choose_backend
+
+    monkeypatch.setattr(cuda_pkg, "gpu_present", lambda: False)
+    assert choose_backend("auto", CFG) == choose_backend("auto") == "cpu"
+
+
+def test_naming_cuda_for_what_it_cannot_run_is_refused_before_any_work(gpu_here, capsys,
+                                                                       tmp_path) -> None:
+    from shearjam.cli import main
+
+    with pytest.raises(ConfigError, match="backend 'cuda' cannot run .*contact_law = "
+                       "'frictional'"):
+        initial_state(FRICTIONAL, EngineSettings(backend="cuda"))
+    out = tmp_path / "run"
+    rc = main(["run", "--n", "128", "--phi", "0.84", "--rate", "1e-3", "--contact-law",
+               "frictional", "--backend", "cuda", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "contact_law = 'frictional'" in err and "cuda" in err, err
+    assert not out.exists()
+
+
+def _mixed_campaign():
+    from shearjam.campaign.spec import Campaign
+
+    return Campaign(name="mixed", configs=(CFG, FRICTIONAL, CFG.replace(seed=1)))
+
+
+def test_a_campaign_chooses_the_backend_per_point(gpu_here, monkeypatch, tmp_path) -> None:
+    """With "auto" on a GPU machine the points cuda supports go to the GPU batches and the
+    others to the CPU workers: a campaign mixing frictional and frictionless points runs."""
+    from shearjam.campaign import sweep
+
+    where: dict[str, list[RunConfig]] = {"gpu": [], "cpu": []}
+    monkeypatch.setattr(sweep, "_run_gpu", lambda todo, *a, **k: where["gpu"].extend(
+        t.config for t in todo))
+    monkeypatch.setattr(sweep, "_run_local", lambda todo, *a, **k: where["cpu"].extend(
+        t.config for t in todo))
+    sweep.run_campaign(_mixed_campaign(), tmp_path / "store", backend="auto", progress=False)
+    assert sorted(c.seed for c in where["gpu"]) == [0, 1]
+    assert all(c.contact_law == "power_law" for c in where["gpu"])
+    assert where["cpu"] == [FRICTIONAL]
+
+
+def test_a_campaign_naming_cuda_refuses_the_points_it_cannot_run(gpu_here, tmp_path) -> None:
+    from shearjam.campaign import sweep
+
+    with pytest.raises(ConfigError, match="contact_law = 'frictional'"):
+        sweep.run_campaign(_mixed_campaign(), tmp_path / "store", backend="cuda",
+                           progress=False)
+    assert not (tmp_path / "store").exists()

@@ -81,3 +81,16 @@ def test_any_input_is_accepted_or_a_config_error(data):
         RunConfig.from_dict(data)
     except ConfigError as exc:
         assert str(exc)
+
+
+# -- names: mu is the friction coefficient only (issue 35) -----------------------------------
+FRICTION_FIELDS = ("mu", "kt", "eta_t")
+
+
+def test_a_frictionless_configuration_shows_no_friction_parameters():
+    text = repr(RunConfig())
+    assert not [name for name in FRICTION_FIELDS if f" {name}=" in text], text
+    assert "contact_law='power_law'" in text and "RunConfig(dim=2" in text
+    frictional = repr(RunConfig(contact_law="frictional", mu=0.3))
+    assert all(f" {name}=" in frictional for name in FRICTION_FIELDS), frictional
+    assert " mu=0.3" in frictional

@@ -16,7 +16,7 @@ from shearjam.md import contact
 from shearjam.md.forces import M_CONTACTS, M_DISSIPATION, M_EPOT, N_PAIR_MEASURES, PairOutput, Pairs
 from shearjam.md.geometry import minimum_image, shift_table
 from shearjam.md.kernels import compiled
-from shearjam.md.neighbors import neighbor_pairs
+from shearjam.md.pairs import neighbor_pairs
 
 #: the laws without history (those with it run in md.friction's loop: tests/test_friction.py)
 PLAIN = [name for name, law in contact.LAWS.items() if law.HISTORY_WIDTH == 0]

@@ -6,8 +6,8 @@ import json
 
 import matplotlib.image as mpimg
 
-from shearjam.campaign.demo import demo_campaign
 from shearjam.cli import main
+from shearjam.demo import demo_campaign
 
 
 def test_demo_quick_end_to_end(tmp_path, capsys):
@@ -40,7 +40,7 @@ def test_demo_campaign_is_the_documented_grid():
 
 
 def test_demo_summary_says_which_regime_its_rates_are_in():
-    from shearjam.campaign.demo import regime_text
+    from shearjam.demo import regime_text
 
     fast = "\n".join(regime_text([3e-5, 1e-4, 3e-4, 1e-3, 3e-3]))
     assert "80% of the points lie above" in fast and "Hatano" in fast
@@ -50,7 +50,7 @@ def test_demo_summary_says_which_regime_its_rates_are_in():
 
 def test_demo_fit_lines_say_when_the_overlap_limit_sets_the_fit():
     from shearjam.analysis.theory import exponents
-    from shearjam.campaign.demo import _fit_lines
+    from shearjam.demo import _fit_lines
 
     fit = {"params": {"phi_J": 0.841, "alpha": 2.9, "x_phi": 4.2}, "errors": {},
            "quality": 0.9, "quality_theory": 3.4, "at_overlap_limit": True}

@@ -13,7 +13,8 @@ import pytest
 from shearjam.campaign.spec import ADDED_FIELDS, ID_SCHEMA, canonical_json, point_id
 from shearjam.config import RunConfig, max_overdamped_time_step
 from shearjam.errors import ConfigError
-from shearjam.md.engine import Schedule, _step_chunk, initial_state, simulate
+from shearjam.md.cpu import step_chunk
+from shearjam.md.engine import Schedule, initial_state, simulate
 from shearjam.md.initial import Packing
 
 
@@ -84,7 +85,7 @@ def test_a_free_particle_relaxes_exactly_to_the_affine_flow(dim, eta):
     state = _two_particles(cfg, pos, u0, 400)
     c = zeta / mass
     for _ in range(4):
-        _step_chunk(state, 100)
+        step_chunk(state, 100)
         t = state.step * cfg.dt
         expect = u0 * math.exp(-c * t)
         expect[:, 0] -= rate * t * u0[:, 1] * math.exp(-c * t)
@@ -108,7 +109,7 @@ def test_overdamped_pair_separates_exponentially(dim):
         steps = round(t_end / dt)
         state = _two_particles(cfg, pos, np.zeros((2, dim)), steps)
         np.testing.assert_allclose(state.u[:, 0], [-k * delta0 / zeta, k * delta0 / zeta])
-        _step_chunk(state, steps)
+        step_chunk(state, steps)
         overlap = 1.0 - (state.x[1, 0] - state.x[0, 0])
         euler = delta0 * (1 - 2 * k * dt / zeta) ** steps
         assert overlap == pytest.approx(euler, rel=1e-10)
@@ -155,7 +156,7 @@ def test_newtonian_regime_overdamped():
     for rate, strain in ((1e-3, 2.0), (2.5e-4, 2.0)):
         s = simulate(RunConfig(dim=2, n=256, phi=0.70, rate=rate, dynamics="overdamped",
                                eta=0.0, equil_strain=0.5, strain=strain)).summary
-        mu.append((s["mu"], s["mu_err"]))
+        mu.append((s["viscosity"], s["viscosity_err"]))
     (m1, e1), (m2, e2) = mu
     assert abs(m1 - m2) < 3 * math.hypot(e1, e2) + 0.03 * m2
     assert m1 / m2 == pytest.approx(1.0, abs=0.1)  # Bagnold would give 4

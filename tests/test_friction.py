@@ -14,7 +14,8 @@ from shearjam.config import EngineSettings, RunConfig
 from shearjam.errors import ConfigError
 from shearjam.md import checkpoint
 from shearjam.md import friction as fr
-from shearjam.md.engine import _build_growing, _step_chunk, initial_state, run_state, simulate
+from shearjam.md.cpu import build_growing, step_chunk
+from shearjam.md.engine import initial_state, run_state, simulate
 from shearjam.md.initial import Packing
 from shearjam.md.state import Schedule
 
@@ -47,7 +48,7 @@ def collide(state) -> tuple[float, float]:
     prev = state.x[1, 0] - state.x[0, 0]
     t_in = t_out = None
     for _ in range(10**6):
-        _step_chunk(state, 1)
+        step_chunk(state, 1)
         r = float(np.linalg.norm(state.x[1] - state.x[0]))
         t = state.step * state.config.dt
         if t_in is None and r < 1.0:
@@ -190,7 +191,7 @@ def test_history_survives_forced_rebuild_and_reordering(dim):
         saved.nbr[i, :perm.size] = saved.nbr[i, perm]
         saved.history[i, :perm.size] = saved.history[i, perm]
     state.history[:] = np.nan  # nothing of the old array may survive but through the carry
-    _build_growing(state, state.step, saved)
+    build_growing(state, state.step, saved)
     after = _springs(state)
     assert after.keys() == before.keys()
     for key, xi in before.items():
@@ -351,7 +352,7 @@ def test_flow_exponent_and_jamming_estimate():
 
     phis = np.linspace(0.76, 0.84, 5)
     rows = [{"dim": 2, "phi": p, "rate": r, "S": r ** (2 - 25 * (p - 0.76)),
-             "contact_law": "frictional", "friction_mu": 1.0}
+             "contact_law": "frictional", "mu": 1.0}
             for p in phis for r in (1e-4, 1e-3)]
     df = pd.DataFrame(rows)
     expo = flow_exponents(df, 2)
@@ -360,6 +361,6 @@ def test_flow_exponent_and_jamming_estimate():
     assert est["phi_J"].iloc[0] == pytest.approx(0.76 + 1.6 / 25, abs=1e-12)
     assert est["resolution"].iloc[0] == pytest.approx(0.01)  # half the grid step 0.02
     assert table_friction(df) == 1.0
-    mixed = pd.concat([df, df.assign(friction_mu=0.1)])
+    mixed = pd.concat([df, df.assign(mu=0.1)])
     with pytest.raises(ConfigError, match="mixes contact laws"):
         flow_exponents(mixed, 2)

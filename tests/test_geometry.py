@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from shearjam.md.contact.power_law import PowerLawParams
 from shearjam.md.forces import N_PAIR_MEASURES, PairOutput, Pairs
 from shearjam.md.geometry import separation, shift_table, wrap_positions
-from shearjam.md.neighbors import neighbor_list, neighbor_pairs
+from shearjam.md.pairs import neighbor_list, neighbor_pairs
 
 
 def images(dim: int, box: float, offset: float):
@@ -170,7 +170,8 @@ def test_threaded_forces_equal_serial(threads):
     ranges) holds the same pairs, and the threaded kernel gives the serial forces and
     measurements to rounding."""
     from shearjam.config import RunConfig
-    from shearjam.md.engine import _ensure_scratch, initial_state
+    from shearjam.md.cpu import ensure_scratch
+    from shearjam.md.engine import initial_state
     from shearjam.md.kernels import compiled
 
     cfg = RunConfig(dim=3, n=256, phi=0.66, rate=1e-3)
@@ -182,7 +183,7 @@ def test_threaded_forces_equal_serial(threads):
     out = []
     for threaded in (False, True):
         if threaded:
-            _ensure_scratch(st, threads)  # rebuilds the short list in the threads' layout
+            ensure_scratch(st, threads)  # rebuilds the short list in the threads' layout
             segments = st.scratch["segments"]
             pairs = st.pairs()
             assert {(int(i), int(j), int(c)) for i, j, c in zip(*pairs, strict=True)} \

@@ -17,7 +17,7 @@ from shearjam.md.engine import initial_state, run_state
 from shearjam.md.forces import M_CONTACTS
 from shearjam.md.geometry import separation, shift_table, wrap_positions
 from shearjam.md.kernels import compiled
-from shearjam.md.neighbors import neighbor_list, neighbor_pairs
+from shearjam.md.pairs import neighbor_list, neighbor_pairs
 
 configs = st.tuples(
     st.integers(2, 4),                    # dim
@@ -182,7 +182,7 @@ def test_threaded_run_follows_the_serial_one(dim, phi):
 
     import numba
 
-    from shearjam.md.engine import _ensure_scratch
+    from shearjam.md.cpu import ensure_scratch
 
     cfg = RunConfig(dim=dim, n=256, phi=phi, rate=1e-3, equil_strain=0.0, strain=0.05,
                     sample_every=10)
@@ -195,7 +195,7 @@ def test_threaded_run_follows_the_serial_one(dim, phi):
     try:
         for chunks in ((400,), (1, 13, 7, 300, 79)):
             state = copy.deepcopy(start)
-            _ensure_scratch(state, 2)
+            ensure_scratch(state, 2)
             for steps in chunks:
                 run_state(state, stop_after_steps=steps)
             threaded.append(state)

@@ -59,7 +59,7 @@ def test_to_xarray_without_xarray_says_how_to_get_it(result, monkeypatch):
 
 def test_observables_are_attributes_and_listed(result):
     names = dir(result)
-    for name in ("T", "S", "P", "Z", "omega", "mu", "T_err", "energy_balance", "n_eff",
+    for name in ("T", "S", "P", "Z", "omega", "viscosity", "T_err", "energy_balance", "n_eff",
                  "Z_nr", "box", "config", "to_pandas"):
         assert name in names
     assert isinstance(result.T, float) and result.T == result.summary["T"]

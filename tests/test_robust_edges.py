@@ -429,7 +429,7 @@ def test_a_gas_prints_no_warnings_and_no_nan(capsys, tmp_path):
     rc, out, err = run_main(capsys, "run", "--n", "64", "--phi", "1e-3", "--rate", "1e-2",
                             "--equil-strain", "0.05", "--strain", "0.05")
     assert rc == 0 and err == "", err
-    assert "nan" not in out.lower() and "omega  = n/a" in out and "energy balance: n/a" in out
+    assert "nan" not in out.lower() and "omega     = n/a" in out and "energy balance: n/a" in out
 
 
 def test_resume_edges(tmp_path, capsys):
@@ -548,7 +548,7 @@ def test_sigint_ignored_by_the_caller_stays_ignored_while_running(tmp_path):
 
 def test_blow_up_of_an_absurd_mixture_blames_the_mixture():
     from shearjam.md import integrator as itg
-    from shearjam.md.engine import blowup_error
+    from shearjam.md.blowup import blowup_error
 
     absurd = RunConfig(dim=2, n=64, phi=0.8, rate=1e-2, diameters=(1.0, 1e6),
                        fractions=(0.5, 0.5))

@@ -21,7 +21,7 @@ from shearjam.md.engine import simulate
 from shearjam.md.forces import N_PAIR_MEASURES, PairOutput, Pairs
 from shearjam.md.geometry import shift_table
 from shearjam.md.kernels import compiled
-from shearjam.md.neighbors import neighbor_pairs
+from shearjam.md.pairs import neighbor_pairs
 
 
 @pytest.fixture(scope="module")

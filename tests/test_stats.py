@@ -123,3 +123,18 @@ def test_stored_time_series_give_back_the_summary(tmp_path, dynamics):
     assert "Z_nr_err" in fields and fields["n_eff"].keys() == s["n_eff"].keys()
     for key, value in fields.items():
         np.testing.assert_equal(value, s[key], err_msg=key)
+
+
+def test_the_summary_calls_the_viscosity_viscosity():
+    """S / rate is "viscosity"; "mu" is the friction coefficient only (issue 35)."""
+    from shearjam.md.result import estimate_fields
+
+    rng = np.random.default_rng(3)
+    n = 4000
+    ts = {key: 1.0 + 0.1 * rng.standard_normal(n) for key in ("T", "S", "P", "Z", "power")}
+    ts["dissipation"] = ts["power"].copy()
+    ts["transient"] = np.zeros(n, bool)
+    fields = estimate_fields(ts, rate=1e-2, number_density=1.0)
+    assert "mu" not in fields and "mu_err" not in fields
+    assert fields["viscosity"] == pytest.approx(100.0 * ts["S"].mean())
+    assert fields["viscosity_err"] == pytest.approx(100.0 * fields["S_err"])

@@ -203,3 +203,31 @@ def test_failures_and_campaign_copy(tmp_path: Path) -> None:
         s.record_failure(point_id(c), c, "BlowUpError: boom", "Traceback ...")
         rec = s.failed()[point_id(c)]
         assert rec["error"] == "BlowUpError: boom" and rec["config"] == c.to_dict()
+
+
+# -- the viscosity column (issue 35): mu is the friction coefficient only ----------------------
+def test_the_viscosity_has_its_own_name_and_old_tables_read_as_new(tmp_path: Path) -> None:
+    """A summary of before issue 35 ("mu" the viscosity S/rate, "friction_mu" the friction
+    coefficient) and the committed tables read with the new names: "viscosity" and "mu"."""
+    from shearjam.analysis.fits import load_table
+
+    c = RunConfig(dim=2, n=64, phi=0.8, rate=1e-2, equil_strain=0.1, strain=0.1,
+                  contact_law="frictional", mu=0.3)
+    old = FakeResult(c)
+    old.summary.update({"mu": 2.0, "mu_err": 0.1, "friction_mu": 0.3})
+    with Store(tmp_path / "s") as s:
+        s.write_point(point_id(c), old, c)
+        df = s.rebuild_summary()
+    for table in (df, s.table(), s.read_table(), load_table(s.summary_csv)):
+        assert table["viscosity"].tolist() == [2.0] and table["viscosity_err"].tolist() == [0.1]
+        assert table["mu"].tolist() == [0.3]
+        assert not {"friction_mu", "mu_err"} & set(table.columns)
+    assert s.read_summary(point_id(c))["viscosity"] == 2.0
+    committed = Path(__file__).parents[1] / "validation" / "results"
+    for name in ("v01-p01-2d-lin-N1000-fast.csv", "friction-2d-slice.csv"):
+        table = load_table(committed / name)
+        np.testing.assert_allclose(table["viscosity"], table["S"] / table["rate"], rtol=1e-9)
+        assert "friction_mu" not in table.columns and "mu_err" not in table.columns
+        frictional = table.get("contact_law", pd.Series("power_law", table.index))
+        assert (table["mu"].notna() == (frictional == "frictional")).all() \
+            if "mu" in table.columns else name.startswith("v01")

@@ -21,7 +21,7 @@ class NestedResult:
     def __init__(self, config: RunConfig):
         self.summary = {"dim": config.dim, "n": config.n, "phi": config.phi,
                         "rate": config.rate, "seed": config.seed, "T": 1e-3, "T_err": 1e-5,
-                        "S": 2e-2, "mu": 2.0, "n_eff": {"T": 40.0, "S": 55.5},
+                        "S": 2e-2, "viscosity": 2.0, "n_eff": {"T": 40.0, "S": 55.5},
                         "halves_z": {"T": 0.3, "S": -1.2}, "box": 8.0,
                         "engine": {"skin": 0.2, "threads": 1, "backend": "cpu"},
                         "version": "fake", "config": config.to_dict()}
@@ -42,7 +42,7 @@ def test_parquet_columns_have_units_and_nested_fields_are_structs(tmp_path: Path
     assert meta["S"][b"description"] == b"shear stress S = -P_xy"
     assert meta["T_err"][b"description"].endswith(b"(blocking error)")
     assert meta["rate"][b"units"] == b"tau^-1" and meta["box"][b"units"] == b"sigma0"
-    assert meta["mu"][b"description"] == b"shear viscosity <S> / rate"
+    assert meta["viscosity"][b"description"] == b"shear viscosity <S> / rate"
     assert b"tau = m / eta" in schema.metadata[b"units"]
     assert pa.types.is_struct(schema.field("n_eff").type)
     assert {f.name for f in schema.field("n_eff").type} == {"T", "S"}

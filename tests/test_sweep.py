@@ -40,7 +40,7 @@ class FakeResult:
             "dt": c.dt, "seed": c.seed, "T": c.rate**1.2 * c.phi, "T_err": 1e-9,
             "S": c.rate**0.4 * c.phi, "S_err": 1e-6, "P": c.phi, "P_err": 1e-3,
             "Z": 4.0 * c.phi, "Z_err": 0.01, "omega": c.rate**0.2, "omega_err": 1e-4,
-            "mu": c.rate**-0.6, "energy_balance": 1.0, "steps": c.total_steps,
+            "viscosity": c.rate**-0.6, "energy_balance": 1.0, "steps": c.total_steps,
             "wall_s": 0.0, "ns_per_particle_step": 12.5, "version": "fake-1",
             "config": c.to_dict(),
         }

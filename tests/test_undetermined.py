@@ -21,7 +21,7 @@ from shearjam.analysis.collapse import (
 )
 from shearjam.analysis.fits import _summary_text, _viscosity_lines, analyze_table
 from shearjam.analysis.theory import Exponents, exponents, synthetic_table
-from shearjam.campaign.demo import _fit_lines
+from shearjam.demo import _fit_lines
 
 PHI_TRUE = 0.8430
 OFFSETS = np.array([0.002, 0.004, 0.008, 0.015, 0.025, 0.04])

@@ -12,6 +12,7 @@ import os
 from dataclasses import dataclass, field
 from typing import Any
 
+from shearjam import model
 from shearjam.errors import ConfigError
 
 DEFAULT_DIAMETERS = (0.7, 0.8, 0.9, 1.0)
@@ -21,14 +22,14 @@ DEFAULT_FRACTIONS = (0.25, 0.25, 0.25, 0.25)
 MAX_N = 50_000_000
 #: Smallest Verlet-list skin [length]; the box must hold 2 (d_max + MIN_SKIN).
 MIN_SKIN = 0.01
-#: The equations of motion (docs/model.md, "Dynamics"): SLLOD without a bath (the paper's),
-#: SLLOD with a background drag -zeta u_i, and the massless limit u_i = F_i / zeta.
-DYNAMICS = ("inertial", "drag", "overdamped")
-#: The contact laws (``md.contact.LAWS``): the frictionless spring-dashpot of the paper, and
-#: the same normal law with a Cundall-Strack tangential spring-dashpot and a Coulomb limit.
-CONTACT_LAWS = ("power_law", "frictional")
+#: The equations of motion (``model.DYNAMICS``, docs/model.md, "Dynamics").
+DYNAMICS = model.DYNAMICS
+#: The contact laws (``model.LAWS``; their kernels ``md.contact.LAWS``): the frictionless
+#: spring-dashpot of the paper, and the same normal law with a Cundall-Strack tangential
+#: spring-dashpot and a Coulomb limit.
+CONTACT_LAWS = model.CONTACT_LAWS
 #: Defaults of the friction parameters, which a frictionless run must leave as they are.
-FRICTION_DEFAULTS = {"mu": 0.5, "kt": 0.5, "eta_t": 0.5}
+FRICTION_DEFAULTS = {name: p.default for name, p in model.LAW_PARAMS.items()}
 
 
 def sphere_volume(dim: int, diameter: float) -> float:
@@ -85,10 +86,7 @@ def max_time_step(k: float, mass: float, eta: float, delta: float = 1.0) -> floa
     mass m/2; the stiffness at unit overlap for Delta != 1), and at most m / (2 eta), below the
     explicit-integration stability limit m / eta of the pair dashpot.
     """
-    from shearjam.md.contact import power_law
-
-    stiffness = power_law.stiffness(power_law.PowerLawParams(k, eta, delta, False))
-    t_spring = math.pi / math.sqrt(2 * stiffness / mass)
+    t_spring = model.half_period(2 * model.normal_stiffness(k, delta), mass)
     damping = 0.5 * mass / eta if eta > 0 else math.inf
     return min(t_spring / 10.0, damping)
 
@@ -103,16 +101,10 @@ def max_overdamped_time_step(k: float, zeta: float, delta: float, dim: int) -> f
     with a generous z = 4 D (twice the isostatic mean 2 D) the step must stay below
     zeta / (4 D k'), and half of that is accepted: dt <= zeta / (8 D k').
     """
-    from shearjam.md.contact import power_law
-
-    stiffness = power_law.stiffness(power_law.PowerLawParams(k, 0.0, delta, False))
-    return zeta / (8.0 * dim * stiffness)
+    return zeta / (8.0 * dim * model.normal_stiffness(k, delta))
 
 
-def moment_of_inertia_factor(dim: int) -> float:
-    """I / (m d^2) of a uniform disk (D = 2: m r^2 / 2) or solid sphere (D = 3: 2 m r^2 / 5),
-    r = d / 2: 1/8 and 1/10."""
-    return {2: 1.0 / 8.0, 3: 1.0 / 10.0}[dim]
+moment_of_inertia_factor = model.moment_of_inertia_factor
 
 
 def max_friction_time_step(kt: float, eta_t: float, mass: float, dim: int) -> float:
@@ -123,9 +115,9 @@ def max_friction_time_step(kt: float, eta_t: float, mass: float, dim: int) -> fl
     normal one); the bound is a tenth of the half period pi sqrt(m_t / kt) and half of the
     dashpot's stability limit m_t / eta_t, as ``max_time_step`` for the normal mode.
     """
-    m_t = mass / (2.0 * (1.0 + 0.25 / moment_of_inertia_factor(dim)))
+    m_t = model.tangential_mass(mass, dim)
     damping = 0.5 * m_t / eta_t if eta_t > 0 else math.inf
-    return min(math.pi * math.sqrt(m_t / kt) / 10.0, damping)
+    return min(model.half_period(kt, m_t) / 10.0, damping)
 
 
 @dataclass(frozen=True)
@@ -187,9 +179,9 @@ class RunConfig:
     clamp: bool = False
     tangential_damping: bool = False
     exclude_rattlers: bool = False
-    dynamics: str = "inertial"
+    dynamics: str = DYNAMICS[0]
     zeta: float = 1.0
-    contact_law: str = "power_law"
+    contact_law: str = model.DEFAULT_LAW
     mu: float = FRICTION_DEFAULTS["mu"]
     kt: float = FRICTION_DEFAULTS["kt"]
     eta_t: float = FRICTION_DEFAULTS["eta_t"]
@@ -247,6 +239,14 @@ class RunConfig:
             )
         set_(self, "_validated", True)
 
+    def __repr__(self) -> str:
+        """The fields that define the point: the parameters of a contact law it does not
+        use (the friction of a frictionless run) are left out."""
+        hidden = set(model.inactive_params(self.contact_law))
+        shown = ", ".join(f"{f.name}={getattr(self, f.name)!r}" for f in dataclasses.fields(self)
+                          if f.repr and f.name not in hidden)
+        return f"RunConfig({shown})"
+
     def _check_dynamics(self) -> None:
         """The dynamics and its drag coefficient, and the combinations it refuses."""
         if self.dynamics not in DYNAMICS:
@@ -276,30 +276,33 @@ class RunConfig:
         if self.contact_law not in CONTACT_LAWS:
             raise ConfigError(f"contact_law must be one of {', '.join(CONTACT_LAWS)}, got "
                               f"{self.contact_law!r}")
-        set_(self, "mu", check_real("mu", self.mu, 0.0, None))
-        set_(self, "kt", check_real("kt", self.kt, 0.0, None, lo_open=True))
-        set_(self, "eta_t", check_real("eta_t", self.eta_t, 0.0, None))
-        if self.contact_law == "power_law":
-            changed = [f"{name} = {getattr(self, name)!r}"
-                       for name, value in FRICTION_DEFAULTS.items() if getattr(self, name) != value]
-            if changed:
-                raise ConfigError(
-                    f"{', '.join(changed)} has no effect with contact_law = 'power_law' "
-                    "(frictionless); leave mu, kt, eta_t at their defaults "
-                    f"({', '.join(f'{k} = {v}' for k, v in FRICTION_DEFAULTS.items())}) or "
-                    "choose contact_law = 'frictional'")
-            return
+        for p in model.LAW_PARAMS.values():
+            set_(self, p.name, check_real(p.name, getattr(self, p.name), p.lo, p.hi,
+                                          lo_open=p.lo_open, hi_open=p.hi_open))
+        law = model.LAWS[self.contact_law]
+        inactive = [model.LAW_PARAMS[name] for name in model.inactive_params(law.name)]
+        changed = [f"{p.name} = {getattr(self, p.name)!r}" for p in inactive
+                   if getattr(self, p.name) != p.neutral]
+        if changed:
+            owners = sorted({other.name for other in model.LAWS.values() for p in inactive
+                             if p in other.params})
+            raise ConfigError(
+                f"{', '.join(changed)} has no effect with contact_law = {law.name!r}; leave "
+                f"{', '.join(p.name for p in inactive)} at their defaults "
+                f"({', '.join(f'{p.name} = {p.neutral}' for p in inactive)}) or choose "
+                f"contact_law = {' or '.join(repr(o) for o in owners)}")
         bad = [f"{name} = {value!r}" for name, value, ok in (
-            ("dim", self.dim, self.dim in (2, 3)),
-            ("dynamics", self.dynamics, self.dynamics == "inertial"),
-            ("tangential_damping", self.tangential_damping, not self.tangential_damping))
+            ("dim", self.dim, self.dim in law.dims),
+            ("dynamics", self.dynamics, self.dynamics in law.dynamics),
+            *((name, getattr(self, name), not getattr(self, name)) for name in law.refuses))
             if not ok]
         if bad:
+            where = [f"dim {' and '.join(str(d) for d in law.dims)}",
+                     f"dynamics = {' or '.join(repr(d) for d in law.dynamics)}",
+                     *(f"{name} = false" for name in law.refuses)]
             raise ConfigError(
-                f"contact_law = 'frictional' refuses {', '.join(bad)}: friction (with the "
-                "rotations of the particles) is implemented for dim 2 and 3, with dynamics = "
-                "'inertial', and has its own tangential dashpot eta_t in place of "
-                "tangential_damping")
+                f"contact_law = {law.name!r} refuses {', '.join(bad)}: it is implemented for "
+                f"{', '.join(where)}{f' ({law.note})' if law.note else ''}")
 
     def _check_mixture(self) -> None:
         set_ = object.__setattr__
@@ -436,15 +439,16 @@ class EngineSettings:
             (measurements are averaged in consecutive groups so that at most this many are
             kept), in [10, 1e8].
         threads: numba threads of one run (each owns a range of particles), >= 1.
-        backend: what advances the run (``md.backend``): "cpu" (numba), or "auto" (the
-            best available here).
+        backend: what advances the run (``md.backend``): "cpu" (numba), "cuda" (a GPU) or
+            "auto" (per configuration: cuda where a GPU is present and the cuda backend
+            supports the configuration, else cpu).
     """
 
     skin: float = 0.2
     near_skin: float = 0.01
     max_records: int = 20000
     threads: int = 1
-    backend: str = "cpu"
+    backend: str = model.DEFAULT_BACKEND
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -453,20 +457,18 @@ class EngineSettings:
                                            lo_open=True))
         set_(self, "max_records", _check_int("max_records", self.max_records, 10, 10**8))
         set_(self, "threads", _check_int("threads", self.threads, 1, 4096))
-        from shearjam.md.backend import BACKEND_CHOICES
-
-        if self.backend not in BACKEND_CHOICES:
-            raise ConfigError(f"backend must be one of {', '.join(BACKEND_CHOICES)}, "
+        if self.backend not in model.BACKEND_CHOICES:
+            raise ConfigError(f"backend must be one of {', '.join(model.BACKEND_CHOICES)}, "
                               f"got {self.backend!r}")
 
     def check_for(self, cfg: RunConfig) -> None:
-        """Refuse settings that cannot run ``cfg``: a skin too wide for its box, threads or
-        a backend other than the CPU one for friction."""
-        if cfg.contact_law == "frictional" and (self.threads != 1
-                                                or self.backend not in ("cpu", "auto")):
+        """Refuse settings that cannot run ``cfg``: a skin too wide for its box, threads
+        other than 1 for friction. (Whether the backend can run ``cfg`` is the backend's
+        answer: ``md.backend.choose_backend``.)"""
+        if cfg.contact_law == "frictional" and self.threads != 1:
             raise ConfigError(
-                f"contact_law = 'frictional' runs on one CPU thread (threads = 1, backend "
-                f"'cpu' or 'auto'), got threads = {self.threads}, backend = {self.backend!r}")
+                f"contact_law = 'frictional' runs on one thread (threads = 1), got threads = "
+                f"{self.threads}")
         if cfg.box_length < 2.0 * (max(cfg.diameters) + self.skin):
             raise ConfigError(
                 f"skin = {self.skin} is too wide for the box of n = {cfg.n}, phi = {cfg.phi} in "

@@ -9,6 +9,9 @@ carries them as dataset attributes, summary.parquet as column metadata, and
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import Any
+
 #: the unit system, as the files state it
 UNITS_NOTE = ("m (particle mass), sigma0 (largest diameter of the default mixture), "
               "tau = m / eta (docs/model.md, section 1)")
@@ -79,7 +82,7 @@ SERIES_INFO: dict[str, tuple[str, str]] = {
 #: the fields of a run's summary (summary.json, a store's summary table) that are not
 #: ``SERIES_INFO`` means or ``RunConfig`` fields: (kind of unit, description)
 SUMMARY_INFO: dict[str, tuple[str, str]] = {
-    "mu": ("viscosity", "shear viscosity <S> / rate"),
+    "viscosity": ("viscosity", "shear viscosity <S> / rate"),
     "energy_balance": ("1", "<power> / <total dissipation> - 1, zero in steady state"),
     "n_eff": ("1", "effective number of independent samples of each mean"),
     "errors_converged": ("1", "whether every blocking error reached its plateau"),
@@ -97,7 +100,6 @@ SUMMARY_INFO: dict[str, tuple[str, str]] = {
     "threads": ("1", "threads of the force loop"),
     "engine": ("1", "engine settings (speed only, no physics)"),
     "version": ("1", "shearjam version that ran the point"),
-    "friction_mu": ("1", "Coulomb friction coefficient (RunConfig.mu)"),
     "initial": ("1", "where the initial state came from (simulate(initial=...))"),
 }
 
@@ -139,3 +141,38 @@ def field_info(name: str, dim: int | None = None) -> tuple[str, str] | None:
             kind, text = table[base]
             return unit(kind, dim), text + suffix
     return None
+
+
+# -- names written before issue 35 -------------------------------------------------------------
+#: summary fields and table columns of shearjam before issue 35 -> their names now: "mu" was
+#: the viscosity <S> / rate, "friction_mu" the friction coefficient (now "mu" alone, as in
+#: RunConfig); the committed tables of validation/results/ have them
+LEGACY_NAMES: dict[str, str] = {"mu": "viscosity", "mu_err": "viscosity_err",
+                                "friction_mu": "mu"}
+
+
+def legacy_renames(names: Iterable[str]) -> dict[str, str]:
+    """The renames that bring the field names of a summary or table written before issue 35
+    to today's ({} for today's). Old names are told, where there is no "viscosity", by a
+    "friction_mu", or by "mu" beside "mu_err" (the viscosity's error: today "mu" is the
+    friction coefficient, which has none)."""
+    names = set(names)
+    if "viscosity" in names or not ("friction_mu" in names or {"mu", "mu_err"} <= names):
+        return {}
+    return {old: new for old, new in LEGACY_NAMES.items() if old in names}
+
+
+def current_names(data: Any) -> Any:
+    """A summary (a mapping; its ``n_eff`` too) or a table (a DataFrame) with today's field
+    names: the one place where the names written before issue 35 are read."""
+    if hasattr(data, "columns") and hasattr(data, "rename"):
+        renames = legacy_renames(data.columns)
+        return data.rename(columns=renames) if renames else data
+    renames = legacy_renames(data)
+    if not renames:
+        return data
+    out = {renames.get(k, k): v for k, v in data.items()}
+    if isinstance(out.get("n_eff"), dict):
+        out["n_eff"] = {LEGACY_NAMES["mu"] if k == "mu" else k: v
+                        for k, v in out["n_eff"].items()}
+    return out

@@ -43,6 +43,7 @@ from shearjam.analysis.theory import (
 )
 from shearjam.errors import ConfigError, DamagedFileError
 from shearjam.jsonable import to_jsonable
+from shearjam.units import current_names
 
 SUMMARY_NAMES = ("summary.parquet", "summary.csv")
 
@@ -67,7 +68,7 @@ def load_table(path: str | Path) -> pd.DataFrame:
     if p.suffix not in (".parquet", ".pq", ".csv"):
         raise ConfigError(f"table {p} must be .parquet or .csv (or a store folder)")
     try:
-        return pd.read_parquet(p) if p.suffix in (".parquet", ".pq") else pd.read_csv(p)
+        df = pd.read_parquet(p) if p.suffix in (".parquet", ".pq") else pd.read_csv(p)
     except MemoryError:
         raise
     except Exception as exc:  # ArrowInvalid, EmptyDataError, ParserError, OSError, ...
@@ -75,6 +76,7 @@ def load_table(path: str | Path) -> pd.DataFrame:
             f"table {p} is unreadable ({type(exc).__name__}: {' '.join(str(exc).split())}); "
             "a store's table is rebuilt from its points by `shearjam sweep CAMPAIGN --store "
             "STORE --export-csv`, or give the store folder itself", str(p)) from None
+    return current_names(df)  # a table of before issue 35: today's column names
 
 
 def _store_table(store: Any) -> pd.DataFrame:

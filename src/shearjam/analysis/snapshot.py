@@ -276,7 +276,7 @@ def _run_config(conf: Configuration) -> RunConfig:
 def contact_forces(conf: Configuration) -> Contacts:
     """All contacts and their forces by the run's contact law (its numpy reference)."""
     from shearjam.md.contact import law_for
-    from shearjam.md.neighbors import neighbor_pairs
+    from shearjam.md.pairs import neighbor_pairs
 
     cfg = _run_config(conf)
     law = law_for(cfg)

@@ -26,10 +26,11 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares, root
 
+from shearjam import model
 from shearjam.errors import ConfigError, ShearjamError
 
 #: Jamming volume fraction of the default 0.7/0.8/0.9/1.0 mixture, per dimension D.
-PHI_J: dict[int, float] = {2: 0.84285, 3: 0.64455, 4: 0.4615}
+PHI_J: dict[int, float] = model.PHI_J
 
 #: Observables of the scaling analysis: table column -> (phi exponent, rate exponent,
 #: rate amplitude, amplitude, suffix of the scaled columns).
@@ -344,7 +345,7 @@ def phi_j_for(dim: int, phi_j: float | dict[int, float] | None = None) -> float:
 
 def table_friction(df: pd.DataFrame) -> float | None:
     """The single friction coefficient of a table: None for frictionless rows (no
-    'contact_law' column, or "power_law"), else the 'friction_mu' of its frictional rows.
+    'contact_law' column, or "power_law"), else the 'mu' of its frictional rows.
     A table that mixes laws or friction coefficients is refused: the scaling forms hold at
     fixed mu, each with its own phi_J."""
     if "contact_law" not in df.columns or len(df) == 0:
@@ -353,11 +354,11 @@ def table_friction(df: pd.DataFrame) -> float | None:
     frictional = law == "frictional"
     if not frictional.any():
         return None
-    mus = sorted(set(df.loc[frictional, "friction_mu"].astype(float)))
+    mus = sorted(set(df.loc[frictional, "mu"].astype(float)))
     if not frictional.all() or len(mus) > 1:
         kinds = (["frictionless"] if not frictional.all() else []) + [f"mu = {m:g}" for m in mus]
         raise ConfigError(f"the table mixes contact laws ({', '.join(kinds)}); select one "
-                          "friction coefficient (column friction_mu) before analysing")
+                          "friction coefficient (column mu) before analysing")
     return mus[0]
 
 
@@ -391,21 +392,21 @@ def table_dynamics(df: pd.DataFrame) -> str:
 
 def fit_newtonian_beta(df: pd.DataFrame, dim: int, phi_j: float | None = None) -> float:
     """The Newtonian viscosity exponent beta of a table, for the overdamped theory: a
-    straight-line fit of log mu against log(phi_J - phi) at the lowest rate of each phi below
-    phi_J (phi_J fixed, default the paper's). Needs 3 volume fractions below phi_J."""
+    straight-line fit of log(S / rate) against log(phi_J - phi) at the lowest rate of each
+    phi below phi_J (phi_J fixed, default the paper's). Needs 3 volume fractions below phi_J."""
     phi_j = phi_j_for(dim, phi_j)
     sub = df[(df["dim"] == dim) & (df["phi"] < phi_j) & (df["rate"] > 0)]
-    if "mu" in sub.columns:
-        sub = sub.assign(_mu=sub["mu"])
+    if "viscosity" in sub.columns:
+        sub = sub.assign(_viscosity=sub["viscosity"])
     else:
-        sub = sub.assign(_mu=sub["S"] / sub["rate"])
+        sub = sub.assign(_viscosity=sub["S"] / sub["rate"])
     low = sub.sort_values("rate").groupby("phi", as_index=False).first()
-    low = low[np.isfinite(low["_mu"]) & (low["_mu"] > 0)]
+    low = low[np.isfinite(low["_viscosity"]) & (low["_viscosity"] > 0)]
     if len(low) < 3:
         raise ConfigError(f"fitting beta for dim = {dim} needs >= 3 volume fractions below "
                           f"phi_J = {phi_j} with a positive S; found {len(low)}: pass beta")
     slope = np.polyfit(np.log(phi_j - low["phi"].to_numpy(float)),
-                       np.log(low["_mu"].to_numpy(float)), 1)[0]
+                       np.log(low["_viscosity"].to_numpy(float)), 1)[0]
     if not slope < 0:
         raise ConfigError(f"the viscosity of dim = {dim} does not grow towards phi_J = {phi_j}"
                           f" (slope {slope:.3g}); pass beta")
@@ -515,7 +516,7 @@ def synthetic_table(dim: int = 2, phis: Any = None, rates: Any = None, delta: fl
     for col in ("P", "Z"):
         df[col] = np.nan
         df[f"{col}_err"] = np.nan
-    df["mu"] = df["S"] / df["rate"]
+    df["viscosity"] = df["S"] / df["rate"]
     df["energy_balance"] = 1.0
     if dynamics != "inertial":
         df["dynamics"] = dynamics

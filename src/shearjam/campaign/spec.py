@@ -13,7 +13,7 @@ A campaign file looks like this (every key is optional unless marked *required*)
     3 = [0.62, 0.643, 0.6443, 0.66]
     # ... OR relative to the dimension's jamming point, phi = phi_J + Phi:
     #   Phi = [-0.04, -0.02, 0.0, 0.02]        (a plain list or a table D -> list)
-    #   phi_J = { 2 = 0.8428 }                  (optional; default shearjam.analysis.theory.PHI_J)
+    #   phi_J = { 2 = 0.8428 }                  (optional; default shearjam.model.PHI_J)
     rates = [5e-7, 5e-6, 5e-5]     # required: shear rates, a plain list or a table D -> list
     replicas = 1                   # independent seeds seed_offset .. seed_offset + replicas - 1
     seed_offset = 0
@@ -63,9 +63,7 @@ from typing import Any
 
 from shearjam.config import ENGINE_FIELDS, EngineSettings, RunConfig, check_real, split_settings
 from shearjam.errors import ConfigError
-
-#: Fallback jamming points when ``shearjam.analysis.theory`` is not importable.
-PHI_J_FALLBACK: dict[int, float] = {2: 0.84285, 3: 0.64455, 4: 0.4615}
+from shearjam.model import PHI_J
 
 #: Fields of RunConfig set by the grid rules, hence not allowed in ``[engine]``.
 GRID_FIELDS = ("dim", "n", "phi", "rate", "seed", "equil_strain", "strain")
@@ -224,18 +222,9 @@ def example_path(name: str) -> Path:
 
 
 def phi_j_table() -> dict[int, float]:
-    """Jamming points by dimension: ``shearjam.analysis.theory.PHI_J`` where available."""
-    table = dict(PHI_J_FALLBACK)
-    try:
-        from shearjam.analysis import theory
-    except ImportError:
-        return table
-    known = getattr(theory, "PHI_J", None)
-    if isinstance(known, Mapping):
-        for d, v in known.items():
-            if isinstance(d, int) and _is_real(v) and 0.0 < float(v) < 1.0:
-                table[d] = float(v)
-    return table
+    """Jamming points of the paper's mixture by dimension (``model.PHI_J``, which the
+    analysis uses too)."""
+    return dict(PHI_J)
 
 
 # -- parsing ------------------------------------------------------------------------------

@@ -58,6 +58,8 @@ from shearjam.campaign.spec import (
 )
 from shearjam.config import RunConfig, split_settings
 from shearjam.errors import ConfigError, ShearjamError, StoreError
+from shearjam.model import DEFAULT_LAW, inactive_params
+from shearjam.units import current_names
 
 #: 2: point ids of id schema 2 (``campaign.spec.ID_SCHEMA``); 1: shearjam 0.1
 FORMAT = 2
@@ -65,7 +67,7 @@ MARKER = "store.json"
 
 #: Leading columns of the summary table (the rest follow in alphabetical order).
 LEADING_COLUMNS = ("point_id", "label", "dim", "n", "phi", "rate", "seed", "T", "T_err", "S",
-                   "S_err", "P", "P_err", "Z", "Z_err", "omega", "omega_err", "mu")
+                   "S_err", "P", "P_err", "Z", "Z_err", "omega", "omega_err", "viscosity")
 #: Keys of summary.json that are not table columns (the config is flattened separately).
 NON_COLUMNS = ("config", "run_info", "files_sha256", "summary_sha256")
 #: what ``Store.open`` creates before the marker (a directory holding only these is a store
@@ -469,7 +471,7 @@ class Store:
         problem = _summary_problem(pid, data)
         if problem:
             raise StoreError(f"{path} is damaged: {problem}")
-        return data
+        return current_names(data)  # a point stored before issue 35: today's names
 
     def point_problem(self, pid: str, files: bool = True) -> str | None:
         """Why the finished point ``pid`` is damaged (naming the file), or None when it is
@@ -560,7 +562,7 @@ class Store:
         if not self.summary_parquet.exists():
             return self.table()
         try:
-            return pd.read_parquet(self.summary_parquet)
+            return current_names(pd.read_parquet(self.summary_parquet))
         except MemoryError:
             raise
         except Exception as exc:  # ArrowInvalid, OSError, ...: a derived file, rebuilt
@@ -658,8 +660,10 @@ def _row(summary: Mapping[str, Any], nested: bool = False) -> dict[str, Any]:
         if k in NON_COLUMNS:
             continue
         row[k] = cell(v)
-    for k, v in (summary.get("config") or {}).items():
-        if k not in row:
+    config = summary.get("config") or {}
+    unused = set(inactive_params(config.get("contact_law", DEFAULT_LAW)))
+    for k, v in config.items():
+        if k not in row and k not in unused:  # (no friction parameters for frictionless)
             row[k] = cell(v)
     return row
 

@@ -572,9 +572,12 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
     engine: ``engine(config, checkpoint_dir) -> result`` with ``.summary`` and
         ``.save(dir)``; default ``run_point`` (the real engine, single-threaded). It must be
         picklable (a module-level function) as it is sent to the workers.
-    backend: replaces the campaign's engine setting ``backend``; "cuda" (or "auto" where a
-        GPU is present) runs the points in batches on this machine's GPU instead of worker
-        processes (``md.cuda.sweep``), one dimension per batch.
+    backend: replaces the campaign's engine setting ``backend``; "cuda" runs the points in
+        batches on this machine's GPU instead of worker processes (``campaign.gpu_sweep``), one
+        dimension per batch, and refuses a campaign with a point it cannot run before any
+        work; "auto" chooses per point (``md.backend.choose_backend``): the points the cuda
+        backend supports go to the GPU where one is present (and no scheduler or engine
+        hook is given), the others to the CPU workers.
     done_tables: results tables (CSV or Parquet, exported from a store of this or any
         earlier version): the campaign's points with a row there count as done and are not
         run (``campaign.tables``), so a campaign goes on from its committed tables on a
@@ -592,16 +595,13 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
     n_workers = workers or default_workers()
     settings = campaign.settings if backend is None else campaign.settings.replace(
         backend=backend)
-    on_gpu = False
-    if not dry_run:
-        from shearjam.md.backend import get_backend
-
-        on_gpu = get_backend(settings.backend).name == "cuda"  # (a missing GPU fails here)
-        if on_gpu and (scheduler is not None or engine is not None):
-            raise ConfigError("the cuda backend runs the points on this machine's GPU; it "
-                              "takes neither a scheduler nor an engine hook")
-    in_tables = load_done_tables(campaign, done_tables).ids  # read before any work
     configs = campaign.points()
+    on_gpu: set[str] = set()  # the ids of the points that run in the GPU batches
+    if not dry_run:
+        on_gpu = _gpu_points(configs, settings, scheduler is not None or engine is not None)
+        if settings.backend != "cpu":  # chosen per point: the rest runs on the CPU
+            settings = settings.replace(backend="cpu")
+    in_tables = load_done_tables(campaign, done_tables).ids  # read before any work
     report = SweepReport(campaign=campaign.name, store=st.path, total=len(configs),
                          workers=0 if scheduler is not None else n_workers)
 
@@ -659,13 +659,16 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
                     collector = _Collector(st, report, display)
                     try:
                         with _sigterm_as_interrupt():
-                            if on_gpu:
-                                _run_gpu(todo, st, settings, collector)
-                            elif client is not None:
-                                _run_dask(client, todo, st, engine_fn, collector)
-                            else:
-                                _run_local(todo, st, engine_fn, collector,
-                                           min(n_workers, len(todo)))
+                            gpu = [t for t in todo if t.pid in on_gpu]
+                            cpu = [t for t in todo if t.pid not in on_gpu]
+                            if gpu:
+                                _run_gpu(gpu, st, settings.replace(backend="cuda"),
+                                         collector)
+                            if cpu and client is not None:
+                                _run_dask(client, cpu, st, engine_fn, collector)
+                            elif cpu:
+                                _run_local(cpu, st, engine_fn, collector,
+                                           min(n_workers, len(cpu)))
                     except KeyboardInterrupt:
                         report.wall_s = time.monotonic() - t_start
                         st.rebuild_summary()
@@ -686,11 +689,35 @@ def run_campaign(campaign: Campaign, store: Store | str | Path, workers: int | N
     return report
 
 
+def _gpu_points(configs: Sequence[RunConfig], settings: EngineSettings, hooked: bool
+                ) -> set[str]:
+    """The ids of the points that run in GPU batches, the backend chosen per point
+    (``md.backend.choose_backend``). An explicit "cuda" must run every point, here and
+    without a scheduler or engine hook (``hooked``): else ConfigError before any work,
+    naming the point and the parameter. With "auto" a hook sends every point to the CPU."""
+    from shearjam.md.backend import choose_backend
+
+    name = settings.backend
+    if name == "cpu" or (name == "auto" and hooked):
+        return set()
+    if name == "cuda" and hooked:
+        raise ConfigError("the cuda backend runs the points on this machine's GPU; it "
+                          "takes neither a scheduler nor an engine hook")
+    chosen = set()
+    for config in configs:
+        try:
+            if choose_backend(name, config) == "cuda":
+                chosen.add(point_id(config))
+        except ConfigError as exc:
+            raise ConfigError(f"point {point_label(config)}: {exc}") from None
+    return chosen
+
+
 def _run_gpu(todo: list[_Task], store: Store, settings: EngineSettings,
              collector: _Collector) -> None:
-    """The points in batches on the GPU (``md.cuda.sweep``); each finished one is stored as
+    """The points in batches on the GPU (``campaign.gpu_sweep``); each finished one is stored as
     it completes, as a worker's result would be."""
-    from shearjam.md.cuda.sweep import run_batches
+    from shearjam.campaign.gpu_sweep import run_batches
 
     def stored(k: int, outcome: Any, wall_s: float) -> None:
         task = todo[k]

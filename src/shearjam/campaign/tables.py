@@ -24,6 +24,7 @@ import pandas as pd
 from shearjam.campaign.spec import ADDED_FIELDS, Campaign, legacy_point_id, point_id
 from shearjam.config import EngineSettings, RunConfig
 from shearjam.errors import ConfigError
+from shearjam.units import current_names
 
 #: file types a done table may have
 TABLE_SUFFIXES = (".csv", ".parquet", ".pq")
@@ -60,7 +61,7 @@ def read_done_table(path: str | Path) -> pd.DataFrame:
         raise ConfigError(f"done table {p} has no point_id column (it must be a table "
                           "exported from a store: summary.csv, summary.parquet or "
                           "shearjam sweep --export-csv)")
-    return df
+    return current_names(df)  # a table of before issue 35: today's column names
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from shearjam import model
 from shearjam.cli.run import add_state_point_options
 
 HELP = "run one state point in shearjam and in LAMMPS and compare T, S, P, Z"
@@ -43,7 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     # accepted so that the refusal can name them, like every other shearjam option
     p.add_argument("--exclude-rattlers", action="store_true", default=None,
                    help=argparse.SUPPRESS)
-    p.add_argument("--dynamics", choices=("inertial", "drag", "overdamped"), default=None,
+    p.add_argument("--dynamics", choices=model.DYNAMICS, default=None,
                    help=argparse.SUPPRESS)
     p.add_argument("--zeta", type=float, default=None, help=argparse.SUPPRESS)
     p.add_argument("--lammps-dt", type=float, default=None,

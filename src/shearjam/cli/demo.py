@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def handle(args: argparse.Namespace) -> int:
-    from shearjam.campaign.demo import run_demo
+    from shearjam.demo import run_demo
 
     text, _ = run_demo(args.out, workers=args.workers, quick=args.quick,
                        n_bootstrap=args.bootstrap)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from shearjam import model
+
 HELP = "print the paper's six critical exponents and alpha for contact force k delta^Delta"
 
 EPILOG = """\
@@ -29,8 +31,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     parser.add_argument("--delta", type=float, default=1.0, metavar="DELTA",
                         help="force-law exponent Delta > 0 (1: linear spring, 1.5: Hertz; "
                              "default 1)")
-    parser.add_argument("--dynamics", choices=("inertial", "drag", "overdamped"),
-                        default="inertial",
+    parser.add_argument("--dynamics", choices=model.DYNAMICS, default=model.DYNAMICS[0],
                         help="the dynamics of the theory (default inertial, the paper's)")
     parser.add_argument("--beta", type=float, default=None,
                         help="Newtonian viscosity exponent, required with --dynamics "

@@ -193,11 +193,11 @@ def _from_options() -> tuple[str, ...]:
 
 def _from_origin(args: argparse.Namespace) -> Any:
     """The ramp of ``--from DIR``: DIR's configuration, the stage options given, the rates."""
-    from shearjam.cli.run import DEFAULTS
+    from shearjam.cli.run import CONFIG_OPTIONS
     from shearjam.ramp import Ramp
 
     allowed = _from_options()
-    physics = [name for name in DEFAULTS if name not in ("skin", "near_skin", "max_records")]
+    physics = list(CONFIG_OPTIONS)
     clash = [name for name in physics if name not in allowed
              and getattr(args, name, None) not in (None, False)]
     if args.seeds is not None:

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import math
 import sys
 from pathlib import Path
 from typing import Any
 
-from shearjam import _signals
+from shearjam import _signals, model
 from shearjam._files import storage_error
 from shearjam.config import EngineSettings, RunConfig
 from shearjam.errors import ConfigError, Interrupted, RunDirError
@@ -18,16 +19,12 @@ from shearjam.errors import ConfigError, Interrupted, RunDirError
 #: exit status of a run stopped by SIGINT/SIGTERM (its checkpoint, if any, kept)
 EXIT_INTERRUPTED = 3
 
-#: defaults of the options that define a run (None in the parser, so that --resume can tell
-#: which were given)
-DEFAULTS: dict[str, Any] = {
-    "dim": 2, "n": 1000, "phi": 0.80, "rate": 1e-4, "delta": 1.0, "k": 1.0, "eta": 1.0,
-    "dt": 0.05, "equil_strain": None, "strain": None, "sample_every": 10, "seed": 0,
-    "diameters": None, "fractions": None, "clamp": False, "tangential_damping": False,
-    "exclude_rattlers": False, "dynamics": "inertial", "zeta": 1.0,
-    "contact_law": "power_law", "mu": 0.5, "kt": 0.5, "eta_t": 0.5, "skin": 0.2,
-    "near_skin": 0.01, "max_records": 20000,
-}
+#: the RunConfig fields that are options (None in the parser when not given, so that --resume
+#: can tell which were; a field not given keeps the RunConfig default)
+CONFIG_OPTIONS = tuple(f.name for f in dataclasses.fields(RunConfig) if f.init)
+#: the EngineSettings fields that are options (--threads and --backend apart: see
+#: ``settings_from_args``)
+SETTINGS_OPTIONS = ("skin", "near_skin", "max_records")
 #: options --resume takes (the run's own configuration and files are fixed); the help, the
 #: refusal and the README list these
 RESUME_OPTIONS = ("threads", "backend", "checkpoint_every", "checkpoint_strain",
@@ -38,6 +35,21 @@ def _flags(names: tuple[str, ...] | list[str]) -> str:
     """--a, --b and --c"""
     flags = ["--" + name.replace("_", "-") for name in names]
     return flags[0] if len(flags) == 1 else ", ".join(flags[:-1]) + " and " + flags[-1]
+
+
+def default(name: str) -> Any:
+    """The default of a RunConfig or EngineSettings field (for the options' help)."""
+    for cls in (RunConfig, EngineSettings):
+        for f in dataclasses.fields(cls):
+            if f.name == name:
+                return f.default
+    raise KeyError(name)
+
+
+def _choices(names: tuple[str, ...], first_default: str) -> str:
+    """a (default), b or c"""
+    words = [f"{n} (default)" if n == first_default else n for n in names]
+    return ", ".join(words[:-1]) + " or " + words[-1]
 
 
 DEFAULT_CHECKPOINT_EVERY = 300.0
@@ -82,22 +94,25 @@ def add_state_point_options(p: argparse.ArgumentParser, dims: str,
     """The options of one state point's geometry, contact law, time step and strains
     (shared by ``run``, ``ramp`` and ``crosscheck``; ``ramp`` has its rates instead of
     ``--rate``); each defaults to None = the RunConfig default."""
-    p.add_argument("--dim", type=int, default=None, help=f"dimension D ({dims}; default 2)")
-    p.add_argument("--n", type=int, default=None, help="number of particles (default 1000)")
-    p.add_argument("--phi", type=float, default=None, help="volume fraction (default 0.80)")
+    def option(name: str, kind: type, text: str) -> None:
+        p.add_argument("--" + name.replace("_", "-"), type=kind, default=None,
+                       help=f"{text} (default {default(name):g})")
+
+    option("dim", int, f"dimension D, {dims}")
+    option("n", int, "number of particles")
+    option("phi", float, "volume fraction")
     if rate:
-        p.add_argument("--rate", type=float, default=None,
-                       help="shear rate gammadot (default 1e-4)")
+        option("rate", float, "shear rate gammadot")
     p.add_argument("--delta", type=float, default=None, help=delta_help)
-    p.add_argument("--k", type=float, default=None, help="spring constant (default 1)")
-    p.add_argument("--eta", type=float, default=None, help="dashpot coefficient (default 1)")
-    p.add_argument("--dt", type=float, default=None, help="time step (default 0.05)")
+    option("k", float, "spring constant")
+    option("eta", float, "dashpot coefficient")
+    option("dt", float, "time step")
     p.add_argument("--equil-strain", type=float, default=None,
                    help="transient strain discarded (default max(1, 200 rate))")
     p.add_argument("--strain", type=float, default=None,
                    help="measured strain (default max(2, 500 rate))")
-    p.add_argument("--sample-every", type=int, default=None, help="steps between measurements")
-    p.add_argument("--seed", type=int, default=None, help="seed of the initial packing")
+    option("sample_every", int, "steps between measurements")
+    option("seed", int, "seed of the initial packing")
     p.add_argument("--diameters", type=comma_floats, default=None,
                    help="custom mixture diameters, e.g. 1.0,1.4")
     p.add_argument("--fractions", type=comma_floats, default=None,
@@ -113,35 +128,49 @@ def add_model_options(p: argparse.ArgumentParser) -> None:
                    help="dashpot on the full relative velocity (not only its normal part)")
     p.add_argument("--exclude-rattlers", action="store_true", default=None,
                    help="also report the rattler-free coordination number Z_nr")
-    p.add_argument("--dynamics", choices=("inertial", "drag", "overdamped"), default=None,
-                   help="equations of motion: inertial (default), drag (a force -zeta u on "
-                   "every particle) or overdamped (u = F/zeta; needs --eta 0)")
-    p.add_argument("--zeta", type=float, default=None, help="drag coefficient (default 1)")
-    p.add_argument("--contact-law", choices=("power_law", "frictional"), default=None,
-                   help="power_law (frictionless, default) or frictional (Cundall-Strack "
-                   "tangential spring-dashpot with Coulomb limit and rotations; D = 2, 3)")
-    p.add_argument("--mu", type=float, default=None,
-                   help="friction coefficient, >= 0 (frictional; default 0.5)")
-    p.add_argument("--kt", type=float, default=None,
-                   help="tangential spring constant, > 0 (frictional; default 0.5)")
-    p.add_argument("--eta-t", type=float, default=None,
-                   help="tangential dashpot coefficient, >= 0 (frictional; default 0.5)")
+    add_dynamics_option(p)
+    p.add_argument("--zeta", type=float, default=None,
+                   help=f"drag coefficient (default {default('zeta'):g})")
+    p.add_argument("--contact-law", choices=model.CONTACT_LAWS, default=None,
+                   help="; ".join(f"{law.name}: {law.help}" for law in model.LAWS.values()))
+    for law in model.LAWS.values():  # each law's own parameters (model.LAWS)
+        for par in law.params:
+            p.add_argument("--" + par.name.replace("_", "-"), type=float, default=None,
+                           help=f"{par.help}, in {par.range_text} ({law.name}; default "
+                           f"{par.default:g})")
+
+
+def add_dynamics_option(p: argparse.ArgumentParser) -> None:
+    """--dynamics (``run``, ``ramp``, ``crosscheck``)."""
+    p.add_argument("--dynamics", choices=model.DYNAMICS, default=None,
+                   help="equations of motion: " + _choices(model.DYNAMICS, default("dynamics"))
+                   + " (drag: a force -zeta u on every particle; overdamped: u = F/zeta, "
+                   "needs --eta 0)")
 
 
 def add_engine_options(p: argparse.ArgumentParser) -> None:
     """The engine settings, which change speed and not physics (``run``, ``ramp``)."""
     engine = p.add_argument_group("engine settings (speed only, not physics)")
     engine.add_argument("--threads", type=int, default=1,
-                        help="threads for the kernels (default 1)")
-    engine.add_argument("--backend", choices=("auto", "cpu", "cuda"), default=None,
-                        help="what advances the run: cpu (numba, the default), cuda (a GPU) "
-                        "or auto (cuda where a GPU is present)")
+                        help=f"threads for the kernels (default {default('threads')})")
+    add_backend_option(engine)
     engine.add_argument("--skin", type=float, default=None,
-                        help="Verlet-list skin (default 0.2)")
+                        help=f"Verlet-list skin (default {default('skin')})")
     engine.add_argument("--near-skin", type=float, default=None,
-                        help="skin of the short list the forces read (default 0.01)")
+                        help=f"skin of the short list the forces read (default "
+                        f"{default('near_skin')})")
     engine.add_argument("--max-records", type=int, default=None,
-                        help="most time-series records of the measured strain (default 20000)")
+                        help=f"most time-series records of the measured strain (default "
+                        f"{default('max_records')})")
+
+
+def add_backend_option(p: Any) -> None:
+    """--backend (``run``, ``ramp``, ``sweep``)."""
+    p.add_argument("--backend", choices=model.BACKEND_CHOICES, default=None,
+                   help="what advances the run: " + _choices(model.BACKEND_CHOICES,
+                                                             default("backend"))
+                   + " (cpu: numba; cuda: a GPU; auto: per point, the first of "
+                   + ", ".join(model.AUTO_ORDER) + " that runs here and supports it)")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -179,25 +208,19 @@ def _given(args: argparse.Namespace, name: str) -> bool:
 
 
 def config_from_args(args: argparse.Namespace) -> RunConfig:
-    v = {name: (getattr(args, name) if getattr(args, name, None) is not None else default)
-         for name, default in DEFAULTS.items()}
-    fields = {name: v[name] for name in (
-        "dim", "n", "phi", "rate", "delta", "k", "eta", "dt", "equil_strain", "strain",
-        "sample_every", "seed", "clamp", "tangential_damping", "exclude_rattlers", "dynamics",
-        "zeta", "contact_law", "mu", "kt", "eta_t")}
-    if (v["diameters"] is None) != (v["fractions"] is None):
+    """The RunConfig of the options given (the others at their defaults)."""
+    given = {name: getattr(args, name) for name in CONFIG_OPTIONS
+             if getattr(args, name, None) is not None}
+    if ("diameters" in given) != ("fractions" in given):
         raise ConfigError("--diameters and --fractions must be given together")
-    if v["diameters"] is not None:
-        fields.update(diameters=v["diameters"], fractions=v["fractions"])
-    return RunConfig(**fields)
+    return RunConfig(**given)
 
 
 def settings_from_args(args: argparse.Namespace) -> EngineSettings:
-    v = {name: (getattr(args, name) if getattr(args, name, None) is not None else DEFAULTS[name])
-         for name in ("skin", "near_skin", "max_records")}
-    return EngineSettings(skin=v["skin"], near_skin=v["near_skin"],
-                          max_records=v["max_records"], threads=args.threads or 1,
-                          backend=args.backend or "cpu")
+    """The EngineSettings of the options given (the others at their defaults)."""
+    given = {name: getattr(args, name) for name in (*SETTINGS_OPTIONS, "threads", "backend")
+             if getattr(args, name, None) is not None}
+    return EngineSettings(**given)
 
 
 def _check_run_options(args: argparse.Namespace) -> None:
@@ -308,7 +331,7 @@ def _resume(args: argparse.Namespace) -> int:
     from shearjam.md import checkpoint
     from shearjam.rundir import RunDir
 
-    fixed = [name for name in (*DEFAULTS, "force") if _given(args, name)]
+    fixed = [name for name in (*CONFIG_OPTIONS, *SETTINGS_OPTIONS, "force") if _given(args, name)]
     if args.out is not None and Path(args.out).absolute() != Path(args.resume).absolute():
         fixed.insert(0, "out")
     if fixed:
@@ -441,17 +464,17 @@ def _execute(rd: Any, cfg: RunConfig, settings: EngineSettings, options: dict[st
 def _print_table(s: dict, out: Path | None) -> None:
     print(f"D = {s['dim']}  N = {s['n']}  phi = {s['phi']}  rate = {s['rate']:g}  "
           f"Delta = {s['delta']}  dt = {s['dt']}  seed = {s['seed']}")
-    for key in ("T", "S", "P", "Z", "omega", "mu"):
+    for key in ("T", "S", "P", "Z", "omega", "viscosity"):
         value, err = s[key], s[key + "_err"]
         if not math.isfinite(value):  # omega of a gas (T = 0): undefined, not a number
-            print(f"  {key:6s} = n/a")
+            print(f"  {key:9s} = n/a")
         elif err == 0 and value == 0:  # nothing moved or touched: no samples to count
-            print(f"  {key:6s} = 0 (every record)")
+            print(f"  {key:9s} = 0 (every record)")
         else:
             n_eff = s["n_eff"].get(key, float("nan"))
-            print(f"  {key:6s} = {value:.6g} +- {err:.2g}   (n_eff {n_eff:.0f})")
+            print(f"  {key:9s} = {value:.6g} +- {err:.2g}   (n_eff {n_eff:.0f})")
     if s.get("contact_law") == "frictional":
-        print(f"  friction mu = {s['friction_mu']:g}: sliding fraction = "
+        print(f"  friction mu = {s['mu']:g}: sliding fraction = "
               f"{s['sliding_fraction']:.4g} +- {s['sliding_fraction_err']:.2g}, mean spin "
               f"omega_z = {s['omega_z']:.4g} +- {s['omega_z_err']:.2g} (vorticity/2 = "
               f"{-s['rate'] / 2:.4g})")

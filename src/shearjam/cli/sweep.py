@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from shearjam import model
 from shearjam.errors import ConfigError, Interrupted
 
 if TYPE_CHECKING:
@@ -54,7 +55,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
                         help="address of a running Dask scheduler (tcp://host:8786) to send "
                              "the points to instead of local workers")
-    parser.add_argument("--backend", choices=("auto", "cpu", "cuda"), default=None,
+    parser.add_argument("--backend", choices=model.BACKEND_CHOICES, default=None,
                         help="what runs the points (default: the campaign's engine setting, "
                              "cpu): cuda packs them into batches on this machine's GPU")
     parser.add_argument("--dry-run", action="store_true",

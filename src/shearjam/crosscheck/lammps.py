@@ -75,6 +75,10 @@ class LammpsFailed(ShearjamError):
 def check_mappable(cfg: RunConfig) -> None:
     """Refuse, naming the option, a configuration LAMMPS cannot reproduce exactly."""
     refused = []
+    if cfg.contact_law != "power_law":
+        refused.append(f"contact_law = {cfg.contact_law!r} (the deck maps the frictionless "
+                       "power law only: LAMMPS's granular tangential models are not mapped "
+                       "to shearjam's friction)")
     if cfg.dim == 4:
         refused.append("dim = 4 (LAMMPS simulates D = 2 and 3 only)")
     if cfg.delta not in MAPPED_DELTAS:

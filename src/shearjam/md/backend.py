@@ -5,8 +5,13 @@ The driver (``engine.run_state``, ``engine.simulate``), checkpoints and measurem
 backend may keep its own copy elsewhere (a GPU) and must bring the host arrays up to date in
 ``sync`` before the driver reads them (checkpoints, trajectory frames, results). A backend is
 picked by name (``EngineSettings.backend``): ``"cpu"`` is the numba engine, ``"cuda"`` the
-numba-cuda kernels on a GPU (``md.cuda``), ``"auto"`` the best one available here (cuda where
-a GPU is present, never numba's CUDA simulator).
+numba-cuda kernels on a GPU (``md.cuda``), ``"auto"`` is chosen per configuration: the first
+of ``model.AUTO_ORDER`` that runs here for real (never numba's CUDA simulator) and supports
+the configuration (cuda where a GPU is present and it implements the point, else cpu).
+
+Each backend answers ``supports(cfg)``: None when it can run the configuration, else the
+reason, naming the parameter. A backend named explicitly for a configuration it cannot run
+is refused before any work (``choose_backend``).
 """
 
 from __future__ import annotations
@@ -14,7 +19,9 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, ClassVar, Protocol, runtime_checkable
 
 from shearjam.errors import ConfigError
+from shearjam.md.cpu import CpuBackend
 from shearjam.md.cuda.backend import CudaBackend
+from shearjam.model import AUTO_ORDER, BACKEND_CHOICES, BACKEND_NAMES
 
 if TYPE_CHECKING:
     from shearjam.config import RunConfig
@@ -45,41 +52,18 @@ class Backend(Protocol):
         """Bring the host arrays of ``state`` up to date."""
         ...
 
-
-class CpuBackend:
-    """The numba kernels on this machine's cores (``EngineSettings.threads`` of them per run).
-
-    The host arrays are the kernels' own, so ``sync`` has nothing to do.
-    """
-
-    name: ClassVar[str] = "cpu"
-
-    def start(self, state: EngineState) -> None:
-        from shearjam.md.engine import _ensure_scratch
-
-        _ensure_scratch(state, state.settings.threads)
-
-    def advance(self, state: EngineState, nsteps: int) -> None:
-        from shearjam.md.engine import _step_chunk
-
-        _step_chunk(state, nsteps)
-
-    def sync(self, state: EngineState) -> None:
-        return None
-
     @staticmethod
-    def available() -> bool:
-        return True
+    def supports(cfg: RunConfig) -> str | None:
+        """None when this backend can run ``cfg``, else why not (naming the parameter)."""
+        ...
 
 
-#: backends by name; ``"auto"`` picks the first available in ``AUTO_ORDER``. A backend class
-#: has ``available()`` (it runs here for real: what "auto" and the tests' fixture use) and may
+#: backends by name (``model.BACKEND_NAMES``). A backend class has ``supports(cfg)``,
+#: ``available()`` (it runs here for real: what "auto" and the tests' fixture use) and may
 #: have ``usable()`` (it can run when named, e.g. cuda in numba's simulator) and
 #: ``unavailable_reason()`` (the message when it cannot).
 BACKENDS: dict[str, type] = {"cpu": CpuBackend, "cuda": CudaBackend}
-AUTO_ORDER = ("cuda", "cpu")
-#: what ``EngineSettings.backend`` accepts
-BACKEND_CHOICES = ("auto", *BACKENDS)
+assert tuple(BACKENDS) == BACKEND_NAMES, "md.backend.BACKENDS and model.BACKEND_NAMES differ"
 
 
 def available_backends() -> list[str]:
@@ -87,10 +71,20 @@ def available_backends() -> list[str]:
     return [name for name, cls in BACKENDS.items() if cls.available()]
 
 
-def get_backend(name: str) -> Backend:
-    """A backend instance for ``name`` (``"auto"``: the first available of ``AUTO_ORDER``)."""
+def choose_backend(name: str, cfg: RunConfig | None = None) -> str:
+    """The backend that runs ``cfg`` for the setting ``name``.
+
+    ``"auto"``: the first of ``AUTO_ORDER`` that runs here for real and supports ``cfg``
+    (without ``cfg``: the first that runs here). A backend named explicitly must be usable
+    here and support ``cfg``; otherwise ConfigError, before any work, naming the parameter
+    it cannot run and why.
+    """
     if name == "auto":
-        name = next(n for n in AUTO_ORDER if BACKENDS[n].available())
+        for candidate in AUTO_ORDER:
+            cls = BACKENDS[candidate]
+            if cls.available() and (cfg is None or cls.supports(cfg) is None):
+                return candidate
+        raise ConfigError("no backend available here supports this configuration")
     if name not in BACKENDS:
         raise ConfigError(f"backend = {name!r} is not one of {', '.join(BACKEND_CHOICES)}")
     cls = BACKENDS[name]
@@ -99,12 +93,19 @@ def get_backend(name: str) -> Backend:
             "it cannot run on this machine"
         raise ConfigError(f"backend {name!r} is not available: {why}; available: "
                           f"{', '.join(available_backends())}")
-    return cls()
+    why = cls.supports(cfg) if cfg is not None else None
+    if why is not None:
+        raise ConfigError(f"backend {name!r} cannot run this configuration: {why}")
+    return name
+
+
+def get_backend(name: str, cfg: RunConfig | None = None) -> Backend:
+    """A backend instance for the setting ``name`` and configuration ``cfg``
+    (``choose_backend``)."""
+    return BACKENDS[choose_backend(name, cfg)]()
 
 
 def check_backend(name: str, cfg: RunConfig | None = None) -> None:
     """Raise ConfigError now (before any work) when backend ``name`` cannot run here, or
-    cannot run ``cfg`` (a backend's ``check_config``)."""
-    backend = get_backend(name)
-    if cfg is not None and hasattr(backend, "check_config"):
-        backend.check_config(cfg)
+    cannot run ``cfg`` (``choose_backend``)."""
+    choose_backend(name, cfg)

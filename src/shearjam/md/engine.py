@@ -22,17 +22,17 @@ import numpy as np
 
 from shearjam import _signals
 from shearjam.config import EngineSettings, RunConfig, check_memory, check_real
-from shearjam.errors import BlowUpError, ConfigError, Interrupted
+from shearjam.errors import ConfigError, Interrupted
 from shearjam.md import checkpoint as ckpt
 from shearjam.md import friction as fr
 from shearjam.md import integrator as itg
 from shearjam.md.backend import check_backend, get_backend
 from shearjam.md.contact import law_for
-from shearjam.md.forces import N_PAIR_MEASURES, PairOutput, Pairs
-from shearjam.md.geometry import n_image_codes
+from shearjam.md.cpu import build_growing, ensure_scratch, rotation
+from shearjam.md.forces import PairOutput, Pairs
 from shearjam.md.initial import Packing, random_packing
-from shearjam.md.kernels import compiled, for_config
-from shearjam.md.neighbors import NBR_DTYPE, Lists, grow_lists, neighbor_capacity
+from shearjam.md.kernels import for_config
+from shearjam.md.neighbors import NBR_DTYPE, neighbor_capacity
 from shearjam.md.result import RunResult, summarize
 from shearjam.md.start_state import InitialState, as_initial, note_start, resumed_record
 from shearjam.md.state import EngineState, Schedule
@@ -80,13 +80,13 @@ def initial_state(cfg: RunConfig, settings: EngineSettings | None = None,
         r = fr.rotation_components(d)
         state.omega, state.omega_pred, state.torque = (np.zeros((n, r)) for _ in range(3))
         state.history = np.zeros((n, capacity, d))
-    _build_growing(state, state.step)
-    _ensure_scratch(state, 1)
+    build_growing(state, state.step)
+    ensure_scratch(state, 1)
     s = state.scratch
     out = PairOutput(s["virial"], s["pair_measures"], s["contacts"])
     par = law_for(cfg).params(cfg)
     if frictional:
-        fr.compiled(d).forces(state.x, state.u, state.upred, _rotation(state), state.diam,
+        fr.compiled(d).forces(state.x, state.u, state.upred, rotation(state), state.diam,
                               state.outer_nbr, state.outer_image, state.outer_count,
                               state.image_shifts(), cfg.rate, cfg.dt, par, state.f, False, out,
                               np.zeros(fr.N_FM))
@@ -159,152 +159,16 @@ def continue_state(previous: EngineState, config: RunConfig,
             getattr(previous, name).copy() for name in ("omega", "omega_pred", "torque"))
         state.history = np.zeros((n, capacity, d))
         saved = fr.Saved(previous.outer_nbr, previous.outer_count, previous.history)
-    _build_growing(state, 0, saved)
-    _ensure_scratch(state, 1)
+    build_growing(state, 0, saved)
+    ensure_scratch(state, 1)
     start_backend(state)
     return state
 
 
 def start_backend(state: EngineState) -> None:
     """Hand ``state`` to the backend its settings name (``md.backend``)."""
-    state.backend = get_backend(state.settings.backend)
+    state.backend = get_backend(state.settings.backend, state.config)
     state.backend.start(state)
-
-
-def _ensure_scratch(state: EngineState, threads: int) -> None:
-    """Work arrays of the force kernels, with per-thread measurement buffers; for threads > 1
-    the short list is rebuilt in the layout of ``forces.thread_forces`` (each thread's pairs,
-    then the pairs across its range)."""
-    d, n = state.config.dim, state.config.n
-    t = threads if threads > 1 else 1
-    state.scratch = {
-        "virial": np.zeros((d, d)), "pair_measures": np.zeros(N_PAIR_MEASURES),
-        "contacts": np.zeros(n, np.int64),
-        "buffers": (np.zeros((t + 1, d, d)), np.zeros((t + 1, N_PAIR_MEASURES))),
-        "segments": np.zeros(t + 2, np.int64),
-    }
-    if t > 1:
-        _build_growing(state, state.step)
-
-
-def _rotation(state: EngineState) -> fr.Rotation:
-    """The rotational state and contact history of a frictional run, as the kernels take it."""
-    return fr.Rotation(state.omega, state.omega_pred, state.torque, state.inertia(),
-                       state.history)
-
-
-def _saved_lists(state: EngineState) -> fr.Saved:
-    """Room for the Verlet list and history before a rebuild (``friction.Saved``), of the
-    lists' present shapes."""
-    saved = state.scratch.get("saved")
-    if saved is None or saved.history.shape != state.history.shape:
-        saved = fr.Saved(np.empty_like(state.outer_nbr), np.empty_like(state.outer_count),
-                         np.empty_like(state.history))
-        state.scratch["saved"] = saved
-    return saved
-
-
-def _build_growing(state: EngineState, step: int, saved: fr.Saved | None = None) -> None:
-    """Wrap the positions at ``step`` into the box and build both lists
-    (``integrator.rebuild_lists``), enlarging their arrays until they fit. A frictional
-    run's history follows the list: its pairs take their springs from ``saved`` (the list
-    before the build, ``friction.carry_history``), or keep none without it (a new run)."""
-    cfg, eng = state.config, state.settings
-    rebuild = compiled(cfg.dim).rebuild_lists
-    flow = state.flow()
-    skins = itg.Skins(eng.skin, eng.near_skin)
-    shifts = np.empty((n_image_codes(cfg.dim), cfg.dim))
-    lists = Lists(*state.lists())
-    while not rebuild(state.x, state.x_ref, state.diam, lists, flow, skins, step, True,
-                      state.istate, state.fstate, shifts):
-        # the counts of an overflowing build are complete, only the pairs past capacity lost
-        lists = grow_lists(lists)
-        (state.outer_nbr, state.outer_image, state.outer_count, state.pair_i, state.pair_j,
-         state.pair_image) = lists[:6]
-    if state.frictional:
-        if state.history.shape[1] != state.outer_nbr.shape[1]:
-            state.history = np.zeros((cfg.n, state.outer_nbr.shape[1], cfg.dim))
-        if saved is not None:
-            fr.carry_history(saved.nbr, saved.count, saved.history, state.outer_nbr,
-                             state.outer_count, state.history)
-
-
-def _temperature_bound(cfg: RunConfig) -> float:
-    """T above which the run is declared blown up: kinetic energy per particle far above the
-    work F_el(d) d of the contact law over a complete overlap d = d_max (k d^(Delta+1)) and
-    the shear energy (rate L)^2."""
-    law = law_for(cfg)
-    dmax = max(cfg.diameters)
-    return 100.0 * (law.elastic_force(law.params(cfg), dmax) * dmax / cfg.mass
-                    + (cfg.rate * cfg.box_length) ** 2)
-
-
-_BLOWUP_CAUSES = {
-    itg.STATUS_NONFINITE: "a non-finite temperature or dissipation (NaN/inf)",
-    itg.STATUS_OVERLAP: f"an overlap above {itg.MAX_OVERLAP_RATIO} of the contact distance",
-    itg.STATUS_HOT: "a runaway granular temperature",
-}
-
-
-def _step_chunk(state: EngineState, nsteps: int) -> None:
-    cfg, eng, s = state.config, state.settings, state.scratch
-    advance = None if state.frictional else for_config(cfg).advance
-    par = law_for(cfg).params(cfg)
-    flow = state.flow()
-    skins = itg.Skins(eng.skin, eng.near_skin)
-    sampling = itg.Sampling(state.schedule.sample_every, state.schedule.per_record,
-                            cfg.exclude_rattlers, _temperature_bound(cfg))
-    scratch = itg.Scratch(PairOutput(s["virial"], s["pair_measures"], s["contacts"]),
-                          *s["buffers"])
-    mid_step = False
-    target = state.step + nsteps
-    frictional = state.frictional
-    if frictional:
-        advance_fr = fr.compiled(cfg.dim).advance
-        fmeas = np.zeros(fr.N_FM)
-    while state.step < target:
-        particles = itg.Particles(state.x, state.u, state.f, state.upred, state.x_ref,
-                                  state.diam)
-        book = itg.Book(state.istate, state.fstate, state.acc, state.records,
-                        state.record_steps)
-        saved = _saved_lists(state) if frictional else None
-        if frictional:
-            status = advance_fr(particles, Lists(*state.lists()), _rotation(state), saved, par,
-                                flow, skins, sampling, target - state.step, book, scratch,
-                                fmeas, mid_step)
-        else:
-            status = advance(particles, Lists(*state.lists()), par, flow, skins, sampling,
-                             target - state.step, book, scratch, mid_step)
-        if status == itg.STATUS_OK:
-            return
-        if status == itg.STATUS_OVERFLOW:
-            # the kernel drifted to step + 1 and reset the bookkeeping; only the list is
-            # missing (and with friction the springs, carried from the list it saved)
-            _build_growing(state, state.step + 1, saved)
-            mid_step = True
-            continue
-        raise blowup_error(cfg, status, state.step)
-
-
-#: a diameter ratio above which a blow-up is blamed on the mixture, not on dt and k
-MAX_SANE_DIAMETER_RATIO = 10.0
-
-
-def blowup_error(cfg: RunConfig, status: int, step: int) -> BlowUpError:
-    """The error of a run that blew up at ``step`` with ``integrator.STATUS_*`` ``status``
-    (shared by the backends)."""
-    spread = max(cfg.diameters) / min(cfg.diameters)
-    if spread > MAX_SANE_DIAMETER_RATIO:  # dt and k are not what to change then
-        cause = (f"the mixture's diameters span a factor {spread:.3g} (diameters "
-                 f"{', '.join(f'{d:g}' for d in cfg.diameters)}): overlaps and forces of "
-                 "such sizes are far outside what one time step resolves; use diameters "
-                 f"within a factor of {MAX_SANE_DIAMETER_RATIO:g}")
-    else:
-        cause = (f"the time step dt = {cfg.dt} is too large for the contact stiffness "
-                 f"k = {cfg.k} (contact time ~ pi sqrt(m/2k)); lower dt or k")
-    return BlowUpError(f"the run blew up at step {step} (strain "
-                       f"{cfg.rate * cfg.dt * step:.4g}): {_BLOWUP_CAUSES[status]}. Likely "
-                       f"cause: {cause}")
 
 
 class _SignalTrap:

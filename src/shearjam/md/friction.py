@@ -51,24 +51,18 @@ from shearjam.md.integrator import (
     I_NPAIRS,
     I_RECORD,
     I_STEP,
-    MAX_OVERLAP_RATIO,
-    OBS_DIS,
-    OBS_EPOT,
-    OBS_MAX_OVERLAP,
     OBS_P,
-    OBS_S,
-    OBS_T,
-    OBS_Z,
     OBS_ZNR,
-    STATUS_HOT,
-    STATUS_NONFINITE,
     STATUS_OK,
     STATUS_OVERFLOW,
-    STATUS_OVERLAP,
     _kick,
     _kick_drift,
+    add_every_step,
+    add_measurement,
+    blow_up_status,
     list_offset,
     rebuild_lists,
+    write_record,
 )
 from shearjam.md.neighbors import needs_rebuild
 from shearjam.md.sllod import drag_factors, drift_factors, kick_factors
@@ -392,21 +386,14 @@ def advance(particles, lists, rot, saved, par, flow, skins, sampling, nsteps, bo
         else:
             kxy, _u2 = _kick(u, f, kick_f, drag_f, kinetic, False, 1, DYN_INERTIAL, d)
         _kick_rotation(omega, torque, inertia, h, no_pred)
-        acc[OBS_DIS] += pair_measures[M_DISSIPATION]
-        acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
-        acc[fr + FR_POWER] -= rate * (mass * kxy + fmeas[FM_VIRIAL_YX])
+        add_every_step(acc, pair_measures[M_DISSIPATION], kxy, pair_measures[M_VIRIAL_XY],
+                       mass, volume, True, fr + FR_POWER,
+                       -rate * (mass * kxy + fmeas[FM_VIRIAL_YX]))
         if measure:
-            kin = 0.0
-            for a in range(d):
-                kin += mass * kinetic[a, a]
-                for b in range(d):
-                    acc[OBS_P + a * d + b] += (mass * kinetic[a, b] + virial[a, b]) / volume
-            temp = kin / (d * n)
-            acc[OBS_T] += temp
             nc = pair_measures[M_CONTACTS]
-            acc[OBS_Z] += 2.0 * nc / n
-            acc[OBS_EPOT] += pair_measures[M_EPOT] / n
-            acc[OBS_MAX_OVERLAP] += pair_measures[M_MAX_OVERLAP]
+            temp = add_measurement(acc, kinetic.reshape(d * d), 0, virial.reshape(d * d), 0,
+                                   nc, pair_measures[M_EPOT], pair_measures[M_MAX_OVERLAP],
+                                   mass, volume, n, True, d)
             acc[fr + FR_SLIDING] += fmeas[FM_SLIDING] / nc if nc > 0 else 0.0
             wz = 0.0
             for i in range(n):
@@ -422,19 +409,15 @@ def advance(particles, lists, rot, saved, par, flow, skins, sampling, nsteps, bo
             else:
                 acc[OBS_ZNR] = np.nan
             istate[I_ACC] += 1
-            if not np.isfinite(temp) or not np.isfinite(pair_measures[M_DISSIPATION]):
-                return STATUS_NONFINITE
-            if pair_measures[M_MAX_OVERLAP] > MAX_OVERLAP_RATIO:
-                return STATUS_OVERLAP
-            if temp > t_max:
-                return STATUS_HOT
+            status = blow_up_status(temp, pair_measures[M_DISSIPATION],
+                                    pair_measures[M_MAX_OVERLAP], t_max)
+            if status != STATUS_OK:
+                return status
             if istate[I_ACC] == per_record:
                 r = istate[I_RECORD]
                 if r < records.shape[0]:
-                    for q in range(acc.shape[0]):
-                        every_step = q == OBS_DIS or q == OBS_S or q == fr + FR_POWER
-                        records[r, q] = acc[q] / (per_record * (sample_every if every_step
-                                                                else 1))
+                    write_record(acc, records[r], acc.shape[0], per_record, sample_every,
+                                 fr + FR_POWER)
                     record_steps[r] = step + 1
                     istate[I_RECORD] = r + 1
                 acc[:] = 0.0

@@ -18,14 +18,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from shearjam.md.target import floor, formula
+
 #: image codes: code = (n_x + 2) + 5 (n_y + 1) + 15 sum_{a>=2} (n_a + 1) 3^(a-2), the image of
 #: j being r_j - (n_x L + n_y offset, n_y L, n_2 L, ...); n_x in -2..2 (the offset can push
 #: x across a second box length), the others in -1..1.
 N_X_IMAGES = 5
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _periodic(da, box):
+@formula
+def periodic(da, box):
     """(da + n L, n): the nearest periodic image of a difference in (-2L, 2L)."""
     n = 0
     if da > 0.5 * box:
@@ -43,7 +45,7 @@ def _periodic(da, box):
     return da, n
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@formula
 def separation_image(x, i, j, box, offset, dr, dim):
     """Minimum-image vector r_i - r_j into dr[D]; returns (|r|^2, the image code).
 
@@ -63,14 +65,14 @@ def separation_image(x, i, j, box, offset, dr, dim):
         dy += box
         dx += offset
         ny = 1
-    dx, nx = _periodic(dx, box)
+    dx, nx = periodic(dx, box)
     dr[0] = dx
     dr[1] = dy
     r2 = dx * dx + dy * dy
     code = nx + 2 + N_X_IMAGES * (ny + 1)
     mult = 3 * N_X_IMAGES
     for a in range(2, dim):
-        da, na = _periodic(x[i, a] - x[j, a], box)
+        da, na = periodic(x[i, a] - x[j, a], box)
         dr[a] = da
         r2 += da * da
         code += (na + 1) * mult
@@ -78,37 +80,42 @@ def separation_image(x, i, j, box, offset, dr, dim):
     return r2, code
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@formula
 def separation(x, i, j, box, offset, dr, dim):
     """Minimum-image vector r_i - r_j into dr[D]; returns |r|^2 (``separation_image``)."""
     return separation_image(x, i, j, box, offset, dr, dim)[0]
 
 
-@njit(cache=True, error_model="numpy")
-def wrap_positions(x, box, offset, dim):
-    """Map every particle back into [0, L)^D in place, applying the Lees-Edwards x shift.
+@formula
+def wrap_particle(x, i, box, offset, dim):
+    """Map particle i back into [0, L)^D in place, applying the Lees-Edwards x shift.
 
     Leaving through the top (y >= L) re-enters at the bottom shifted by -offset in x, and the
     reverse through the bottom. Peculiar velocities do not change (SLLOD frame).
     """
-    n = x.shape[0]
-    for i in range(n):
-        y = x[i, 1]
-        if y >= box or y < 0.0:
-            shifts = np.floor(y / box)
-            x[i, 1] = y - shifts * box
-            x[i, 0] -= shifts * offset
-            if x[i, 1] >= box:  # guard against rounding y - L to exactly L
-                x[i, 1] = 0.0
-        for a in range(dim):
-            if a == 1:
-                continue
-            xa = x[i, a]
-            if xa >= box or xa < 0.0:
-                xa -= box * np.floor(xa / box)
-                if xa >= box:
-                    xa = 0.0
-                x[i, a] = xa
+    y = x[i, 1]
+    if y >= box or y < 0.0:
+        shifts = floor(y / box)
+        x[i, 1] = y - shifts * box
+        x[i, 0] -= shifts * offset
+        if x[i, 1] >= box:  # guard against rounding y - L to exactly L
+            x[i, 1] = 0.0
+    for a in range(dim):
+        if a == 1:
+            continue
+        xa = x[i, a]
+        if xa >= box or xa < 0.0:
+            xa -= box * floor(xa / box)
+            if xa >= box:
+                xa = 0.0
+            x[i, a] = xa
+
+
+@njit(cache=True, error_model="numpy")
+def wrap_positions(x, box, offset, dim):
+    """``wrap_particle`` for every particle of x [N, D]."""
+    for i in range(x.shape[0]):
+        wrap_particle(x, i, box, offset, dim)
 
 
 @njit(cache=True)
@@ -117,20 +124,52 @@ def n_image_codes(dim):
     return N_X_IMAGES * 3 ** (dim - 1)
 
 
+@formula
+def image_shift(code, box, offset, row, dim):
+    """Fill row[D] with the vector that image code ``code`` adds to r_i - r_j at Lees-Edwards
+    offset ``offset`` [length] (layout of N_X_IMAGES above)."""
+    nx = code % N_X_IMAGES - 2
+    rest = code // N_X_IMAGES
+    ny = rest % 3 - 1
+    rest //= 3
+    row[0] = nx * box + ny * offset
+    row[1] = ny * box
+    for a in range(2, dim):
+        row[a] = (rest % 3 - 1) * box
+        rest //= 3
+
+
 @njit(cache=True, error_model="numpy")
 def image_shifts(box, offset, shifts, dim):
-    """Fill shifts[n_image_codes(D), D]: the vector each image code adds to r_i - r_j at
-    Lees-Edwards offset ``offset`` [length]."""
+    """Fill shifts[n_image_codes(D), D]: ``image_shift`` of every code."""
     for code in range(shifts.shape[0]):
-        nx = code % N_X_IMAGES - 2
-        rest = code // N_X_IMAGES
-        ny = rest % 3 - 1
-        rest //= 3
-        shifts[code, 0] = nx * box + ny * offset
-        shifts[code, 1] = ny * box
-        for a in range(2, dim):
-            shifts[code, a] = (rest % 3 - 1) * box
-            rest //= 3
+        image_shift(code, box, offset, shifts[code], dim)
+
+
+@formula
+def cell_index(xa, inv_width, ncell):
+    """Cell of a coordinate xa in [0, L) along one axis of ncell cells of width L/ncell
+    (``inv_width`` = ncell/L), the last cell taking xa rounded up to L."""
+    c = int(xa * inv_width)
+    return c if c < ncell else ncell - 1
+
+
+@formula
+def sheared_row_x(x0, offset, below, box):
+    """Where a row of cells across the y boundary sees streamwise position x0: the image
+    below (``below``) is shifted by +offset, the one above by -offset; mapped into [0, L)."""
+    xc = x0 + (offset if below else -offset)
+    return xc - box * floor(xc / box)
+
+
+@formula
+def wrap_cell(c, ncell):
+    """Cell index c in -1..ncell mapped periodically into 0..ncell-1."""
+    if c < 0:
+        return c + ncell
+    if c >= ncell:
+        return c - ncell
+    return c
 
 
 def minimum_image(positions: np.ndarray, i: np.ndarray, j: np.ndarray, box: float,

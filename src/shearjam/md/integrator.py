@@ -33,6 +33,7 @@ of ``records`` (layout OBS_* below).
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numba
@@ -55,15 +56,21 @@ from shearjam.md.forces import rattler_free_contacts as _rattler_free
 from shearjam.md.geometry import image_shifts, n_image_codes, wrap_positions
 from shearjam.md.neighbors import build_near, build_near_owned, build_neighbors, needs_rebuild
 from shearjam.md.sllod import (
-    displacement_x,
+    DYN_DRAG,
+    DYN_INERTIAL,
+    DYN_OVERDAMPED,
     drag_factors,
     drift_factors,
-    drift_x,
-    kick,
-    kick_drag,
+    drift_particle,
+    kick_axis,
     kick_drag_axis,
     kick_factors,
+    kick_xy,
+    overdamped_velocity,
+    square,
+    start_step,
 )
+from shearjam.md.target import floor, formula
 
 # measurement vector: scalars, then the pressure tensor P[a, b] at OBS_P + a * D + b
 OBS_T = 0  # granular temperature, sum m u^2 / (D N)
@@ -76,11 +83,7 @@ OBS_S = 6  # shear stress -P_xy, time average of every step
 OBS_P = 7
 # with a bath (DRAG, OVERDAMPED) one more column follows the tensor: obs_bath(D)
 
-# the equations of motion, a compile-time constant of the kernels (``kernels.compiled``)
-DYN_INERTIAL = 0
-DYN_DRAG = 1
-DYN_OVERDAMPED = 2
-#: RunConfig.dynamics -> DYN_*
+#: RunConfig.dynamics (the DYN_* codes of ``sllod``) -> DYN_*
 DYNAMICS_CODES = {"inertial": DYN_INERTIAL, "drag": DYN_DRAG, "overdamped": DYN_OVERDAMPED}
 
 # integer state: istate[...]
@@ -182,22 +185,6 @@ class Scratch(NamedTuple):
     mbuf: np.ndarray
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _kick_xy(ux, uy, fx, fy, kick_f, drag_f, dynamics):
-    """The x, y kick of the dynamics (``sllod.kick``, or ``sllod.kick_drag`` with DRAG)."""
-    if dynamics == DYN_DRAG:
-        return kick_drag(ux, uy, fx, fy, drag_f)
-    return kick(ux, uy, fx, fy, kick_f)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _kick_axis(ua, fa, kick_f, drag_f, dynamics):
-    """A neutral component's kick of the dynamics."""
-    if dynamics == DYN_DRAG:
-        return kick_drag_axis(ua, fa, drag_f)
-    return fma(kick_f[0], fa, ua)
-
-
 @njit(cache=True, error_model="numpy")
 def _kick(u, f, kick_f, drag_f, kinetic, measure, blocks, dynamics, d):
     """Kick u in place for a time h with fixed forces f (exact, shear term included;
@@ -222,14 +209,14 @@ def _kick(u, f, kick_f, drag_f, kinetic, measure, blocks, dynamics, d):
         part = 0.0
         part2 = 0.0
         for i in range(n * block // blocks, n * (block + 1) // blocks):
-            ux, uy = _kick_xy(u[i, 0], u[i, 1], f[i, 0], f[i, 1], kick_f, drag_f, dynamics)
+            ux, uy = kick_xy(u[i, 0], u[i, 1], f[i, 0], f[i, 1], kick_f, drag_f, dynamics)
             u[i, 0] = ux
             u[i, 1] = uy
             part = fma(ux, uy, part)
             for a in range(2, d):
-                u[i, a] = _kick_axis(u[i, a], f[i, a], kick_f, drag_f, dynamics)
+                u[i, a] = kick_axis(u[i, a], f[i, a], kick_f, drag_f, dynamics)
             if dynamics == DYN_DRAG:
-                part2 += _square(u, i, d)
+                part2 += square(u, i, d)
             if measure:
                 for a in range(d):
                     for b in range(d):
@@ -243,61 +230,16 @@ def _kick(u, f, kick_f, drag_f, kinetic, measure, blocks, dynamics, d):
     return kxy, u2
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _square(u, i, d):
-    """|u_i|^2, in the same order in every pass."""
-    q = u[i, 0] * u[i, 0]
-    for a in range(1, d):
-        q = fma(u[i, a], u[i, a], q)
-    return q
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _start_step(x, u, f, upred, i, ux, uy, fx, fy, kicks, kick_f, drag_f, drift_f, x_ref,
-                sheared, dynamics, d):
-    """Steps 1-2 for particle i, from (ux, uy) = its u_x, u_y and (fx, fy) = f_x, f_y:
-    half kick, the predicted velocity upred = u + h F/m for the dashpot, exact drift. The
-    other components of u get ``kicks`` half kicks (2 when the last one of the previous step
-    is done here, as the x and y ones were by the caller). Returns |s_i|^2 for the list
-    criterion (``sllod.displacement_x``). The kicks are those of ``dynamics`` (literal)."""
-    ux, uy = _kick_xy(ux, uy, fx, fy, kick_f, drag_f, dynamics)
-    u[i, 0] = ux
-    u[i, 1] = uy
-    px, py = _kick_xy(ux, uy, fx, fy, kick_f, drag_f, dynamics)
-    upred[i, 0] = px
-    upred[i, 1] = py
-    y = x[i, 1]
-    x0 = drift_x(x[i, 0], y, ux, uy, drift_f)
-    y = fma(drift_f[0], uy, y)
-    x[i, 0] = x0
-    x[i, 1] = y
-    s0 = displacement_x(x0, x_ref[i, 0], x_ref[i, 1], sheared, drift_f[3])
-    s1 = y - x_ref[i, 1]
-    d2 = fma(s1, s1, s0 * s0)
-    for a in range(2, d):
-        fa = f[i, a]
-        ua = u[i, a]
-        for _ in range(kicks):
-            ua = _kick_axis(ua, fa, kick_f, drag_f, dynamics)
-        u[i, a] = ua
-        upred[i, a] = _kick_axis(ua, fa, kick_f, drag_f, dynamics)
-        xa = fma(drift_f[0], ua, x[i, a])
-        x[i, a] = xa
-        sa = xa - x_ref[i, a]
-        d2 = fma(sa, sa, d2)
-    return d2
-
-
 @njit(cache=True, error_model="numpy")
 def _kick_drift(x, u, f, upred, kick_f, drag_f, drift_f, x_ref, sheared, dynamics, d):
-    """Steps 1-2 in one pass (``_start_step``; factors of ``sllod``). Returns max |s_i|^2;
+    """Steps 1-2 in one pass (``sllod.start_step``). Returns max |s_i|^2;
     ``sheared`` = gammadot t since the short-list build, at the end of the drift."""
     numba.literally(dynamics)
     max_d2 = 0.0
     for i in range(x.shape[0]):
-        max_d2 = max(max_d2, _start_step(x, u, f, upred, i, u[i, 0], u[i, 1], f[i, 0],
-                                         f[i, 1], 1, kick_f, drag_f, drift_f, x_ref, sheared,
-                                         dynamics, d))
+        max_d2 = max(max_d2, start_step(x, u, f, upred, i, u[i, 0], u[i, 1], f[i, 0],
+                                        f[i, 1], 1, kick_f, drag_f, drift_f, x_ref, sheared,
+                                        dynamics, d))
     return max_d2
 
 
@@ -307,22 +249,8 @@ def _drift(x, u, drift_f, x_ref, sheared, d):
     max |s_i|^2 as ``_kick_drift``."""
     max_d2 = 0.0
     for i in range(x.shape[0]):
-        ux = u[i, 0]
-        uy = u[i, 1]
-        y = x[i, 1]
-        x0 = drift_x(x[i, 0], y, ux, uy, drift_f)
-        y = fma(drift_f[0], uy, y)
-        x[i, 0] = x0
-        x[i, 1] = y
-        s0 = displacement_x(x0, x_ref[i, 0], x_ref[i, 1], sheared, drift_f[3])
-        s1 = y - x_ref[i, 1]
-        d2 = fma(s1, s1, s0 * s0)
-        for a in range(2, d):
-            xa = fma(drift_f[0], u[i, a], x[i, a])
-            x[i, a] = xa
-            sa = xa - x_ref[i, a]
-            d2 = fma(sa, sa, d2)
-        max_d2 = max(max_d2, d2)
+        max_d2 = max(max_d2, drift_particle(x, u, i, u[i, 0], u[i, 1], drift_f, x_ref,
+                                            sheared, d))
     return max_d2
 
 
@@ -338,13 +266,7 @@ def _overdamped_velocities(u, f, zeta, kinetic, measure, d):
     for q in range(d * d):
         sums[q] = 0.0
     for i in range(u.shape[0]):
-        w = 0.0
-        for a in range(d):
-            old = u[i, a]
-            new = f[i, a] / zeta
-            w = fma(old, old + new, w)
-            u[i, a] = new
-        work += w
+        work += overdamped_velocity(u, f, i, zeta, d)
         if measure:
             for a in range(d):
                 for b in range(d):
@@ -368,19 +290,19 @@ def _kick_kick_drift(x, u, f, upred, kick_f, drag_f, drift_f, x_ref, sheared, dy
     for i in range(x.shape[0]):
         fx = f[i, 0]
         fy = f[i, 1]
-        ux, uy = _kick_xy(u[i, 0], u[i, 1], fx, fy, kick_f, drag_f, dynamics)
+        ux, uy = kick_xy(u[i, 0], u[i, 1], fx, fy, kick_f, drag_f, dynamics)
         kxy = fma(ux, uy, kxy)
         if dynamics == DYN_DRAG:  # finish the neutral components here too, for |u_i|^2
             u[i, 0] = ux
             u[i, 1] = uy
             for a in range(2, d):
                 u[i, a] = kick_drag_axis(u[i, a], f[i, a], drag_f)
-            u2 += _square(u, i, d)
+            u2 += square(u, i, d)
             kicks = 1
         else:
             kicks = 2
-        max_d2 = max(max_d2, _start_step(x, u, f, upred, i, ux, uy, fx, fy, kicks, kick_f,
-                                         drag_f, drift_f, x_ref, sheared, dynamics, d))
+        max_d2 = max(max_d2, start_step(x, u, f, upred, i, ux, uy, fx, fy, kicks, kick_f,
+                                        drag_f, drift_f, x_ref, sheared, dynamics, d))
     return kxy, u2, max_d2
 
 
@@ -409,16 +331,80 @@ def _kick_kick_drift_threaded(x, u, f, upred, kick_f, drag_f, drift_f, x_ref, sh
     return kxy, u2, maxima.max()
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
+@formula
+def add_every_step(acc, dissipation, kxy, virial_xy, mass, volume, inertia, extra_slot,
+                   extra):
+    """Add one step's energy-budget terms to the open record acc: the dissipation rate,
+    S = -P_xy from the pairs' sum x_ij F_ij,y and, with ``inertia``, the kinetic sum
+    u_x u_y (``kxy``, per unit mass), and ``extra`` to column ``extra_slot`` when that is
+    >= 0 (the bath's dissipation, the frictional power balance)."""
+    acc[OBS_DIS] += dissipation
+    if inertia:
+        acc[OBS_S] -= (mass * kxy + virial_xy) / volume
+    else:
+        acc[OBS_S] -= virial_xy / volume
+    if extra_slot >= 0:
+        acc[extra_slot] += extra
+
+
+@formula
+def add_measurement(acc, kinetic, k0, virial, v0, contacts, epot, max_ratio, mass, volume,
+                    n, inertia, d):
+    """Add one measurement to the open record acc: the pressure tensor from the kinetic
+    sum_i u_a u_b (per unit mass, at kinetic[k0 + a D + b]; none without ``inertia``) and
+    the virial sum_{i<j} r_a F_b (at virial[v0 + a D + b]), T, Z, the elastic energy per
+    particle and the largest overlap ratio. Returns T [energy]."""
+    kin = 0.0
+    for a in range(d):
+        kin += mass * kinetic[k0 + a * d + a]
+        for b in range(d):
+            if inertia:
+                acc[OBS_P + a * d + b] += (mass * kinetic[k0 + a * d + b]
+                                           + virial[v0 + a * d + b]) / volume
+            else:
+                acc[OBS_P + a * d + b] += virial[v0 + a * d + b] / volume
+    temp = kin / (d * n)
+    acc[OBS_T] += temp
+    acc[OBS_Z] += 2.0 * contacts / n
+    acc[OBS_EPOT] += epot / n
+    acc[OBS_MAX_OVERLAP] += max_ratio
+    return temp
+
+
+@formula
+def blow_up_status(temp, dissipation, max_ratio, t_max):
+    """STATUS_OK, or the blow-up a measurement shows: a non-finite T or dissipation, an
+    overlap beyond MAX_OVERLAP_RATIO of the contact distance, T above ``t_max``."""
+    if not (math.isfinite(temp) and math.isfinite(dissipation)):
+        return STATUS_NONFINITE
+    if max_ratio > MAX_OVERLAP_RATIO:
+        return STATUS_OVERLAP
+    if temp > t_max:
+        return STATUS_HOT
+    return STATUS_OK
+
+
+@formula
+def write_record(acc, row, nobs, per_record, sample_every, extra_slot):
+    """Close a record: row[q] = the mean of column q over the record, for q < nobs. The
+    energy-budget columns (dissipation, S, and ``extra_slot`` when >= 0: the bath's
+    dissipation or the frictional power) were added at every step, the others at each of
+    the ``per_record`` measurements."""
+    for q in range(nobs):
+        every_step = q == OBS_DIS or q == OBS_S or q == extra_slot
+        row[q] = acc[q] / (per_record * (sample_every if every_step else 1))
+
+
+@formula(contract=True, inline=False)
 def offset_at(step, dt, rate, box, strain0):
     """Lees-Edwards offset after ``step`` steps of a run whose shear started at strain
     ``strain0`` (0 for a fresh packing; a run continued from another one's final state starts
     where that one ended). The strain is rebuilt from the integer step."""
     s = (strain0 + rate * dt * step) * box
-    return s - box * np.floor(s / box)
+    return s - box * floor(s / box)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
+@formula(contract=True, inline=False)
 def list_offset(step, build_step, dt, rate, box, strain0):
     """Offset seen by the image codes of a list built at ``build_step``: the offset at the
     build, then counted on without the modulo (positions are unwrapped since the build)."""
@@ -495,7 +481,8 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
     skin, near_skin = skins
     kick_f = kick_factors(0.5 * dt, rate, 1.0 / mass)
     drag_f = drag_factors(0.5 * dt, rate, 1.0 / mass, zeta)
-    bath_slot = OBS_P + d * d  # (records have it with a bath only)
+    # the bath's column (-1: none; ``obs_bath``)
+    bath_slot = -1 if dynamics == DYN_INERTIAL else OBS_P + d * d
     drift_f = drift_factors(dt, rate, box)
     dmax = diam.max()
     volume = box**d
@@ -521,10 +508,9 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
                 else:
                     kxy, u2, max_d2 = _kick_kick_drift(x, u, f, upred, kick_f, drag_f,
                                                        drift_f, x_ref, sheared, dynamics, d)
-                acc[OBS_DIS] += pair_measures[M_DISSIPATION]
-                acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
-                if dynamics == DYN_DRAG:
-                    acc[bath_slot] += zeta * u2
+                add_every_step(acc, pair_measures[M_DISSIPATION], kxy,
+                               pair_measures[M_VIRIAL_XY], mass, volume, True, bath_slot,
+                               zeta * u2)
                 pending = False
             else:
                 max_d2 = _kick_drift(x, u, f, upred, kick_f, drag_f, drift_f, x_ref, sheared,
@@ -567,53 +553,36 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
                 bath = _overdamped_velocities(u, f, zeta, kinetic, True, d)
             else:
                 bath = _overdamped_velocities(u, f, zeta, kinetic, False, d)
-            acc[OBS_DIS] += pair_measures[M_DISSIPATION]
-            acc[OBS_S] -= pair_measures[M_VIRIAL_XY] / volume
-            acc[bath_slot] += bath
+            add_every_step(acc, pair_measures[M_DISSIPATION], 0.0,
+                           pair_measures[M_VIRIAL_XY], mass, volume, False, bath_slot, bath)
         else:
             if measure:
                 kxy, u2 = _kick(u, f, kick_f, drag_f, kinetic, True, threads, dynamics, d)
             else:
                 kxy, u2 = _kick(u, f, kick_f, drag_f, kinetic, False, threads, dynamics, d)
-            acc[OBS_DIS] += pair_measures[M_DISSIPATION]
-            acc[OBS_S] -= (mass * kxy + pair_measures[M_VIRIAL_XY]) / volume
-            if dynamics == DYN_DRAG:
-                acc[bath_slot] += zeta * u2
+            add_every_step(acc, pair_measures[M_DISSIPATION], kxy,
+                           pair_measures[M_VIRIAL_XY], mass, volume, True, bath_slot,
+                           zeta * u2)
         if measure:
-            kin = 0.0
-            for a in range(d):
-                kin += mass * kinetic[a, a]
-                for b in range(d):
-                    if dynamics == DYN_OVERDAMPED:
-                        acc[OBS_P + a * d + b] += virial[a, b] / volume
-                    else:
-                        acc[OBS_P + a * d + b] += (mass * kinetic[a, b] + virial[a, b]) / volume
-            temp = kin / (d * n)
-            acc[OBS_T] += temp
-            acc[OBS_Z] += 2.0 * pair_measures[M_CONTACTS] / n
-            acc[OBS_EPOT] += pair_measures[M_EPOT] / n
-            acc[OBS_MAX_OVERLAP] += pair_measures[M_MAX_OVERLAP]
+            temp = add_measurement(acc, kinetic.reshape(d * d), 0, virial.reshape(d * d), 0,
+                                   pair_measures[M_CONTACTS], pair_measures[M_EPOT],
+                                   pair_measures[M_MAX_OVERLAP], mass, volume, n,
+                                   dynamics != DYN_OVERDAMPED, d)
             if exclude_rattlers:
                 c, kept = _rattler_free(x, diam, pairs, shifts, contacts, d)
                 acc[OBS_ZNR] += 2.0 * c / kept if kept > 0 else 0.0
             else:
                 acc[OBS_ZNR] = np.nan
             istate[I_ACC] += 1
-            if not np.isfinite(temp) or not np.isfinite(pair_measures[M_DISSIPATION]):
-                return STATUS_NONFINITE
-            if pair_measures[M_MAX_OVERLAP] > MAX_OVERLAP_RATIO:
-                return STATUS_OVERLAP
-            if temp > t_max:
-                return STATUS_HOT
+            status = blow_up_status(temp, pair_measures[M_DISSIPATION],
+                                    pair_measures[M_MAX_OVERLAP], t_max)
+            if status != STATUS_OK:
+                return status
             if istate[I_ACC] == per_record:
                 r = istate[I_RECORD]
                 if r < records.shape[0]:  # past the schedule the state goes on, unrecorded
-                    for q in range(acc.shape[0]):
-                        every_step = q == OBS_DIS or q == OBS_S
-                        if dynamics != DYN_INERTIAL:
-                            every_step = every_step or q == bath_slot
-                        records[r, q] = acc[q] / (per_record * (sample_every if every_step
-                                                                else 1))
+                    write_record(acc, records[r], acc.shape[0], per_record, sample_every,
+                                 bath_slot)
                     record_steps[r] = step + 1
                     istate[I_RECORD] = r + 1
                 acc[:] = 0.0

@@ -4,7 +4,7 @@
 From uniformly random positions at ``phi_start`` (an infinitely fast quench, relaxed by FIRE),
 the packing is compressed or decompressed by ``step`` in volume fraction, affinely (the box
 side and every coordinate scaled together), and its elastic energy
-sum k delta^(Delta+1) / (Delta+1) minimised by FIRE (``initial.fire``) after each change. A
+sum k delta^(Delta+1) / (Delta+1) minimised by FIRE (``fire.fire``) after each change. A
 minimum whose energy per particle exceeds ``energy_tol`` is jammed: the next change
 decompresses; otherwise it compresses. Each reversal halves the step. The protocol stops when
 the step is below ``tolerance`` with a jammed and an unjammed packing on either side of the
@@ -30,7 +30,8 @@ from shearjam.md.forces import M_EPOT, N_PAIR_MEASURES, PairOutput, Pairs
 from shearjam.md.geometry import shift_table
 from shearjam.md.initial import PACKING_SKIN, random_packing
 from shearjam.md.kernels import compiled
-from shearjam.md.neighbors import empty_lists, grow_lists, neighbor_capacity, neighbor_pairs
+from shearjam.md.neighbors import empty_lists, grow_lists, neighbor_capacity
+from shearjam.md.pairs import neighbor_pairs
 
 #: default starting volume fraction per dimension: below the jamming point of any common
 #: mixture, so the first minimum is unjammed and the protocol begins by compressing

@@ -4,7 +4,7 @@
 contact law's tangential-damping option, and the equations of motion ``dynamics``, an
 ``integrator.DYN_*`` code), as ``@njit(cache=True)`` closures over those three values. numba
 types an int or bool closure variable as a literal, so each closure calls the inner kernels
-(``forces``, ``integrator``, ``neighbors``, ``initial``) with D literal: their loops over the
+(``forces``, ``integrator``, ``neighbors``, ``fire``) with D literal: their loops over the
 axes unroll and their small vectors live in registers (``_intrinsics.stack_vector``). The
 closures are cached on disk like the kernels (the cache key includes the closure values).
 Python code (engine, analysis, tests, benchmarks) calls the kernels only through here; so
@@ -24,7 +24,8 @@ from typing import NamedTuple
 from numba import njit
 
 from shearjam._numba_cache import start_threading_layer
-from shearjam.md import forces, initial, integrator, neighbors
+from shearjam.md import fire as fire_kernel
+from shearjam.md import forces, integrator, neighbors
 
 
 class Kernels(NamedTuple):
@@ -38,7 +39,7 @@ class Kernels(NamedTuple):
     rattler_free_contacts: Callable  # forces.rattler_free_contacts
     build_neighbors: Callable  # neighbors.build_neighbors
     build_near: Callable  # neighbors.build_near
-    fire: Callable  # initial.fire
+    fire: Callable  # fire.fire
 
 
 _OPTIONS = {"cache": True, "error_model": "numpy", "fastmath": {"contract"}}
@@ -98,7 +99,7 @@ def compiled(dim: int, tangential: bool = False, dynamics: int = 0) -> Kernels:
     @njit(**_OPTIONS)
     def fire(x, diam, box, skin, lists, par, mass, max_iter, ftol, max_step, energy_tol,
              force_rel):
-        return initial.fire(x, diam, box, skin, lists, par, mass, max_iter, ftol, max_step,
+        return fire_kernel.fire(x, diam, box, skin, lists, par, mass, max_iter, ftol, max_step,
                             energy_tol, force_rel, D)
 
     return Kernels(advance, rebuild_lists, pair_forces, thread_forces, rattler_free_contacts,

@@ -38,7 +38,8 @@ import numpy as np
 from numba import njit
 
 from shearjam.md._intrinsics import stack_vector
-from shearjam.md.geometry import separation_image
+from shearjam.md.geometry import cell_index, separation_image, sheared_row_x, wrap_cell
+from shearjam.md.target import formula
 
 #: dtype of the neighbour indices
 NBR_DTYPE = np.uint32
@@ -96,7 +97,7 @@ def grow_lists(lists: Lists) -> Lists:
     return lists
 
 
-@njit(cache=True, error_model="numpy")
+@formula(inline=False)  # (called from kernels compiled with contraction; see md.target)
 def needs_rebuild(max_disp, rate, time_since_build, dmax, skin, margin):
     """True when a list of this skin may have missed a pair closer than (d_i + d_j)/2 +
     margin (criterion in the module docstring, margin 0 for contacts)."""
@@ -237,16 +238,6 @@ def _build_brute(x, diam, box, offset, skin, nbr, image, count, d):
                 _store(nbr, image, count, i, j, code)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _wrap_cell(c, ncell):
-    """Cell index c in -1..ncell mapped periodically into 0..ncell-1."""
-    if c < 0:
-        return c + ncell
-    if c >= ncell:
-        return c - ncell
-    return c
-
-
 @njit(cache=True, error_model="numpy")
 def _build_cells(x, diam, box, offset, skin, nbr, image, count, ncell, d):
     """Cell-list search over a half stencil: each pair of neighbouring cells is visited
@@ -268,7 +259,7 @@ def _build_cells(x, diam, box, offset, skin, nbr, image, count, ncell, d):
         c = 0
         mult = 1
         for a in range(d):
-            ca = min(int(x[i, a] * inv_width), ncell - 1)
+            ca = cell_index(x[i, a], inv_width, ncell)
             home[i, a] = ca
             c += ca * mult
             mult *= ncell
@@ -310,18 +301,17 @@ def _build_cells(x, diam, box, offset, skin, nbr, image, count, ncell, d):
             base = 0
             mult = ncell
             for a in range(1, d):
-                base += _wrap_cell(home[i, a] + steps[row, a], ncell) * mult
+                base += wrap_cell(home[i, a] + steps[row, a], ncell) * mult
                 mult *= ncell
             # A row across the y boundary is seen through the shifted image: its particles
             # near i sit around x_i + offset (row below) or x_i - offset (row above).
             y_row = home[i, 1] + steps[row, 1]
             cx = home[i, 0]
             if y_row < 0 or y_row >= ncell:
-                xc = x[i, 0] + (offset if y_row < 0 else -offset)
-                xc -= box * np.floor(xc / box)
-                cx = min(int(xc * inv_width), ncell - 1)
+                cx = cell_index(sheared_row_x(x[i, 0], offset, y_row < 0, box), inv_width,
+                                ncell)
             for ox in range(first_x[row], 2):
-                cell = base + _wrap_cell(cx + ox, ncell)
+                cell = base + wrap_cell(cx + ox, ncell)
                 own = ox == 0 and first_x[row] == 0
                 for p in range(start[cell], start[cell + 1]):
                     j = members[p]
@@ -365,40 +355,3 @@ def neighbor_capacity(dim: int, number_density: float, dmax: float, skin: float)
     r = dmax + skin
     ball = math.pi ** (dim / 2) / math.gamma(dim / 2 + 1) * r**dim
     return int(max(16, 2.0 * number_density * ball))
-
-
-def _verlet_lists(x: np.ndarray, diam: np.ndarray, box: float, offset: float, skin: float,
-                  ) -> Lists:
-    """Lists holding the Verlet list of wrapped positions x[N, D] and room for its pairs."""
-    from shearjam.md.kernels import compiled
-
-    n, dim = x.shape
-    build = compiled(dim).build_neighbors
-    lists = empty_lists(n, max(8, neighbor_capacity(dim, n / box**dim, float(diam.max()), skin)))
-    while True:
-        build(x, diam, box, offset, skin, lists.outer_nbr, lists.outer_image, lists.outer_count)
-        if lists_fit(lists):
-            return lists
-        lists = grow_lists(lists)
-
-
-def neighbor_list(x: np.ndarray, diam: np.ndarray, box: float, offset: float, skin: float,
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The half list (nbr, image, count) of wrapped positions x[N, D], with a capacity that
-    fits (for use from Python; the engine keeps and regrows its own arrays)."""
-    lists = _verlet_lists(x, diam, box, offset, skin)
-    return lists.outer_nbr, lists.outer_image, lists.outer_count
-
-
-def neighbor_pairs(x: np.ndarray, diam: np.ndarray, box: float, offset: float, skin: float,
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The flat pair list (pair_i, pair_j, pair_image) the force kernels read, for wrapped
-    positions x[N, D] and pairs closer than (d_i + d_j)/2 + skin (for use from Python)."""
-    from shearjam.md.geometry import shift_table
-    from shearjam.md.kernels import compiled
-
-    dim = x.shape[1]
-    lists = _verlet_lists(x, diam, box, offset, skin)
-    kept = compiled(dim).build_near(x, diam, *lists[:3], shift_table(box, offset, dim), skin,
-                                    *lists[3:6])
-    return lists.pair_i[:kept], lists.pair_j[:kept], lists.pair_image[:kept]

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from shearjam import model
 from shearjam._version import __version__
 from shearjam.config import RunConfig
 from shearjam.jsonable import to_jsonable
@@ -92,7 +93,7 @@ def steady_estimates(ts: dict[str, np.ndarray], rate: float, number_density: flo
                      rattler_free: bool = False) -> tuple[dict[str, Estimate], Estimate]:
     """Steady-state estimates from a run's time series (``time_series``, or one read back
     from timeseries.h5): every recorded series of ``AVERAGED``, ``Z_nr`` if
-    ``rattler_free``, omega = rate <S> / (n <T>) and the viscosity mu = <S> / rate; second,
+    ``rattler_free``, omega = rate <S> / (n <T>) and the viscosity <S> / rate; second,
     the ratio <power> / <total dissipation> of the energy balance.
     ``rate`` [1/t0], ``number_density`` n [1/sigma^D]."""
     steady = ~np.asarray(ts["transient"], bool)
@@ -100,8 +101,8 @@ def steady_estimates(ts: dict[str, np.ndarray], rate: float, number_density: flo
     if rattler_free:
         est["Z_nr"] = block_estimate(ts["Z_nr"][steady])
     est["omega"] = ratio_estimate(ts["S"][steady], ts["T"][steady], rate / number_density)
-    est["mu"] = Estimate(est["S"].mean / rate, est["S"].err / rate, est["S"].n_eff,
-                         est["S"].converged)
+    est["viscosity"] = Estimate(est["S"].mean / rate, est["S"].err / rate, est["S"].n_eff,
+                                est["S"].converged)
     total = ts["dissipation"] + ts["bath_dissipation"] if "bath_dissipation" in ts \
         else ts["dissipation"]
     balance = ratio_estimate(ts["power"][steady], total[steady])
@@ -140,11 +141,10 @@ def summarize(state: EngineState, wall_total: float) -> RunResult:
     }
     if cfg.dynamics != "inertial":
         summary.update({"dynamics": cfg.dynamics, "zeta": cfg.zeta})
-    if cfg.contact_law == "frictional":
-        # (the summary's "mu" is the viscosity S / rate; the friction coefficient is in
-        # "config" and here as "friction_mu")
-        summary.update({"contact_law": cfg.contact_law, "friction_mu": cfg.mu, "kt": cfg.kt,
-                        "eta_t": cfg.eta_t})
+    if cfg.contact_law != "power_law":  # the law and its own parameters (mu: friction)
+        summary.update({"contact_law": cfg.contact_law,
+                        **{name: getattr(cfg, name) for name in model.LAWS[
+                            cfg.contact_law].param_names}})
     summary.update(estimate_fields(ts, cfg.rate, density, cfg.exclude_rattlers))
     steps = state.step
     summary.update({
@@ -232,8 +232,8 @@ class RunResult:
     Z_err = _observable("Z_err", "blocking error of Z")
     omega = _observable("omega", "rate S / (n T) [tau^-1]")
     omega_err = _observable("omega_err", "error of omega")
-    mu = _observable("mu", "shear viscosity S / rate [m sigma0^(2-D) tau^-1]")
-    mu_err = _observable("mu_err", "error of mu")
+    viscosity = _observable("viscosity", "shear viscosity S / rate [m sigma0^(2-D) tau^-1]")
+    viscosity_err = _observable("viscosity_err", "error of viscosity")
     dissipation = _observable("dissipation", "dissipation rate [m sigma0^2 tau^-3]")
     dissipation_err = _observable("dissipation_err", "blocking error of dissipation")
     power = _observable("power", "power of the shear [m sigma0^2 tau^-3]")

@@ -17,10 +17,12 @@ geometry and velocities only.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from numba import njit
+
+from shearjam.md.target import formula
 
 if TYPE_CHECKING:
     from shearjam.config import RunConfig
@@ -68,23 +70,26 @@ def elastic_energy(par: PowerLawParams, overlap: np.ndarray | float) -> np.ndarr
     return elastic_force(par, overlap) * np.asarray(overlap, float) / (par.expo + 1.0)
 
 
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
-def pair(par, tangential, dr, inv_r, overlap, g, fij, dim):
-    """Force of one contact into fij[D] (on i from j), from dr[D] = r_ij, 1 / r, the overlap
-    and g[D] = g_ij. Returns (k delta^Delta, dissipated power). ``tangential`` and ``dim`` are
-    compile-time constants of the calling kernel.
+@formula(contract=True)
+def force(k, eta, expo, clamp, tangential, dr, inv_r, overlap, g, fij, dim):
+    """The law for one contact on every backend: the force on i from j into fij[D] from
+    dr[D] = r_ij [length], 1 / r, the overlap [length] and g[D] = g_ij [length/time]; k
+    [force/length^Delta], eta [mass/time], expo = Delta, ``clamp`` and ``tangential`` the
+    law's options. Returns (k delta^Delta, dissipated power).
 
     The force law is one branch on Delta (linear, Hertz via sqrt, else a pow: loop
-    invariant, so it predicts perfectly) and the clamp a max with a floor of -inf or 0.
+    invariant, so it predicts perfectly).
     """
-    f_el = par.k * overlap
-    if par.expo != 1.0:
-        f_el = f_el * np.sqrt(overlap) if par.expo == 1.5 else par.k * overlap**par.expo
+    f_el = k * overlap
+    if expo != 1.0:
+        f_el = f_el * math.sqrt(overlap) if expo == 1.5 else k * overlap**expo
     gn = 0.0
     for a in range(dim):
         gn += g[a] * dr[a]
     gn *= inv_r
-    fn = max(f_el - par.eta * gn, 0.0 if par.clamp else -np.inf)
+    fn = f_el - eta * gn
+    if clamp and fn < 0.0:
+        fn = 0.0
     scale = fn * inv_r
     for a in range(dim):
         fij[a] = scale * dr[a]
@@ -93,15 +98,30 @@ def pair(par, tangential, dr, inv_r, overlap, g, fij, dim):
         # -eta times the tangential part g - (g.n) n of the relative velocity
         for a in range(dim):
             gt = g[a] - gn * dr[a] * inv_r
-            fij[a] -= par.eta * gt
-            lost += par.eta * gt * gt
+            fij[a] -= eta * gt
+            lost += eta * gt * gt
     return f_el, lost
 
 
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
-def pair_energy(par, overlap, f_el):
+@formula(contract=True)
+def pair(par, tangential, dr, inv_r, overlap, g, fij, dim):
+    """``force`` with the law's parameter record (the CPU force loops' interface,
+    ``contact.pair_force``); ``tangential`` and ``dim`` are compile-time constants of the
+    calling kernel."""
+    return force(par.k, par.eta, par.expo, par.clamp, tangential, dr, inv_r, overlap, g, fij,
+                 dim)
+
+
+@formula(contract=True)
+def energy(expo, overlap, f_el):
     """U(delta) of a contact from its overlap and elastic force k delta^Delta [energy]."""
-    return f_el * overlap / (par.expo + 1.0)
+    return f_el * overlap / (expo + 1.0)
+
+
+@formula(contract=True)
+def pair_energy(par, overlap, f_el):
+    """``energy`` with the law's parameter record (``contact.pair_energy``)."""
+    return energy(par.expo, overlap, f_el)
 
 
 class PairTerms(NamedTuple):

@@ -1,9 +1,11 @@
 """The CUDA backend: the engine's step on an NVIDIA GPU with numba-cuda (docs/cuda.md).
 
-Layout: ``kernels`` (the device functions and kernels of one step), ``lists`` (the GPU cell
+Layout: ``primitives`` (the CUDA target of ``md.target``: ``on_device`` compiles the CPU's
+formulas as device functions), ``kernels`` (the kernels of one step), ``lists`` (the GPU cell
 and Verlet lists, and their conversion from and to the host's half lists), ``batch`` (many
 systems side by side in one set of device arrays, each with its own step count and
 schedule), ``backend`` (``CudaBackend``, one system through the ``md.backend`` protocol).
+A campaign in batches is ``campaign.gpu_sweep``'s.
 
 Importing this package never imports ``numba.cuda``: ``cuda_module`` does, on first use, so
 that shearjam runs where CUDA is absent. numba's CUDA simulator (pure Python, for tests) is

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, ClassVar
 
+from shearjam.md import cuda as cuda_pkg
 from shearjam.md import integrator as itg
-from shearjam.md.cuda import gpu_present, simulator_requested, unavailable_reason
 
 if TYPE_CHECKING:
     from shearjam.config import RunConfig
@@ -20,10 +20,14 @@ class CudaBackend:
     the host state in the CPU layout, so a checkpoint written from either backend resumes
     on either. ``available``: a real GPU (what ``--backend auto`` and the test fixture
     look at); ``usable``: a GPU or numba's CUDA simulator (NUMBA_ENABLE_CUDASIM=1), what
-    naming ``cuda`` explicitly needs.
+    naming ``cuda`` explicitly needs; ``supports``: whether the kernels implement a
+    configuration (answered without importing numba.cuda, so on any machine).
     """
 
     name: ClassVar[str] = "cuda"
+    #: the contact laws the kernels implement (``md.cuda.laws``: laws without per-pair
+    #: history)
+    LAWS: ClassVar[tuple[str, ...]] = ("power_law",)
 
     def __init__(self) -> None:
         self.batch: Batch | None = None
@@ -34,7 +38,7 @@ class CudaBackend:
         self.batch = Batch([state])
 
     def advance(self, state: EngineState, nsteps: int) -> None:
-        from shearjam.md.engine import blowup_error
+        from shearjam.md.blowup import blowup_error
 
         status = int(self._batch(state).advance([nsteps])[0])
         if status != itg.STATUS_OK:
@@ -57,20 +61,27 @@ class CudaBackend:
         return CudaBackend()
 
     @staticmethod
-    def check_config(cfg: RunConfig) -> None:
-        """Refuse a configuration this backend does not implement (``batch.check_supported``)."""
-        from shearjam.md.cuda.batch import check_supported
-
-        check_supported(cfg)
+    def supports(cfg: RunConfig) -> str | None:
+        """None where the kernels implement ``cfg``, else why not, naming the parameter."""
+        law = getattr(cfg, "contact_law", "power_law")
+        if law not in CudaBackend.LAWS:
+            return (f"contact_law = {law!r} is not implemented by the cuda backend (it has: "
+                    f"{', '.join(CudaBackend.LAWS)}; laws with per-pair history are CPU "
+                    "only); use --backend cpu or auto")
+        if cfg.exclude_rattlers:
+            return ("exclude_rattlers = true is not implemented by the cuda backend (the "
+                    "rattler-free Z is computed on the CPU only); use --backend cpu or auto, "
+                    "or exclude_rattlers = false")
+        return None
 
     @staticmethod
     def available() -> bool:
-        return gpu_present()
+        return cuda_pkg.gpu_present()
 
     @staticmethod
     def usable() -> bool:
-        return gpu_present() or simulator_requested()
+        return cuda_pkg.gpu_present() or cuda_pkg.simulator_requested()
 
     @staticmethod
     def unavailable_reason() -> str:
-        return unavailable_reason()
+        return cuda_pkg.unavailable_reason()

@@ -82,9 +82,9 @@ class Batch:
     """
 
     def __init__(self, states: Sequence[EngineState]):
+        from shearjam.md.blowup import temperature_bound
         from shearjam.md.contact import law_for
         from shearjam.md.cuda import kernels as K
-        from shearjam.md.engine import _temperature_bound
 
         if not states:
             raise ConfigError("a batch needs at least one system")
@@ -133,7 +133,7 @@ class Batch:
                 volume *= st.box
             sysf[s, :K.G_WRAP] = (st.box, cfg.dt, cfg.rate, cfg.mass, cfg.zeta, par.k,
                                   par.eta, par.expo, eng.skin, eng.near_skin,
-                                  float(st.diam.max()), _temperature_bound(cfg), volume)
+                                  float(st.diam.max()), temperature_bound(cfg), volume)
             sysf[s, K.G_KICK:K.G_KICK + 3] = kick_factors(0.5 * cfg.dt, cfg.rate, 1.0 / cfg.mass)
             sysf[s, K.G_DRAG:K.G_DRAG + 4] = drag_factors(0.5 * cfg.dt, cfg.rate,
                                                           1.0 / cfg.mass, cfg.zeta)

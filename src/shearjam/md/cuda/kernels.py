@@ -37,11 +37,29 @@ import math
 
 from numba import float64
 
+from shearjam.md import geometry, neighbors, sllod
 from shearjam.md import integrator as itg
 from shearjam.md.cuda import cuda_module, simulated
-from shearjam.md.cuda.laws import power_law_pair
+from shearjam.md.cuda.laws import power_law_energy, power_law_force
+from shearjam.md.cuda.primitives import on_device
 
 cuda = cuda_module()
+
+# the single-source formulas this module's kernels loop over (``md.target``)
+start_step = on_device(sllod.start_step)
+drift_particle = on_device(sllod.drift_particle)
+kick_xy = on_device(sllod.kick_xy)
+kick_axis = on_device(sllod.kick_axis)
+square = on_device(sllod.square)
+overdamped_velocity = on_device(sllod.overdamped_velocity)
+offset_at = on_device(itg.offset_at)
+list_offset = on_device(itg.list_offset)
+needs_rebuild = on_device(neighbors.needs_rebuild)
+image_shift = on_device(geometry.image_shift)
+add_every_step = on_device(itg.add_every_step)
+add_measurement = on_device(itg.add_measurement)
+blow_up_status = on_device(itg.blow_up_status)
+write_record = on_device(itg.write_record)
 
 # integer parameters of a system: sysi[s, S_*]
 S_START = 0  # its first particle
@@ -81,7 +99,7 @@ G_EXPO = 7
 G_SKIN = 8
 G_NEAR_SKIN = 9
 G_DMAX = 10
-G_TMAX = 11  # temperature of a blow-up (engine._temperature_bound)
+G_TMAX = 11  # temperature of a blow-up (blowup.temperature_bound)
 G_VOLUME = 12
 G_WRAP = 13  # Lees-Edwards offset at the step of the Verlet build (wrap and search)
 G_KICK = 14  # sllod.kick_factors of dt/2: 3 values
@@ -112,6 +130,10 @@ def n_parts(dim: int) -> int:
     return P_VIR + 2 * dim * dim
 
 
+#: per-particle parts in D = 4, the largest (the size of the reductions' local arrays)
+MAX_PARTS = n_parts(4)
+
+
 def chunk_width(n: int) -> int:
     """Particles per chunk for a system of n: about sqrt(n), so that the two sequential
     levels of a reduction (a chunk, then the chunks of a system) are equally long."""
@@ -137,40 +159,21 @@ def imin(a, b):
 
 
 @cuda.jit(device=True)
-def kick_xy(ux, uy, fx, fy, sysf, s, dynamics):
-    """(u_x, u_y) after a half kick (``sllod.kick``, with DRAG ``sllod.kick_drag``)."""
-    if dynamics == itg.DYN_DRAG:
-        b = sysf[s, G_DRAG]
-        e1 = sysf[s, G_DRAG + 1]
-        e2 = sysf[s, G_DRAG + 2]
-        a = sysf[s, G_DRAG + 3]
-        return (cuda.fma(e2, fy, cuda.fma(e1, uy, cuda.fma(b, fx, a * ux))),
-                cuda.fma(b, fy, a * uy))
-    h_m = sysf[s, G_KICK]
-    return (cuda.fma(sysf[s, G_KICK + 2], fy, cuda.fma(sysf[s, G_KICK + 1], uy,
-                                                       cuda.fma(h_m, fx, ux))),
-            cuda.fma(h_m, fy, uy))
+def kick_factors(sysf, s):
+    """The factors of a half kick (``sllod.kick_factors`` of dt/2, kept in sysf)."""
+    return sysf[s, G_KICK], sysf[s, G_KICK + 1], sysf[s, G_KICK + 2]
 
 
 @cuda.jit(device=True)
-def kick_axis(ua, fa, sysf, s, dynamics):
-    """A neutral component after a half kick (``sllod``)."""
-    if dynamics == itg.DYN_DRAG:
-        return cuda.fma(sysf[s, G_DRAG], fa, sysf[s, G_DRAG + 3] * ua)
-    return cuda.fma(sysf[s, G_KICK], fa, ua)
+def drag_factors(sysf, s):
+    """The factors of a half kick with the drag (``sllod.drag_factors`` of dt/2)."""
+    return sysf[s, G_DRAG], sysf[s, G_DRAG + 1], sysf[s, G_DRAG + 2], sysf[s, G_DRAG + 3]
 
 
 @cuda.jit(device=True)
-def offset_at(step, dt, rate, box, strain0):
-    """``integrator.offset_at``: the Lees-Edwards offset after ``step`` steps."""
-    v = cuda.fma(rate * dt, step, strain0) * box
-    return v - box * math.floor(v / box)
-
-
-@cuda.jit(device=True)
-def needs_rebuild(max_disp, rate, time_since_build, dmax, skin, margin):
-    """``neighbors.needs_rebuild``."""
-    return 2.0 * max_disp + rate * time_since_build * (dmax + skin) >= skin - margin
+def drift_factors(sysf, s):
+    """The factors of a drift (``sllod.drift_factors`` of dt)."""
+    return sysf[s, G_DRIFT], sysf[s, G_DRIFT + 1], sysf[s, G_DRIFT + 2], sysf[s, G_DRIFT + 3]
 
 
 @cuda.jit
@@ -189,37 +192,13 @@ def drift(x, u, f, upred, x_ref, d2, sys_of, sysi, sysf, istate):
     dt = sysf[s, G_DT]
     since_near = (istate[s, itg.I_STEP] + 1 - istate[s, itg.I_NEAR_BUILD]) * dt
     sheared = sysf[s, G_RATE] * since_near
-    rate_dt = sysf[s, G_DRIFT + 1]
-    shear_dt = sysf[s, G_DRIFT + 2]
-    half_box = sysf[s, G_DRIFT + 3]
-    ux = u[i, 0]
-    uy = u[i, 1]
-    if dynamics != itg.DYN_OVERDAMPED:
-        ux, uy = kick_xy(ux, uy, f[i, 0], f[i, 1], sysf, s, dynamics)
-        u[i, 0] = ux
-        u[i, 1] = uy
-        px, py = kick_xy(ux, uy, f[i, 0], f[i, 1], sysf, s, dynamics)
-        upred[i, 0] = px
-        upred[i, 1] = py
-    y = x[i, 1]
-    x0 = cuda.fma(shear_dt, uy, cuda.fma(rate_dt, y - half_box, cuda.fma(dt, ux, x[i, 0])))
-    y = cuda.fma(dt, uy, y)
-    x[i, 0] = x0
-    x[i, 1] = y
-    s0 = cuda.fma(-sheared, x_ref[i, 1] - half_box, x0 - x_ref[i, 0])
-    s1 = y - x_ref[i, 1]
-    q = cuda.fma(s1, s1, s0 * s0)
-    for a in range(2, dim):
-        ua = u[i, a]
-        if dynamics != itg.DYN_OVERDAMPED:
-            ua = kick_axis(ua, f[i, a], sysf, s, dynamics)
-            u[i, a] = ua
-            upred[i, a] = kick_axis(ua, f[i, a], sysf, s, dynamics)
-        xa = cuda.fma(dt, ua, x[i, a])
-        x[i, a] = xa
-        sa = xa - x_ref[i, a]
-        q = cuda.fma(sa, sa, q)
-    d2[i] = q
+    drift_f = drift_factors(sysf, s)
+    if dynamics == sllod.DYN_OVERDAMPED:
+        d2[i] = drift_particle(x, u, i, u[i, 0], u[i, 1], drift_f, x_ref, sheared, dim)
+    else:
+        d2[i] = start_step(x, u, f, upred, i, u[i, 0], u[i, 1], f[i, 0], f[i, 1], 1,
+                           kick_factors(sysf, s), drag_factors(sysf, s), drift_f, x_ref,
+                           sheared, dynamics, dim)
 
 
 @cuda.jit
@@ -273,19 +252,9 @@ def decide(sysi, sysf, istate, fstate, chunk_d2, shifts, cell_count):
         sysi[s, S_VERLET] = verlet
         sysi[s, S_MEASURE] = 1 if (step + 1) % sysi[s, S_SAMPLE_EVERY] == 0 else 0
     sysi[s, S_REDO] = 0
-    build = istate[s, itg.I_BUILD]
-    offset = (offset_at(build, dt, rate, box, sysf[s, G_STRAIN0])
-              + rate * dt * box * (step + 1 - build))
-    for code in range(shifts.shape[1]):  # geometry.image_shifts
-        nx = code % 5 - 2
-        rest = code // 5
-        ny = rest % 3 - 1
-        rest //= 3
-        shifts[s, code, 0] = nx * box + ny * offset
-        shifts[s, code, 1] = ny * box
-        for a in range(2, dim):
-            shifts[s, code, a] = (rest % 3 - 1) * box
-            rest //= 3
+    offset = list_offset(step + 1, istate[s, itg.I_BUILD], dt, rate, box, sysf[s, G_STRAIN0])
+    for code in range(shifts.shape[1]):
+        image_shift(code, box, offset, shifts[s, code], dim)
     if sysi[s, S_VERLET] != 0 and sysi[s, S_NCELL] >= 3:
         first = sysi[s, S_CELL_BASE]
         ncell = sysi[s, S_NCELL]
@@ -347,8 +316,8 @@ def forces(x, u, f, upred, diam, sys_of, sysi, sysf, shifts, near_nbr, near_imag
         for a in range(dim):
             g[a] = upred[i, a] - upred[j, a]
         g[0] += rate * dr[1]  # the shear flow's velocity difference
-        f_el, lost = power_law_pair(k, eta, expo, clamp, tangential, dr, 1.0 / r, overlap, g,
-                                    fij, dim)
+        f_el, lost = power_law_force(k, eta, expo, clamp, tangential, dr, 1.0 / r, overlap, g,
+                                     fij, dim)
         for a in range(dim):
             fi[a] += fij[a]
         if j > i:  # the measurements count each pair once
@@ -359,33 +328,25 @@ def forces(x, u, f, upred, diam, sys_of, sysi, sysf, shifts, near_nbr, near_imag
                     for b in range(dim):
                         vir[a * dim + b] += dr[a] * fij[b]
                 contacts += 1.0
-                epot += f_el * overlap / (expo + 1.0)
+                epot += power_law_energy(expo, overlap, f_el)
                 max_ratio = fmax(max_ratio, overlap / sig)
     for a in range(dim):
         f[i, a] = fi[a]
     part[i, P_DIS] = dissipation
     part[i, P_VXY] = virial_xy
-    if dynamics == itg.DYN_OVERDAMPED:
-        zeta = sysf[s, G_ZETA]
-        w = 0.0
-        for a in range(dim):
-            old = u[i, a]
-            new = fi[a] / zeta
-            w = cuda.fma(old, old + new, w)
-            u[i, a] = new
+    if dynamics == sllod.DYN_OVERDAMPED:
         part[i, P_KXY] = 0.0
-        part[i, P_BATH] = w
+        part[i, P_BATH] = overdamped_velocity(u, f, i, sysf[s, G_ZETA], dim)
     else:
-        ux, uy = kick_xy(u[i, 0], u[i, 1], fi[0], fi[1], sysf, s, dynamics)
+        kick_f = kick_factors(sysf, s)
+        drag_f = drag_factors(sysf, s)
+        ux, uy = kick_xy(u[i, 0], u[i, 1], fi[0], fi[1], kick_f, drag_f, dynamics)
         u[i, 0] = ux
         u[i, 1] = uy
         for a in range(2, dim):
-            u[i, a] = kick_axis(u[i, a], fi[a], sysf, s, dynamics)
+            u[i, a] = kick_axis(u[i, a], fi[a], kick_f, drag_f, dynamics)
         part[i, P_KXY] = ux * uy
-        sq = u[i, 0] * u[i, 0]
-        for a in range(1, dim):
-            sq = cuda.fma(u[i, a], u[i, a], sq)
-        part[i, P_BATH] = sq
+        part[i, P_BATH] = square(u, i, dim)
     if measure:
         part[i, P_CONTACTS] = contacts
         part[i, P_EPOT] = epot
@@ -431,7 +392,7 @@ def finish(sysi, sysf, istate, acc, records, record_steps, chunk_part, dim):
     npart = chunk_part.shape[1]
     measure = sysi[s, S_MEASURE] != 0
     ncol = npart if measure else N_EVERY_STEP
-    sums = cuda.local.array(39, dtype=float64)  # n_parts(4)
+    sums = cuda.local.array(MAX_PARTS, dtype=float64)
     for q in range(ncol):
         sums[q] = 0.0
     base = sysi[s, S_CHUNK_BASE]
@@ -443,43 +404,23 @@ def finish(sysi, sysf, istate, acc, records, record_steps, chunk_part, dim):
     mass = sysf[s, G_MASS]
     zeta = sysf[s, G_ZETA]
     volume = sysf[s, G_VOLUME]
-    n = sysi[s, S_N]
-    bath = itg.OBS_P + dim * dim
-    acc[s, itg.OBS_DIS] += sums[P_DIS]
-    if dynamics == itg.DYN_OVERDAMPED:
-        acc[s, itg.OBS_S] -= sums[P_VXY] / volume
-        acc[s, bath] += 0.5 * zeta * sums[P_BATH]
-    else:
-        acc[s, itg.OBS_S] -= (mass * sums[P_KXY] + sums[P_VXY]) / volume
-        if dynamics == itg.DYN_DRAG:
-            acc[s, bath] += zeta * sums[P_BATH]
+    inertia = dynamics != sllod.DYN_OVERDAMPED
+    bath_slot = -1 if dynamics == sllod.DYN_INERTIAL else itg.OBS_P + dim * dim
+    record = acc[s]
+    bath = zeta * sums[P_BATH]
+    if not inertia:
+        bath *= 0.5  # (the trapezoidal rule, as ``integrator._overdamped_velocities``)
+    add_every_step(record, sums[P_DIS], sums[P_KXY], sums[P_VXY], mass, volume, inertia,
+                   bath_slot, bath)
     step = istate[s, itg.I_STEP] + 1
     istate[s, itg.I_STEP] = step
     if measure:
-        kin = P_VIR + dim * dim
-        ksum = 0.0
-        for a in range(dim):
-            ksum += mass * sums[kin + a * dim + a]
-            for b in range(dim):
-                if dynamics == itg.DYN_OVERDAMPED:
-                    acc[s, itg.OBS_P + a * dim + b] += sums[P_VIR + a * dim + b] / volume
-                else:
-                    acc[s, itg.OBS_P + a * dim + b] += (mass * sums[kin + a * dim + b]
-                                                        + sums[P_VIR + a * dim + b]) / volume
-        temp = ksum / (dim * n)
-        acc[s, itg.OBS_T] += temp
-        acc[s, itg.OBS_Z] += 2.0 * sums[P_CONTACTS] / n
-        acc[s, itg.OBS_EPOT] += sums[P_EPOT] / n
-        acc[s, itg.OBS_MAX_OVERLAP] += sums[P_MAXOV]
-        acc[s, itg.OBS_ZNR] = math.nan  # (the rattler-free Z is a CPU-only option)
+        temp = add_measurement(record, sums, P_VIR + dim * dim, sums, P_VIR,
+                               sums[P_CONTACTS], sums[P_EPOT], sums[P_MAXOV], mass, volume,
+                               sysi[s, S_N], inertia, dim)
+        record[itg.OBS_ZNR] = math.nan  # (the rattler-free Z is a CPU-only option)
         istate[s, itg.I_ACC] += 1
-        status = itg.STATUS_OK
-        if not (math.isfinite(temp) and math.isfinite(sums[P_DIS])):
-            status = itg.STATUS_NONFINITE
-        elif sums[P_MAXOV] > itg.MAX_OVERLAP_RATIO:
-            status = itg.STATUS_OVERLAP
-        elif temp > sysf[s, G_TMAX]:
-            status = itg.STATUS_HOT
+        status = blow_up_status(temp, sums[P_DIS], sums[P_MAXOV], sysf[s, G_TMAX])
         if status != itg.STATUS_OK:
             sysi[s, S_STATUS] = status
             sysi[s, S_ACTIVE] = 0
@@ -487,14 +428,9 @@ def finish(sysi, sysf, istate, acc, records, record_steps, chunk_part, dim):
         per_record = sysi[s, S_PER_RECORD]
         if istate[s, itg.I_ACC] == per_record:
             r = istate[s, itg.I_RECORD]
-            nobs = sysi[s, S_NOBS]
             if r < sysi[s, S_NREC]:  # past the schedule the state goes on, unrecorded
-                every = sysi[s, S_SAMPLE_EVERY]
-                for q in range(nobs):
-                    every_step = q == itg.OBS_DIS or q == itg.OBS_S
-                    if dynamics != itg.DYN_INERTIAL:
-                        every_step = every_step or q == bath
-                    records[s, r, q] = acc[s, q] / (per_record * (every if every_step else 1))
+                write_record(record, records[s, r], sysi[s, S_NOBS], per_record,
+                             sysi[s, S_SAMPLE_EVERY], bath_slot)
                 record_steps[s, r] = step
                 istate[s, itg.I_RECORD] = r + 1
             for q in range(acc.shape[1]):

@@ -18,11 +18,10 @@ build (``batch``).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import float64
 
+from shearjam.md import geometry
 from shearjam.md.cuda import cuda_module
 from shearjam.md.cuda.kernels import (
     G_BOX,
@@ -41,63 +40,17 @@ from shearjam.md.cuda.kernels import (
     S_VERLET,
     imin,
 )
-from shearjam.md.geometry import N_X_IMAGES
+from shearjam.md.cuda.primitives import on_device
 
 cuda = cuda_module()
 
 
-@cuda.jit(device=True)
-def _periodic(da, box):
-    """(da + n L, n): ``geometry._periodic``."""
-    n = 0
-    if da > 0.5 * box:
-        da -= box
-        n = -1
-        if da > 0.5 * box:
-            da -= box
-            n = -2
-    elif da < -0.5 * box:
-        da += box
-        n = 1
-        if da < -0.5 * box:
-            da += box
-            n = 2
-    return da, n
-
-
-@cuda.jit(device=True)
-def separation_image(x, i, j, box, offset, dim):
-    """(|r_i - r_j|^2, image code) of the minimum image: ``geometry.separation_image``."""
-    dx = x[i, 0] - x[j, 0]
-    dy = x[i, 1] - x[j, 1]
-    ny = 0
-    if dy > 0.5 * box:
-        dy -= box
-        dx -= offset
-        ny = -1
-    elif dy < -0.5 * box:
-        dy += box
-        dx += offset
-        ny = 1
-    dx, nx = _periodic(dx, box)
-    r2 = dx * dx + dy * dy
-    code = nx + 2 + N_X_IMAGES * (ny + 1)
-    mult = 3 * N_X_IMAGES
-    for a in range(2, dim):
-        da, na = _periodic(x[i, a] - x[j, a], box)
-        r2 += da * da
-        code += (na + 1) * mult
-        mult *= 3
-    return r2, code
-
-
-@cuda.jit(device=True)
-def _wrap_cell(c, ncell):
-    if c < 0:
-        return c + ncell
-    if c >= ncell:
-        return c - ncell
-    return c
+# the single-source formulas of the list builds (``md.target``)
+separation_image = on_device(geometry.separation_image)
+wrap_particle = on_device(geometry.wrap_particle)
+wrap_cell = on_device(geometry.wrap_cell)
+cell_index = on_device(geometry.cell_index)
+sheared_row_x = on_device(geometry.sheared_row_x)
 
 
 @cuda.jit
@@ -113,21 +66,7 @@ def bin_particles(x, sys_of, sysi, sysf, cell_count, cell_members):
     dim = x.shape[1]
     box = sysf[s, G_BOX]
     offset = sysf[s, G_WRAP]
-    y = x[i, 1]
-    if y >= box or y < 0.0:
-        shifts = math.floor(y / box)
-        x[i, 1] = y - shifts * box
-        x[i, 0] -= shifts * offset
-        if x[i, 1] >= box:  # rounding y - L to exactly L
-            x[i, 1] = 0.0
-    for a in range(dim):
-        if a != 1:
-            xa = x[i, a]
-            if xa >= box or xa < 0.0:
-                xa -= box * math.floor(xa / box)
-                if xa >= box:
-                    xa = 0.0
-                x[i, a] = xa
+    wrap_particle(x, i, box, offset, dim)
     ncell = sysi[s, S_NCELL]
     if ncell < 3:
         return
@@ -135,7 +74,7 @@ def bin_particles(x, sys_of, sysi, sysf, cell_count, cell_members):
     c = 0
     mult = 1
     for a in range(dim):
-        c += imin(int(x[i, a] * inv_width), ncell - 1) * mult
+        c += cell_index(x[i, a], inv_width, ncell) * mult
         mult *= ncell
     cell = sysi[s, S_CELL_BASE] + c
     slot = cuda.atomic.add(cell_count, cell, 1)
@@ -177,13 +116,14 @@ def build_verlet(x, diam, sys_of, sysi, sysf, cell_count, cell_members, nbr, ima
     skin = sysf[s, G_SKIN]
     ncell = sysi[s, S_NCELL]
     di = diam[i]
+    dr = cuda.local.array(4, dtype=float64)  # (the separation, unused here)
     c = 0
     if ncell < 3:
         start = sysi[s, S_START]
         for j in range(start, start + sysi[s, S_N]):
             if j != i:
                 cut = 0.5 * (di + diam[j]) + skin
-                r2, code = separation_image(x, i, j, box, offset, dim)
+                r2, code = separation_image(x, i, j, box, offset, dr, dim)
                 if r2 < cut * cut:
                     _insert(nbr, image, i, c, j, code)
                     c += 1
@@ -191,7 +131,7 @@ def build_verlet(x, diam, sys_of, sysi, sysf, cell_count, cell_members, nbr, ima
         inv_width = ncell / box
         home = cuda.local.array(4, dtype=np.int64)
         for a in range(dim):
-            home[a] = imin(int(x[i, a] * inv_width), ncell - 1)
+            home[a] = cell_index(x[i, a], inv_width, ncell)
         base_cell = sysi[s, S_CELL_BASE]
         ncombo = 1
         for _ in range(1, dim):
@@ -206,21 +146,20 @@ def build_verlet(x, diam, sys_of, sysi, sysf, cell_count, cell_members, nbr, ima
                 rest //= 3
                 if a == 1:
                     y_row = home[1] + step
-                row += _wrap_cell(home[a] + step, ncell) * mult
+                row += wrap_cell(home[a] + step, ncell) * mult
                 mult *= ncell
             cx = home[0]
             if y_row < 0 or y_row >= ncell:  # seen through the shifted image
-                xc = x[i, 0] + (offset if y_row < 0 else -offset)
-                xc -= box * math.floor(xc / box)
-                cx = imin(int(xc * inv_width), ncell - 1)
+                cx = cell_index(sheared_row_x(x[i, 0], offset, y_row < 0, box), inv_width,
+                                ncell)
             for ox in range(-1, 2):
-                cell = base_cell + row + _wrap_cell(cx + ox, ncell)
+                cell = base_cell + row + wrap_cell(cx + ox, ncell)
                 members = imin(cell_count[cell], cell_members.shape[1])
                 for p in range(members):
                     j = cell_members[cell, p]
                     if j != i:
                         cut = 0.5 * (di + diam[j]) + skin
-                        r2, code = separation_image(x, i, j, box, offset, dim)
+                        r2, code = separation_image(x, i, j, box, offset, dr, dim)
                         if r2 < cut * cut:
                             _insert(nbr, image, i, c, j, code)
                             c += 1
@@ -272,11 +211,11 @@ def inverse_codes(dim: int) -> np.ndarray:
     from shearjam.md.geometry import n_image_codes
 
     codes = np.arange(n_image_codes(dim))
-    nx = codes % N_X_IMAGES - 2
-    rest = codes // N_X_IMAGES
-    out = (-nx + 2) + N_X_IMAGES * (-(rest % 3 - 1) + 1)
+    nx = codes % geometry.N_X_IMAGES - 2
+    rest = codes // geometry.N_X_IMAGES
+    out = (-nx + 2) + geometry.N_X_IMAGES * (-(rest % 3 - 1) + 1)
     rest //= 3
-    mult = 3 * N_X_IMAGES
+    mult = 3 * geometry.N_X_IMAGES
     for _ in range(2, dim):
         out += (-(rest % 3 - 1) + 1) * mult
         rest //= 3

@@ -102,7 +102,7 @@ def _run_batch(batch, members: list[int], checkpoint_dirs: Sequence[Path | None]
                on_result: Callable[[int, object, float], None],
                checkpoint_interval: float) -> None:
     from shearjam.md import checkpoint
-    from shearjam.md.engine import blowup_error
+    from shearjam.md.blowup import blowup_error
     from shearjam.md.result import summarize
 
     states = batch.states
