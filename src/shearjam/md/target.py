@@ -4,8 +4,8 @@ Python against a small target layer, and every backend compiles that one source.
 A *formula* is a plain Python function decorated with ``@formula``. It may use arithmetic,
 ``math.sqrt`` / ``math.exp`` / ``math.expm1`` / ``math.isfinite``, element access of arrays
 it is given (small scratch vectors included), the target layer's primitives ``fma`` (a * b + c
-rounded once) and ``floor`` (a float), and other formulas. Nothing else: no numpy calls,
-no allocation, no builtins that a GPU target lacks (``max`` on floats, for one).
+rounded once), ``floor`` (a float) and ``fmax``, and other formulas. Nothing else: no numpy calls,
+no allocation, no builtins that a GPU target lacks (``max`` on floats, for one: ``fmax``).
 
 - The CPU backend uses what ``@formula`` returns: the function compiled with numba's CPU
   target, inlined into its callers (``inline="always"``), cached on disk, with the numpy
@@ -31,7 +31,7 @@ from numba import njit
 
 from shearjam.md._intrinsics import fma
 
-__all__ = ["floor", "fma", "formula", "is_formula"]
+__all__ = ["floor", "fma", "fmax", "formula", "is_formula"]
 
 #: options of every formula on the CPU (``contract``: see ``formula``)
 _CPU_OPTIONS = {"cache": True, "inline": "always", "error_model": "numpy"}
@@ -71,3 +71,11 @@ def is_formula(obj: object) -> bool:
 def floor(v):
     """The largest integral float <= v (a float on every target)."""
     return np.floor(v)
+
+
+@formula
+def fmax(a, b):
+    """The larger of two floats: b where b > a, else a (Python's max(a, b): a NaN a stays
+    NaN). Branch-free on the CPU; the CUDA target's builtin max does not compile everywhere,
+    so its device version spells the comparison out."""
+    return max(a, b)

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from shearjam.md.target import formula
+from shearjam.md.target import fmax, formula
 
 if TYPE_CHECKING:
     from shearjam.config import RunConfig
@@ -87,9 +87,7 @@ def force(k, eta, expo, clamp, tangential, dr, inv_r, overlap, g, fij, dim):
     for a in range(dim):
         gn += g[a] * dr[a]
     gn *= inv_r
-    fn = f_el - eta * gn
-    if clamp and fn < 0.0:
-        fn = 0.0
+    fn = fmax(f_el - eta * gn, 0.0 if clamp else -math.inf)  # branch-free clamp
     scale = fn * inv_r
     for a in range(dim):
         fij[a] = scale * dr[a]

@@ -41,7 +41,7 @@ from shearjam.md import geometry, neighbors, sllod
 from shearjam.md import integrator as itg
 from shearjam.md.cuda import cuda_module, simulated
 from shearjam.md.cuda.laws import power_law_energy, power_law_force
-from shearjam.md.cuda.primitives import on_device
+from shearjam.md.cuda.primitives import fmax, on_device
 
 cuda = cuda_module()
 
@@ -146,15 +146,8 @@ def launch(kernel, n: int):
 
 
 @cuda.jit(device=True)
-def fmax(a, b):
-    """The larger of two floats (spelled out: the builtin max of numba's CUDA target
-    does not compile everywhere)."""
-    return a if a >= b else b
-
-
-@cuda.jit(device=True)
 def imin(a, b):
-    """The smaller of two integers (as ``fmax``)."""
+    """The smaller of two integers (as ``primitives.fmax`` for floats)."""
     return a if a <= b else b
 
 

@@ -21,13 +21,19 @@ def fma(a, b, c):
 
 
 @cuda.jit(device=True)
+def fmax(a, b):
+    """b where b > a, else a (``target.fmax``)."""
+    return b if b > a else a
+
+
+@cuda.jit(device=True)
 def floor(v):
     """The largest integral float <= v (``target.floor``)."""
     return float(math.floor(v))
 
 
 #: the CPU primitives of ``md.target`` and their device versions
-_DEVICE_PRIMITIVES = ((target.fma, fma), (target.floor, floor))
+_DEVICE_PRIMITIVES = ((target.fma, fma), (target.floor, floor), (target.fmax, fmax))
 
 
 @functools.cache
