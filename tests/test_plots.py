@@ -52,7 +52,7 @@ def test_collapse_figure_axes_and_legend(table):
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     for d in (2, 3):
         phi = table.loc[table["dim"] == d, "phi"].min()
-        assert f"({d}, {phi:.4g})" in labels
+        assert rf"D = {d}, $\phi$ = {phi:.5g}" in labels
     assert any(label.startswith("critical") and "0.4" in label for label in labels)
     assert any(label.startswith("Bagnold") for label in labels)
     assert any(label.startswith("jammed") for label in labels)

@@ -19,6 +19,7 @@ phi_J systematic is then not evaluated and the totals are lower bounds (the tabl
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -32,9 +33,23 @@ from shearjam.analysis.budget import (
     seed_error_scale,
 )
 from shearjam.analysis.jamming import JamAnalysis, analyze_jamming, plot_jamming
+from shearjam.analysis.limits import (
+    BETA_THEORY,
+    bagnold_beta_by_size,
+    local_rate_exponents,
+    yield_and_friction,
+)
+from shearjam.analysis.plots import (
+    bagnold_beta_figure,
+    local_exponent_figure,
+    save_figure,
+    yield_friction_figure,
+)
 from shearjam.analysis.theory import PHI_J, exponents
 from shearjam.jsonable import to_jsonable
 
+#: Vagberg, Olsson & Teitel, PRE 93, 052902 (2016): Bagnold beta with a correction term
+BETA_VOT = (5.0, 0.4)
 #: the report's mixture string of the paper's mixture, and its label in a jam table
 _PAPER_MIXTURE = "0.7,0.8,0.9,1:0.25,0.25,0.25,0.25"
 
@@ -174,6 +189,7 @@ def dataset_lines(ds: Any, studies: list[tuple[str, JamAnalysis]], window_rates:
         value = r.missing if r.missing else f"{r.difference:+.3f} ± {r.error:.3f}"
         lines.append(f"| {r.name} | {r.equation} | {value} | {verdict} |")
     lines.append("")
+    lines += limit_figure_lines(ds, chosen, figdir, files, out)
     contacts = {}
     for n, group in ds.rows.groupby("n"):
         contacts[int(n)] = fit_contact_number(group, dim)
@@ -185,6 +201,89 @@ def dataset_lines(ds: Any, studies: list[tuple[str, JamAnalysis]], window_rates:
     out["branches"] = {k: f.to_dict() for k, f in fits.items()}
     out["relations"] = [r.to_dict() for r in relations]
     entry[key] = out
+    return lines
+
+
+def limit_figure_lines(ds: Any, chosen: tuple[float, float, str], figdir: Path,
+                       files: list[Path], out: dict[str, Any]) -> list[str]:
+    """The figures of the flow curves' limits at the chosen phi_J (``analysis.limits``): the
+    local rate exponent of S against phi, S_Y and S/P against Phi, and the effective Bagnold
+    exponent per system size; their numbers into ``out``."""
+    dim, key = ds.dim, ds.key
+    exps = exponents(ds.delta)
+    pj, paper = chosen[0], PHI_J[dim]
+    marks = {rf"$\phi_J$ = {paper:g} (paper)": paper}
+    if pj != paper:
+        marks[rf"$\phi_J$ = {pj:.5f} (held fixed above)"] = pj
+    lines = ["Figures of the limits (the numbers are in `report.json` under this data set's "
+             "`limits`):", ""]
+    entry: dict[str, Any] = {}
+    local = local_rate_exponents(ds.rows, "S")
+    entry["local_rate_exponent_S"] = local.to_dict()
+    if len(local.table):
+        name = f"claims-{key}-local-exponent"
+        refs = {"Bagnold, 2": 2.0,
+                rf"critical $y_{{\dot\gamma}}$ = {exps.y_gamma:.3g}": exps.y_gamma,
+                "yield stress, 0": 0.0}
+        files += save_figure(local_exponent_figure(local, marks, refs), figdir, name, ("png",))
+        t = local.table
+        at = t[(t["phi"] - paper).abs() < 1e-6]
+        lowest = at.sort_values("rate").head(1)
+        where = ""
+        if len(lowest):
+            r = lowest.iloc[0]
+            where = (f" At the paper's φ_J the slope between the lowest two rates "
+                     f"({r['rate_lo']:.2g} .. {r['rate_hi']:.2g}) is "
+                     f"{_fmt(r['slope'], r['err'], 2)}"
+                     f" at N = {int(r['n'])} (theory {exps.y_gamma:.3g}).")
+        lines += [f"[![local exponent](figures/{name}.png)](figures/{name}.png)", "",
+                  "*d ln S / d ln γ̇ between neighbouring rates at each φ (seeds averaged), "
+                  "against φ, per system size: 2 on the Bagnold branch, 0 on the yield-stress "
+                  f"branch, y_γ = {exps.y_gamma:.3g} at φ_J in the theory. Slopes with errors "
+                  "above 0.5 are not drawn.*" + where, ""]
+    yf = yield_and_friction(ds.rows, pj, exps.y_phi)
+    entry["yield_and_friction"] = yf.to_dict()
+    if len(yf.yield_points) or len(yf.friction):
+        name = f"claims-{key}-yield-friction"
+        files += save_figure(yield_friction_figure(yf, {k: v for k, v in marks.items()
+                                                        if v != pj}), figdir, name, ("png",))
+        f = yf.fit
+        fit_text = (f"S_Y ∝ Φ^{_fmt(f.exponent, f.error)} over {f.points} φ (theory "
+                    f"{yf.theory:g})" if f.determined else f"S_Y not fitted: {f.reason}")
+        lo = yf.friction[yf.friction["rate"] == yf.friction["rate"].min()]
+        span = ""
+        if len(lo):
+            span = (f"; at the lowest rate, {lo['rate'].iloc[0]:.2g}, S/P runs from "
+                    f"{lo['S_over_P'].iloc[0]:.3f} at Φ = {lo['Phi'].iloc[0]:+.4f} to "
+                    f"{lo['S_over_P'].iloc[-1]:.3f} at Φ = {lo['Phi'].iloc[-1]:+.4f}")
+        lines += [f"[![yield stress and S/P](figures/{name}.png)](figures/{name}.png)", "",
+                  f"*(a) the yield stress S_Y, the lowest rate's S above φ_J where the next "
+                  f"rate agrees within three errors (N = {yf.n}, φ_J = {pj:.5f}): {fit_text}. "
+                  "(b) the stress ratio S/P against Φ at each rate (errors of S and P "
+                  f"combined as independent, an upper bound){span}.*", ""]
+    sizes = sorted(int(n) for n in pd.unique(ds.rows["n"]))
+    if len(sizes) > 1:
+        phis = {"paper": paper} if pj == paper else {"held fixed above": pj, "paper": paper}
+        bb = bagnold_beta_by_size(ds.rows, dim, phis)
+        entry["bagnold_beta_by_size"] = bb.to_dict()
+        with_pairs = sorted(int(n) for n in pd.unique(bb.table["n"]))
+        if len(with_pairs) > 1:
+            name = f"claims-{key}-bagnold-beta-by-size"
+            files += save_figure(bagnold_beta_figure(bb, BETA_THEORY, BETA_VOT), figdir, name,
+                                 ("png",))
+            parts = []
+            for n in with_pairs:
+                g = bb.table[(bb.table["n"] == n) & (bb.table["phi_J"] == pj)]
+                near = g.sort_values("abs_phi").iloc[0]
+                parts.append(f"N = {n}: {len(g)} pairs, nearest φ_J "
+                             f"{_fmt(near['beta'], near['err'], 2)} at |Φ| = "
+                             f"{near['abs_phi_lo']:.4f} .. {near['abs_phi_hi']:.4f}")
+            lines += [f"[![Bagnold beta by size](figures/{name}.png)](figures/{name}.png)", "",
+                      "*The effective Bagnold exponent −Δln(S/γ̇²)/Δln|Φ| between neighbouring "
+                      "rate → 0 plateaus, per system size, with the φ_J held fixed above "
+                      f"(filled) and the paper's (open); {'; '.join(parts)} (φ_J = {pj:.5f}; "
+                      f"theory {BETA_THEORY:g}).*", ""]
+    out["limits"] = entry
     return lines
 
 
@@ -208,3 +307,179 @@ def claims_job(datasets: list[Any], jam_dir: Path | None,
         lines += dataset_lines(ds, studies, windows[ds.dim], figdir, files, entry,
                                n_bootstrap, seed)
     return lines, entry, files
+
+
+# --- the headline numbers, for pages that quote the report ----------------------------------------
+
+def _data_set_label(key: str) -> str:
+    """'inertial-delta1-D2-paper' -> 'D2', 'inertial-delta1.5-D2-paper' -> 'D2_delta1.5'."""
+    m = re.match(r"inertial-delta([0-9.]+)-D(\d)-paper$", key)
+    if not m:
+        return key
+    return f"D{m.group(2)}" + ("" if float(m.group(1)) == 1.0 else f"_delta{m.group(1)}")
+
+
+def _get(d: Any, *path: Any) -> Any:
+    for p in path:
+        if d is None:
+            return None
+        d = d.get(p) if isinstance(d, dict) else (d[p] if isinstance(p, int) and
+                                                    p < len(d) else None)
+    return d
+
+
+def _dataset_headline(ds: dict[str, Any], claim: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    value, err, source = claim["phi_j"]
+    out["phi_j"] = {"value": value, "err": err, "source": source}
+    budget = claim.get("budget", {})
+    if "rows" in budget:
+        out["budget"] = {r["parameter"]: {k.replace(" ", "_"): v for k, v in r.items()
+                                          if k != "parameter"} for r in budget["rows"]}
+        out["budget"]["error_scale"] = budget["error_scale"]
+        out["budget"]["n_points"] = budget["n_points"]
+        out["budget"]["missing"] = sorted(budget.get("missing", {}))
+    out["branches"] = {k: {n: b[n] for n in ("exponent", "error", "distance", "theory",
+                                             "points")}
+                       for k, b in claim.get("branches", {}).items()}
+    out["relations"] = {}
+    for r in claim.get("relations", []):
+        m = re.search(r"\((\d+)\)", r["name"])
+        out["relations"][f"eq{m.group(1)}" if m else r["name"]] = {
+            "difference": r["difference"], "error": r["error"], "holds": r["holds"],
+            "identity": r["identity"]}
+    by_size = ds.get("rate_exponents_by_size") or {}
+    if not by_size and ds.get("rate_exponents_at_phi_j"):
+        by_size = {"": ds["rate_exponents_at_phi_j"]}
+    out["rate_exponents"] = {
+        f"N{n}" if n else "all": {r["quantity"]: {
+            "exponent": r["exponent"], "err": r["err"], "theory": r["theory"],
+            "chi2_dof": r["chi2_per_dof"], "n_rates": r["n_rates"],
+            "distance": (r["exponent"] - r["theory"]) / r["err"] if r["err"] else None}
+            for r in rows} for n, rows in by_size.items()}
+    out["free_collapse"] = {}
+    for e in ds.get("collapse", []):
+        if e.get("window") == "paper window" and "fit" in e:
+            q = e["quantity"]
+            exp_key = {"T": "x_phi", "S": "y_phi", "omega": "z_phi"}[q]
+            out["free_collapse"][q] = {
+                "phi_exponent": e["fit"].get(exp_key),
+                "phi_exponent_err": e["errors"].get(exp_key),
+                "alpha": e["fit"].get("alpha"), "alpha_err": e["errors"].get("alpha"),
+                "phi_J": e["fit"].get("phi_J"), "phi_J_err": e["errors"].get("phi_J"),
+                "quality_fit": e.get("quality_fit"), "quality_theory": e.get("quality_theory")}
+    amps = ds.get("amplitudes_by_size") or ({"": ds["amplitudes"]} if ds.get("amplitudes")
+                                            else {})
+    out["amplitudes_lowest_rate"] = {}
+    for n, rows in amps.items():
+        per: dict[str, Any] = {}
+        for q in ("T", "S", "omega"):
+            qs = [r for r in rows if r["quantity"] == q]
+            if qs:
+                low = min(r["rate"] for r in qs)
+                at = [r for r in qs if r["rate"] == low]
+                per[q] = {"rate": low, "ratio": at[0]["ratio"],
+                          "ratio_err": at[0]["err"] / at[0]["paper"], "seeds": len(at)}
+        out["amplitudes_lowest_rate"][f"N{n}" if n else "all"] = per
+    models = _get(ds, "bagnold", "models") or {}
+    bag: dict[str, Any] = {}
+    for name, short in (("power_phi_J_fixed", "fixed_phi_j"), ("power", "free"),
+                        ("power_beta4", "beta4"), ("power_corrected", "corrected")):
+        m = models.get(name)
+        if m:
+            bag[short] = {"beta": m["params"].get("beta"), "beta_err": m["errors"].get("beta"),
+                          "phi_J": m["params"].get("phi_J"),
+                          "phi_J_err": m["errors"].get("phi_J"),
+                          "chi2_dof": m["chi2_per_dof"], "n_points": m["n_points"]}
+    window = _get(ds, "bagnold", "distance_window") or {}
+    if window.get("abs_phi_max"):
+        bag["window"] = {f"{a:.4g}": {"beta": b, "err": e, "n": n, "chi2_dof": c}
+                         for a, n, b, e, c in zip(window["abs_phi_max"], window["n"],
+                                                  window["beta"], window["err"],
+                                                  window["chi2_dof"], strict=True)}
+    out["bagnold"] = bag
+    f2b = ds.get("fig2b")
+    if f2b:
+        out["fig2b"] = {"phi_c": f2b["phi_c"], "phi_J": f2b["phi_J"],
+                        "inverse_chi2_dof": _get(f2b, "inverse", "chi2_per_dof"),
+                        "inverse_points": _get(f2b, "inverse", "n_points"),
+                        "power_chi2_dof": f2b["power"]["chi2_per_dof"],
+                        "power_points": f2b["power"]["n_points"],
+                        "plateaus_beyond_phi_c": f2b["n_beyond_phi_c"],
+                        "rows_beyond_phi_c": f2b["rows_beyond_phi_c"]}
+    env = ds.get("omega_envelope") or {}
+    if "params" in env:
+        out["omega_envelope"] = {"z_phi": env["params"].get("z_phi"),
+                                 "z_phi_err": env["errors"].get("z_phi"),
+                                 "chi2_dof": env["chi2_per_dof"], "n_points": env["n_points"]}
+    limits = claim.get("limits", {})
+    bb = _get(limits, "bagnold_beta_by_size", "table")
+    if bb:
+        out["beta_eff"] = {}
+        for r in bb:
+            key = f"N{r['n']}_{r['phi_j_label'].replace(' ', '_')}"
+            out["beta_eff"].setdefault(key, []).append(
+                {"abs_phi_lo": r["abs_phi_lo"], "abs_phi_hi": r["abs_phi_hi"],
+                 "beta": r["beta"], "err": r["err"]})
+    local = _get(limits, "local_rate_exponent_S", "table") or []
+    paper = PHI_J.get(int(ds.get("dim", 0) or 0))
+    out["local_S_slope_at_paper_phi_j"] = {}
+    for r in sorted(local, key=lambda r: r["rate"]):
+        if paper is not None and abs(r["phi"] - paper) < 1e-6:
+            out["local_S_slope_at_paper_phi_j"].setdefault(f"N{r['n']}", []).append(
+                {"rate_lo": r["rate_lo"], "rate_hi": r["rate_hi"], "slope": r["slope"],
+                 "err": r["err"]})
+    return out
+
+
+def headline(numbers: dict[str, Any]) -> dict[str, Any]:
+    """The numbers a page quotes from the report, under short stable keys: per data set of
+    the paper's model (``D2``, ``D3``, ``D4``, ``D2_delta1.5``) the phi_J held fixed, the
+    budget (value, stat, sys, total, distance per exponent), the branches, the relations
+    (``eq8`` .. ``eq13``), the rate exponents at phi_J per size, the free collapse, the
+    amplitudes at the lowest rate, the Bagnold fits and Fig. 2(b); and per ``shearjam jam``
+    study its phi_J(inf) and nu. Built from ``numbers`` (report.json) alone."""
+    out: dict[str, Any] = {"paper_phi_j": {f"D{d}": v for d, v in PHI_J.items()}}
+    claims = numbers.get("claims", {})
+    for key, claim in claims.items():
+        if key == "jamming" or "phi_j" not in claim:
+            continue
+        ds = dict(numbers.get("datasets", {}).get(key, {}))
+        m = re.search(r"-D(\d)-", key)
+        ds["dim"] = int(m.group(1)) if m else None
+        out[_data_set_label(key)] = _dataset_headline(ds, claim)
+    out["jamming"] = {}
+    for key, j in claims.get("jamming", {}).items():
+        mf, wf = j["mean_fit"], j["width_fit"]
+        lit = j.get("literature") or [None, None, None]
+        out["jamming"][key] = {"phi_inf": mf.get("value"), "phi_inf_err": mf.get("value_err"),
+                               "nu": mf.get("nu"), "nu_err": mf.get("nu_err"),
+                               "nu_width": wf.get("nu"), "nu_width_err": wf.get("nu_err"),
+                               "packings": sum(s["packings"] for s in j["sizes"]),
+                               "n_min": min(s["n"] for s in j["sizes"]),
+                               "n_max": max(s["n"] for s in j["sizes"]),
+                               "literature": lit[0], "literature_err": lit[1],
+                               "literature_distance": j.get("literature_distance")}
+    fr = numbers.get("datasets", {}).get("friction-D2", {}).get("friction_phi_j", [])
+    if fr:
+        out["friction"] = {}
+        for r in sorted(fr, key=lambda r: r["rate"]):
+            key = f"mu{r['mu']:g}_N{r['n']}"
+            if key not in out["friction"] and r.get("phi_J") is not None:
+                out["friction"][key] = {"phi_J": r["phi_J"], "resolution": r["resolution"],
+                                        "rate": r["rate"]}
+    for key, ds in numbers.get("datasets", {}).items():
+        if key.startswith("overdamped") and "newtonian" in ds:
+            models = ds["newtonian"].get("models", {})
+            od: dict[str, Any] = {}
+            for name, m in models.items():
+                od[name.replace(", ", "_").replace(" = ", "_").replace(" ", "_")] = {
+                    "beta": _get(m, "params", "beta"), "beta_err": _get(m, "errors", "beta"),
+                    "phi_J": _get(m, "params", "phi_J"),
+                    "phi_J_err": _get(m, "errors", "phi_J"), "chi2_dof": m.get("chi2_per_dof")}
+            for c in ds.get("collapse", []):
+                if c.get("fit") == "y_Φ = Δ":
+                    od["collapse_y_phi_delta"] = {k: c.get(k) for k in (
+                        "phi_J", "phi_J_err", "beta", "beta_err", "quality")}
+            out["overdamped"] = od
+    return to_jsonable(out)

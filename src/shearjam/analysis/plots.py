@@ -98,7 +98,7 @@ def _legend(ax: Axes, many: bool = False) -> None:
     if ax.get_legend_handles_labels()[0]:
         if many:
             ax.legend(fontsize=6, ncol=2, loc="upper left", bbox_to_anchor=(1.01, 1.0),
-                      title="(D, $\\phi$)", title_fontsize=7)
+                      title="volume fraction", title_fontsize=7)
         else:
             ax.legend(fontsize=8)
 
@@ -151,8 +151,10 @@ def collapse_figure(scaled: pd.DataFrame, quantity: str, exps: Exponents,
     for color, ((dim, phi), g) in zip(colors, groups, strict=True):
         g = g.sort_values("rate")
         jammed = g["branch"].iloc[0] == "+"
+        label = (rf"$\phi$ = {phi:.5g}" if data["dim"].nunique() == 1
+                 else rf"D = {int(dim)}, $\phi$ = {phi:.5g}")
         ax.plot(g[xcol], g[ycol], marker=_MARKERS.get(int(dim), "D"), ms=4, lw=0.6,
-                color=color, mfc=color if jammed else "none", label=f"({int(dim)}, {phi:.4g})")
+                color=color, mfc=color if jammed else "none", label=label)
     if len(data):
         lim = scaling_limits(exps, dynamics)[quantity]
         x0, x1 = float(data[xcol].min()), float(data[xcol].max())
@@ -239,6 +241,10 @@ def viscosity_figures(df: pd.DataFrame, dim: int = 2, fit: ViscosityFit | None =
     if len(rows):
         absphi = np.geomspace((pj - rows["phi"]).min(), (pj - rows["phi"]).max(), 60)
         if fit is not None:
+            # the fits are drawn over the points they were fitted to only: each diverges at
+            # its own phi_J, which is not the phi_J this axis is measured from
+            fitted = pj - fit.points["phi"].to_numpy(float)
+            absphi = np.geomspace(fitted.min(), fitted.max(), 60)
             ref = fit.models["power_beta4"]
             ax_a.plot(absphi, ref.predict(pj - absphi), "k-", lw=1.2,
                       label=rf"fit $B|\phi_J-\phi|^{{-{beta:.3g}}}$, "
@@ -246,10 +252,8 @@ def viscosity_figures(df: pd.DataFrame, dim: int = 2, fit: ViscosityFit | None =
             free = fit.models["power"]
             own = free.params.get("phi_J", math.nan)
             if math.isfinite(own) and math.isfinite(free.params.get("beta", math.nan)):
-                # the free fit diverges at its own phi_J: draw it only below that, on this
-                # axis measured from the paper's phi_J
                 phi = pj - absphi
-                below = phi < own - 1e-3 * (own - phi.min())
+                below = phi < own
                 ax_a.plot(absphi[below], free.predict(phi[below]), "k--", lw=1.0,
                           label=rf"fit, free $\beta$ = {free.params['beta']:.3g}"
                                 rf" $\pm$ {free.errors['beta']:.2g}, "
@@ -299,6 +303,193 @@ def viscosity_figures(df: pd.DataFrame, dim: int = 2, fit: ViscosityFit | None =
                    fontsize=10)
     _legend(ax_b)
     return fig_a, fig_b
+
+
+#: axis labels with units (docs/model.md, section 1: m = sigma_0 = eta = k = 1, tau = m/eta)
+RATE_UNITS = r"shear rate $\dot\gamma$ (units $1/\tau = \eta/m$)"
+BAGNOLD_UNITS = r"$S/\dot\gamma^2$ (units $m\,\sigma_0^{2-D}$)"
+STRESS_UNITS = r"shear stress $S$ (units $m\,\sigma_0^{2-D}/\tau^2$)"
+
+
+def _capped_curve(ax: Axes, x: np.ndarray, y: np.ndarray, cap: float, *args: Any,
+                  **kwargs: Any) -> None:
+    """Plot y(x) only where it is finite, positive and below ``cap`` (a divergence is
+    drawn up to the axis' top, never beyond it)."""
+    ok = np.isfinite(y) & (y > 0) & (y <= cap)
+    if ok.any():
+        ax.plot(x[ok], y[ok], *args, **kwargs)
+
+
+def fig2b_figure(result: Any) -> Figure:
+    """The paper's Fig. 2(b) from ``limits.fig2b``: the Bagnold plateaus against phi, the
+    inverse law C/(phi_c - phi) at the paper's phi_c, fitted below it, and the divergence
+    B|phi_J - phi|^-beta at phi_J; each curve ends where it leaves the axes."""
+    fig, (ax,) = new_figure()
+    pts = result.points
+    y, err = pts["value"].to_numpy(float), pts["err"].to_numpy(float)
+    lo_y, hi_y = float(y.min()), float(np.max(y + err))
+    cap = 3.0 * hi_y
+    lo_phi = float(pts["phi"].min())
+    span = result.phi_j - lo_phi
+    beyond = pts["phi"] >= result.phi_c
+    _errorbar(ax, pts["phi"][~beyond], y[~beyond], err[~beyond], fmt="o", color="C0",
+              label=rf"plateau values below $\phi_c$ (rates {pts['rate'].min():.2g} .. "
+                    rf"{pts['rate'].max():.2g})")
+    if beyond.any():
+        _errorbar(ax, pts["phi"][beyond], y[beyond], err[beyond], fmt="s", color="C3",
+                  label=r"plateau values at $\phi \geq \phi_c$: finite")
+    grid = np.linspace(lo_phi - 0.05 * span, result.phi_j, 400)
+    inv = result.inverse
+    if inv is not None:
+        g = grid[grid < result.phi_c]
+        _capped_curve(ax, g, inv.predict(g), cap, "k-", lw=1.2,
+                      label=rf"$C/(\phi_c-\phi)$, $\phi_c$ = {result.phi_c:g} (the paper's), "
+                            rf"{inv.n_points} points: $\chi^2$/dof = {inv.chi2_per_dof:.3g}")
+    pw = result.power
+    beta = pw.params["beta"]
+    g = grid[grid < result.phi_j]
+    _capped_curve(ax, g, pw.predict(g), cap, "r--", lw=1.2,
+                  label=rf"$B|\phi_J-\phi|^{{-{beta:g}}}$, $\phi_J$ = {result.phi_j:.5g}, "
+                        rf"{pw.n_points} points: $\chi^2$/dof = {pw.chi2_per_dof:.3g}")
+    ax.axvline(result.phi_c, color="k", ls="-.", lw=0.8, label=rf"$\phi_c$ = {result.phi_c:g}")
+    ax.axvline(result.phi_j, color="grey", ls="--", lw=0.8,
+               label=rf"$\phi_J$ = {result.phi_j:.5g}")
+    ax.set_yscale("log")
+    ax.set_ylim(0.5 * lo_y, cap)
+    ax.set_xlabel(r"volume fraction $\phi$ (dimensionless)")
+    ax.set_ylabel(BAGNOLD_UNITS)
+    ax.set_title(f"Fig. 2(b): divergence at $\\phi_c$ = {result.phi_c:g} or at $\\phi_J$, "
+                 f"D = {result.dim}", fontsize=10)
+    ax.legend(fontsize=7, loc="upper left")
+    return fig
+
+
+def local_exponent_figure(result: Any, marks: Mapping[str, float],
+                          lines: Mapping[str, float], max_pairs: int = 6,
+                          max_err: float = 0.5) -> Figure:
+    """d ln Q / d ln gammadot (``limits.local_rate_exponents``) against phi, one curve per
+    pair of neighbouring rates (at most ``max_pairs``, evenly spread over those measured at
+    three or more phi), one panel per system size; points whose error exceeds ``max_err``
+    are not drawn (two-point slopes at the lowest rates near phi_J can be that noisy).
+    ``marks``: phi_J values (label -> phi, vertical lines), ``lines``: reference exponents
+    (label -> value, horizontal)."""
+    table = result.table[result.table["err"] <= max_err]
+    sizes = sorted(pd.unique(result.table["n"]))
+    fig, axes = new_figure(ncols=max(len(sizes), 1), width=5.2, height=4.4)
+    every = result.pairs()
+    colors = dict(zip(every, _colors(len(every), "viridis"), strict=True))
+    for ax, n in zip(axes, sizes, strict=False):
+        t = table[table["n"] == n]
+        counts = t.groupby(["rate_lo", "rate_hi"]).size()
+        pairs = [p for p in every if counts.get(p, 0) >= 3]
+        if len(pairs) > max_pairs:
+            pairs = [pairs[int(round(i))] for i in np.linspace(0, len(pairs) - 1, max_pairs)]
+        shown = []
+        for pair in pairs:
+            g = t[(t["rate_lo"] == pair[0]) & (t["rate_hi"] == pair[1])].sort_values("phi")
+            if len(g) < 2:
+                continue
+            shown.append(g)
+            _errorbar(ax, g["phi"], g["slope"], g["err"], fmt="o-", color=colors[pair],
+                      label=rf"$\dot\gamma$ = {pair[0]:.2g} .. {pair[1]:.2g}")
+        for k, (label, value) in enumerate(lines.items()):
+            ax.axhline(value, color="k", lw=0.8, ls=(":", "--", "-.")[k % 3], label=label)
+        for k, (label, value) in enumerate(marks.items()):
+            ax.axvline(value, color=f"C{k + 3}", lw=0.8, ls="--", label=label)
+        if shown:
+            both = pd.concat(shown)
+            lo = min(float((both["slope"] - both["err"]).min()), *lines.values())
+            hi = max(float((both["slope"] + both["err"]).max()), *lines.values())
+            pad = 0.05 * (hi - lo)
+            ax.set_ylim(lo - pad, hi + pad)
+        ax.set_xlabel(r"volume fraction $\phi$ (dimensionless)")
+        ax.set_ylabel(rf"local exponent $d\ln {_SYMBOL.get(result.quantity, result.quantity)}"
+                      r"/d\ln\dot\gamma$ (dimensionless)")
+        ax.set_title(f"N = {n}", fontsize=10)
+        ax.legend(fontsize=6, loc="upper right")
+    return fig
+
+
+def yield_friction_figure(result: Any, marks: Mapping[str, float] | None = None) -> Figure:
+    """(a) S_Y against Phi above phi_J (``limits.yield_and_friction``), with the S_yield
+    branch fit and the theory's slope through it, drawn over the fitted points; (b) S/P
+    against Phi at each rate."""
+    fig, (ax_a, ax_b) = new_figure(ncols=2, width=5.6, height=4.4)
+    ypts = result.yield_points
+    on = ypts["on_plateau"].astype(bool)
+    _errorbar(ax_a, ypts["Phi"][on], ypts["S_Y"][on], ypts["err"][on], fmt="o", color="C0",
+              label="on the plateau (the two lowest rates agree)")
+    if (~on).any():
+        _errorbar(ax_a, ypts["Phi"][~on], ypts["S_Y"][~on], ypts["err"][~on], fmt="o",
+                  color="C0", mfc="none", label="lowest rate, not yet on the plateau")
+    fit = result.fit
+    if fit.determined and on.sum() >= 2:
+        x = ypts["Phi"][on].to_numpy(float)
+        yv = ypts["S_Y"][on].to_numpy(float)
+        grid = np.geomspace(x.min(), x.max(), 50)
+        mid = math.exp(np.mean(np.log(x)))
+        amp = math.exp(np.mean(np.log(yv) - fit.exponent * np.log(x)))
+        ax_a.plot(grid, amp * grid**fit.exponent, "k-", lw=1.2,
+                  label=rf"fit $\propto\Phi^{{{fit.exponent:.3f}\pm{fit.error:.3f}}}$")
+        ymid = amp * mid**fit.exponent
+        ax_a.plot(grid, ymid * (grid / mid) ** result.theory, "r--", lw=1.0,
+                  label=rf"theory $\propto\Phi^{{{result.theory:g}}}$")
+    if len(ypts):
+        _log_axes(ax_a)
+    ax_a.set_xlabel(rf"$\Phi = \phi - \phi_J$ (dimensionless; $\phi_J$ = {result.phi_j:.5g})")
+    ax_a.set_ylabel(r"yield stress $S_Y$ (units $m\,\sigma_0^{2-D}/\tau^2$)")
+    ax_a.set_title(f"(a) yield stress, N = {result.n}", fontsize=10)
+    ax_a.legend(fontsize=7)
+    fr = result.friction
+    rates = sorted(pd.unique(fr["rate"]))
+    for color, rate in zip(_colors(len(rates), "plasma"), rates, strict=True):
+        g = fr[fr["rate"] == rate].sort_values("phi")
+        if len(g) < 2:
+            continue
+        _errorbar(ax_b, g["Phi"], g["S_over_P"], g["err"], fmt="o-", color=color,
+                  label=rf"$\dot\gamma$ = {rate:.2g}")
+    ax_b.axvline(0.0, color="grey", lw=0.8, ls="--", label=rf"$\phi_J$ = {result.phi_j:.5g}")
+    for k, (label, value) in enumerate((marks or {}).items()):
+        ax_b.axvline(value - result.phi_j, color=f"C{k + 3}", lw=0.8, ls=":", label=label)
+    ax_b.set_xlabel(rf"$\Phi = \phi - \phi_J$ (dimensionless; $\phi_J$ = {result.phi_j:.5g})")
+    ax_b.set_ylabel(r"macroscopic friction $S/P$ (dimensionless)")
+    ax_b.set_title(f"(b) stress ratio, N = {result.n}", fontsize=10)
+    ax_b.legend(fontsize=6, ncol=2)
+    return fig
+
+
+def bagnold_beta_figure(result: Any, beta_theory: float = 4.0,
+                        beta_vot: tuple[float, float] | None = None) -> Figure:
+    """The effective Bagnold exponent between neighbouring plateau points
+    (``limits.bagnold_beta_by_size``) against |Phi|, per system size (colour) and phi_J
+    (marker); horizontal bars span the pair of points."""
+    table = result.table
+    fig, (ax,) = new_figure()
+    sizes = sorted(pd.unique(table["n"]))
+    markers = dict(zip(result.phi_j, ("o", "s", "^", "D"), strict=False))
+    for k, n in enumerate(sizes):
+        for label, g in table[table["n"] == n].groupby("phi_j_label", sort=False):
+            x = g["abs_phi"].to_numpy(float)
+            xerr = np.vstack([x - g["abs_phi_lo"], g["abs_phi_hi"] - x])
+            filled = label == next(iter(result.phi_j))
+            ax.errorbar(x, g["beta"], yerr=g["err"], xerr=xerr, fmt=markers.get(label, "o"),
+                        color=f"C{k}", mfc=f"C{k}" if filled else "none", ms=5, capsize=2,
+                        lw=0.8, label=rf"N = {n}, $\phi_J$ = {result.phi_j[label]:.5g} "
+                                      f"({label})")
+    ax.axhline(beta_theory, color="k", ls="--", lw=1.0,
+               label=rf"theory $\beta$ = {beta_theory:g}")
+    if beta_vot is not None:
+        v, e = beta_vot
+        ax.axhspan(v - e, v + e, color="0.8", alpha=0.5,
+                   label=rf"Vågberg et al. (2016): $\beta$ = {v:g} $\pm$ {e:g}")
+    if len(table):
+        ax.set_xscale("log")
+    ax.set_xlabel(r"$|\Phi| = \phi_J - \phi$ (dimensionless; geometric mean of the pair)")
+    ax.set_ylabel(r"$\beta_{\rm eff} = -\Delta\ln(S/\dot\gamma^2)/\Delta\ln|\Phi|$"
+                  " (dimensionless)")
+    ax.set_title("Effective Bagnold exponent between neighbouring plateaus", fontsize=10)
+    ax.legend(fontsize=7)
+    return fig
 
 
 def _fits_by_dim(df: pd.DataFrame, fit: Any, make: Callable[[int], Any]) -> dict[int, Any]:

@@ -39,7 +39,8 @@ import pandas as pd
 
 from shearjam._version import __version__
 from shearjam.analysis import plots
-from shearjam.analysis.claims import claims_job
+from shearjam.analysis.claims import _data_set_label as _headline_label
+from shearjam.analysis.claims import claims_job, headline
 from shearjam.analysis.collapse import (
     MODELS,
     OVERLAP_LIMIT_NOTE,
@@ -58,6 +59,7 @@ from shearjam.analysis.collapse import (
     required_overlap,
 )
 from shearjam.analysis.fits import clean_table, load_table
+from shearjam.analysis.limits import PAPER_PHI_C, fig2b
 from shearjam.analysis.theory import (
     PAPER_AMPLITUDES,
     PHI_J,
@@ -276,7 +278,7 @@ def _law_keys(df: pd.DataFrame) -> pd.Series:
     if "contact_law" not in df:
         return pd.Series(FRICTIONLESS, index=df.index)
     frictional = df["contact_law"].fillna("power_law").astype(str) == "frictional"
-    mu = df["friction_mu"] if "friction_mu" in df else pd.Series(np.nan, index=df.index)
+    mu = df["mu"] if "mu" in df else pd.Series(np.nan, index=df.index)
     return pd.Series(np.where(frictional, [f"mu{m:g}" for m in mu], FRICTIONLESS),
                      index=df.index)
 
@@ -1223,6 +1225,10 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
         vf = bag.pop("fit")
         numbers["bagnold"] = bag
         fa, fb = plots.viscosity_figures(ds.rows, ds.dim, vf)
+        f2b, f2b_text = _fig2b(ds)
+        if f2b is not None:
+            fb = plots.fig2b_figure(f2b)
+            numbers["fig2b"] = f2b.to_dict()
         for fig, suffix in ((fa, "a"), (fb, "b")):
             name = f"{ds.key}-viscosity-{suffix}"
             files += plots.save_figure(fig, out, name, ("png",))
@@ -1242,6 +1248,7 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                 for r in vf.left_out.itertuples()) + ".", ""]
         lines += [f"![viscosity a](figures/{ds.key}-viscosity-a.png){{ width=48% }} "
                   f"![viscosity b](figures/{ds.key}-viscosity-b.png){{ width=48% }}", "",
+                  *f2b_text,
                   "| model | β | φ_J (or φ_c) | χ²/dof |", "|---|---|---|---|"]
         for name in ("power", "power_beta4", "power_phi_J_fixed", "power_corrected", "inverse"):
             lines.append(_model_line(bag["models"][name], name))
@@ -1288,6 +1295,27 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
                          f"{_pm(r['chi2_per_dof'])} |")
         lines.append("")
     return lines
+
+
+def _fig2b(ds: DataSet) -> tuple[Any, list[str]]:
+    """The paper's Fig. 2(b) (``limits.fig2b``) where the paper gives phi_c for this D, and
+    the sentence under Fig. 2 that reads it; (None, []) elsewhere."""
+    if ds.dim not in PAPER_PHI_C:
+        return None, []
+    try:
+        f = fig2b(ds.rows, ds.dim, PHI_J[ds.dim])
+    except InsufficientDataError as exc:
+        return None, [f"Fig. 2(b) not drawn: {exc}.", ""]
+    inv, pw = f.inverse, f.power
+    inv_text = (f"C/(φ_c − φ) with φ_c = {f.phi_c:g} held fixed, on the {inv.n_points} "
+                f"plateaus below it: χ²/dof = {inv.chi2_per_dof:.3g}" if inv is not None
+                else f"C/(φ_c − φ) not fitted ({f.inverse_reason})")
+    return f, [f"Fig. 2(b) (right) sets the paper's two readings side by side: {inv_text}; "
+               f"B|φ_J − φ|^−{pw.params['beta']:g} with the paper's φ_J and β held fixed, "
+               f"on all {pw.n_points} plateaus: χ²/dof = {pw.chi2_per_dof:.3g}. "
+               f"{f.n_beyond_phi_c} plateau(s) and {f.rows_beyond_phi_c} rows of any rate lie "
+               f"at φ_c ≤ φ < φ_J with a finite S, where the inverse law has diverged "
+               "(the paper's argument against it).", ""]
 
 
 def _omega_envelope_lines(ds: DataSet, out: Path, numbers: dict[str, Any],
@@ -1558,7 +1586,7 @@ def _friction_section(sets: list[DataSet], numbers: dict[str, Any], out: Path,
     fig, axes = plots.new_figure(ncols=len(sets), width=4.2, height=3.8)
     rows_out = []
     for ax, ds in zip(axes, sets, strict=True):
-        mu = float(ds.rows["friction_mu"].iloc[0])
+        mu = float(ds.rows["mu"].iloc[0])
         lines.append(f"- μ = {mu:g}: {ds.provenance()}.")
         phis = sorted(pd.unique(ds.rows["phi"]))
         sizes = sorted(int(n) for n in pd.unique(ds.rows["n"]))
@@ -1878,6 +1906,17 @@ def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 100,
         lines += ["## Not yet in the tables", "",
                   f"No rows of the paper's model for {', '.join(missing)} yet; their campaigns "
                   "are in `validation/campaigns/` and run in priority order.", ""]
+    numbers["headline"] = headline(numbers)
+    numbers["headline"]["hatano"] = {**HATANO, "alpha_T": HATANO["x_phi"] / HATANO["x_gamma"],
+                                     "alpha_S": HATANO["y_phi"] / HATANO["y_gamma"]}
+    numbers["headline"]["beta_vot"] = {"beta": BETA_VOT[0], "err": BETA_VOT[1]}
+    for ds in paper_sets:  # the budget's distance from Hatano's exponents (linear springs)
+        budget = numbers["headline"].get(_headline_label(ds.key), {}).get("budget", {})
+        for name, value in hatano_for(ds.delta).items():
+            row = budget.get(name)
+            if row and row.get("total"):
+                row["hatano"] = value
+                row["hatano_distance"] = (row["value"] - value) / row["total"]
     seconds = time.perf_counter() - t0
     numbers["seconds"] = seconds
     page = "\n".join(lines)
