@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numba.extending import overload
 
+from shearjam import model
 from shearjam.md.contact import frictional, power_law
 
 if TYPE_CHECKING:
@@ -39,7 +40,7 @@ if TYPE_CHECKING:
 #: the registered laws by name
 LAWS: dict[str, ModuleType] = {"power_law": power_law, "frictional": frictional}
 #: the law of a configuration that names none (``RunConfig.contact_law``'s default)
-DEFAULT_LAW = "power_law"
+DEFAULT_LAW = model.DEFAULT_LAW
 
 
 def law_for(cfg: RunConfig) -> ModuleType:
