@@ -288,3 +288,24 @@ def test_cli_writes_default_output_and_rejects_bad_color(run, capsys, tmp_path):
     assert main(["snapshot", str(tmp_path / "nothing")]) == 2
     assert "does not exist" in capsys.readouterr().err
     json.loads((out / "summary.json").read_text())  # untouched
+
+
+@pytest.mark.parametrize("dpi", [9, 1201, 1_000_000, 150.0, True])
+def test_resolution_out_of_range_is_refused_before_drawing(conf, tmp_path, dpi):
+    with pytest.raises(ConfigError, match=r"dpi must be an integer in \[10, 1200\]"):
+        snap.save_snapshot(conf, tmp_path / "a.png", dpi=dpi)
+    assert not (tmp_path / "a.png").exists()
+
+
+def test_cli_names_the_resolution_range(run, capsys):
+    assert main(["snapshot", str(run[0]), "--dpi", "1000000"]) == 2
+    err = capsys.readouterr().err
+    assert "--dpi" in err and "[10, 1200]" in err and "memory" not in err
+
+
+@pytest.mark.parametrize("options", [{"slice_width": -1.0}, {"slice_center": 3.0},
+                                     {"slice_axis": 1, "slice_width": 1.0}])
+def test_slice_options_on_a_plane_configuration_are_refused(conf, options):
+    with pytest.raises(ConfigError, match="D = 2") as caught:
+        snap.draw_snapshot(conf, **options)
+    assert all(name in str(caught.value) for name in options)

@@ -317,6 +317,18 @@ def _alive(pid: int) -> bool:
     return stat.rsplit(")", 1)[1].split()[0] not in ("Z", "X")
 
 
+def _tracker_alive(err: Path) -> bool:
+    """Whether a process still holds the file ``err`` open (the resource tracker, until it
+    has cleaned up after the killed sweep)."""
+    for fd in Path("/proc").glob("[0-9]*/fd/*"):
+        try:
+            if os.readlink(fd) == str(err):
+                return True
+        except OSError:
+            continue
+    return False
+
+
 def test_sigkilled_sweep_then_rerun(tmp_path: Path) -> None:
     camp = small_campaign(12)
     assert len(camp) == 12
@@ -347,6 +359,11 @@ def test_sigkilled_sweep_then_rerun(tmp_path: Path) -> None:
     while any(_alive(w) for w in workers):
         assert time.monotonic() < deadline, f"orphan workers {workers} still alive"
         time.sleep(0.05)
+    # the resource tracker (sharing the sweep's stderr) removed the pool's semaphores quietly
+    deadline = time.monotonic() + 10
+    while _tracker_alive(err) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert "leaked semaphore" not in err.read_text()
     log = tmp_path / "second.log"
     report = run_campaign(camp, store, workers=2, progress=False, engine=FakeEngine(log))
     assert report.already_done == len(partial)

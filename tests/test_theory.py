@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pandas as pd
@@ -63,12 +64,21 @@ def test_closed_forms_satisfy_the_relations():
         assert np.max(np.abs(relations(as_array(closed_form_exponents(delta)), delta))) < 1e-12
 
 
-@pytest.mark.parametrize("bad", [0, -1.0, math.nan, math.inf, "1", None, True])
+@pytest.mark.parametrize("bad", [0, -1.0, math.nan, math.inf, 1e-6, 1e308, "1", None, True])
 def test_bad_delta_is_a_config_error(bad):
     with pytest.raises(ConfigError, match="delta"):
         exponents(bad)
     with pytest.raises(ConfigError, match="delta"):
         closed_form_exponents(bad)
+
+
+@pytest.mark.parametrize("delta", [1e-3, 1e3])
+def test_solver_reaches_the_ends_of_its_range_without_warnings(delta):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        solved = exponents(delta)
+    np.testing.assert_allclose(as_array(solved), as_array(closed_form_exponents(delta)),
+                               rtol=1e-9)
 
 
 def test_derived_consequences():

@@ -330,6 +330,16 @@ def slice_configuration(conf: Configuration, slice_axis: int = 2,
     Each is drawn with its cross-section diameter sqrt(d^2 - 4 |dz|^2). D = 2: everything."""
     dim, box = conf.dim, conf.box
     if dim == 2:
+        # a plane picture has nothing to slice: say so rather than ignore the request
+        given = [name for name, value, default in (("slice_axis", slice_axis, 2),
+                                                   ("slice_center", slice_center, None),
+                                                   ("slice_width", slice_width, None))
+                 if value != default]
+        if given:
+            verb = "slices" if len(given) == 1 else "slice"
+            raise ConfigError(f"{', '.join(given)} {verb} a configuration of D = 3 or 4; this "
+                              f"one is D = 2 and is drawn whole: leave {' and '.join(given)} "
+                              f"out")
         return Slice(np.arange(conf.n), conf.positions.copy(), conf.diameters.copy(),
                      (0, 1), (), (), None)
     if dim == 3:
@@ -542,9 +552,16 @@ def _draw_contacts(ax: Axes, conf: Configuration, sl: Slice, contacts: Contacts,
     return [lines, ghosts]
 
 
+#: resolutions of a written snapshot, dots per inch (1200 dpi makes a 9000 x 7700 pixel PNG)
+DPI_RANGE = (10, 1200)
+
+
 def save_snapshot(conf: Configuration | str | Path, out_path: str | Path, *, dpi: int = 150,
                   **kw: Any) -> Path:
     """Draw (``draw_snapshot`` keywords) and write a .png or .pdf chosen by the suffix."""
+    lo, hi = DPI_RANGE
+    if isinstance(dpi, bool) or not isinstance(dpi, int | np.integer) or not lo <= dpi <= hi:
+        raise ConfigError(f"dpi must be an integer in [{lo}, {hi}], got {dpi!r}")
     out = Path(out_path)
     if out.suffix.lower() not in SUFFIXES:
         raise ConfigError(f"out_path must end in {' or '.join(SUFFIXES)}, got {str(out)!r}")

@@ -104,12 +104,19 @@ def _quantity(quantity: str) -> tuple[str, str, str, str, str]:
         ) from None
 
 
+#: the force-law exponents for which the six relations are solved (the continuation from
+#: Delta = 1 reaches machine precision throughout; below 1e-4 it fails, and far above the
+#: range the relations' terms overflow)
+DELTA_RANGE = (1e-3, 1e3)
+
+
 def _check_delta(delta: Any) -> float:
+    lo, hi = DELTA_RANGE
     if isinstance(delta, bool) or not isinstance(delta, int | float | np.floating | np.integer):
-        raise ConfigError(f"delta must be a real number > 0, got {delta!r}")
+        raise ConfigError(f"delta must be a real number in [{lo:g}, {hi:g}], got {delta!r}")
     d = float(delta)
-    if not (math.isfinite(d) and d > 0):
-        raise ConfigError(f"delta = {delta!r} is outside the allowed range (0, inf)")
+    if not (math.isfinite(d) and lo <= d <= hi):
+        raise ConfigError(f"delta = {delta!r} is outside the allowed range [{lo:g}, {hi:g}]")
     return d
 
 

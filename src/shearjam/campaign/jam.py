@@ -14,7 +14,6 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
-import multiprocessing
 import os
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
@@ -26,6 +25,7 @@ import pandas as pd
 
 from shearjam import _locks
 from shearjam._files import sha256_file
+from shearjam._processes import worker_context
 from shearjam._version import __version__
 from shearjam.config import DEFAULT_DIAMETERS, DEFAULT_FRACTIONS, RunConfig
 from shearjam.errors import ConfigError, StoreError
@@ -354,8 +354,7 @@ def _jam_task(args: tuple[dict[str, Any], tuple[str, int, int]]
 
 def _run_local(workers: int, study: JamStudy, todo: list[tuple[str, int, int]],
                finished: Callable[[tuple[str, int, int], Any], None]) -> None:
-    methods = multiprocessing.get_all_start_methods()
-    context = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    context = worker_context()
     old = os.environ.get("NUMBA_NUM_THREADS")
     os.environ["NUMBA_NUM_THREADS"] = "1"  # inherited by the workers: one core each
     try:

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from shearjam._processes import worker_context
 from shearjam.campaign.spec import Campaign, point_id, point_label
 from shearjam.campaign.store import Store, _jsonable
 from shearjam.campaign.tables import load_done_tables
@@ -533,12 +534,6 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def _mp_context() -> multiprocessing.context.BaseContext:
-    """forkserver where available (no inherited locks or threads), else spawn."""
-    methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
-
-
 @contextlib.contextmanager
 def _sigterm_as_interrupt() -> Any:
     """Turn SIGTERM into KeyboardInterrupt in the main thread for the sweep's duration."""
@@ -794,7 +789,7 @@ def _run_local(todo: list[_Task], store: Store, engine: EngineFn, collector: _Co
                workers: int) -> None:
     """One shared pool; if a worker dies, the points that were running are rerun each in a
     pool of its own (a dying worker breaks its whole pool), so only the culprit fails."""
-    ctx = _mp_context()
+    ctx = worker_context()
     # SimpleQueue: a synchronous put, so a worker that crashes cannot lose its start notice
     local = _Local(ctx, ctx.SimpleQueue(), ctx.Event(), workers)
     pending = list(todo)

@@ -43,7 +43,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
                         help="slab width in D = 3, 4 (default: the largest diameter)")
     parser.add_argument("--no-images", action="store_true",
                         help="do not draw the periodic images at the box edges")
-    parser.add_argument("--dpi", type=int, default=150, help="PNG resolution (default 150)")
+    parser.add_argument("--dpi", type=int, default=150,
+                        help="PNG resolution, 10 to 1200 (default 150)")
     parser.add_argument("--out", metavar="FILE", type=Path, default=None,
                         help="output .png or .pdf (default: RUN_DIR/snapshot.png, or "
                         "<file>_snapshot.png beside a file)")
@@ -58,14 +59,15 @@ def default_output(target: Path) -> Path:
 
 
 def handler(args: argparse.Namespace) -> int:
-    from shearjam.analysis.snapshot import load_configuration, save_snapshot
+    from shearjam.analysis.snapshot import DPI_RANGE, load_configuration, save_snapshot
     from shearjam.errors import ConfigError
 
     if args.color not in COLOR_CHOICES:
         raise ConfigError(f"--color must be one of {', '.join(COLOR_CHOICES)}; "
                           f"got {args.color!r}")
-    if args.dpi < 10:
-        raise ConfigError(f"--dpi must be an integer >= 10, got {args.dpi}")
+    lo, hi = DPI_RANGE
+    if not lo <= args.dpi <= hi:
+        raise ConfigError(f"--dpi must be an integer in [{lo}, {hi}], got {args.dpi}")
     conf = load_configuration(args.target)
     out = args.out if args.out is not None else default_output(args.target)
     path = save_snapshot(conf, out, dpi=args.dpi, color_by=args.color, forces=args.forces,
