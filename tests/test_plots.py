@@ -81,7 +81,7 @@ def test_viscosity_figures(table, tmp_path):
     ax_a, ax_b = fig_a.axes[0], fig_b.axes[0]
     assert "Phi" in ax_a.get_xlabel() and "mu" in ax_a.get_ylabel()
     assert "Fig. 2(a)" in ax_a.get_title() and "Fig. 2(b)" in ax_b.get_title()
-    assert ax_b.get_xlabel() == r"volume fraction $\phi$"
+    assert ax_b.get_xlabel() == r"volume fraction $\phi$ (dimensionless)"
     legend_b = [t.get_text() for t in ax_b.get_legend().get_texts()]
     assert any("phi_c" in label for label in legend_b)
     # panel (b) shows the points the fit used, each phi's plateau value
@@ -101,7 +101,9 @@ def test_omega_and_raw_figures(table, tmp_path):
     assert "omega" in ax.get_ylabel() and "Phi" in ax.get_xlabel() and "Fig. 3" in ax.get_title()
     assert any("z_" in t.get_text() for t in ax.get_legend().get_texts())
     raw = plots.raw_figure(table, 3)
-    assert [a.get_ylabel() for a in raw.axes] == ["$T$", "$S$", r"$\omega$"]
+    assert [a.get_ylabel() for a in raw.axes] == [
+        r"$T$ (units $m\,\sigma_0^2/\tau^2$)", r"$S$ (units $m\,\sigma_0^{2-D}/\tau^2$)",
+        r"$\omega$ (units $1/\tau$)"]
     assert all(a.get_xlabel() == plots.RATE_LABEL for a in raw.axes)
     assert "D = 3" in raw.get_suptitle()
     paths = plots.plot_all(table[table["dim"] == 2], tmp_path, which=["omega", "raw"])
@@ -119,3 +121,56 @@ def test_unknown_figure_set_and_unknown_dimension(table, tmp_path):
     with pytest.warns(UserWarning, match="dim = 5"):
         assert plots.plot_omega(five, tmp_path, formats=PNG) == []
     assert [p.name for p in plots.plot_raw(five, tmp_path, formats=PNG)] == ["raw_D5.png"]
+
+
+def _figures_of_plot_all(df: pd.DataFrame, tmp_path, monkeypatch) -> dict[str, object]:
+    made: dict[str, object] = {}
+
+    def keep(fig, out_dir, stem, formats=plots.FORMATS):
+        made[stem] = fig
+        return []
+
+    monkeypatch.setattr(plots, "save_figure", keep)
+    plots.plot_all(df, tmp_path)
+    return made
+
+
+def test_every_axis_of_every_figure_has_units_and_readable_ticks(table, tmp_path, monkeypatch):
+    made = _figures_of_plot_all(table, tmp_path, monkeypatch)
+    assert {"collapse_S", "viscosity_a_D2", "omega_D2", "raw_D3"} <= set(made)
+    for stem, fig in made.items():
+        assert _colliding_tick_labels(fig) == [], stem
+        for ax in fig.axes:
+            if not ax.has_data():
+                continue
+            for label in (ax.get_xlabel(), ax.get_ylabel()):
+                assert "units" in label or "dimensionless" in label, (stem, label)
+
+
+def _colliding_tick_labels(fig, gap_px: float = 3.0) -> list[tuple[str, str]]:
+    """Pairs of drawn tick labels of one axis closer than ``gap_px`` (touching labels read
+    as one number: '0.0350.0375')."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    pairs = []
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            lo, hi = sorted(axis.get_view_interval())
+            labels = [t.label1 for t in axis.get_major_ticks() + axis.get_minor_ticks()
+                      if lo <= t.get_loc() <= hi and t.label1.get_visible()
+                      and t.label1.get_text()]
+            boxes = [t.get_window_extent(renderer).expanded(1.0, 1.0).padded(gap_px / 2)
+                     for t in labels]
+            pairs += [(a.get_text(), b.get_text())
+                      for i, (a, box_a) in enumerate(zip(labels, boxes, strict=True))
+                      for b, box_b in zip(labels[i + 1:], boxes[i + 1:], strict=True)
+                      if box_a.overlaps(box_b)]
+    return pairs
+
+
+def test_tick_labels_do_not_collide_on_a_narrow_log_axis():
+    # the jammed side of a small demo: two phi within a factor 2.2 of Phi (0.017 .. 0.037)
+    phis = 0.84285 + np.array([-0.02, -0.01, 0.0172, 0.0372])
+    df = synthetic_table(dim=2, phis=phis, rates=np.array([1e-3, 3e-3, 1e-2]), seed=3)
+    fig = plots.omega_figure(df, dim=2)
+    assert _colliding_tick_labels(fig) == []

@@ -195,7 +195,7 @@ def test_finite_size_against_phi_has_its_own_figure(tmp_path: Path) -> None:
     assert _rates_across_phi(table) == [(4000, 1e-5)]
     assert finite_size_phi_figure(table[table["phi"].isin(phis[:3])], PHI_J[2]) is None
     labels = finite_size_figure(table, PHI_J[2]).axes[0].get_legend_handles_labels()[1]
-    assert labels == ["N = 4000, Φ = +0.0000"]
+    assert labels == ["$N$ = 4000, $\\Phi$ = +0.0000"]
     (ds,) = split_datasets(rows)
     files: list[Path] = []
     page = "\n".join(_finite_size_section(ds, table, tmp_path, {}, files, {}, 0, 0))
@@ -475,7 +475,7 @@ def test_hertz_data_are_compared_with_the_general_delta_theory(tmp_path: Path) -
     synthetic_table(dim=2, delta=1.5, noise=0.02, seed=2).assign(version="s").to_csv(
         folder / "hertz.csv", index=False)
     page = build_report(folder, tmp_path / "out", n_bootstrap=3).page
-    section = page.split("## D = 2, Δ = 1.5, inertial")[1]
+    section = page.split("## D = 2, Δ = 1.5, inertial (")[1]
     exps = exponents(1.5)
     assert f"x_Φ = {exps.x_phi:.3g}" in section and "Hatano" not in section
     assert "The paper gives amplitudes for Δ = 1 only" in section
@@ -617,6 +617,14 @@ def test_provenance_names_who_recomputed_the_errors() -> None:
     ds.rows = rows.assign(errors_by=["0.2.0.dev0+gabc", None])
     assert ds.provenance().endswith(
         "shearjam 0.1.0 (errors of 1 of 2 rows recomputed by 0.2.0.dev0+gabc)")
+    # development builds are counted, not listed; validation tables go by their number
+    ds.rows = rows.assign(campaign=["v01-p03-2d-lin-N1000-1e-6", "v01-p01-2d-lin-N1000-fast"],
+                          version=["0.1.0", "0.2.0.dev0+g1"],
+                          errors_by=["0.2.0.dev0+g2", "0.2.0.dev0+g3.dirty"])
+    text = ds.provenance()
+    assert text.startswith("2 rows of p01, p03; ")
+    assert text.endswith("shearjam 0.1.0, 0.2.0.dev0+g1 (errors recomputed by 0.2.0.dev0 "
+                         "(2 builds))")
 
 
 def test_sections_built_side_by_side_give_the_same_report(tmp_path: Path) -> None:

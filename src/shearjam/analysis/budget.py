@@ -247,7 +247,7 @@ def plot_phi_j_scan(scan: pd.DataFrame, theory: dict[str, float], path: Path,
                     marks: dict[str, tuple[float, float]] | None = None) -> list[Path]:
     """Each exponent against the phi_J it was fitted with, the theory as lines and the
     phi_J estimates of ``marks`` (label -> (value, error)) as bands; PNG and PDF."""
-    from shearjam.analysis.plots import new_figure, save_figure
+    from shearjam.analysis.plots import new_figure, save_figure, unit_label
 
     labels = {"alpha": r"$\alpha$", "x_phi": r"$x_\Phi$", "y_phi": r"$y_\Phi$",
               "x_gamma": r"$x_{\dot\gamma}$", "y_gamma": r"$y_{\dot\gamma}$"}
@@ -259,7 +259,7 @@ def plot_phi_j_scan(scan: pd.DataFrame, theory: dict[str, float], path: Path,
             ax.axhline(theory[name], color="k", lw=1, ls="--", label="theory")
         for k, (label, (v, e)) in enumerate((marks or {}).items()):
             ax.axvspan(v - e, v + e, color=f"C{k + 1}", alpha=0.25, label=label)
-        ax.set_xlabel(r"$\phi_J$ held fixed")
-        ax.set_ylabel(labels[name])
+        ax.set_xlabel(unit_label(r"$\phi_J$ held fixed"))
+        ax.set_ylabel(unit_label(labels[name]))
     axes[0].legend(fontsize=7)
     return save_figure(fig, path.parent, path.name)

@@ -137,7 +137,7 @@ def dataset_lines(ds: Any, studies: list[tuple[str, JamAnalysis]], window_rates:
     paper = (PHI_J[dim], 0.0, "the paper's value (no error given)")
     chosen = iso or paper
     key = ds.key
-    lines = [f"### {key}", ""]
+    lines = [f"### {ds.title}", ""]
     out: dict[str, Any] = {"phi_j": list(chosen)}
     lines.append(f"φ_J held fixed at {chosen[0]:.5f}"
                  + (f" ± {chosen[1]:.5f}" if chosen[1] else "") + f" ({chosen[2]}); the "

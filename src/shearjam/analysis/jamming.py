@@ -307,7 +307,7 @@ def plot_jamming(analysis: JamAnalysis, path: Path) -> list[Path]:
     if fit.determined:
         omega = 1.0 / (fit.nu * analysis.dim)
         xs = n ** (-omega)
-        left.set_xlabel(r"$N^{-1/(\nu D)}$" + f"  ($\\nu$ = {fit.nu:.2f})")
+        left.set_xlabel(rf"$N^{{-1/(\nu D)}}$ (dimensionless; $\nu$ = {fit.nu:.2f})")
         grid = np.linspace(0.0, xs.max() * 1.05, 50)
         left.plot(grid, fit.value - fit.amplitude * grid, "-", color="C0",
                   label=r"$\phi_J(\infty) - a\,N^{-1/(\nu D)}$")
@@ -316,14 +316,14 @@ def plot_jamming(analysis: JamAnalysis, path: Path) -> list[Path]:
     else:
         xs = n
         left.set_xscale("log")
-        left.set_xlabel(r"$N$")
+        left.set_xlabel(r"number of particles $N$")
         left.set_title("extrapolation not determined", fontsize=9)
     left.errorbar(xs, stats["phi_j_mean"], yerr=stats["phi_j_sem"], fmt="o", color="C0",
                   label=r"$\langle\phi_J\rangle$ over packings")
     if analysis.literature is not None:
         value, _err, source = analysis.literature
         left.axhline(value, color="0.5", ls="--", lw=1, label=f"{value:g} ({source})")
-    left.set_ylabel(r"$\phi_J$ (volume fraction)")
+    left.set_ylabel(r"$\phi_J$, volume fraction (dimensionless)")
     left.legend(fontsize=7)
     right.errorbar(n, stats["width"], yerr=stats["width_err"], fmt="o", color="C1",
                    label="width (std over packings)")
@@ -338,8 +338,8 @@ def plot_jamming(analysis: JamAnalysis, path: Path) -> list[Path]:
     # the sizes themselves as ticks: minor labels of a log axis overlap within a decade
     right.set_xticks(n, [str(int(v)) for v in n])
     right.tick_params(axis="x", which="minor", bottom=False, labelbottom=False)
-    right.set_xlabel(r"$N$")
-    right.set_ylabel(r"width of $\phi_J$")
+    right.set_xlabel(r"number of particles $N$")
+    right.set_ylabel(r"width of $\phi_J$ (dimensionless)")
     right.legend(fontsize=7)
     fig.suptitle(f"Jamming points, D = {analysis.dim}, mixture {analysis.mixture}", fontsize=10)
     return save_figure(fig, path.parent, path.name)

@@ -58,7 +58,26 @@ _AXIS = {  # (x label, y label) of the scaled plots, in the paper's notation
     "omega": (r"$w_D\,\dot\gamma/|\Phi|^{z_\Phi/z_\gamma}$",
               r"$\omega/(A_{w,D}\,|\Phi|^{z_\Phi})$"),
 }
-RATE_LABEL = r"shear rate $\dot\gamma$"
+#: units of the plotted quantities (docs/model.md, section 1: m = sigma_0 = eta = k = 1, the
+#: time unit tau = m/eta); D is the dimension
+UNITS = {"T": r"m\,\sigma_0^2/\tau^2", "S": r"m\,\sigma_0^{2-D}/\tau^2",
+         "omega": r"1/\tau", "rate": r"1/\tau", "bagnold": r"m\,\sigma_0^{2-D}",
+         "viscosity": r"m\,\sigma_0^{2-D}/\tau"}
+
+
+def unit_label(label: str, quantity: str | None = None) -> str:
+    """An axis label with its units (``UNITS[quantity]``), or '(dimensionless)' for None."""
+    return (f"{label} (dimensionless)" if quantity is None
+            else f"{label} (units ${UNITS[quantity]}$)")
+
+
+def quantity_symbol(quantity: str) -> str:
+    """The TeX symbol of an observable column (``T``, ``S``, ``omega``: ``\\omega``; others as
+    they are)."""
+    return _SYMBOL.get(quantity, {"P": "P", "Z": "Z"}.get(quantity, quantity))
+
+
+RATE_LABEL = unit_label(r"shear rate $\dot\gamma$", "rate")
 
 
 def new_figure(ncols: int = 1, width: float = 6.4,
@@ -83,13 +102,30 @@ def save_figure(fig: Figure, out_dir: str | Path, stem: str,
     return paths
 
 
+#: tick mantissas for a log axis of under two decades, sparsest first
+_LOG_SUBS = ((1.0, 2.0, 5.0), (1.0, 2.0, 3.0, 5.0), (1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 7.0))
+
+
+def _log_subs(lo: float, hi: float) -> tuple[float, ...] | None:
+    """The sparsest mantissas that put two ticks or more in [lo, hi] (with fewer than two,
+    matplotlib falls back to linear ticks, whose labels collide on a log axis); None if none
+    does."""
+    decades = range(math.floor(math.log10(lo)), math.ceil(math.log10(hi)) + 1)
+    for subs in _LOG_SUBS:
+        if sum(lo <= m * 10.0**k <= hi for k in decades for m in subs) >= 2:
+            return subs
+    return None
+
+
 def _log_axes(ax: Axes) -> None:
-    """Log-log axes; on an axis spanning under two decades, plain labels at 1, 2, 5 x 10^k."""
+    """Log-log axes; on an axis spanning under two decades, plain labels at 1, 2, 5 x 10^k
+    (more mantissas where the span holds fewer than two of those)."""
     ax.set_xscale("log")
     ax.set_yscale("log")
     for axis, (lo, hi) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
-        if lo > 0 and hi / lo < 100:
-            axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+        subs = _log_subs(lo, hi) if lo > 0 and hi / lo < 100 else None
+        if subs is not None:
+            axis.set_major_locator(LogLocator(base=10, subs=subs))
             axis.set_major_formatter(FormatStrFormatter("%g"))
             axis.set_minor_formatter(NullFormatter())
 
@@ -165,8 +201,8 @@ def collapse_figure(scaled: pd.DataFrame, quantity: str, exps: Exponents,
         ax.set_xscale("log")
         ax.set_yscale("log")
     xlabel, ylabel = _AXIS[quantity]
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
+    ax.set_xlabel(unit_label(xlabel))
+    ax.set_ylabel(unit_label(ylabel))
     ax.set_title(f"Fig. 1({_LETTER[quantity]}): scaling collapse of the {_NAMES[quantity]} "
                  "(open: $\\phi<\\phi_J$, filled: $\\phi>\\phi_J$)", fontsize=10)
     _legend(ax, many=True)
@@ -263,8 +299,8 @@ def viscosity_figures(df: pd.DataFrame, dim: int = 2, fit: ViscosityFit | None =
             ax_a.plot(absphi, far["B"] * (absphi / (pj - far["phi"])) ** -beta, "k-",
                       lw=1.2, label=rf"$\propto|\Phi|^{{-{beta:.3g}}}$")
         _log_axes(ax_a)
-    ax_a.set_xlabel(r"$|\Phi| = \phi_J - \phi$" + f"  ($\\phi_J$ = {pj:.5g})")
-    ax_a.set_ylabel(r"$\mu/\dot\gamma = S/\dot\gamma^2$")
+    ax_a.set_xlabel(rf"$|\Phi| = \phi_J - \phi$ (dimensionless; $\phi_J$ = {pj:.5g})")
+    ax_a.set_ylabel(unit_label(r"$\mu/\dot\gamma = S/\dot\gamma^2$", "bagnold"))
     ax_a.set_title(f"Fig. 2(a): Bagnold viscosity below $\\phi_J$, D = {dim}", fontsize=10)
     _legend(ax_a)
 
@@ -297,18 +333,15 @@ def viscosity_figures(df: pd.DataFrame, dim: int = 2, fit: ViscosityFit | None =
                             rf"$\chi^2$/dof = {pw.chi2_per_dof:.3g}")
         ax_b.axvline(pj, color="grey", ls="--", lw=0.8, label=rf"$\phi_J$ = {pj:.5g}")
         ax_b.set_yscale("log")
-    ax_b.set_xlabel(r"volume fraction $\phi$")
-    ax_b.set_ylabel(r"$\mu/\dot\gamma = S/\dot\gamma^2$")
+    ax_b.set_xlabel(unit_label(r"volume fraction $\phi$"))
+    ax_b.set_ylabel(unit_label(r"$\mu/\dot\gamma = S/\dot\gamma^2$", "bagnold"))
     ax_b.set_title(f"Fig. 2(b): viscosity against $\\phi$ vs $(\\phi_c-\\phi)^{{-1}}$, D = {dim}",
                    fontsize=10)
     _legend(ax_b)
     return fig_a, fig_b
 
 
-#: axis labels with units (docs/model.md, section 1: m = sigma_0 = eta = k = 1, tau = m/eta)
-RATE_UNITS = r"shear rate $\dot\gamma$ (units $1/\tau = \eta/m$)"
-BAGNOLD_UNITS = r"$S/\dot\gamma^2$ (units $m\,\sigma_0^{2-D}$)"
-STRESS_UNITS = r"shear stress $S$ (units $m\,\sigma_0^{2-D}/\tau^2$)"
+BAGNOLD_UNITS = unit_label(r"$S/\dot\gamma^2$", "bagnold")
 
 
 def _capped_curve(ax: Axes, x: np.ndarray, y: np.ndarray, cap: float, *args: Any,
@@ -437,7 +470,7 @@ def yield_friction_figure(result: Any, marks: Mapping[str, float] | None = None)
     if len(ypts):
         _log_axes(ax_a)
     ax_a.set_xlabel(rf"$\Phi = \phi - \phi_J$ (dimensionless; $\phi_J$ = {result.phi_j:.5g})")
-    ax_a.set_ylabel(r"yield stress $S_Y$ (units $m\,\sigma_0^{2-D}/\tau^2$)")
+    ax_a.set_ylabel(unit_label(r"yield stress $S_Y$", "S"))
     ax_a.set_title(f"(a) yield stress, N = {result.n}", fontsize=10)
     ax_a.legend(fontsize=7)
     fr = result.friction
@@ -552,8 +585,8 @@ def omega_figure(df: pd.DataFrame, dim: int = 2, fit: EnvelopeFit | None = None,
         ax.plot(Phi, far["omega"] * (Phi / (far["phi"] - pj)) ** z, "k--", lw=1.0,
                 label=rf"theory $\propto\Phi^{{{z:.3g}}}$")
         _log_axes(ax)
-    ax.set_xlabel(r"$\Phi = \phi - \phi_J$" + f"  ($\\phi_J$ = {pj:.5g})")
-    ax.set_ylabel(r"$\omega = \dot\gamma S/(nT)$")
+    ax.set_xlabel(rf"$\Phi = \phi - \phi_J$ (dimensionless; $\phi_J$ = {pj:.5g})")
+    ax.set_ylabel(unit_label(r"$\omega = \dot\gamma S/(nT)$", "omega"))
     ax.set_title(f"Fig. 3: $\\omega$ in the jammed phase, D = {dim}", fontsize=10)
     _legend(ax)
     return fig
@@ -593,7 +626,7 @@ def raw_figure(df: pd.DataFrame, dim: int) -> Figure:
             ax.set_xscale("log")
             ax.set_yscale("log")
         ax.set_xlabel(RATE_LABEL)
-        ax.set_ylabel(f"${_SYMBOL[q]}$")
+        ax.set_ylabel(unit_label(f"${_SYMBOL[q]}$", q))
         ax.set_title(_NAMES[q], fontsize=10)
     _legend(axes[-1])
     jam = f", paper $\\phi_J$ = {pj}" if pj else ""
@@ -644,7 +677,7 @@ def flow_curve_figure(table: pd.DataFrame, title: str = "") -> Figure:
             ax.set_yscale("log")
         ax.set_xlabel(RATE_LABEL)
         ax.set_title(name, fontsize=10)
-    axes[0].set_ylabel("$S$ (band: 5-95 % of the records)")
+    axes[0].set_ylabel(unit_label("$S$ (band: 5-95 % of the records)", "S"))
     _legend(axes[0])
     fig.suptitle(title or "Flow curve of a rate ramp")
     return fig
@@ -681,9 +714,9 @@ def strain_trace_figure(trace: pd.DataFrame, title: str = "") -> Figure:
                           xytext=(2, -10), textcoords="offset points", fontsize=7)
         if (trace["S"] > 0).any():
             ax_s.set_yscale("log")
-    ax_s.set_ylabel("shear stress $S$ (block means)")
-    ax_z.set_ylabel("coordination $Z$")
-    ax_z.set_xlabel("strain accumulated since the ramp began")
+    ax_s.set_ylabel(unit_label("shear stress $S$, block means", "S"))
+    ax_z.set_ylabel(unit_label("coordination $Z$"))
+    ax_z.set_xlabel(unit_label(r"strain $\gamma$ accumulated since the ramp began"))
     fig.suptitle(title or "Rate ramp along the strain (pale: discarded equilibration)")
     return fig
 

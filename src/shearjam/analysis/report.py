@@ -228,6 +228,13 @@ class DataSet:
         return f"{self.dynamics}-delta{self.delta:g}-D{self.dim}-{mix}{law}"
 
     @property
+    def title(self) -> str:
+        """The data set in words, for headings: 'D = 2, Δ = 1, inertial, the paper's mixture'."""
+        mix = "the paper's mixture" if self.is_paper_mixture else f"diameters {self.mixture}"
+        law = "" if self.law == FRICTIONLESS else f", frictional μ = {self.law[2:]}"
+        return f"D = {self.dim}, Δ = {self.delta:g}, {self.dynamics}, {mix}{law}"
+
+    @property
     def is_paper_mixture(self) -> bool:
         return self.mixture == "[0.7, 0.8, 0.9, 1.0]"
 
@@ -243,10 +250,9 @@ class DataSet:
         r = self.rows if rows is None else rows
         if len(r) == 0:
             return "no rows"
-        camps = ", ".join(sorted(pd.unique(r["campaign"])))
+        camps = ", ".join(_short_table_names(pd.unique(r["campaign"])))
         ns = ", ".join(str(int(n)) for n in sorted(pd.unique(r["n"])))
-        vers = (", ".join(sorted(str(v) for v in pd.unique(r["version"])))
-                if "version" in r else "unknown")
+        vers = _versions(pd.unique(r["version"])) if "version" in r else "unknown"
         by = _errors_by(r)
         errors = f" ({by})" if by else ""
         return (f"{len(r)} rows of {camps}; N = {ns}; rates {r['rate'].min():.3g} .. "
@@ -672,6 +678,12 @@ def _rates_across_phi(table: pd.DataFrame) -> list[tuple[int, float]]:
     return [(int(n), float(r)) for (n, r), c in counts.items() if c >= FINITE_SIZE_MIN_PHIS]
 
 
+def _size_ratio_title(quantity: str, n_ref: int) -> str:
+    """'$T(N)/T(N = 1000)$', typeset like the axes."""
+    symbol = plots.quantity_symbol(quantity)
+    return f"${symbol}(N)/{symbol}(N = {n_ref})$"
+
+
 def finite_size_figure(table: pd.DataFrame, phi_j: float) -> Any:
     """X_N / X_ref against the rate, one panel per quantity, one marker per phi (labelled
     by Phi = phi - phi_J) and size. A phi measured at one rate only is left to
@@ -684,11 +696,13 @@ def finite_size_figure(table: pd.DataFrame, phi_j: float) -> Any:
             if len(g) == 1 and (int(n), float(g["rate"].iloc[0])) in across:
                 continue
             ax.errorbar(g["rate"], g[f"{q}_ratio"], yerr=g[f"{q}_ratio_err"], marker="o",
-                        ms=4, capsize=2, lw=0.8, label=f"N = {n}, Φ = {phi - phi_j:+.4f}")
+                        ms=4, capsize=2, lw=0.8,
+                        label=f"$N$ = {n}, $\\Phi$ = {phi - phi_j:+.4f}")
         ax.axhline(1.0, color="0.5", lw=0.8, ls="--")
         ax.set_xscale("log")
         ax.set_xlabel(plots.RATE_LABEL)
-        ax.set_title(f"{q}(N) / {q}(N = {int(table['n_ref'].iloc[0])})", fontsize=10)
+        ax.set_ylabel(plots.unit_label("ratio"))
+        ax.set_title(_size_ratio_title(q, int(table["n_ref"].iloc[0])), fontsize=10)
     axes[0].legend(fontsize=7)
     return fig
 
@@ -705,11 +719,13 @@ def finite_size_phi_figure(table: pd.DataFrame, phi_j: float) -> Any | None:
         for n, rate in across:
             g = table[(table["n"] == n) & (table["rate"] == rate)].sort_values("phi")
             ax.errorbar(g["phi"] - phi_j, g[f"{q}_ratio"], yerr=g[f"{q}_ratio_err"],
-                        marker="o", ms=4, capsize=2, lw=0.8, label=f"N = {n}, γ̇ = {rate:.2g}")
+                        marker="o", ms=4, capsize=2, lw=0.8,
+                        label=f"$N$ = {n}, $\\dot\\gamma$ = {rate:.2g}")
         ax.axhline(1.0, color="0.5", lw=0.8, ls="--")
         ax.axvline(0.0, color="0.7", lw=0.8, ls=":")
-        ax.set_xlabel("Φ = φ - φ_J")
-        ax.set_title(f"{q}(N) / {q}(N = {int(table['n_ref'].iloc[0])})", fontsize=10)
+        ax.set_xlabel(plots.unit_label(r"$\Phi = \phi - \phi_J$"))
+        ax.set_ylabel(plots.unit_label("ratio"))
+        ax.set_title(_size_ratio_title(q, int(table["n_ref"].iloc[0])), fontsize=10)
     axes[0].legend(fontsize=7)
     return fig
 
@@ -826,7 +842,8 @@ def window_figure(study: pd.DataFrame, kind: str, dim: int, delta: float) -> Any
         if hatano.get(name) is not None:
             ax.axhline(hatano[name], color="k", ls="--", lw=1.0, label="Hatano")
         ax.set_xscale("log")
-        ax.set_xlabel(_WINDOW_AXES[kind])
+        ax.set_xlabel(plots.unit_label(_WINDOW_AXES[kind]))
+        ax.set_ylabel(plots.unit_label("fitted value"))
         ax.set_title(_THEORY_NAMES[name], fontsize=10)
         if name == "phi_J":
             ax.ticklabel_format(axis="y", useOffset=False)
@@ -1528,8 +1545,8 @@ def _overdamped_section(ds: DataSet, numbers: dict[str, Any], out: Path,
     ax.plot(phis, power.predict(phis), "k-", lw=1.2,
             label=rf"fit $B(\phi_J-\phi)^{{-\beta}}$, $\beta$ = {power.params['beta']:.3g}")
     ax.set_yscale("log")
-    ax.set_xlabel(r"$\phi$")
-    ax.set_ylabel(r"$S/\dot\gamma$")
+    ax.set_xlabel(plots.unit_label(r"volume fraction $\phi$"))
+    ax.set_ylabel(plots.unit_label(r"$S/\dot\gamma$", "viscosity"))
     ax.set_title(f"Newtonian viscosity, overdamped, D = {ds.dim}", fontsize=10)
     ax.legend(fontsize=8)
     name = f"{ds.key}-newtonian"
@@ -1603,7 +1620,7 @@ def _friction_section(sets: list[DataSet], numbers: dict[str, Any], out: Path,
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel(plots.RATE_LABEL)
-        ax.set_ylabel("$S$")
+        ax.set_ylabel(plots.unit_label("shear stress $S$", "S"))
         ax.set_title(f"$\\mu$ = {mu:g}", fontsize=10)
         ax.legend(fontsize=5, ncol=2)
         for n, rows in ds.rows.groupby("n"):  # one system size at a time
@@ -1649,7 +1666,24 @@ def _errors_by(rows: pd.DataFrame) -> str:
     if not len(by):
         return ""
     which = "errors" if len(by) == len(rows) else f"errors of {len(by)} of {len(rows)} rows"
-    return f"{which} recomputed by {', '.join(sorted(map(str, pd.unique(by))))}"
+    return f"{which} recomputed by {_versions(pd.unique(by))}"
+
+
+def _versions(values: Any) -> str:
+    """Versions in a line: a release with several development builds once, with their count
+    (each row records its own build in the tables)."""
+    builds: dict[str, set[str]] = {}
+    for v in map(str, values):
+        builds.setdefault(v.split("+")[0], set()).add(v)
+    return ", ".join(next(iter(b)) if len(b) == 1 else f"{release} ({len(b)} builds)"
+                     for release, b in sorted(builds.items()))
+
+
+def _short_table_names(names: Any) -> list[str]:
+    """Validation tables by their campaign number (``v01-p01-2d-lin-N1000-fast``: p01), as in
+    the table list at the top of the report; other names as they are."""
+    return sorted({m.group(1) if (m := re.match(r"v\d+-(p\d+)-", str(n))) else str(n)
+                   for n in names})
 
 
 def _continues(table: pd.DataFrame) -> bool:
@@ -1784,7 +1818,7 @@ def _dataset_section(ds: DataSet, figdir: Path, n_bootstrap: int, seed: int) -> 
     elif THEORY_CLASS[ds.dynamics] == "overdamped":
         lines = _overdamped_section(ds, entry, figdir, files, n_bootstrap, seed)
     else:
-        lines = [f"## {ds.key}", "", f"Rows: {ds.provenance()}. No analysis: the paper's "
+        lines = [f"## {ds.title}", "", f"Rows: {ds.provenance()}. No analysis: the paper's "
                  "φ_J is known only for its own mixture.", ""]
     return lines, entry, files
 
