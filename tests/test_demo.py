@@ -39,6 +39,17 @@ def test_demo_campaign_is_the_documented_grid():
     assert {c.n for c in campaign.points()} == {512} and {c.dim for c in campaign.points()} == {2}
 
 
+def test_demo_fits_its_time_budget_on_two_cores():
+    # issue 37: the first command (install and compilation, about 1.5 min, included) within
+    # 8 minutes on 2 cores; the sweep's estimate at the engine's default speed leaves that room
+    from shearjam.campaign.sweep import point_cost_s
+
+    costs = [point_cost_s(c) for c in demo_campaign().points()]
+    assert sum(costs) / 2 <= 6 * 60 and max(costs) <= 3 * 60
+    rates = sorted({c.rate for c in demo_campaign().points()})
+    assert sum(r <= 5e-5 for r in rates) >= 2  # two rates in the paper's window
+
+
 def test_demo_summary_says_which_regime_its_rates_are_in():
     from shearjam.demo import regime_text
 

@@ -9,8 +9,8 @@ The public API, by layer (``docs/model.md`` fixes the physics and conventions):
 - analysis: ``exponents(delta)``, ``fit_collapse``, ``collapse_quality``, ``analyze_table``,
   ``plot_all``.
 
-Everything but the configuration is imported on first use, so that ``import shearjam`` (and
-``shearjam --version``) stays quick.
+Everything is imported on first use, so that ``import shearjam`` (and ``shearjam --version``)
+stays quick.
 """
 
 from __future__ import annotations
@@ -20,13 +20,15 @@ from typing import Any
 
 from shearjam import _numba_cache
 from shearjam._version import __version__
-from shearjam.config import EngineSettings, RunConfig
 from shearjam.errors import BlowUpError, ConfigError, ShearjamError, StoreError
 
 _numba_cache.configure()
 
-#: public names imported on first use: name -> module
+#: public names imported on first use: name -> module. The configuration too: it needs numpy,
+#: and until ``shearjam.cli`` has set its signal handlers a Ctrl-C gives Python's traceback
 _LAZY = {
+    "RunConfig": "shearjam.config",
+    "EngineSettings": "shearjam.config",
     "simulate": "shearjam.md.engine",
     "RunResult": "shearjam.md.result",
     "InitialState": "shearjam.md.start_state",
@@ -43,8 +45,8 @@ _LAZY = {
     "plot_all": "shearjam.analysis.plots",
 }
 
-__all__ = ["__version__", "RunConfig", "EngineSettings", "ConfigError", "BlowUpError",
-           "ShearjamError", "StoreError", *_LAZY]
+__all__ = ["__version__", "ConfigError", "BlowUpError", "ShearjamError", "StoreError",
+           *_LAZY]
 
 
 def __getattr__(name: str) -> Any:
