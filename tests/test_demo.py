@@ -68,3 +68,18 @@ def test_demo_fit_lines_say_when_the_overlap_limit_sets_the_fit():
     assert "the limit, not the data" in "\n".join(_fit_lines("fit", fit, exponents(1.0)))
     fit["at_overlap_limit"] = False
     assert "overlap limit" not in "\n".join(_fit_lines("fit", fit, exponents(1.0)))
+
+
+def test_window_fit_needs_three_rates_over_a_decade():
+    import numpy as np
+
+    from shearjam.analysis.theory import synthetic_table
+    from shearjam.demo import paper_window_fit
+
+    phis = 0.84285 + np.array([-0.02, -0.01, -0.005, 0.005, 0.01, 0.02])
+    narrow = synthetic_table(dim=2, phis=phis, rates=np.array([1e-5, 3e-5, 1e-4]), seed=4)
+    fit = paper_window_fit(narrow, n_bootstrap=2)
+    assert "params" not in fit and fit["rows"] == 12
+    assert "2 rates (1e-05, 3e-05) span a factor 3" in fit["skipped"]
+    wide = synthetic_table(dim=2, phis=phis, rates=np.array([1e-6, 5e-6, 3e-5]), seed=4)
+    assert "params" in paper_window_fit(wide, n_bootstrap=2)

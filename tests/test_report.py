@@ -20,6 +20,7 @@ from shearjam.analysis.report import (
     finite_size_table,
     fit_bagnold_corrected,
     fit_window_study,
+    linked_figures,
     load_results,
     rate_exponents_at_phi_j,
     rate_exponents_by_size,
@@ -288,10 +289,12 @@ def test_report_page_from_synthetic_tables(synthetic_results: Path, tmp_path: Pa
     for heading in ("## D = 2, Δ = 1, inertial", "### Fig. 1", "### Fit-window study",
                     "### Fig. 2", "### Amplitudes at φ_J", "## Not yet in the tables"):
         assert heading in page
-    # every figure the page shows exists
-    for ref in [line.split("](")[1].split(")")[0] for line in page.splitlines()
-                if line.startswith("![")]:
+    # every figure the page shows exists, and each is a link to its full-size file
+    images = re.findall(r"(\[?)!\[[^\]]*\]\(([^)]+)\)(?:\{[^}]*\})?(\]\(([^)]+)\))?", page)
+    assert len(images) > 10
+    for opening, ref, _, target in images:
         assert (tmp_path / "out" / ref).is_file(), ref
+        assert opening == "[" and target == ref, ref
     # every row of every table has its header's number of cells (a bare | in a cell, as in
     # |Phi|, would split it)
     block: list[int] = []
@@ -605,6 +608,14 @@ def test_report_bad_input(tmp_path: Path) -> None:
         build_report(tmp_path / "empty", tmp_path / "out")
     with pytest.raises(ConfigError, match="n_bootstrap must be >= 2"):
         build_report(tmp_path / "empty", tmp_path / "out", n_bootstrap=1)
+
+
+def test_every_image_becomes_a_link_to_itself() -> None:
+    page = ("![a](figures/a.png){ width=32% } ![b](figures/b.png)\n"
+            "[![c](figures/c.png){ width=\"48%\" }](figures/c.png)")
+    assert linked_figures(page) == (
+        "[![a](figures/a.png){ width=32% }](figures/a.png) [![b](figures/b.png)](figures/b.png)"
+        "\n[![c](figures/c.png){ width=\"48%\" }](figures/c.png)")
 
 
 def test_provenance_names_who_recomputed_the_errors() -> None:

@@ -58,13 +58,28 @@ def run_demo(out: str | Path = "demo-output", workers: int | None = None, quick:
     return text, fits
 
 
+#: the least a window fit needs: rates per phi, and the factor they span (a collapse of two or
+#: three rates within a factor of a few fits the noise: the 40-point demo's two window rates
+#: gave y_phi = -1.0 +- 1.4, three within a factor 3.3 y_phi = 0.0 +- 0.6, theory 1)
+WINDOW_MIN_RATES = 3
+WINDOW_MIN_SPAN = 10.0
+
+
 def paper_window_fit(table: Any, n_bootstrap: int) -> dict[str, Any]:
     """The joint T, S, omega collapse fit of the rows in the paper's rate window only (the
     paper's own argument: its exponents show at low rates); {'skipped': why} without enough
-    rows there."""
+    rows there, or with fewer than ``WINDOW_MIN_RATES`` rates spanning ``WINDOW_MIN_SPAN``."""
     rows = table[(table["dim"] == 2) & (table["rate"] <= PAPER_RATES[1] * (1 + 1e-9))]
     if len(rows) == 0:
         return {"skipped": f"no points at rates <= {PAPER_RATES[1]:g}", "rows": 0}
+    rates = sorted(set(rows["rate"]))
+    if len(rates) < WINDOW_MIN_RATES or rates[-1] / rates[0] < WINDOW_MIN_SPAN:
+        listed = ", ".join(f"{r:g}" for r in rates)
+        return {"skipped": f"not fitted: its {len(rates)} rates ({listed}) span a factor "
+                           f"{rates[-1] / rates[0]:.2g}; the exponents need at least "
+                           f"{WINDOW_MIN_RATES} rates over a factor {WINDOW_MIN_SPAN:g} (a "
+                           f"narrower set fits the noise); the validation report fits this "
+                           f"window down to 5e-7", "rows": len(rows)}
     try:
         fit = fit_collapse(rows, ("T", "S", "omega"), dim=2, n_bootstrap=n_bootstrap)
     except ConfigError as exc:  # InsufficientDataError included

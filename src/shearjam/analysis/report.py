@@ -1659,6 +1659,16 @@ def _friction_section(sets: list[DataSet], numbers: dict[str, Any], out: Path,
     return lines
 
 
+#: a Markdown image not yet inside a link: ![alt](path){ attributes }
+_BARE_IMAGE = re.compile(r"(?<!\[)!\[([^\]]*)\]\(([^)\s]+)\)(\{[^}]*\})?")
+
+
+def linked_figures(page: str) -> str:
+    """Every image of the page a link to its full-size file (thumbnails at a third of the
+    page width are unreadable otherwise)."""
+    return _BARE_IMAGE.sub(lambda m: f"[![{m[1]}]({m[2]}){m[3] or ''}]({m[2]})", page)
+
+
 def _errors_by(rows: pd.DataFrame) -> str:
     """'errors recomputed by V' (or 'errors of k of n rows ...') where the rows' errors were
     recomputed from their time series (column ``errors_by``); '' where none were."""
@@ -1953,7 +1963,7 @@ def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 100,
                 row["hatano_distance"] = (row["value"] - value) / row["total"]
     seconds = time.perf_counter() - t0
     numbers["seconds"] = seconds
-    page = "\n".join(lines)
+    page = linked_figures("\n".join(lines))
     (out / "report.md").write_text(page)
     (out / "report.json").write_text(json.dumps(to_jsonable(numbers), indent=1,
                                                 allow_nan=False))
