@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -53,8 +54,8 @@ def test_failed_checkpoint_write_keeps_previous(tmp_path, monkeypatch):
     checkpoint.write(state, tmp_path)
     run_state(state, stop_after_steps=100)
 
-    def broken_savez(fh, **arrays):
-        fh.write(b"partial garbage")
+    def broken_savez(target, **arrays):
+        Path(target).write_bytes(b"partial garbage")
         raise OSError("disk full")
 
     monkeypatch.setattr(np, "savez", broken_savez)

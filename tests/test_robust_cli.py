@@ -139,19 +139,21 @@ def test_run_directory_is_locked(tmp_path):
 
 # -- 7. completion is atomic --------------------------------------------------------------------
 def test_killed_final_write_does_not_look_finished(tmp_path, capsys, monkeypatch):
+    from shearjam._files import temporary_name
     from shearjam.md import result as result_mod
 
     out = tmp_path / "run"
-    real = result_mod._fsync_replace
+    real = result_mod.atomic_write
     calls = []
 
-    def dies_on_second_file(tmp, final):
-        calls.append(final)
-        if len(calls) == 2:
-            raise KeyboardInterrupt  # as from a signal in the middle of the final write
-        real(tmp, final)
+    def dies_on_second_file(path, write, **kw):
+        calls.append(path)
+        if len(calls) == 2:  # as from a signal in the middle of the final write:
+            write(temporary_name(path))  # the temporary file is left behind
+            raise KeyboardInterrupt
+        return real(path, write, **kw)
 
-    monkeypatch.setattr(result_mod, "_fsync_replace", dies_on_second_file)
+    monkeypatch.setattr(result_mod, "atomic_write", dies_on_second_file)
     monkeypatch.setattr("shearjam._signals.Deferred.__enter__", lambda self: self)
     rc, _, err = run_main(capsys, "run", *TINY, "--out", str(out))
     assert rc == 3 and "Traceback" not in err and "--resume" in err

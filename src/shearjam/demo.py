@@ -13,6 +13,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from shearjam._files import atomic_write_text
 from shearjam.analysis.collapse import OVERLAP_LIMIT_NOTE, fit_collapse, not_determined
 from shearjam.analysis.fits import analyze_table
 from shearjam.analysis.report import PAPER_WINDOW
@@ -54,7 +55,7 @@ def run_demo(out: str | Path = "demo-output", workers: int | None = None, quick:
     fits = analyze_table(table, out / "analysis", n_bootstrap=n_bootstrap)
     fits["paper_window"] = paper_window_fit(table, n_bootstrap)
     text = summary_text(campaign, report, fits, out)
-    (out / "analysis" / "demo_summary.txt").write_text(text)
+    atomic_write_text(out / "analysis" / "demo_summary.txt", text)
     return text, fits
 
 

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -42,7 +41,7 @@ import numpy as np
 import pandas as pd
 
 from shearjam import _locks, _signals
-from shearjam._files import storage_error
+from shearjam._files import atomic_write, storage_error
 from shearjam._version import __version__
 from shearjam.config import EngineSettings, RunConfig, check_memory
 from shearjam.errors import ConfigError, DamagedFileError, Interrupted, RunDirError
@@ -380,17 +379,9 @@ def _damaged_stage(path: Path, why: str) -> DamagedFileError:
 
 def write_table(table: pd.DataFrame, path: Path) -> None:
     """``table`` as CSV at ``path``, replaced in one step (a reader never sees half)."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8", newline="") as fh:
-            table.to_csv(fh, index=False)
-            fh.flush()
-            os.fsync(fh.fileno())
-        tmp.replace(path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise storage_error(exc, path, "it is rebuilt from the files it is read from "
-                            "whenever the command finishes") from None
+    atomic_write(path, lambda tmp: table.to_csv(tmp, index=False),
+                 kept="it is rebuilt from the files it is read from whenever the command "
+                      "finishes")
 
 
 def _check_same_ramp(out: Path, ramp: Ramp) -> None:

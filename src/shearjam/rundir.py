@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from shearjam import _locks
-from shearjam._files import sha256_file, storage_error, write_problem
+from shearjam._files import atomic_write_text, sha256_file, storage_error, write_problem
 from shearjam._version import __version__
 from shearjam.errors import DamagedFileError, RunDirError
 
@@ -51,18 +51,7 @@ def is_tmp(name: str) -> bool:
 def write_json_atomic(path: Path, data: Any) -> None:
     """``data`` as JSON at ``path``, replaced in one step; a failed write (a full disk)
     leaves the previous file and is a ``StorageError`` naming it."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            json.dump(data, fh, indent=2)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise storage_error(exc, path, f"{path.name} is as it was") from None
-    finally:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
+    atomic_write_text(path, json.dumps(data, indent=2), kept=f"{path.name} is as it was")
 
 
 def probe_writable(directory: Path, what: str) -> None:

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from shearjam._files import atomic_write, atomic_write_text
 from shearjam._version import __version__
 from shearjam.analysis import plots
 from shearjam.analysis.collapse import (
@@ -277,7 +278,7 @@ def analyze_table(df: pd.DataFrame, out_dir: str | Path, n_bootstrap: int = 50, 
     files: list[Path] = []
     if known:
         scaled = scale(df[df["dim"].isin(known)])
-        scaled.to_csv(out / "scaled.csv", index=False)
+        atomic_write(out / "scaled.csv", lambda tmp: scaled.to_csv(tmp, index=False))
         files.append(out / "scaled.csv")
 
     for dim in dims:
@@ -316,9 +317,10 @@ def analyze_table(df: pd.DataFrame, out_dir: str | Path, n_bootstrap: int = 50, 
                               ef.fit.theory, ef.fit.chi2_per_dof, ef.fit.fixed,
                               ef.fit.undetermined)
 
-    pd.DataFrame(rows, columns=["dim", "analysis", "parameter", "value", "error", "theory",
-                                "quality", "note"]).to_csv(out / "fits.csv", index=False)
-    (out / "summary.txt").write_text(_summary_text(result))
+    table = pd.DataFrame(rows, columns=["dim", "analysis", "parameter", "value", "error",
+                                        "theory", "quality", "note"])
+    atomic_write(out / "fits.csv", lambda tmp: table.to_csv(tmp, index=False))
+    atomic_write_text(out / "summary.txt", _summary_text(result))
     files += [out / "fits.csv", out / "summary.txt"]
     if figures:
         data = df[df["dim"].isin(known)]
@@ -331,7 +333,7 @@ def analyze_table(df: pd.DataFrame, out_dir: str | Path, n_bootstrap: int = 50, 
         files += plots.plot_raw(df, out, formats=formats)
     result["files"] = [str(f) for f in [*files, out / "fits.json"]]
     result = to_jsonable(result)
-    (out / "fits.json").write_text(json.dumps(result, indent=2, allow_nan=False))
+    atomic_write_text(out / "fits.json", json.dumps(result, indent=2, allow_nan=False))
     return result
 
 

@@ -22,6 +22,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
+from shearjam._files import atomic_write
 from shearjam.analysis.collapse import (
     EnvelopeFit,
     InsufficientDataError,
@@ -91,15 +92,13 @@ def new_figure(ncols: int = 1, width: float = 6.4,
 
 def save_figure(fig: Figure, out_dir: str | Path, stem: str,
                 formats: Sequence[str] = FORMATS) -> list[Path]:
-    """Write fig as out_dir/stem.<format> for each format; the paths."""
+    """Write fig as out_dir/stem.<format> for each format (each whole or not at all); the
+    paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for fmt in formats:
-        path = out / f"{stem}.{fmt}"
-        fig.savefig(path, dpi=120)
-        paths.append(path)
-    return paths
+    return [atomic_write(out / f"{stem}.{fmt}",
+                         lambda tmp, fmt=fmt: fig.savefig(tmp, dpi=120, format=fmt))
+            for fmt in formats]
 
 
 #: tick mantissas for a log axis of under two decades, sparsest first

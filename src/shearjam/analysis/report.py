@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from shearjam._files import atomic_write, atomic_write_text
 from shearjam._version import __version__
 from shearjam.analysis import plots
 from shearjam.analysis.claims import _data_set_label as _headline_label
@@ -1182,7 +1183,8 @@ def _inertial_section(ds: DataSet, out: Path, n_bootstrap: int, seed: int,
               + ("from Hatano's set " if hatano_for(ds.delta) else "")
               + "towards the theory's values as the largest rate falls.", ""]
     if len(study):
-        study.to_csv(out / f"{ds.key}-fit_window.csv", index=False)
+        atomic_write(out / f"{ds.key}-fit_window.csv",
+                     lambda tmp: study.to_csv(tmp, index=False))
         files.append(out / f"{ds.key}-fit_window.csv")
         for kind in ("rate_max", "phi_max", "phi_min"):
             if (study["window"] == kind).any():
@@ -1964,9 +1966,10 @@ def build_report(results: str | Path, out: str | Path, n_bootstrap: int = 100,
     seconds = time.perf_counter() - t0
     numbers["seconds"] = seconds
     page = linked_figures("\n".join(lines))
-    (out / "report.md").write_text(page)
-    (out / "report.json").write_text(json.dumps(to_jsonable(numbers), indent=1,
-                                                allow_nan=False))
+    # the numbers, then the page that quotes them: each whole or not at all
+    atomic_write_text(out / "report.json", json.dumps(to_jsonable(numbers), indent=1,
+                                                      allow_nan=False))
+    atomic_write_text(out / "report.md", page)
     files += [out / "report.md", out / "report.json"]
     # a figure an earlier build made and this one did not (a fit now skipped) would stay
     # beside the page and look current

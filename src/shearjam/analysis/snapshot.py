@@ -33,6 +33,7 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
+from shearjam._files import atomic_write
 from shearjam.config import RunConfig, sphere_volume
 from shearjam.errors import ConfigError, DamagedFileError, ShearjamError
 from shearjam.md.geometry import minimum_image
@@ -569,5 +570,5 @@ def save_snapshot(conf: Configuration | str | Path, out_path: str | Path, *, dpi
         raise ConfigError("save_snapshot draws its own figure; ax must not be given")
     fig = draw_snapshot(conf, **kw)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi)
-    return out
+    return atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=dpi,
+                                                     format=out.suffix.lower()[1:]))

@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from shearjam import _locks
-from shearjam._files import sha256_file
+from shearjam._files import atomic_write, sha256_file
 from shearjam._processes import worker_context
 from shearjam._version import __version__
 from shearjam.config import DEFAULT_DIAMETERS, DEFAULT_FRACTIONS, RunConfig
@@ -121,28 +121,6 @@ def packing_id(physics: dict[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
-def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
-    """Write ``path`` through a temporary name in its folder: fsync, rename, fsync the folder."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        write(tmp)
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, path)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-    fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        with contextlib.suppress(OSError):
-            os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 class JamStore:
     """A folder of finished packings (see the module docstring); ``with JamStore(p) as s``
     creates or opens it and holds its lock."""
@@ -172,7 +150,7 @@ class JamStore:
                 from None
         if not meta.exists():
             data = {"kind": "jam", "format": JAM_STORE_FORMAT, "created_by": __version__}
-            _atomic_write(meta, lambda p: p.write_text(json.dumps(data, indent=2)))
+            atomic_write(meta, lambda p: p.write_text(json.dumps(data, indent=2)))
         return self
 
     def _check_meta(self, meta: Path) -> None:
@@ -200,16 +178,16 @@ class JamStore:
 
     def write_study(self, study: JamStudy) -> None:
         text = json.dumps({"study": study.to_dict(), "version": __version__}, indent=2)
-        _atomic_write(self.path / "study.json", lambda p: p.write_text(text))
+        atomic_write(self.path / "study.json", lambda p: p.write_text(text))
 
     def write_packing(self, pid: str, physics: dict[str, Any], result: JammedPacking) -> None:
         """The jammed configuration first, then the record that completes the packing."""
         npz = self.packings_dir / f"{pid}.npz"
-        _atomic_write(npz, lambda p: _save_npz(p, result))
+        atomic_write(npz, lambda p: _save_npz(p, result))
         record = {"id": pid, "config": physics, "version": __version__,
                   "results": result.row(), "npz_sha256": sha256_file(npz)}
         text = json.dumps(record, indent=2)
-        _atomic_write(self.packings_dir / f"{pid}.json", lambda p: p.write_text(text))
+        atomic_write(self.packings_dir / f"{pid}.json", lambda p: p.write_text(text))
 
     def done_ids(self) -> set[str]:
         return {p.stem for p in self.packings_dir.glob("*.json")} \
@@ -242,8 +220,8 @@ class JamStore:
         """packings.parquet and packings.csv from packings/ (never trusted stale)."""
         df = self.table().sort_values(["dim", "n", "seed"], ignore_index=True) \
             if len(self.done_ids()) else self.table()
-        _atomic_write(self.path / "packings.parquet", lambda p: df.to_parquet(p, index=False))
-        _atomic_write(self.path / "packings.csv", lambda p: df.to_csv(p, index=False))
+        atomic_write(self.path / "packings.parquet", lambda p: df.to_parquet(p, index=False))
+        atomic_write(self.path / "packings.csv", lambda p: df.to_csv(p, index=False))
         return df
 
 

@@ -30,7 +30,6 @@ needs no lock; writing needs the lock (``with Store(path) as store: ...``).
 from __future__ import annotations
 
 import contextlib
-import errno
 import hashlib
 import json
 import math
@@ -47,7 +46,13 @@ from typing import Any, Protocol
 import pandas as pd
 
 from shearjam import _locks
-from shearjam._files import sha256_file, write_problem
+from shearjam._files import (
+    atomic_write,
+    atomic_write_text,
+    fsync_path,
+    sha256_file,
+    write_problem,
+)
 from shearjam._version import __version__
 from shearjam.campaign.spec import (
     Campaign,
@@ -96,26 +101,11 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def _fsync_path(path: Path, directory: bool = False) -> None:
-    flags = os.O_RDONLY | (getattr(os, "O_DIRECTORY", 0) if directory else 0)
-    try:
-        fd = os.open(path, flags)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError as exc:  # some filesystems refuse fsync on directories
-        if exc.errno not in (errno.EINVAL, errno.EBADF, errno.EACCES, errno.EPERM):
-            raise
-    finally:
-        os.close(fd)
-
-
 def _fsync_tree(root: Path) -> None:
     for dirpath, _dirnames, filenames in os.walk(root):
         for name in filenames:
-            _fsync_path(Path(dirpath) / name)
-        _fsync_path(Path(dirpath), directory=True)
+            fsync_path(Path(dirpath) / name)
+        fsync_path(Path(dirpath), directory=True)
 
 
 class Store:
@@ -315,24 +305,11 @@ class Store:
 
     # -- writing ------------------------------------------------------------------------
     def _write_json(self, path: Path, data: Any) -> None:
-        """Atomic JSON write through tmp/."""
-        tmp = self.tmp_dir / f".{path.name}.{os.getpid()}.tmp" if self.tmp_dir.is_dir() \
-            else path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        with open(tmp, "w", encoding="utf-8") as fh:
-            json.dump(_jsonable(data), fh, indent=2)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-        _fsync_path(path.parent, directory=True)
+        """Atomic JSON write through tmp/ (the store's folder before tmp/ exists)."""
+        self._write_text(path, json.dumps(_jsonable(data), indent=2))
 
     def _write_text(self, path: Path, text: str) -> None:
-        tmp = self.tmp_dir / f".{path.name}.{os.getpid()}.tmp"
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-        _fsync_path(path.parent, directory=True)
+        atomic_write_text(path, text, tmp_dir=self.tmp_dir if self.tmp_dir.is_dir() else None)
 
     def write_campaign(self, campaign: Campaign) -> Path:
         """Copy the campaign into ``campaign.toml`` (a different previous one is kept)."""
@@ -377,7 +354,7 @@ class Store:
                 json.dump(summary, fh, indent=2)
             _fsync_tree(tmp)
             os.rename(tmp, final)
-            _fsync_path(self.points_dir, directory=True)
+            fsync_path(self.points_dir, directory=True)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
@@ -515,7 +492,7 @@ class Store:
             k += 1
             aside = self.failed_dir / f"{pid}.damaged.{stamp}.{k}"
         os.rename(self.point_dir(pid), aside)
-        _fsync_path(self.points_dir, directory=True)
+        fsync_path(self.points_dir, directory=True)
         self.record_failure(pid, None, f"damaged finished point: {reason}; its files were "
                             f"moved to {aside}; the next sweep computes it again")
         return aside
@@ -598,14 +575,7 @@ class Store:
         if csv:
             targets.append((self.summary_csv, lambda p: df.to_csv(p, index=False)))
         for final, write in targets:
-            tmp = self.tmp_dir / f".{final.name}.{os.getpid()}.tmp"
-            try:
-                write(tmp)
-                _fsync_path(tmp)
-                os.replace(tmp, final)
-            finally:
-                tmp.unlink(missing_ok=True)
-        _fsync_path(self.path, directory=True)
+            atomic_write(final, write, tmp_dir=self.tmp_dir)
         return df
 
 
@@ -815,7 +785,7 @@ def _migrate_point(store: Store, entry: Path, report: Migration) -> str | None:
         report.duplicates[entry.name] = str(aside)
         return None
     os.rename(entry, target)
-    _fsync_path(store.points_dir, directory=True)
+    fsync_path(store.points_dir, directory=True)
     report.renamed[summary["migrated_from"]] = new
     return new
 

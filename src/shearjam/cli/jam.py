@@ -86,6 +86,7 @@ def handler(args: argparse.Namespace) -> int:
     import hashlib
     import sys
 
+    from shearjam._files import atomic_write, atomic_write_text
     from shearjam.analysis.jamming import analyze_jamming, plot_jamming
     from shearjam.campaign.jam import JamStore, JamStudy, run_study, wall_time_text
     from shearjam.campaign.sweep import default_workers
@@ -121,9 +122,10 @@ def handler(args: argparse.Namespace) -> int:
     for a in analyses:
         stem = f"jamming-D{a.dim}" if len(analyses) == 1 else \
             f"jamming-D{a.dim}-{hashlib.sha256(a.key.encode()).hexdigest()[:6]}"
-        a.stats.to_csv(out / f"{stem}-sizes.csv", index=False)
-        (out / f"{stem}.json").write_text(json.dumps(a.to_dict(), indent=2))
-        (out / f"{stem}.txt").write_text(a.text() + "\n")
+        atomic_write(out / f"{stem}-sizes.csv",
+                     lambda tmp, stats=a.stats: stats.to_csv(tmp, index=False))
+        atomic_write_text(out / f"{stem}.json", json.dumps(a.to_dict(), indent=2))
+        atomic_write_text(out / f"{stem}.txt", a.text() + "\n")
         files += [out / f"{stem}-sizes.csv", out / f"{stem}.json", out / f"{stem}.txt"]
         if not args.no_figures:
             files += plot_jamming(a, out / stem)

@@ -98,6 +98,7 @@ def _emit(text: str) -> None:
 def _export(campaign: Campaign, store: Store, target: str, done: list[Path]) -> int:
     """--export-csv: the store's summary rebuilt; the table (with the done tables' rows)
     written to ``target`` atomically, so that a crash never leaves a cut table there."""
+    from shearjam._files import atomic_write
     from shearjam.campaign.tables import load_done_tables, merged_table
 
     if not store.exists():
@@ -113,12 +114,8 @@ def _export(campaign: Campaign, store: Store, target: str, done: list[Path]) -> 
         _emit(df.to_csv(index=False).rstrip("\n"))
     elif target:
         out = Path(target)
-        tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-        try:
-            df.to_csv(tmp, index=False)
-            os.replace(tmp, out)
-        finally:
-            tmp.unlink(missing_ok=True)
+        atomic_write(out, lambda tmp: df.to_csv(tmp, index=False),
+                     kept=f"{out.name} is as it was")
         print(f"wrote {out}", file=sys.stderr)
     return 0
 

@@ -19,12 +19,11 @@ versions still load. A frictional checkpoint whose friction layout differs is re
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
-from shearjam._files import storage_error
+from shearjam._files import atomic_write
 from shearjam._version import __version__
 from shearjam.config import EngineSettings, RunConfig, split_settings
 from shearjam.errors import DamagedFileError, ShearjamError
@@ -57,7 +56,6 @@ def write(state: EngineState, directory: str | Path, trajectory: str | None = No
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     final = out / FILENAME
-    tmp = out / f".{FILENAME}.{os.getpid()}.tmp"
     meta = {
         "schema": SCHEMA, "layout": layout(),
         "config": state.config.to_dict(), "settings": state.settings.to_dict(),
@@ -71,18 +69,10 @@ def write(state: EngineState, directory: str | Path, trajectory: str | None = No
         meta["friction_layout"] = friction.layout()
     if trajectory is not None:
         meta["trajectory_chain"] = trajectory
-    try:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, meta=np.array(json.dumps(meta)), **state.arrays())
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, final)
-    except OSError as exc:  # a full disk: the checkpoint before this one is still there
-        raise storage_error(exc, final, "the checkpoint before this one, if any, is kept") \
-            from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    # a full disk: the checkpoint before this one is still there
+    atomic_write(final, lambda tmp: np.savez(tmp, meta=np.array(json.dumps(meta)),
+                                             **state.arrays()),
+                 kept="the checkpoint before this one, if any, is kept")
     return final
 
 

@@ -14,7 +14,6 @@ total dissipation, pair plus bath.
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -22,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shearjam import model
+from shearjam._files import atomic_write, atomic_write_text
 from shearjam._version import __version__
 from shearjam.config import RunConfig
 from shearjam.jsonable import to_jsonable
@@ -346,46 +346,31 @@ class RunResult:
         paths = [out / "timeseries.h5", out / "final_state.npz", out / "final_state.gsd",
                  out / "summary.json"]
         dim = int(self.summary["dim"])
-        tmp = paths[0].with_suffix(".h5.tmp")
-        with h5py.File(tmp, "w") as h5:
-            h5.attrs["config"] = json.dumps(self.summary["config"])
-            h5.attrs["version"] = __version__
-            h5.attrs["summary"] = json.dumps(to_jsonable(self.summary))
-            h5.attrs["units"] = UNITS_NOTE
-            for key, arr in self.timeseries.items():
-                dataset = h5.create_dataset(key, data=arr)
-                units, text = field_info(key, dim) or ("", "")
-                dataset.attrs["units"] = units
-                dataset.attrs["description"] = text
-        _fsync_replace(tmp, paths[0])
-        tmp = paths[1].with_suffix(".tmp.npz")
-        np.savez(tmp, positions=self.final_positions, velocities=self.final_velocities,
-                 diameters=self.diameters, box=self.box, offset=self.final_offset,
-                 config=json.dumps(self.summary["config"]), version=__version__)
-        _fsync_replace(tmp, paths[1])
+
+        def timeseries(tmp: Path) -> None:
+            with h5py.File(tmp, "w") as h5:
+                h5.attrs["config"] = json.dumps(self.summary["config"])
+                h5.attrs["version"] = __version__
+                h5.attrs["summary"] = json.dumps(to_jsonable(self.summary))
+                h5.attrs["units"] = UNITS_NOTE
+                for key, arr in self.timeseries.items():
+                    dataset = h5.create_dataset(key, data=arr)
+                    units, text = field_info(key, dim) or ("", "")
+                    dataset.attrs["units"] = units
+                    dataset.attrs["description"] = text
+
+        atomic_write(paths[0], timeseries)
+        atomic_write(paths[1], lambda tmp: np.savez(
+            tmp, positions=self.final_positions, velocities=self.final_velocities,
+            diameters=self.diameters, box=self.box, offset=self.final_offset,
+            config=json.dumps(self.summary["config"]), version=__version__))
         from shearjam.md.trajectory import write_frame_file
 
         if self.final_positions.shape[1] in (2, 3):
-            tmp = paths[2].with_suffix(".gsd.tmp")
-            write_frame_file(tmp, self.final_positions, self.final_velocities, self.diameters,
-                             self.box, self.final_offset, step=int(self.summary["steps"]))
-            _fsync_replace(tmp, paths[2])
+            atomic_write(paths[2], lambda tmp: write_frame_file(
+                tmp, self.final_positions, self.final_velocities, self.diameters, self.box,
+                self.final_offset, step=int(self.summary["steps"])))
         else:
             paths.remove(paths[2])
-        _atomic_write_text(paths[-1], json.dumps(to_jsonable(self.summary), indent=2))
+        atomic_write_text(paths[-1], json.dumps(to_jsonable(self.summary), indent=2))
         return paths
-
-
-def _fsync_replace(tmp: Path, final: Path) -> None:
-    with open(tmp, "rb+") as fh:
-        os.fsync(fh.fileno())
-    os.replace(tmp, final)
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    with open(tmp, "w") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from shearjam._files import atomic_write_text
 from shearjam.config import RunConfig
 from shearjam.errors import ConfigError, DamagedFileError
 from shearjam.md.geometry import wrap_positions
@@ -196,7 +197,7 @@ def note_start(directory: Path, start: InitialState | None) -> None:
         path.unlink(missing_ok=True)
         return
     directory.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(start.record()))
+    atomic_write_text(path, json.dumps(start.record()))
 
 
 def resumed_record(directory: Path, start: InitialState | None) -> dict[str, Any] | None:
