@@ -19,6 +19,7 @@ hooks:
   - docs/hooks/shearjam_docs.py
 exclude_docs: |
   hooks/
+  run_tutorial.py
 
 theme:
   name: material
@@ -110,6 +111,8 @@ plugins:
   - mkdocs-jupyter:
       include: ["*.ipynb"]
       ignore: ["*.md", "*.py"]
+      # the outputs are stored in the notebook by docs/run_tutorial.py (its full size) and
+      # checked against its code by tests/test_tutorial.py
       execute: false
       include_source: true
       cache: false
