@@ -40,6 +40,9 @@ def test_exponents_json(capsys):
     assert out["y_gamma"] == pytest.approx(6 / 11) and out["z_gamma"] == pytest.approx(3 / 11)
     assert out["alpha"] == pytest.approx(2.75)
     assert out["derived"]["bagnold_viscosity"] == pytest.approx(-4)
+    # printed to the solver's precision: the exact values where they are short
+    assert (out["x_phi"], out["y_phi"], out["z_phi"], out["alpha"]) == (3.5, 1.5, 0.75, 2.75)
+    assert out["derived"]["bagnold_viscosity"] == -4.0
 
 
 def test_exponents_text_and_bad_delta(capsys):

@@ -62,3 +62,18 @@ def test_trajectory_frames(tmp_path):
         steps = [f.configuration.step for f in traj]
         assert traj[0].particles.N == 128 and traj[0].configuration.dimensions == 3
     assert steps == list(range(50, steps[-1] + 1, 50)) and len(steps) >= 5
+
+
+def test_dry_run_prints_the_cost_and_runs_nothing(tmp_path):
+    out = tmp_path / "never"
+    p = shearjam("run", "--n", "1000", "--rate", "1e-5", "--dry-run", "--json")
+    assert p.returncode == 0, p.stderr
+    plan = json.loads(p.stdout)
+    # strains 1 + 2 at rate 1e-5 and dt 0.05: 6e6 steps; 15 ns per particle-step in D = 2
+    assert plan["steps"] == 6_000_000 and plan["equil_steps"] == 2_000_000
+    assert plan["estimated_core_s"] == pytest.approx(1000 * 6e6 * 15e-9)
+    p = shearjam("run", "--n", "1000", "--dry-run", "--out", str(out))
+    assert p.returncode == 0 and "core-seconds" in p.stdout and "nothing was run" in p.stdout
+    assert not out.exists()
+    p = shearjam("run", "--phi", "7", "--dry-run")  # checked like a run
+    assert p.returncode == 2 and "phi" in p.stderr

@@ -43,12 +43,21 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     return parser
 
 
+#: significant digits printed: the relations are solved to about 1e-14 relative, and the digits
+#: past that are the solver's rounding (3.4999999999999973 for Delta = 1.5)
+DIGITS = 12
+
+
+def _printed(values: dict[str, float]) -> dict[str, float]:
+    return {name: float(f"{value:.{DIGITS}g}") for name, value in values.items()}
+
+
 def handler(args: argparse.Namespace) -> int:
     from shearjam.analysis.theory import derived_exponents, exponents
 
     exps = exponents(args.delta, args.dynamics, args.beta)
-    values = exps.as_dict()
-    derived = derived_exponents(exps, args.dynamics)
+    values = _printed(exps.as_dict())
+    derived = _printed(derived_exponents(exps, args.dynamics))
     if args.json:
         extra = {} if args.dynamics == "inertial" else {"dynamics": args.dynamics,
                                                          "beta": args.beta}

@@ -199,6 +199,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--trajectory-every", type=int, default=None, metavar="K",
                    help="with --out: append a GSD frame to OUT/trajectory.gsd every K steps")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    p.add_argument("--dry-run", action="store_true",
+                   help="check the configuration, print its steps and estimated cost; run "
+                   "nothing")
     # None: not given, so that --resume keeps the threads the run was started with
     p.set_defaults(func=handle, threads=None)
 
@@ -251,6 +254,8 @@ def handle(args: argparse.Namespace) -> int:
     settings.check_for(cfg)
     check_memory(cfg, settings)
     check_backend(settings.backend, cfg)
+    if args.dry_run:
+        return _dry_run(cfg, settings, args.json)
     if args.out is None:
         if args.trajectory_every is not None:
             raise ConfigError("--trajectory-every needs --out DIR (the trajectory goes there)")
@@ -276,6 +281,24 @@ def handle(args: argparse.Namespace) -> int:
             return _already_finished(rd, args)
         options = _options(args, _stored_options(rd))
         return _execute(rd, cfg, settings, options, args)
+
+
+def _dry_run(cfg: RunConfig, settings: EngineSettings, as_json: bool) -> int:
+    """The run's size and its single-core cost at the sweep's default speeds."""
+    from shearjam.campaign.sweep import point_cost_s
+
+    seconds = point_cost_s(cfg)
+    plan = {"n": cfg.n, "dim": cfg.dim, "equil_steps": cfg.equil_steps,
+            "steps": cfg.total_steps, "particle_steps": cfg.n * cfg.total_steps,
+            "estimated_core_s": seconds, "threads": settings.threads}
+    if as_json:
+        print(json.dumps(plan))
+        return 0
+    print(f"{cfg.total_steps} steps ({cfg.equil_steps} of them the transient) of N = {cfg.n} "
+          f"in D = {cfg.dim}: about {seconds:.3g} core-seconds ({seconds / 3600:.3g} "
+          "core-hours) at the default speeds, before the kernels compile on a first run "
+          "(about 40 s); nothing was run")
+    return 0
 
 
 def _existing_run(rd: Any) -> tuple[str | None, RunConfig | None]:
@@ -331,7 +354,8 @@ def _resume(args: argparse.Namespace) -> int:
     from shearjam.md import checkpoint
     from shearjam.rundir import RunDir
 
-    fixed = [name for name in (*CONFIG_OPTIONS, *SETTINGS_OPTIONS, "force") if _given(args, name)]
+    fixed = [name for name in (*CONFIG_OPTIONS, *SETTINGS_OPTIONS, "force", "dry_run")
+             if _given(args, name)]
     if args.out is not None and Path(args.out).absolute() != Path(args.resume).absolute():
         fixed.insert(0, "out")
     if fixed:
