@@ -63,7 +63,8 @@ _AXIS = {  # (x label, y label) of the scaled plots, in the paper's notation
 #: time unit tau = m/eta); D is the dimension
 UNITS = {"T": r"m\,\sigma_0^2/\tau^2", "S": r"m\,\sigma_0^{2-D}/\tau^2",
          "omega": r"1/\tau", "rate": r"1/\tau", "bagnold": r"m\,\sigma_0^{2-D}",
-         "viscosity": r"m\,\sigma_0^{2-D}/\tau"}
+         "viscosity": r"m\,\sigma_0^{2-D}/\tau", "length": r"\sigma_0",
+         "speed": r"\sigma_0/\tau"}
 
 
 def unit_label(label: str, quantity: str | None = None) -> str:

@@ -34,20 +34,22 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
 from shearjam._files import atomic_write
+from shearjam.analysis.plots import unit_label
 from shearjam.config import RunConfig, sphere_volume
 from shearjam.errors import ConfigError, DamagedFileError, ShearjamError
 from shearjam.md.geometry import minimum_image
 
 #: Allowed values of ``color_by`` and the colour-bar label of each.
 COLOR_LABELS = {
-    "speed": r"peculiar speed $|\mathbf{u}_i|$",
-    "pressure": r"particle pressure $p_i$",
-    "diameter": r"diameter $d_i$",
+    "speed": unit_label(r"peculiar speed $|\mathbf{u}_i|$", "speed"),
+    "pressure": unit_label(r"particle pressure $p_i$", "S"),
+    "diameter": unit_label(r"diameter $d_i$", "length"),
     "none": "",
 }
 COLOR_CHOICES = tuple(COLOR_LABELS)
 _CMAPS = {"speed": "viridis", "pressure": "magma", "diameter": "cividis"}
-_AXIS_NAMES = ("x (flow)", "y (gradient)", "z (vorticity)", "w")
+_AXIS_NAMES = tuple(unit_label(f"${axis}$ ({name})", "length") for axis, name in
+                    (("x", "flow"), ("y", "gradient"), ("z", "vorticity"), ("w", "neutral")))
 #: Artist labels, to find the pieces of a drawn snapshot.
 LABEL_PARTICLES = "particles"
 LABEL_PARTICLE_IMAGES = "particle images"
