@@ -527,8 +527,10 @@ def test_sigint_ignored_by_the_caller_stays_ignored_while_running(tmp_path):
     import time
 
     out = tmp_path / "w"
-    args = ["run", "--n", "128", "--rate", "1e-3", "--equil-strain", "0.05", "--strain",
-            "0.3", "--checkpoint-strain", "0.01", "--out", str(out)]
+    # seconds of stepping after the first checkpoint (N = 1024, 1e5 steps), so that the run
+    # is still going 0.5 s after the Ctrl-C on a fast machine; SIGTERM ends it early
+    args = ["run", "--n", "1024", "--rate", "1e-3", "--equil-strain", "0.05", "--strain",
+            "5", "--checkpoint-strain", "0.05", "--out", str(out)]
     proc = subprocess.Popen([sys.executable, "-m", "shearjam.cli", *args],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
