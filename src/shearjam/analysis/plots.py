@@ -74,9 +74,8 @@ def unit_label(label: str, quantity: str | None = None) -> str:
 
 
 def quantity_symbol(quantity: str) -> str:
-    """The TeX symbol of an observable column (``T``, ``S``, ``omega``: ``\\omega``; others as
-    they are)."""
-    return _SYMBOL.get(quantity, {"P": "P", "Z": "Z"}.get(quantity, quantity))
+    """The TeX symbol of an observable column (``omega``: ``\\omega``; others as they are)."""
+    return _SYMBOL.get(quantity, quantity)
 
 
 RATE_LABEL = unit_label(r"shear rate $\dot\gamma$", "rate")
@@ -436,7 +435,7 @@ def local_exponent_figure(result: Any, marks: Mapping[str, float],
             pad = 0.05 * (hi - lo)
             ax.set_ylim(lo - pad, hi + pad)
         ax.set_xlabel(r"volume fraction $\phi$ (dimensionless)")
-        ax.set_ylabel(rf"local exponent $d\ln {_SYMBOL.get(result.quantity, result.quantity)}"
+        ax.set_ylabel(rf"local exponent $d\ln {quantity_symbol(result.quantity)}"
                       r"/d\ln\dot\gamma$ (dimensionless)")
         ax.set_title(f"N = {n}", fontsize=10)
         ax.legend(fontsize=6, loc="upper right")
