@@ -81,6 +81,7 @@ nav:
   - Cross-check with LAMMPS: crosscheck.md
   - Validation:
       - The validation campaign: validation.md
+      - Validation notes (dated log): validation-notes.md
       - Validation report: report/report.md
   - How to cite: citing.md
 

@@ -32,19 +32,25 @@ MARKER = re.compile(r"<!--\s*(report:\s*(?P<keys>.*?)|(?P<given>given)|(?P<open>
 NUMBER = re.compile(r"(?<![\w.])[+\-−]?\d+(?:\.\d+)?(?![\w.]*\d)")
 DECIMAL = re.compile(r"(?<![\w.])\d+\.\d+")
 CODE = re.compile(r"`[^`\n]*`")
+# a LaTeX command glued to a number (``\pm0.02``) would hide it from NUMBER's look-behind
+LATEX_COMMAND = re.compile(r"\\[A-Za-z]+")
 
 
 def _blank_code(text: str) -> str:
-    """Inline code replaced by spaces (offsets kept)."""
-    return CODE.sub(lambda m: " " * len(m.group(0)), text)
+    """Inline code and LaTeX command names replaced by spaces (offsets kept)."""
+    text = CODE.sub(lambda m: " " * len(m.group(0)), text)
+    return LATEX_COMMAND.sub(lambda m: " " * len(m.group(0)), text)
 
 
 def expand(keys: str) -> list[str]:
+    """The keys of a marker, each ``{x,y}`` expanded in order (the first group outermost:
+    ``{T,S}/{a,b}`` is T/a T/b S/a S/b)."""
     out = []
     for key in keys.split():
         m = re.search(r"\{([^}]*)\}", key)
         if m:
-            out += [key[:m.start()] + alt + key[m.end():] for alt in m.group(1).split(",")]
+            out += expand(" ".join(key[:m.start()] + alt + key[m.end():]
+                                   for alt in m.group(1).split(",")))
         else:
             out.append(key)
     return out
@@ -152,6 +158,20 @@ def test_the_check_catches_a_wrong_number():
     assert check_page("x 2.147 <!-- report: D2/budget/alpha/value -->", head)[0] == []
     assert check_page("x 2.146 <!-- report: D2/budget/alpha/value -->", head)[0]
     assert check_page("x 2.15 <!-- report: D2/budget/beta/value -->", head)[0]
+
+
+def test_a_number_after_a_latex_command_is_seen():
+    head = {"a": {"value": 2.15, "err": 0.04}}
+    assert check_page("<!-- checked -->$2.15\\pm0.04$ <!-- report: a/{value,err} -->"
+                      "<!-- /checked -->", head) == ([], [])
+    assert check_page("<!-- checked -->$2.15\\pm0.05$ <!-- report: a/{value,err} -->"
+                      "<!-- /checked -->", head)[0]
+    _, uncovered = check_page("<!-- checked -->$\\alpha\\pm0.05$<!-- /checked -->", head)
+    assert uncovered
+
+
+def test_brace_groups_expand_in_reading_order():
+    assert expand("a/{T,S}/{v,e} b") == ["a/T/v", "a/T/e", "a/S/v", "a/S/e", "b"]
 
 
 def test_signs_and_unicode_minus():

@@ -328,6 +328,28 @@ def _get(d: Any, *path: Any) -> Any:
     return d
 
 
+#: the |Phi| exponent a collapse of each quantity fits
+_PHI_EXPONENT = {"T": "x_phi", "S": "y_phi", "omega": "z_phi"}
+
+
+def _amplitude_ranges(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The amplitude ratios (measured / the paper's) of one size, per quantity: their
+    range over the seeds at each rate (keyed by the rate, ``f"{rate:g}"``) and over all
+    rates ("all")."""
+    out: dict[str, Any] = {}
+    for q in ("T", "S", "omega"):
+        ratios: dict[str, list[float]] = {}
+        for r in rows:
+            if r["quantity"] == q:
+                ratios.setdefault(f"{r['rate']:g}", []).append(r["ratio"])
+        if ratios:
+            every = [v for vs in ratios.values() for v in vs]
+            out[q] = {rate: {"min": min(vs), "max": max(vs), "seeds": len(vs)}
+                      for rate, vs in ratios.items()}
+            out[q]["all"] = {"min": min(every), "max": max(every), "seeds": len(every)}
+    return out
+
+
 def _dataset_headline(ds: dict[str, Any], claim: dict[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     value, err, source = claim["phi_j"]
@@ -355,19 +377,33 @@ def _dataset_headline(ds: dict[str, Any], claim: dict[str, Any]) -> dict[str, An
         f"N{n}" if n else "all": {r["quantity"]: {
             "exponent": r["exponent"], "err": r["err"], "theory": r["theory"],
             "chi2_dof": r["chi2_per_dof"], "n_rates": r["n_rates"],
-            "distance": (r["exponent"] - r["theory"]) / r["err"] if r["err"] else None}
+            "distance": (r["exponent"] - r["theory"]) / r["err"] if r["err"] else None,
+            "hatano_distance": ((r["exponent"] - r["hatano"]) / r["err"]
+                                if r["err"] and r.get("hatano") is not None else None)}
             for r in rows} for n, rows in by_size.items()}
-    out["free_collapse"] = {}
-    for e in ds.get("collapse", []):
-        if e.get("window") == "paper window" and "fit" in e:
-            q = e["quantity"]
-            exp_key = {"T": "x_phi", "S": "y_phi", "omega": "z_phi"}[q]
-            out["free_collapse"][q] = {
-                "phi_exponent": e["fit"].get(exp_key),
-                "phi_exponent_err": e["errors"].get(exp_key),
-                "alpha": e["fit"].get("alpha"), "alpha_err": e["errors"].get("alpha"),
-                "phi_J": e["fit"].get("phi_J"), "phi_J_err": e["errors"].get("phi_J"),
-                "quality_fit": e.get("quality_fit"), "quality_theory": e.get("quality_theory")}
+    for window, name in (("paper window", "free_collapse"), ("all rates", "free_collapse_all")):
+        out[name] = {}
+        for e in ds.get("collapse", []):
+            if e.get("window") == window and "fit" in e:
+                q = e["quantity"]
+                exp_key = _PHI_EXPONENT[q]
+                fit_q, theory_q = e.get("quality_fit"), e.get("quality_theory")
+                out[name][q] = {
+                    "phi_exponent": e["fit"].get(exp_key),
+                    "phi_exponent_err": e["errors"].get(exp_key),
+                    "alpha": e["fit"].get("alpha"), "alpha_err": e["errors"].get("alpha"),
+                    "phi_J": e["fit"].get("phi_J"), "phi_J_err": e["errors"].get("phi_J"),
+                    "quality_fit": fit_q, "quality_theory": theory_q,
+                    # how many times worse the theory's exponents collapse the same rows
+                    "quality_ratio": theory_q / fit_q if fit_q and theory_q else None}
+    out["fit_window"] = {}
+    for e in ds.get("fit_window", []):
+        param = _PHI_EXPONENT[e["quantity"]]
+        if e.get(param) is None:
+            continue
+        out["fit_window"].setdefault(e["window"], {}).setdefault(f"{e['limit']:g}", {})[
+            e["quantity"]] = {"value": e[param], "err": e.get(f"{param}_err"),
+                              "rows": e["rows"]}
     amps = ds.get("amplitudes_by_size") or ({"": ds["amplitudes"]} if ds.get("amplitudes")
                                             else {})
     out["amplitudes_lowest_rate"] = {}
@@ -381,6 +417,8 @@ def _dataset_headline(ds: dict[str, Any], claim: dict[str, Any]) -> dict[str, An
                 per[q] = {"rate": low, "ratio": at[0]["ratio"],
                           "ratio_err": at[0]["err"] / at[0]["paper"], "seeds": len(at)}
         out["amplitudes_lowest_rate"][f"N{n}" if n else "all"] = per
+    out["amplitude_ranges"] = {f"N{n}" if n else "all": _amplitude_ranges(rows)
+                               for n, rows in amps.items()}
     models = _get(ds, "bagnold", "models") or {}
     bag: dict[str, Any] = {}
     for name, short in (("power_phi_J_fixed", "fixed_phi_j"), ("power", "free"),
@@ -436,8 +474,9 @@ def headline(numbers: dict[str, Any]) -> dict[str, Any]:
     """The numbers a page quotes from the report, under short stable keys: per data set of
     the paper's model (``D2``, ``D3``, ``D4``, ``D2_delta1.5``) the phi_J held fixed, the
     budget (value, stat, sys, total, distance per exponent), the branches, the relations
-    (``eq8`` .. ``eq13``), the rate exponents at phi_J per size, the free collapse, the
-    amplitudes at the lowest rate, the Bagnold fits and Fig. 2(b); and per ``shearjam jam``
+    (``eq8`` .. ``eq13``), the rate exponents at phi_J per size, the free collapse (the
+    paper's window and all rates), the fit-window study, the amplitudes at the lowest rate
+    and their ranges per rate, the Bagnold fits and Fig. 2(b); and per ``shearjam jam``
     study its phi_J(inf) and nu. Built from ``numbers`` (report.json) alone."""
     out: dict[str, Any] = {"paper_phi_j": {f"D{d}": v for d, v in PHI_J.items()}}
     claims = numbers.get("claims", {})
