@@ -2,15 +2,16 @@
 
     python benchmarks/bench_engine.py [--n 4000] [--rate 1e-5] [--steps 4000] [--dims 2 3 4]
                                       [--threads 1 2] [--pre-strain 0.02] [--skin 0.2]
-                                      [--near-skin 0.01] [--mu MU]
+                                      [--near-skin 0.01] [--mu MU] [--law LAW]
 
 N particles near phi_J at the given rate, for each thread count (the speed-up is relative to
 the first). Compilation and the initial FIRE relaxation are excluded. The packing is first
 sheared by ``--pre-strain`` (the default 0.02 leaves the start-up transient, in which the
 particles leave the energy minimum and the lists are rebuilt more often; from there to a
 strain of 0.5 the speed stays within the machine's noise); the best of three timed blocks
-is reported (the machine may be shared). With ``--mu`` the contact law is the frictional
-one with that friction coefficient (D = 2, 3; one thread).
+is reported (the machine may be shared). With ``--mu`` the contact law is a frictional one
+(``--law``: frictional, the default, or hertz_mindlin) with that friction coefficient
+(D = 2, 3; one thread).
 """
 
 from __future__ import annotations
@@ -31,9 +32,12 @@ NEAR_JAMMING = {2: 0.8428, 3: 0.6443, 4: 0.4615}
 
 
 def measure(dim: int, n: int, rate: float, steps: int, threads: list[int],
-            engine: EngineSettings, pre_strain: float, mu: float | None = None) -> list[dict]:
+            engine: EngineSettings, pre_strain: float, mu: float | None = None,
+            law: str = "frictional") -> list[dict]:
     pre_steps = max(200, round(pre_strain / (rate * cfg_dt())))
-    friction = {} if mu is None else {"contact_law": "frictional", "mu": mu}
+    friction = {} if mu is None else {"contact_law": law, "mu": mu}
+    if law == "hertz_mindlin":
+        friction["delta"] = 1.5
     cfg = RunConfig(dim=dim, n=n, phi=NEAR_JAMMING[dim], rate=rate, equil_strain=0.0,
                     strain=rate * cfg_dt() * (pre_steps + 10 * steps), **friction)
     t0 = time.perf_counter()
@@ -85,12 +89,14 @@ def main() -> None:
                     help="skin of the short list the force loop reads")
     ap.add_argument("--mu", type=float, default=None,
                     help="frictional contacts with this friction coefficient (D = 2, 3)")
+    ap.add_argument("--law", choices=("frictional", "hertz_mindlin"), default="frictional",
+                    help="the frictional law of --mu (default frictional)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     engine = EngineSettings(skin=args.skin, near_skin=args.near_skin)
     rows = [r for d in args.dims
             for r in measure(d, args.n, args.rate, args.steps, args.threads, engine,
-                             args.pre_strain, args.mu)]
+                             args.pre_strain, args.mu, args.law)]
     if args.json:
         print(json.dumps({"machine": platform.processor() or platform.machine(), "rows": rows}))
         return

@@ -19,7 +19,7 @@ from shearjam.md.kernels import compiled
 from shearjam.md.pairs import neighbor_pairs
 
 #: the laws without history (those with it run in md.friction's loop: tests/test_friction.py)
-PLAIN = [name for name, law in contact.LAWS.items() if law.HISTORY_WIDTH == 0]
+PLAIN = [name for name, law in contact.LAWS.items() if law.history_width(2) == 0]
 OPTIONS = list(itertools.product(PLAIN, (False, True), (False, True), (1.0, 1.5, 2.5)))
 
 
@@ -73,7 +73,7 @@ def test_law_hooks(name):
     cfg = RunConfig(dim=2, n=64, phi=0.5, delta=1.5, k=2.0)
     par = law.params(cfg)
     assert contact.law_for(cfg) is law and isinstance(par, law.RECORD)
-    assert law.HISTORY_WIDTH >= 0
+    assert law.history_width(2) == law.history_width(3) == 0
     assert law.stiffness(par) > 0
     # the elastic energy is the integral of the elastic force
     grid = np.linspace(0.0, 0.2, 2001)

@@ -134,8 +134,8 @@ def test_deck_maps_shear_observables_and_schedule(tmp_path):
     ({"tangential_damping": True, "clamp": True}, "clamp = true with tangential_damping"),
     ({"dynamics": "drag", "zeta": 0.5}, "dynamics = 'drag'"),
     ({"exclude_rattlers": True}, "exclude_rattlers"), ({"rate": 0.0}, "rate = 0"),
-    # the deck is frictionless: a frictional point must not get one (issue 35)
-    ({"contact_law": "frictional", "mu": 1.0}, "contact_law = 'frictional'"),
+    # a frictional point maps only without its tangential dashpot (issue 35)
+    ({"contact_law": "frictional", "mu": 1.0}, "eta_t = 0.5 with contact_law = 'frictional'"),
 ])
 def test_unmappable_options_are_refused_by_name(tmp_path, change, named):
     cfg = RunConfig(dim=2, n=64, phi=0.8, rate=1e-2).replace(**change)

@@ -22,13 +22,18 @@ from shearjam.md.state import Schedule
 A = 0.5  # radius of the unit spheres of the two-body tests
 
 
+#: the laws with rotations and contact history, each with the fields it needs
+FRICTION_LAWS = {"frictional": {"contact_law": "frictional"},
+                 "hertz_mindlin": {"contact_law": "hertz_mindlin", "delta": 1.5}}
+
+
 def pair_state(dim: int, normal: float, spin: float = 0.0, tangential: float = 0.0,
-               dt: float = 2.5e-4, **law) -> object:
+               dt: float = 2.5e-4, law: str = "frictional", **fields) -> object:
     """Two unit spheres approaching along x at relative speed ``normal``, with relative
     tangential (y) speed ``tangential`` of the centres and each spinning at ``spin`` about z,
-    no shear."""
+    no shear, in contact by ``law`` (a FRICTION_LAWS key)."""
     cfg = RunConfig(dim=dim, n=2, phi=0.005, rate=0.0, diameters=(1.0,), fractions=(1.0,),
-                    dt=dt, sample_every=1, contact_law="frictional", **law)
+                    dt=dt, sample_every=1, **FRICTION_LAWS[law], **fields)
     box = cfg.box_length
     pos = np.full((2, dim), 0.5 * box)
     pos[0, 0] -= 0.5 + 0.001
@@ -92,30 +97,33 @@ def test_sticking_collision_tangential_restitution(dim, eta_t):
     assert not state.history.any()  # the opened contact forgot its spring
 
 
+@pytest.mark.parametrize("law", FRICTION_LAWS)
 @pytest.mark.parametrize("dim", [2, 3])
-def test_sliding_collision_coulomb_impulse(dim):
+def test_sliding_collision_coulomb_impulse(dim, law):
     # spinning spheres whose surfaces slide throughout: the tangential impulse on each is
     # mu times the normal one (clamped normal force, so |F_n| = F_n), and it changes the
-    # spin by a J_t / I and the tangential momentum by J_t
+    # spin by a J_t / I and the tangential momentum by J_t, whatever the springs' stiffness
     mu = 0.1
-    state = pair_state(dim, normal=1e-3, spin=0.1, mu=mu, clamp=True)
+    state = pair_state(dim, normal=1e-3, spin=0.1, mu=mu, clamp=True, law=law)
     u0 = state.u.copy()
     w0 = state.omega[:, -1].copy()
     collide(state)
     inertia = state.inertia()[0]
     j_n = abs(state.u[0, 0] - u0[0, 0])  # m = 1
-    # the normal law alone: (1 + e) times m v_n / 2, e = exp(-pi/2) with the clamp
-    assert j_n == pytest.approx(0.5e-3 * (1 + math.exp(-math.pi / 2)), rel=2e-3)
+    if law == "frictional":
+        # the normal law alone: (1 + e) times m v_n / 2, e = exp(-pi/2) with the clamp
+        assert j_n == pytest.approx(0.5e-3 * (1 + math.exp(-math.pi / 2)), rel=2e-3)
     j_t = abs(state.u[0, 1] - u0[0, 1])
     assert j_t == pytest.approx(mu * j_n, rel=2e-3)
     # the lever arm is a - delta/2; the overlap is ~1e-4 here
     assert inertia * abs(state.omega[0, -1] - w0[0]) / A == pytest.approx(mu * j_n, rel=2e-3)
 
 
+@pytest.mark.parametrize("law", FRICTION_LAWS)
 @pytest.mark.parametrize("dim", [2, 3])
-def test_isolated_pair_conserves_angular_momentum(dim):
+def test_isolated_pair_conserves_angular_momentum(dim, law):
     # L = sum m r x u + I omega about z; contact forces act at lever arms summing to r
-    state = pair_state(dim, normal=0.05, spin=0.3, tangential=0.04, dt=1e-3, mu=0.3)
+    state = pair_state(dim, normal=0.05, spin=0.3, tangential=0.04, dt=1e-3, mu=0.3, law=law)
 
     def lz(s):
         x, u = s.x, s.u
@@ -138,18 +146,32 @@ def _energy(state) -> float:
     r = np.linalg.norm(dr, axis=1)
     overlap = np.clip(0.5 * (state.diam[i] + state.diam[j]) - r, 0.0, None)
     elastic = cfg.k * np.sum(overlap ** (cfg.delta + 1)) / (cfg.delta + 1)
-    spring = 0.5 * cfg.kt * np.sum(state.history**2)
+    if cfg.contact_law == "hertz_mindlin":  # kt delta^(1/2) |xi|^2 / 2 per Verlet entry
+        spring = 0.0
+        shifts = state.image_shifts()
+        for i in range(cfg.n):
+            for m in range(state.outer_count[i]):
+                j = state.outer_nbr[i, m]
+                r = np.linalg.norm(state.x[i] - state.x[j] + shifts[state.outer_image[i, m]])
+                depth = max(0.5 * (state.diam[i] + state.diam[j]) - r, 0.0)
+                xi = state.history[i, m, :cfg.dim]
+                spring += 0.5 * cfg.kt * math.sqrt(depth) * float(xi @ xi)
+    else:
+        spring = 0.5 * cfg.kt * np.sum(state.history**2)
     kinetic = 0.5 * cfg.mass * np.sum(state.u**2) + 0.5 * np.sum(
         state.inertia()[:, None] * state.omega**2)
     return float(kinetic + elastic + spring)
 
 
+@pytest.mark.parametrize("law", FRICTION_LAWS)
 @pytest.mark.parametrize(("dim", "phi"), [(2, 0.80), (3, 0.60)])
-def test_energy_identity_in_steady_shear(dim, phi):
+def test_energy_identity_in_steady_shear(dim, phi, law):
     # dE/dt = -gammadot V P_yx - D: over a window the change of E equals the integrated
     # power less the integrated dissipation (normal and tangential dashpots, Coulomb
-    # sliding, springs lost at opening), each integrated at every step
-    cfg = RunConfig(dim=dim, n=256, phi=phi, rate=2e-3, contact_law="frictional", mu=0.5,
+    # sliding, springs lost at opening, and with Mindlin's spring the energy its changing
+    # stiffness gives or takes), each integrated at every step; E is computed here from the
+    # positions, velocities and springs alone
+    cfg = RunConfig(dim=dim, n=256, phi=phi, rate=2e-3, **FRICTION_LAWS[law], mu=0.5,
                     sample_every=10)
     state = initial_state(cfg, schedule=Schedule(10, 1, 0, 10**5))
     run_state(state, stop_after_steps=20_000)  # to the steady state
@@ -176,10 +198,11 @@ def _springs(state) -> dict[tuple[int, int], np.ndarray]:
     return out
 
 
+@pytest.mark.parametrize("law", FRICTION_LAWS)
 @pytest.mark.parametrize("dim", [2, 3])
-def test_history_survives_forced_rebuild_and_reordering(dim):
+def test_history_survives_forced_rebuild_and_reordering(dim, law):
     cfg = RunConfig(dim=dim, n=256, phi=0.84 if dim == 2 else 0.65, rate=1e-3,
-                    contact_law="frictional", mu=0.5)
+                    **FRICTION_LAWS[law], mu=0.5)
     state = initial_state(cfg)
     run_state(state, stop_after_steps=3000)
     before = _springs(state)
@@ -212,8 +235,9 @@ def test_rebuild_frequency_does_not_change_the_trajectory():
     np.testing.assert_allclose(runs[0].omega, runs[1].omega, atol=1e-9)
 
 
-def test_resumed_frictional_run_is_identical(tmp_path):
-    cfg = RunConfig(dim=2, n=128, phi=0.80, rate=2e-3, contact_law="frictional", mu=1.0,
+@pytest.mark.parametrize("law", FRICTION_LAWS)
+def test_resumed_frictional_run_is_identical(tmp_path, law):
+    cfg = RunConfig(dim=2, n=128, phi=0.80, rate=2e-3, **FRICTION_LAWS[law], mu=1.0,
                     equil_strain=0.5, strain=1.0)
     reference = simulate(cfg).summary
     state = initial_state(cfg)
@@ -332,6 +356,15 @@ kt = 1.0
         loads_campaign(text.replace("kt = 1.0", "mu = 0.3"))
     with pytest.raises(ConfigError, match=r"grid.mu\[0\]"):
         loads_campaign(text.replace("mu = [0.0, 1.0]", "mu = [-1.0]"))
+    # another law with friction, named in [engine]; a frictionless one is refused
+    mindlin = loads_campaign(text.replace("kt = 1.0", 'kt = 1.0\ncontact_law = "hertz_mindlin"'
+                                          "\ndelta = 1.5"))
+    assert {(c.contact_law, c.mu) for c in mindlin.points()} == {
+        ("hertz_mindlin", 0.0), ("hertz_mindlin", 1.0)}
+    assert mindlin.label(mindlin.points()[-1]).endswith("-hertz_mindlin-mu1")
+    assert not set(mindlin.ids()) & set(camp.ids())
+    with pytest.raises(ConfigError, match="needs a law with friction"):
+        loads_campaign(text.replace("kt = 1.0", 'contact_law = "power_law"'))
 
 
 def test_cli_run_refuses_friction_in_4d(capsys):

@@ -149,12 +149,14 @@ class RunConfig:
             massless limit: u_i = F_i / zeta; needs eta = 0 and mass = 1).
         zeta: drag coefficient of the background bath [mass / time], > 0; used by "drag"
             and "overdamped" only (must stay 1 with "inertial").
-        contact_law: "power_law" (frictionless, the paper's) or "frictional" (Cundall-Strack
+        contact_law: "power_law" (frictionless, the paper's), "frictional" (Cundall-Strack
             tangential spring-dashpot with a Coulomb limit, rotations; D = 2, 3, inertial
-            dynamics only).
-        mu: Coulomb friction coefficient, |F_t| <= mu |F_n|, >= 0 ("frictional" only).
-        kt: tangential spring constant [force / length], > 0 ("frictional" only).
-        eta_t: tangential dashpot coefficient [mass / time], >= 0 ("frictional" only).
+            dynamics only) or "hertz_mindlin" (Hertz normal law, delta = 1.5, with Mindlin's
+            tangential spring of stiffness kt delta^(1/2); otherwise as "frictional").
+        mu: Coulomb friction coefficient, |F_t| <= mu |F_n|, >= 0 (frictional laws only).
+        kt: tangential spring constant [force / length], > 0 (frictional laws only; for
+            "hertz_mindlin" the stiffness at unit overlap).
+        eta_t: tangential dashpot coefficient [mass / time], >= 0 (frictional laws only).
 
     Every field is physics or measurement protocol: all of them, defaults included, make up
     the identity of a state point (``campaign.spec.point_id``). How the engine computes it
@@ -216,7 +218,8 @@ class RunConfig:
             set_(self, "dt", dt)
         else:
             dt_max = max_time_step(self.k, self.mass, self.eta, self.delta)
-            if self.contact_law == "frictional":
+            if model.has_rotations(self.contact_law):
+                # (hertz_mindlin's tangential stiffness kt delta^(1/2) stays below kt)
                 dt_max = min(dt_max, max_friction_time_step(self.kt, self.eta_t, self.mass,
                                                             self.dim))
             set_(self, "dt", check_real("dt", self.dt, 0.0, dt_max, lo_open=True))
@@ -296,8 +299,11 @@ class RunConfig:
             ("dynamics", self.dynamics, self.dynamics in law.dynamics),
             *((name, getattr(self, name), not getattr(self, name)) for name in law.refuses))
             if not ok]
+        if law.delta is not None and self.delta != law.delta:
+            bad.append(f"delta = {self.delta!r}")
         if bad:
             where = [f"dim {' and '.join(str(d) for d in law.dims)}",
+                     *([f"delta = {law.delta!r}"] if law.delta is not None else []),
                      f"dynamics = {' or '.join(repr(d) for d in law.dynamics)}",
                      *(f"{name} = false" for name in law.refuses)]
             raise ConfigError(
@@ -465,10 +471,10 @@ class EngineSettings:
         """Refuse settings that cannot run ``cfg``: a skin too wide for its box, threads
         other than 1 for friction. (Whether the backend can run ``cfg`` is the backend's
         answer: ``md.backend.choose_backend``.)"""
-        if cfg.contact_law == "frictional" and self.threads != 1:
+        if model.has_rotations(cfg.contact_law) and self.threads != 1:
             raise ConfigError(
-                f"contact_law = 'frictional' runs on one thread (threads = 1), got threads = "
-                f"{self.threads}")
+                f"contact_law = {cfg.contact_law!r} runs on one thread (threads = 1), got "
+                f"threads = {self.threads}")
         if cfg.box_length < 2.0 * (max(cfg.diameters) + self.skin):
             raise ConfigError(
                 f"skin = {self.skin} is too wide for the box of n = {cfg.n}, phi = {cfg.phi} in "

@@ -8,8 +8,9 @@ so both read the same declarations.
 - ``DYNAMICS``: the equations of motion;
 - ``LAWS``: each contact law's name, its own parameters (``Param``: name, kind of unit,
   allowed range, default, the value that reproduces the physics from before it existed, and
-  its help text), where it applies (dimensions, dynamics, options it refuses) and the
-  stiffness of its normal and tangential modes (the time-step bounds of ``config``);
+  its help text), where it applies (dimensions, dynamics, options it refuses, the normal
+  exponent it is defined for), whether it rotates the particles, and the stiffness of its
+  normal and tangential modes (the time-step bounds of ``config``);
 - ``BACKEND_NAMES``: the backends ``md.backend`` registers, in the order ``"auto"`` tries
   them, and ``BACKEND_CHOICES``, what ``EngineSettings.backend`` accepts;
 - ``PHI_J``: the jamming points of the paper's mixture per dimension (the campaigns' grids
@@ -62,8 +63,10 @@ class Law:
 
     params: its own parameters (beyond the normal law's k, eta, delta, clamp, which every
     law has); dims, dynamics: where it is implemented; refuses: boolean options it has no
-    use for (each must stay false); help: one line; note: why it refuses them. (Its kernels
-    and its history are ``md.contact``'s.)
+    use for (each must stay false); help: one line; note: why it refuses them; rotations:
+    whether its contacts carry a tangential history and exert torques (the particles then
+    rotate: ``md.friction``); delta: the normal exponent Delta it is defined for (None: any).
+    (Its kernels and the width of its history are ``md.contact``'s.)
     """
 
     name: str
@@ -73,6 +76,8 @@ class Law:
     dynamics: tuple[str, ...] = DYNAMICS
     refuses: tuple[str, ...] = ()
     note: str = ""
+    rotations: bool = False
+    delta: float | None = None
 
     @property
     def param_names(self) -> tuple[str, ...]:
@@ -106,28 +111,42 @@ def half_period(stiffness: float, mass: float) -> float:
 #: the frictionless spring-dashpot of the paper
 POWER_LAW = Law("power_law", "frictionless spring-dashpot k delta^Delta - eta g_n (the "
                 "paper's, default)")
+#: the tangential parameters of the frictional laws (one set: each is one RunConfig field)
+TANGENTIAL_PARAMS = (
+    Param("mu", "1", 0.5, "Coulomb friction coefficient, |F_t| <= mu |F_n|", lo=0.0,
+          neutral=0.5),
+    Param("kt", "stiffness", 0.5, "tangential spring constant (hertz_mindlin: at unit "
+          "overlap, kt delta^(1/2))", lo=0.0, lo_open=True, neutral=0.5),
+    Param("eta_t", "damping", 0.5, "tangential dashpot coefficient", lo=0.0, neutral=0.5),
+)
+_FRICTION_NOTE = ("with the rotations of the particles; its own tangential dashpot eta_t "
+                  "takes the place of tangential_damping")
 #: the same normal law with a Cundall-Strack tangential spring-dashpot and a Coulomb limit
 FRICTIONAL = Law(
     "frictional",
     "Cundall-Strack tangential spring-dashpot with Coulomb limit and rotations (D = 2, 3)",
-    params=(
-        Param("mu", "1", 0.5, "Coulomb friction coefficient, |F_t| <= mu |F_n|", lo=0.0,
-              neutral=0.5),
-        Param("kt", "stiffness", 0.5, "tangential spring constant", lo=0.0, lo_open=True,
-              neutral=0.5),
-        Param("eta_t", "damping", 0.5, "tangential dashpot coefficient", lo=0.0,
-              neutral=0.5),
-    ),
-    dims=(2, 3), dynamics=("inertial",), refuses=("tangential_damping",),
-    note="with the rotations of the particles; its own tangential dashpot eta_t takes the "
-    "place of tangential_damping")
+    params=TANGENTIAL_PARAMS, dims=(2, 3), dynamics=("inertial",),
+    refuses=("tangential_damping",), note=_FRICTION_NOTE, rotations=True)
+#: Hertz's normal law with Mindlin's tangential spring, stiffness kt delta^(1/2) (LAMMPS's
+#: hertz + mindlin granular models)
+HERTZ_MINDLIN = Law(
+    "hertz_mindlin",
+    "Hertz normal k delta^(3/2) with a Mindlin tangential spring of stiffness kt delta^(1/2), "
+    "Coulomb limit and rotations (D = 2, 3; delta = 1.5)",
+    params=TANGENTIAL_PARAMS, dims=(2, 3), dynamics=("inertial",),
+    refuses=("tangential_damping",), note=_FRICTION_NOTE, rotations=True, delta=1.5)
 
 #: the contact laws by name, the default first
-LAWS: dict[str, Law] = {law.name: law for law in (POWER_LAW, FRICTIONAL)}
+LAWS: dict[str, Law] = {law.name: law for law in (POWER_LAW, FRICTIONAL, HERTZ_MINDLIN)}
 CONTACT_LAWS = tuple(LAWS)
 DEFAULT_LAW = POWER_LAW.name
 #: every law's own parameters by name (each a RunConfig field)
 LAW_PARAMS: dict[str, Param] = {p.name: p for law in LAWS.values() for p in law.params}
+
+
+def has_rotations(contact_law: str) -> bool:
+    """Whether a run with ``contact_law`` has rotations and contact history (``Law``)."""
+    return LAWS[contact_law].rotations
 
 
 def inactive_params(contact_law: str) -> tuple[str, ...]:

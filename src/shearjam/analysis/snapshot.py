@@ -283,7 +283,7 @@ def contact_forces(conf: Configuration) -> Contacts:
 
     cfg = _run_config(conf)
     law = law_for(cfg)
-    if law.HISTORY_WIDTH > 0:
+    if law.history_width(cfg.dim) > 0:
         raise ShearjamError(
             f"contact forces of contact_law = {cfg.contact_law!r} depend on the tangential "
             "springs and rotations of the run, which a configuration file does not store; "

@@ -18,7 +18,8 @@ A campaign file looks like this (every key is optional unless marked *required*)
     replicas = 1                   # independent seeds seed_offset .. seed_offset + replicas - 1
     seed_offset = 0
     mu = [0.0, 0.1, 1.0]           # friction coefficients: each point of the grid for each,
-                                   # with contact_law = "frictional" (then not in [engine])
+                                   # with [engine]'s contact_law if it has friction, else
+                                   # "frictional" (then mu is not in [engine])
 
     [n]                            # particle number N of each state point
     default = 2000                 # required
@@ -61,6 +62,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from shearjam import model
 from shearjam.config import ENGINE_FIELDS, EngineSettings, RunConfig, check_real, split_settings
 from shearjam.errors import ConfigError
 from shearjam.model import PHI_J
@@ -141,7 +143,10 @@ _LEGACY_DEFAULTS: dict[str, Any] = {
 
 def point_label(config: RunConfig) -> str:
     """Human label, e.g. ``D2-phi0.8428-rate5e-07-N4000-s0``."""
-    friction = f"-mu{config.mu:g}" if config.contact_law == "frictional" else ""
+    law = config.contact_law
+    # (frictional points kept their labels of before hertz_mindlin: the law's name is left out)
+    friction = (f"{'' if law == 'frictional' else '-' + law}-mu{config.mu:g}"
+                if model.has_rotations(law) else "")
     return (f"D{config.dim}-phi{config.phi:g}-rate{config.rate:.3g}-N{config.n}"
             f"-s{config.seed}{friction}")
 
@@ -434,14 +439,19 @@ def campaign_from_dict(data: Mapping[str, Any]) -> Campaign:
     except ConfigError as exc:
         raise ConfigError(f"engine.{exc}") from None
 
-    # friction coefficients: the grid once for each (frictional), or once as [engine] says
+    # friction coefficients: the grid once for each (a law with friction: [engine]'s
+    # contact_law, "frictional" by default), or once as [engine] says
     if "mu" in grid:
         mus = _real_list(lambda v, p: _real(v, p, 0.0, 1e6))(grid["mu"], "grid.mu")
-        for key in ("mu", "contact_law"):
-            if key in engine:
-                raise ConfigError(f"engine.{key}: grid.mu sets the friction of every point "
-                                  f"(contact_law = 'frictional'); leave {key} out of [engine]")
-        variants = [{"contact_law": "frictional", "mu": m} for m in mus]
+        if "mu" in engine:
+            raise ConfigError("engine.mu: grid.mu sets the friction of every point; leave mu "
+                              "out of [engine]")
+        law = engine.pop("contact_law", "frictional")
+        if law not in model.LAWS or not model.has_rotations(law):
+            with_friction = [name for name, lw in model.LAWS.items() if lw.rotations]
+            raise ConfigError(f"engine.contact_law = {law!r}: grid.mu needs a law with "
+                              f"friction ({' or '.join(map(repr, with_friction))})")
+        variants = [{"contact_law": law, "mu": m} for m in mus]
     else:
         variants = [{}]
 

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from shearjam import model
 from shearjam._processes import worker_context
 from shearjam.campaign.spec import Campaign, point_id, point_label
 from shearjam.campaign.store import Store, _jsonable
@@ -109,7 +110,7 @@ def ns_per_particle_step(dim: int, table: Mapping[int, float] | None = None) -> 
 def point_cost_s(config: RunConfig, table: Mapping[int, float] | None = None) -> float:
     """Estimated single-core seconds: n * total_steps * ns_per_particle_step(dim), times
     ``FRICTION_COST_FACTOR[dim]`` for frictional contacts."""
-    factor = FRICTION_COST_FACTOR[config.dim] if config.contact_law == "frictional" else 1.0
+    factor = FRICTION_COST_FACTOR[config.dim] if model.has_rotations(config.contact_law) else 1.0
     return config.n * config.total_steps * ns_per_particle_step(config.dim, table) * 1e-9 * factor
 
 
@@ -123,7 +124,7 @@ def measured_speed(store: Store) -> dict[int, float]:
     if df.empty or "ns_per_particle_step" not in df.columns or "dim" not in df.columns:
         return {}
     if "contact_law" in df.columns:
-        df = df[df["contact_law"].fillna("power_law") != "frictional"]
+        df = df[~df["contact_law"].fillna(model.DEFAULT_LAW).map(model.has_rotations)]
     out = {}
     for dim, group in df.groupby("dim"):
         values = [float(v) for v in group["ns_per_particle_step"]

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from shearjam import model
 from shearjam.errors import ConfigError, Interrupted
 
 HELP = "sweep the shear rate down (and back up) at fixed phi, each stage continuing the last"
@@ -218,7 +219,7 @@ def _figure(ramp: Any, table: Any, where: Path) -> None:
     from shearjam.ramp import TRACE, strain_trace, write_table
 
     cfg = ramp.base
-    law = f", mu = {cfg.mu:g}" if cfg.contact_law == "frictional" else ""
+    law = f", {cfg.contact_law}, mu = {cfg.mu:g}" if model.has_rotations(cfg.contact_law) else ""
     title = (f"Rate ramp: D = {cfg.dim}, N = {cfg.n}, $\\phi$ = {cfg.phi:g}{law}, "
              f"seed {cfg.seed}")
     plot_flow_curve(table, where, title=title)

@@ -133,11 +133,11 @@ def add_model_options(p: argparse.ArgumentParser) -> None:
                    help=f"drag coefficient (default {default('zeta'):g})")
     p.add_argument("--contact-law", choices=model.CONTACT_LAWS, default=None,
                    help="; ".join(f"{law.name}: {law.help}" for law in model.LAWS.values()))
-    for law in model.LAWS.values():  # each law's own parameters (model.LAWS)
-        for par in law.params:
-            p.add_argument("--" + par.name.replace("_", "-"), type=float, default=None,
-                           help=f"{par.help}, in {par.range_text} ({law.name}; default "
-                           f"{par.default:g})")
+    for par in model.LAW_PARAMS.values():  # the laws' own parameters (model.LAWS)
+        owners = " and ".join(law.name for law in model.LAWS.values() if par in law.params)
+        p.add_argument("--" + par.name.replace("_", "-"), type=float, default=None,
+                       help=f"{par.help}, in {par.range_text} ({owners}; default "
+                       f"{par.default:g})")
 
 
 def add_dynamics_option(p: argparse.ArgumentParser) -> None:
@@ -497,8 +497,8 @@ def _print_table(s: dict, out: Path | None) -> None:
         else:
             n_eff = s["n_eff"].get(key, float("nan"))
             print(f"  {key:9s} = {value:.6g} +- {err:.2g}   (n_eff {n_eff:.0f})")
-    if s.get("contact_law") == "frictional":
-        print(f"  friction mu = {s['mu']:g}: sliding fraction = "
+    if model.has_rotations(s.get("contact_law", model.DEFAULT_LAW)):
+        print(f"  {s['contact_law']}, mu = {s['mu']:g}: sliding fraction = "
               f"{s['sliding_fraction']:.4g} +- {s['sliding_fraction_err']:.2g}, mean spin "
               f"omega_z = {s['omega_z']:.4g} +- {s['omega_z_err']:.2g} (vorticity/2 = "
               f"{-s['rate'] / 2:.4g})")

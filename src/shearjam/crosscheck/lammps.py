@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from shearjam import model
 from shearjam._version import __version__
 from shearjam.config import EngineSettings, RunConfig
 from shearjam.errors import ConfigError, ShearjamError
@@ -59,6 +60,11 @@ LAMMPS_SKIN = 0.2
 MAPPED_DELTAS = (1.0, 1.5)
 #: friction coefficient of the tangential dashpot: a Coulomb cap mu |F_n| that never binds
 TANGENTIAL_MU = 1e20
+#: LAMMPS's tangential model of each mapped contact law: none (the frictionless law), the
+#: linear spring with history (Cundall-Strack), Mindlin's (stiffness k_t a, a = sqrt(R_eff
+#: delta) the radius of the Hertz contact)
+TANGENTIAL_MODELS = {"power_law": "linear_nohistory", "frictional": "linear_history",
+                     "hertz_mindlin": "mindlin"}
 #: how to get the optional dependency
 INSTALL_HINT = ('pip install ".[lammps]" from a checkout of shearjam, or the wheel with the '
                 'extra (the PyPI packages lammps and mpich)')
@@ -75,10 +81,13 @@ class LammpsFailed(ShearjamError):
 def check_mappable(cfg: RunConfig) -> None:
     """Refuse, naming the option, a configuration LAMMPS cannot reproduce exactly."""
     refused = []
-    if cfg.contact_law != "power_law":
-        refused.append(f"contact_law = {cfg.contact_law!r} (the deck maps the frictionless "
-                       "power law only: LAMMPS's granular tangential models are not mapped "
-                       "to shearjam's friction)")
+    if cfg.contact_law not in TANGENTIAL_MODELS:
+        refused.append(f"contact_law = {cfg.contact_law!r} (the deck maps "
+                       f"{', '.join(TANGENTIAL_MODELS)})")
+    elif model.has_rotations(cfg.contact_law) and cfg.eta_t != 0.0:
+        refused.append(f"eta_t = {cfg.eta_t!r} with contact_law = {cfg.contact_law!r} (a sliding "
+                       "contact's spring carries the whole Coulomb force in shearjam, the force "
+                       "less its dashpot in LAMMPS; the laws agree with eta_t = 0)")
     if cfg.dim == 4:
         refused.append("dim = 4 (LAMMPS simulates D = 2 and 3 only)")
     if cfg.delta not in MAPPED_DELTAS:
@@ -116,19 +125,29 @@ def pair_coeff_lines(cfg: RunConfig) -> list[str]:
     -eta g_t, is ``linear_nohistory`` with damping multiplier 1 and a Coulomb cap mu |F_n|
     that never binds (mu = TANGENTIAL_MU); with ``fix nve`` the particles do not rotate, so
     the contact-point velocity is g_t.
+
+    The frictional laws (eta_t = 0: ``check_mappable``): ``frictional`` is
+    ``linear_history kt 0 mu``, the spring -kt xi capped at mu |F_n|; ``hertz_mindlin`` is
+    ``mindlin kt/sqrt(R_eff) 0 mu``, whose stiffness k_t a with a = sqrt(R_eff delta) is
+    shearjam's kt delta^(1/2).
     """
-    tangential = (f"1.0 {TANGENTIAL_MU!r}" if cfg.tangential_damping else "0.0 0.0")
+    law = TANGENTIAL_MODELS[cfg.contact_law]
     radii = [0.5 * d for d in cfg.diameters]
     lines = []
     for i, ri in enumerate(radii):
         for j in range(i, len(radii)):
-            rj = radii[j]
+            root_r = math.sqrt(ri * radii[j] / (ri + radii[j]))
             if cfg.delta == 1.0:
-                model, kn = "hooke", cfg.k
+                normal, kn = "hooke", cfg.k
             else:
-                model, kn = "hertz", cfg.k / math.sqrt(ri * rj / (ri + rj))
-            lines.append(f"pair_coeff {i + 1} {j + 1} {model} {kn!r} {cfg.eta!r} "
-                         f"tangential linear_nohistory {tangential} damping velocity"
+                normal, kn = "hertz", cfg.k / root_r
+            if law == "linear_nohistory":
+                tangential = f"1.0 {TANGENTIAL_MU!r}" if cfg.tangential_damping else "0.0 0.0"
+            else:
+                kt = cfg.kt if law == "linear_history" else cfg.kt / root_r
+                tangential = f"{kt!r} 0.0 {cfg.mu!r}"
+            lines.append(f"pair_coeff {i + 1} {j + 1} {normal} {kn!r} {cfg.eta!r} "
+                         f"tangential {law} {tangential} damping velocity"
                          + (" limit_damping" if cfg.clamp else ""))
     return lines
 
@@ -218,7 +237,9 @@ def setup_commands(cfg: RunConfig, dt: float) -> list[str]:
         # Lees-Edwards: the image above moves at +rate L and is shifted by the tilt xy;
         # remap v adds -+ rate L to the x velocity of an atom crossing the y boundary
         f"fix shear all deform 1 xy erate {cfg.rate!r} remap v flip yes",
-        "fix integrate all nve",
+        # rotations with the frictional laws: the moment of inertia of a disk or a sphere
+        ("fix integrate all nve" if not model.has_rotations(cfg.contact_law)
+         else f"fix integrate all nve/sphere{' disc' if d == 2 else ''}"),
         *plane,
         # peculiar velocities u = v - rate (y - ylo) e_x; T = sum m u^2 / (D N)
         "compute tpec all temp/deform",

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from shearjam import model
 from shearjam._files import atomic_write
 from shearjam._version import __version__
 from shearjam.config import EngineSettings, RunConfig, split_settings
@@ -92,7 +93,7 @@ def load(directory: str | Path | None, config: RunConfig,
     meta, arrays = _read(path)
     _check_schema(path, meta)
     saved, saved_settings = _configs(meta, path)
-    frictional = saved.contact_law == "frictional"
+    frictional = model.has_rotations(saved.contact_law)
     if frictional:
         from shearjam.md import friction
 
@@ -203,7 +204,7 @@ def _check_arrays(path: Path, meta: dict, cfg: RunConfig, arrays: dict[str, np.n
         n_records = total // block
     except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
         raise _damaged(path, f"its schedule is unreadable: {exc}") from None
-    frictional = cfg.contact_law == "frictional"
+    frictional = model.has_rotations(cfg.contact_law)
     if frictional:
         from shearjam.md import friction
 
@@ -223,7 +224,7 @@ def _check_arrays(path: Path, meta: dict, cfg: RunConfig, arrays: dict[str, np.n
     if frictional:
         r = friction.rotation_components(d)
         for name, shape in (("omega", (n, r)), ("omega_pred", (n, r)), ("torque", (n, r)),
-                            ("history", (n, nbr.shape[1], d))):
+                            ("history", friction.history_shape(cfg, nbr.shape[1]))):
             if arrays[name].shape != shape:
                 raise _damaged(path, f"{name} has shape {arrays[name].shape}, not {shape}")
     if not (arrays["pair_i"].shape == arrays["pair_j"].shape == arrays["pair_image"].shape) \

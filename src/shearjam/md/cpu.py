@@ -104,7 +104,7 @@ def build_growing(state: EngineState, step: int, saved: fr.Saved | None = None) 
          state.pair_image) = lists[:6]
     if state.frictional:
         if state.history.shape[1] != state.outer_nbr.shape[1]:
-            state.history = np.zeros((cfg.n, state.outer_nbr.shape[1], cfg.dim))
+            state.history = np.zeros(fr.history_shape(cfg, state.outer_nbr.shape[1]))
         if saved is not None:
             fr.carry_history(saved.nbr, saved.count, saved.history, state.outer_nbr,
                              state.outer_count, state.history)

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from shearjam import _signals
+from shearjam import _signals, model
 from shearjam.config import EngineSettings, RunConfig, check_memory, check_real
 from shearjam.errors import ConfigError, Interrupted
 from shearjam.md import checkpoint as ckpt
@@ -58,7 +58,7 @@ def initial_state(cfg: RunConfig, settings: EngineSettings | None = None,
     packing = random_packing(cfg) if packing is None else packing
     sched = Schedule.for_config(cfg, settings.max_records) if schedule is None else schedule
     n, d = cfg.n, cfg.dim
-    frictional = cfg.contact_law == "frictional"
+    frictional = model.has_rotations(cfg.contact_law)
     nobs = (fr.n_observables(d) if frictional
             else itg.n_observables(d, bath=cfg.dynamics != "inertial"))
     capacity = neighbor_capacity(d, cfg.number_density, float(packing.diameters.max()),
@@ -79,7 +79,7 @@ def initial_state(cfg: RunConfig, settings: EngineSettings | None = None,
     if frictional:  # at rest, no springs yet
         r = fr.rotation_components(d)
         state.omega, state.omega_pred, state.torque = (np.zeros((n, r)) for _ in range(3))
-        state.history = np.zeros((n, capacity, d))
+        state.history = np.zeros(fr.history_shape(cfg, capacity))
     build_growing(state, state.step)
     ensure_scratch(state, 1)
     s = state.scratch
@@ -157,7 +157,7 @@ def continue_state(previous: EngineState, config: RunConfig,
     if state.frictional:
         state.omega, state.omega_pred, state.torque = (
             getattr(previous, name).copy() for name in ("omega", "omega_pred", "torque"))
-        state.history = np.zeros((n, capacity, d))
+        state.history = np.zeros(fr.history_shape(config, capacity))
         saved = fr.Saved(previous.outer_nbr, previous.outer_count, previous.history)
     build_growing(state, 0, saved)
     ensure_scratch(state, 1)

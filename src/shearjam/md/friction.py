@@ -15,7 +15,8 @@ the contact's power on the relative surface motion, which is what the energy ide
 
 The step is the one of ``integrator`` (kick, drift, forces at the predicted velocities,
 kick), with I d omega / dt = tau kicked alongside u (no SLLOD term: the streaming is a
-translation). The tangential spring of each contact lives in ``history`` [N, capacity, D],
+translation). The tangential spring of each contact lives in ``history`` [N, capacity, W]
+(W = the law's ``history_width``: the spring's D components, and whatever else the law keeps),
 aligned with the Verlet list (entry m of row i is the pair (i, nbr[i, m])); the force loop
 reads the Verlet list, so the short-list rebuilds do not touch it. At a Verlet rebuild the
 old list is kept (``Saved``) and every new entry takes the spring of the same pair (i, j)
@@ -38,7 +39,7 @@ import numpy as np
 from numba import njit
 
 from shearjam.md._intrinsics import stack_vector
-from shearjam.md.contact.frictional import pair_energy, pair_history
+from shearjam.md.contact import history_pair, history_release, law_for, pair_energy
 from shearjam.md.forces import M_CONTACTS, M_DISSIPATION, M_EPOT, M_MAX_OVERLAP, M_VIRIAL_XY, Pairs
 from shearjam.md.forces import rattler_free_contacts as _rattler_free
 from shearjam.md.geometry import image_shifts, n_image_codes
@@ -100,6 +101,12 @@ def rotation_components(dim: int) -> int:
     return 1 if dim == 2 else 3
 
 
+def history_shape(cfg, capacity: int) -> tuple[int, int, int]:
+    """Shape [N, capacity, W] of the contact history of a run with Verlet rows of
+    ``capacity`` entries: W is the width its law declares (``contact`` ``history_width``)."""
+    return (cfg.n, capacity, law_for(cfg).history_width(cfg.dim))
+
+
 def layout() -> dict[str, int]:
     """The friction index tables (FR_*, N_FR), as checkpoints record them."""
     return {"FR_SLIDING": FR_SLIDING, "FR_OMEGA": FR_OMEGA, "FR_POWER": FR_POWER, "N_FR": N_FR}
@@ -108,7 +115,8 @@ def layout() -> dict[str, int]:
 class Rotation(NamedTuple):
     """Rotational state and contact history: omega, omega_pred (predicted, for the
     dashpots), torque [N, R] (1/time, 1/time, force length), inertia [N] (mass length^2),
-    history [N, capacity, D] (the tangential spring of each Verlet entry, length)."""
+    history [N, capacity, W] (the tangential spring of each Verlet entry, length, and what
+    else the law keeps: ``contact`` ``history_width``)."""
 
     omega: np.ndarray
     omega_pred: np.ndarray
@@ -119,7 +127,7 @@ class Rotation(NamedTuple):
 
 class Saved(NamedTuple):
     """The Verlet list and history before a rebuild: nbr [N, capacity] uint32,
-    count [N] int32, history [N, capacity, D]."""
+    count [N] int32, history [N, capacity, W]."""
 
     nbr: np.ndarray
     count: np.ndarray
@@ -190,6 +198,7 @@ def frictional_forces(x, u, upred, rot, diam, nbr, image, count, shifts, rate, d
     omega, omega_pred, torque, inertia, hist = rot
     n = x.shape[0]
     cap = nbr.shape[1]
+    width = hist.shape[2]  # the law's history_width
     xs = x.reshape(x.size)
     us = u.reshape(u.size)
     ups = upred.reshape(upred.size)
@@ -224,7 +233,7 @@ def frictional_forces(x, u, upred, rot, diam, nbr, image, count, shifts, rate, d
     for i in range(n):
         for m in range(count[i]):
             j = nbr[i, m]
-            base = (i * cap + m) * dim
+            base = (i * cap + m) * width
             rc = image[i, m] * dim
             sig = 0.5 * (diam[i] + diam[j])
             r2 = 0.0
@@ -233,11 +242,7 @@ def frictional_forces(x, u, upred, rot, diam, nbr, image, count, shifts, rate, d
                 r2 += dr[a] * dr[a]
             if r2 >= sig * sig:
                 # an open contact forgets its spring, and the spring's energy is lost
-                s2 = 0.0
-                for a in range(dim):
-                    s2 += hs[base + a] * hs[base + a]
-                    hs[base + a] = 0.0
-                dissipation += 0.5 * par.kt * s2 / dt
+                dissipation += history_release(par, hs, base, dim) / dt
                 continue
             r = np.sqrt(r2)
             inv_r = 1.0 / r
@@ -250,8 +255,8 @@ def frictional_forces(x, u, upred, rot, diam, nbr, image, count, shifts, rate, d
             aj = 0.5 * (diam[j] - overlap)
             _surface_velocity(gh, us, ws, i, j, rate, dr, nvec, ai, aj, dim)
             _surface_velocity(gp, ups, wps, i, j, rate, dr, nvec, ai, aj, dim)
-            f_el, lost, sliding, u_t = pair_history(par, nvec, overlap, gh, gp, hs, base, vt,
-                                                     ft, fij, dt, dim)
+            f_el, lost, sliding, u_t = history_pair(par, nvec, overlap, gh, gp, hs, base, vt,
+                                                    ft, fij, dt, dim)
             for a in range(dim):
                 fs[i * dim + a] += fij[a]
                 fs[j * dim + a] -= fij[a]

@@ -55,7 +55,7 @@ def time_series(state: EngineState) -> dict[str, np.ndarray]:
     extra = {}
     if cfg.dynamics != "inertial":
         extra["bath_dissipation"] = rec[:, itg.obs_bath(d)]
-    if cfg.contact_law == "frictional":
+    if model.has_rotations(cfg.contact_law):
         # friction: the power -gammadot V P_yx is integrated at every step (md.friction)
         from shearjam.md import friction as fr
 

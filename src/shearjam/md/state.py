@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from shearjam import model
 from shearjam.config import EngineSettings, RunConfig
 from shearjam.md import integrator as itg
 from shearjam.md.geometry import shift_table, wrap_positions
@@ -105,7 +106,7 @@ class EngineState:
     @property
     def frictional(self) -> bool:
         """Whether the run has rotations and contact history (``md.friction``)."""
-        return self.config.contact_law == "frictional"
+        return model.has_rotations(self.config.contact_law)
 
     def array_names(self) -> tuple[str, ...]:
         """The names of the arrays that make up this state (checkpoints save them)."""

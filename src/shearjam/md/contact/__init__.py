@@ -12,15 +12,19 @@ A law module provides
 - ``reference(par, rij, g, sigma, tangential)``, the same law in numpy over M contacts;
 - ``stiffness(par)`` at unit overlap (time-step bound), ``elastic_force`` and
   ``elastic_energy`` in numpy;
-- ``HISTORY_WIDTH``, the float64 values it keeps per pair between steps (0: none). A law
-  with history (``frictional``: a tangential spring) has no ``pair``, ``reference`` or
-  ``tangential`` option: its kernel ``pair_history`` needs the contact's history and the
-  rotations, and runs in the force loop of ``md.friction``, which keeps the history with the
-  contact across list rebuilds.
+- ``history_width(dim)``, the float64 values it keeps per pair between steps (0: none). A
+  law with history (``frictional``, ``hertz_mindlin``: a tangential spring; rotations in
+  ``model.LAWS``) has no ``pair``, ``reference`` or ``tangential`` option: its kernel
+  ``pair_history`` needs the contact's history and the rotations, ``release`` forgets the
+  history of a contact that opened, and both run in the force loop of ``md.friction``,
+  which allocates the history (``history_width`` wide), keeps it with the contact across
+  list rebuilds and saves it in checkpoints. Its numpy reference is of one step
+  (``hertz_mindlin.reference_step``).
 
-The force loop calls the generic ``pair_force`` and ``pair_energy`` below; numba resolves
-them by the class of the parameter record to the law's kernels and inlines them, so a new law
-is one new module and one entry in ``LAWS``.
+The force loops call the generic ``pair_force``, ``pair_energy``, ``history_pair`` and
+``history_release`` below; numba resolves them by the class of the parameter record to the
+law's kernels and inlines them, so a new law is one new module and one entry in ``LAWS``
+(and its declaration in ``model.LAWS``).
 """
 
 from __future__ import annotations
@@ -32,13 +36,14 @@ import numpy as np
 from numba.extending import overload
 
 from shearjam import model
-from shearjam.md.contact import frictional, power_law
+from shearjam.md.contact import frictional, hertz_mindlin, power_law
 
 if TYPE_CHECKING:
     from shearjam.config import RunConfig
 
 #: the registered laws by name
-LAWS: dict[str, ModuleType] = {"power_law": power_law, "frictional": frictional}
+LAWS: dict[str, ModuleType] = {"power_law": power_law, "frictional": frictional,
+                               "hertz_mindlin": hertz_mindlin}
 #: the law of a configuration that names none (``RunConfig.contact_law``'s default)
 DEFAULT_LAW = model.DEFAULT_LAW
 
@@ -56,6 +61,16 @@ def pair_force(par, tangential, dr, inv_r, overlap, g, fij, dim):
 def pair_energy(par, overlap, f_el):
     """Compiled only: the ``pair_energy`` of the law whose record ``par`` is."""
     raise NotImplementedError("pair_energy runs inside compiled kernels only")
+
+
+def history_pair(par, nvec, overlap, gh, gp, hs, base, vt, ft, fij, dt, dim):
+    """Compiled only: the ``pair_history`` kernel of the law whose record ``par`` is."""
+    raise NotImplementedError("history_pair runs inside compiled kernels only")
+
+
+def history_release(par, hs, base, dim):
+    """Compiled only: the ``release`` kernel of the law whose record ``par`` is."""
+    raise NotImplementedError("history_release runs inside compiled kernels only")
 
 
 def _law_of(par_type: object) -> ModuleType | None:
@@ -86,6 +101,32 @@ def _pair_energy(par, overlap, f_el):
 
     def impl(par, overlap, f_el):
         return kernel(par, overlap, f_el)
+
+    return impl
+
+
+@overload(history_pair, inline="always")
+def _history_pair(par, nvec, overlap, gh, gp, hs, base, vt, ft, fij, dt, dim):
+    law = _law_of(par)
+    if law is None or not hasattr(law, "pair_history"):
+        return None
+    kernel = law.pair_history
+
+    def impl(par, nvec, overlap, gh, gp, hs, base, vt, ft, fij, dt, dim):
+        return kernel(par, nvec, overlap, gh, gp, hs, base, vt, ft, fij, dt, dim)
+
+    return impl
+
+
+@overload(history_release, inline="always")
+def _history_release(par, hs, base, dim):
+    law = _law_of(par)
+    if law is None or not hasattr(law, "release"):
+        return None
+    kernel = law.release
+
+    def impl(par, hs, base, dim):
+        return kernel(par, hs, base, dim)
 
     return impl
 

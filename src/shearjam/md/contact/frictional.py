@@ -23,19 +23,23 @@ energy of its spring, which counts as dissipated in that step.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from numba import njit
 
 from shearjam.md.contact import power_law
+from shearjam.md.target import fmax, formula
 
 if TYPE_CHECKING:
     from shearjam.config import RunConfig
 
-#: float64 values of history per pair: the tangential spring xi, D of them (D = 2, 3; the
-#: arrays are [N, capacity, D]), at most 3
-HISTORY_WIDTH = 3
+
+
+def history_width(dim: int) -> int:
+    """float64 values of history per pair: the tangential spring xi, D of them (the history
+    arrays are [N, capacity, D])."""
+    return dim
 
 
 class FrictionalParams(NamedTuple):
@@ -86,7 +90,64 @@ def elastic_energy(par: FrictionalParams, overlap: np.ndarray | float) -> np.nda
     return power_law.elastic_energy(normal_part(par), overlap)
 
 
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+@formula(contract=True)
+def spring_turn(hs, base, nvec, gp, gh, ft, dim):
+    """The normal parts of a contact's relative velocities and its spring turned into the
+    current tangent plane: ft[D] = the spring xi = hs[base : base + D] less its normal part.
+    Returns (g_n at the predicted velocities gp, g_n at the half step gh, |xi|^2,
+    |ft|^2, the factor sqrt(|xi|^2 / |ft|^2) that gives ft the spring's length; 0 when
+    nothing is left in the plane)."""
+    gn = 0.0
+    ghn = 0.0
+    xn = 0.0
+    old2 = 0.0
+    for a in range(dim):
+        gn += gp[a] * nvec[a]
+        ghn += gh[a] * nvec[a]
+        xn += hs[base + a] * nvec[a]
+        old2 += hs[base + a] * hs[base + a]
+    new2 = 0.0
+    for a in range(dim):
+        ft[a] = hs[base + a] - xn * nvec[a]
+        new2 += ft[a] * ft[a]
+    turn = math.sqrt(old2 / new2) if new2 > 0.0 else 0.0
+    return gn, ghn, old2, new2, turn
+
+
+@formula(contract=True)
+def spring_trial(hs, base, nvec, gp, gh, gn, ghn, turn, kt, eta_t, vt, ft, dt, dim):
+    """The spring advanced: xi = turn ft + v_t(half step) dt into hs[base : base + D], the
+    tangential velocity vt[D] at the predicted velocities, and the trial force
+    ft = -kt xi - eta_t vt (kt [force / length], the spring's stiffness now). Returns
+    |ft|^2."""
+    trial2 = 0.0
+    for a in range(dim):
+        vt[a] = gp[a] - gn * nvec[a]
+        xi = turn * ft[a] + dt * (gh[a] - ghn * nvec[a])
+        hs[base + a] = xi
+        ft[a] = -kt * xi - eta_t * vt[a]
+        trial2 += ft[a] * ft[a]
+    return trial2
+
+
+@formula(contract=True)
+def spring_slide(hs, base, vt, ft, trial2, cap, kt, dim):
+    """Coulomb sliding: ft scaled to the cap, the spring set to carry it alone,
+    xi = -ft / kt. Returns (kt |xi|^2 / 2 after, ft . vt)."""
+    scale = cap / math.sqrt(trial2)
+    u_new = 0.0
+    power = 0.0
+    for a in range(dim):
+        ft[a] *= scale
+        xi = -ft[a] / kt
+        hs[base + a] = xi
+        u_new += xi * xi
+        power += ft[a] * vt[a]
+    u_new *= 0.5 * kt
+    return u_new, power
+
+
+@formula(contract=True)
 def pair_history(par, nvec, overlap, gh, gp, hs, base, vt, ft, fij, dt, dim):
     """One contact: force on i from j into fij[D], its tangential part into ft[D], the spring
     xi = hs[base : base + D] updated in place.
@@ -99,46 +160,18 @@ def pair_history(par, nvec, overlap, gh, gp, hs, base, vt, ft, fij, dt, dim):
     """
     f_el = par.k * overlap
     if par.expo != 1.0:
-        f_el = f_el * np.sqrt(overlap) if par.expo == 1.5 else par.k * overlap**par.expo
-    gn = 0.0
-    ghn = 0.0
-    xn = 0.0
-    old2 = 0.0
-    for a in range(dim):
-        gn += gp[a] * nvec[a]
-        ghn += gh[a] * nvec[a]
-        xn += hs[base + a] * nvec[a]
-        old2 += hs[base + a] * hs[base + a]
-    fn = max(f_el - par.eta * gn, 0.0 if par.clamp else -np.inf)
+        f_el = f_el * math.sqrt(overlap) if par.expo == 1.5 else par.k * overlap**par.expo
+    gn, ghn, old2, new2, turn = spring_turn(hs, base, nvec, gp, gh, ft, dim)
+    fn = fmax(f_el - par.eta * gn, 0.0 if par.clamp else -math.inf)
     lost = (f_el - fn) * gn
-    # turn the spring into the tangent plane, keeping its length
-    new2 = 0.0
-    for a in range(dim):
-        ft[a] = hs[base + a] - xn * nvec[a]
-        new2 += ft[a] * ft[a]
-    turn = np.sqrt(old2 / new2) if new2 > 0.0 else 0.0
     u_old = 0.5 * par.kt * old2 if new2 > 0.0 else 0.0
-    trial2 = 0.0
-    for a in range(dim):
-        vt[a] = gp[a] - gn * nvec[a]
-        xi = turn * ft[a] + dt * (gh[a] - ghn * nvec[a])
-        hs[base + a] = xi
-        ft[a] = -par.kt * xi - par.eta_t * vt[a]
-        trial2 += ft[a] * ft[a]
+    trial2 = spring_trial(hs, base, nvec, gp, gh, gn, ghn, turn, par.kt, par.eta_t, vt, ft,
+                          dt, dim)
     cap = par.mu * abs(fn)
     sliding = trial2 > cap * cap
     if sliding:
         # Coulomb: the force at the cap, the spring carrying it alone
-        scale = cap / np.sqrt(trial2)
-        u_new = 0.0
-        power = 0.0
-        for a in range(dim):
-            ft[a] *= scale
-            xi = -ft[a] / par.kt
-            hs[base + a] = xi
-            u_new += xi * xi
-            power += ft[a] * vt[a]
-        u_new *= 0.5 * par.kt
+        u_new, power = spring_slide(hs, base, vt, ft, trial2, cap, par.kt, dim)
         lost += -power - (u_new - u_old) / dt
     else:
         u_new = 0.0
@@ -151,7 +184,18 @@ def pair_history(par, nvec, overlap, gh, gp, hs, base, vt, ft, fij, dt, dim):
     return f_el, lost, sliding, u_new
 
 
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+@formula(contract=True)
+def release(par, hs, base, dim):
+    """A contact that opened: its spring zeroed; returns the energy kt |xi|^2 / 2 it
+    stored."""
+    s2 = 0.0
+    for a in range(dim):
+        s2 += hs[base + a] * hs[base + a]
+        hs[base + a] = 0.0
+    return 0.5 * par.kt * s2
+
+
+@formula(contract=True)
 def pair_energy(par, overlap, f_el):
     """Normal elastic energy of a contact from its overlap and k delta^Delta [energy] (the
     tangential spring's is returned by ``pair_history``)."""

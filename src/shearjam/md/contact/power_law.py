@@ -11,7 +11,7 @@ The elastic part k delta^Delta n derives from U(delta) = k delta^(Delta+1) / (De
 dissipated power of a contact is (k delta^Delta n - F_ij) . g_ij >= 0. Units: k in
 force / length^Delta, eta in mass / time.
 
-The law has no per-pair history (``HISTORY_WIDTH = 0``): its force depends on the present
+The law has no per-pair history (``history_width`` 0): its force depends on the present
 geometry and velocities only.
 """
 
@@ -27,8 +27,10 @@ from shearjam.md.target import fmax, formula
 if TYPE_CHECKING:
     from shearjam.config import RunConfig
 
-#: float64 values of per-pair history (e.g. a tangential spring) the law keeps: none
-HISTORY_WIDTH = 0
+
+def history_width(dim: int) -> int:
+    """float64 values of per-pair history (e.g. a tangential spring) the law keeps: none."""
+    return 0
 
 
 class PowerLawParams(NamedTuple):

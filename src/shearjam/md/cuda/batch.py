@@ -37,7 +37,7 @@ def check_supported(cfg: RunConfig) -> None:
 
     name = getattr(cfg, "contact_law", DEFAULT_LAW)
     law = law_for(cfg)
-    if name not in CUDA_LAWS or getattr(law, "HISTORY_WIDTH", 0) > 0:
+    if name not in CUDA_LAWS or law.history_width(cfg.dim) > 0:
         raise ConfigError(f"contact_law = {name!r} is not implemented by the cuda backend "
                           f"(it has: {', '.join(CUDA_LAWS)}; laws with per-pair history are "
                           "CPU only); use --backend cpu")

@@ -2,7 +2,7 @@
 (``md.contact``, ``md.cuda.primitives.on_device``), the same code as the CPU force loops inline.
 
 ``CUDA_LAWS`` names the laws the cuda backend implements; a law with per-pair history
-(``HISTORY_WIDTH > 0``) would need that history carried through the GPU list rebuilds, which
+(``history_width > 0``) would need that history carried through the GPU list rebuilds, which
 this backend does not do.
 """
 
