@@ -26,14 +26,19 @@ def result():
 def test_to_pandas_has_a_column_per_scalar_and_tensor_component(result):
     df = result.to_pandas()
     records = result.timeseries["T"].shape[0]
-    tensor = [f"pressure_tensor_{a}{b}" for a in "xyz" for b in "xyz"]
-    scalars = [k for k, v in result.timeseries.items() if v.ndim == 1]
-    assert df.shape == (records, len(scalars) + 9)
-    assert list(df.columns) == [*scalars[:scalars.index("max_overlap") + 1], *tensor,
-                                *scalars[scalars.index("max_overlap") + 1:]]
-    assert "pressure_tensor" not in df.columns
-    np.testing.assert_array_equal(df["pressure_tensor_xy"],
-                                  result.timeseries["pressure_tensor"][:, 0, 1])
+    # each tensor series (the pressure tensor and its kinetic and contact parts) becomes
+    # its nine components, in place
+    expected = []
+    for key, value in result.timeseries.items():
+        expected += ([key] if value.ndim == 1 else
+                     [f"{key}_{a}{b}" for a in "xyz" for b in "xyz"])
+    tensors = [k for k, v in result.timeseries.items() if v.ndim == 3]
+    assert tensors == ["pressure_tensor", "pressure_tensor_kinetic", "pressure_tensor_contact"]
+    assert df.shape == (records, len(expected))
+    assert list(df.columns) == expected
+    assert not set(tensors) & set(df.columns)
+    for key in tensors:
+        np.testing.assert_array_equal(df[f"{key}_xy"], result.timeseries[key][:, 0, 1])
     assert df.attrs["units"]["S"] == "m sigma0^-1 tau^-2"  # a stress in D = 3
     assert df.attrs["units"]["pressure_tensor_xy"] == "m sigma0^-1 tau^-2"
     assert df.attrs["units"]["time"] == "tau" and df.attrs["units"]["T"] == "m sigma0^2 tau^-2"

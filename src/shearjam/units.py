@@ -74,6 +74,13 @@ SERIES_INFO: dict[str, tuple[str, str]] = {
     "epot": ("energy", "elastic energy per particle"),
     "max_overlap": ("1", "largest overlap / contact distance (mean over the record)"),
     "pressure_tensor": ("stress", "pressure tensor P_ab, kinetic plus contact part [D, D]"),
+    "pressure_tensor_kinetic": ("stress", "kinetic part of P_ab, m sum_i u_a u_b / V [D, D]"),
+    "pressure_tensor_contact": ("stress", "contact part of P_ab, sum_{i<j} r_a F_b / V "
+                                "[D, D]"),
+    "P_kinetic": ("stress", "kinetic part of the pressure, n T"),
+    "P_contact": ("stress", "contact part of the pressure"),
+    "S_kinetic": ("stress", "kinetic part of the measured shear stress -P_xy"),
+    "S_contact": ("stress", "contact part of the measured shear stress -P_xy"),
     "bath_dissipation": ("power", "dissipation of the background bath zeta sum |u|^2"),
     "sliding_fraction": ("1", "fraction of the contacts sliding at the Coulomb limit"),
     "omega_z": ("rate", "mean angular velocity about z (compare -rate / 2)"),

@@ -28,7 +28,8 @@ from shearjam._files import atomic_write
 from shearjam._version import __version__
 from shearjam.config import EngineSettings, RunConfig, split_settings
 from shearjam.errors import DamagedFileError, ShearjamError
-from shearjam.md.state import STATE_ARRAYS, EngineState, Schedule
+from shearjam.md import friction as fr
+from shearjam.md.state import STATE_ARRAYS, EngineState, Schedule, record_columns, record_width
 
 FILENAME = "checkpoint.npz"
 #: 2: configuration and engine settings apart, layout recorded; 1 (no key): shearjam 0.1
@@ -63,11 +64,10 @@ def write(state: EngineState, directory: str | Path, trajectory: str | None = No
         "version": __version__, "box": state.box,
         "schedule": vars(state.schedule), "fire_iterations": state.fire_iterations,
         "wall_s": state.wall_s, "timed_steps": state.timed_steps, "strain0": state.strain0,
+        "record_columns": record_columns(state.config, state.kinetic_slot >= 0),
     }
     if state.frictional:
-        from shearjam.md import friction
-
-        meta["friction_layout"] = friction.layout()
+        meta["friction_layout"] = fr.layout()
     if trajectory is not None:
         meta["trajectory_chain"] = trajectory
     # a full disk: the checkpoint before this one is still there
@@ -95,10 +95,8 @@ def load(directory: str | Path | None, config: RunConfig,
     saved, saved_settings = _configs(meta, path)
     frictional = model.has_rotations(saved.contact_law)
     if frictional:
-        from shearjam.md import friction
-
-        names = STATE_ARRAYS + friction.FRICTION_ARRAYS
-        if meta.get("friction_layout") != friction.layout():
+        names = STATE_ARRAYS + fr.FRICTION_ARRAYS
+        if meta.get("friction_layout") != fr.layout():
             raise ShearjamError(
                 f"checkpoint {path} was written by shearjam {meta.get('version', '?')}, whose "
                 f"frictional records are laid out differently from this version's "
@@ -205,12 +203,18 @@ def _check_arrays(path: Path, meta: dict, cfg: RunConfig, arrays: dict[str, np.n
     except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
         raise _damaged(path, f"its schedule is unreadable: {exc}") from None
     frictional = model.has_rotations(cfg.contact_law)
-    if frictional:
-        from shearjam.md import friction
-
-        nobs = friction.n_observables(d)
-    else:
-        nobs = itg.n_observables(d, bath=cfg.dynamics != "inertial")
+    nobs = record_width(cfg)
+    kinetic = arrays["acc"].shape != (nobs - d * d,)
+    if not kinetic:
+        # written before the records ended with the kinetic part of the pressure tensor:
+        # resumed in that layout, whose records lack it (integrator.kinetic_slot)
+        nobs -= d * d
+    names = meta.get("record_columns")  # (absent before this version)
+    if names is not None and names != record_columns(cfg, kinetic):
+        raise ShearjamError(
+            f"checkpoint {path} was written by shearjam {meta.get('version', '?')}, whose "
+            f"record columns ({', '.join(names)}) differ from this version's ({__version__}); "
+            "it cannot be resumed: remove it to start the run over")
     want = {"x": (n, d), "u": (n, d), "f": (n, d), "upred": (n, d), "x_ref": (n, d),
             "diam": (n,), "outer_count": (n,), "istate": (itg.N_ISTATE,),
             "fstate": (itg.N_FSTATE,), "acc": (nobs,), "records": (n_records, nobs),
@@ -222,9 +226,9 @@ def _check_arrays(path: Path, meta: dict, cfg: RunConfig, arrays: dict[str, np.n
     if nbr.ndim != 2 or nbr.shape[0] != n or arrays["outer_image"].shape != nbr.shape:
         raise _damaged(path, "its neighbour list does not fit the configuration")
     if frictional:
-        r = friction.rotation_components(d)
+        r = fr.rotation_components(d)
         for name, shape in (("omega", (n, r)), ("omega_pred", (n, r)), ("torque", (n, r)),
-                            ("history", friction.history_shape(cfg, nbr.shape[1]))):
+                            ("history", fr.history_shape(cfg, nbr.shape[1]))):
             if arrays[name].shape != shape:
                 raise _damaged(path, f"{name} has shape {arrays[name].shape}, not {shape}")
     if not (arrays["pair_i"].shape == arrays["pair_j"].shape == arrays["pair_image"].shape) \

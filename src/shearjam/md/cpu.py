@@ -117,7 +117,7 @@ def step_chunk(state: EngineState, nsteps: int) -> None:
     flow = state.flow()
     skins = itg.Skins(eng.skin, eng.near_skin)
     sampling = itg.Sampling(state.schedule.sample_every, state.schedule.per_record,
-                            cfg.exclude_rattlers, temperature_bound(cfg))
+                            cfg.exclude_rattlers, temperature_bound(cfg), state.kinetic_slot)
     scratch = itg.Scratch(PairOutput(s["virial"], s["pair_measures"], s["contacts"]),
                           *s["buffers"])
     mid_step = False

@@ -35,7 +35,7 @@ from shearjam.md.kernels import for_config
 from shearjam.md.neighbors import NBR_DTYPE, neighbor_capacity
 from shearjam.md.result import RunResult, summarize
 from shearjam.md.start_state import InitialState, as_initial, note_start, resumed_record
-from shearjam.md.state import EngineState, Schedule
+from shearjam.md.state import EngineState, Schedule, record_width
 from shearjam.md.trajectory import D4_TRAJECTORY, TrajectoryWriter, resume_frames
 from shearjam.progress import ProgressBar
 
@@ -59,8 +59,7 @@ def initial_state(cfg: RunConfig, settings: EngineSettings | None = None,
     sched = Schedule.for_config(cfg, settings.max_records) if schedule is None else schedule
     n, d = cfg.n, cfg.dim
     frictional = model.has_rotations(cfg.contact_law)
-    nobs = (fr.n_observables(d) if frictional
-            else itg.n_observables(d, bath=cfg.dynamics != "inertial"))
+    nobs = record_width(cfg)
     capacity = neighbor_capacity(d, cfg.number_density, float(packing.diameters.max()),
                                  settings.skin)
     state = EngineState(
@@ -138,7 +137,7 @@ def continue_state(previous: EngineState, config: RunConfig,
     old = previous.config
     strain = previous.strain0 + old.rate * old.dt * previous.step
     sched = Schedule.for_config(config, settings.max_records)
-    nobs = previous.acc.shape[0]
+    nobs = record_width(config)
     n, d = config.n, config.dim
     capacity = previous.outer_nbr.shape[1]
     state = EngineState(

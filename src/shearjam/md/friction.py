@@ -26,7 +26,8 @@ not in contact has its spring zeroed by the force loop.
 Records: the inertial layout, then at ``obs_friction(D)`` the fraction of sliding contacts
 (FR_SLIDING), the mean angular velocity about z (FR_OMEGA; -gammadot/2 in a rigidly rotating
 flow), both measured, and the power of the shear -gammadot V P_yx (FR_POWER), integrated at
-every step like S and the dissipation.
+every step like S and the dissipation; last, as in every layout, the kinetic part of the
+pressure tensor (``integrator.kinetic_slot``).
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ import numpy as np
 from numba import njit
 
 from shearjam.md._intrinsics import stack_vector
-from shearjam.md.contact import history_pair, history_release, law_for, pair_energy
+from shearjam.md.contact import history_pair, history_release, history_stride, law_for, pair_energy
 from shearjam.md.forces import M_CONTACTS, M_DISSIPATION, M_EPOT, M_MAX_OVERLAP, M_VIRIAL_XY, Pairs
 from shearjam.md.forces import rattler_free_contacts as _rattler_free
 from shearjam.md.geometry import image_shifts, n_image_codes
@@ -90,8 +91,9 @@ def obs_friction(dim: int) -> int:
 
 
 def n_observables(dim: int) -> int:
-    """Columns of the records of a frictional run."""
-    return obs_friction(dim) + N_FR
+    """Columns of the records of a frictional run: the inertial layout's tensor, the
+    friction columns, the kinetic part of the tensor (``integrator.kinetic_slot``)."""
+    return obs_friction(dim) + N_FR + dim * dim
 
 
 def rotation_components(dim: int) -> int:
@@ -198,7 +200,7 @@ def frictional_forces(x, u, upred, rot, diam, nbr, image, count, shifts, rate, d
     omega, omega_pred, torque, inertia, hist = rot
     n = x.shape[0]
     cap = nbr.shape[1]
-    width = hist.shape[2]  # the law's history_width
+    width = history_stride(par, dim)  # the law's history_width, known at compile time
     xs = x.reshape(x.size)
     us = u.reshape(u.size)
     ups = upred.reshape(upred.size)
@@ -334,7 +336,7 @@ def advance(particles, lists, rot, saved, par, flow, skins, sampling, nsteps, bo
     out, _vbuf, _mbuf = scratch
     virial, pair_measures, contacts = out
     dt, rate, mass, box, zeta = flow.dt, flow.rate, flow.mass, flow.box, flow.zeta
-    sample_every, per_record, exclude_rattlers, t_max = sampling
+    sample_every, per_record, exclude_rattlers, t_max, kinetic_slot = sampling
     n = x.shape[0]
     d = dim
     skin, near_skin = skins
@@ -398,7 +400,7 @@ def advance(particles, lists, rot, saved, par, flow, skins, sampling, nsteps, bo
             nc = pair_measures[M_CONTACTS]
             temp = add_measurement(acc, kinetic.reshape(d * d), 0, virial.reshape(d * d), 0,
                                    nc, pair_measures[M_EPOT], pair_measures[M_MAX_OVERLAP],
-                                   mass, volume, n, True, d)
+                                   mass, volume, n, True, kinetic_slot, d)
             acc[fr + FR_SLIDING] += fmeas[FM_SLIDING] / nc if nc > 0 else 0.0
             wz = 0.0
             for i in range(n):

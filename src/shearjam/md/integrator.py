@@ -81,7 +81,8 @@ OBS_ZNR = 4  # rattler-free coordination number (NaN unless requested)
 OBS_MAX_OVERLAP = 5  # largest overlap / contact distance
 OBS_S = 6  # shear stress -P_xy, time average of every step
 OBS_P = 7
-# with a bath (DRAG, OVERDAMPED) one more column follows the tensor: obs_bath(D)
+# with a bath (DRAG, OVERDAMPED) one more column follows the tensor: obs_bath(D); every
+# layout ends with the kinetic part of the tensor (``kinetic_slot``)
 
 #: RunConfig.dynamics (the DYN_* codes of ``sllod``) -> DYN_*
 DYNAMICS_CODES = {"inertial": DYN_INERTIAL, "drag": DYN_DRAG, "overdamped": DYN_OVERDAMPED}
@@ -111,9 +112,22 @@ MAX_OVERLAP_RATIO = 0.5
 
 
 def n_observables(dim: int, bath: bool = False) -> int:
-    """Columns of the records: the scalars, the pressure tensor, and with ``bath`` the bath
-    dissipation (``obs_bath``)."""
-    return OBS_P + dim * dim + (1 if bath else 0)
+    """Columns of the records: the scalars, the pressure tensor, with ``bath`` the bath
+    dissipation (``obs_bath``), and the kinetic part of the tensor (``kinetic_slot``)."""
+    return OBS_P + dim * dim + (1 if bath else 0) + dim * dim
+
+
+def kinetic_slot(columns: int, full: int, dim: int) -> int:
+    """First column of the kinetic part of the pressure tensor, m sum_i u_a u_b / V at
+    [slot + a D + b], in records of ``columns`` columns whose layout in this version has
+    ``full``: the last D^2 columns of every layout (``n_observables``,
+    ``friction.n_observables``). -1 where the records lack it: a run resumed from a
+    checkpoint of a version without it (its records end D^2 columns earlier)."""
+    if columns == full:
+        return full - dim * dim
+    if columns == full - dim * dim:
+        return -1
+    raise ValueError(f"records of {columns} columns, expected {full} or {full - dim * dim}")
 
 
 def obs_bath(dim: int) -> int:
@@ -157,12 +171,14 @@ class Skins(NamedTuple):
 class Sampling(NamedTuple):
     """The measurement schedule: a measurement every ``sample_every`` steps, ``per_record``
     of them per record, the rattler-free Z when ``exclude_rattlers``; the temperature above
-    which the run has blown up, ``t_max`` [energy]."""
+    which the run has blown up, ``t_max`` [energy]; the records' column of the kinetic
+    part of the pressure tensor (``kinetic_slot``; -1: none)."""
 
     sample_every: int
     per_record: int
     exclude_rattlers: bool
     t_max: float
+    kinetic_slot: int
 
 
 class Book(NamedTuple):
@@ -349,11 +365,12 @@ def add_every_step(acc, dissipation, kxy, virial_xy, mass, volume, inertia, extr
 
 @formula
 def add_measurement(acc, kinetic, k0, virial, v0, contacts, epot, max_ratio, mass, volume,
-                    n, inertia, d):
+                    n, inertia, kinetic_slot, d):
     """Add one measurement to the open record acc: the pressure tensor from the kinetic
     sum_i u_a u_b (per unit mass, at kinetic[k0 + a D + b]; none without ``inertia``) and
-    the virial sum_{i<j} r_a F_b (at virial[v0 + a D + b]), T, Z, the elastic energy per
-    particle and the largest overlap ratio. Returns T [energy]."""
+    the virial sum_{i<j} r_a F_b (at virial[v0 + a D + b]), its kinetic part alone at
+    column ``kinetic_slot`` (when >= 0; zero without ``inertia``), T, Z, the elastic energy
+    per particle and the largest overlap ratio. Returns T [energy]."""
     kin = 0.0
     for a in range(d):
         kin += mass * kinetic[k0 + a * d + a]
@@ -361,6 +378,8 @@ def add_measurement(acc, kinetic, k0, virial, v0, contacts, epot, max_ratio, mas
             if inertia:
                 acc[OBS_P + a * d + b] += (mass * kinetic[k0 + a * d + b]
                                            + virial[v0 + a * d + b]) / volume
+                if kinetic_slot >= 0:
+                    acc[kinetic_slot + a * d + b] += mass * kinetic[k0 + a * d + b] / volume
             else:
                 acc[OBS_P + a * d + b] += virial[v0 + a * d + b] / volume
     temp = kin / (d * n)
@@ -474,7 +493,7 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
     out, vbuf, mbuf = scratch
     virial, pair_measures, contacts = out
     dt, rate, mass, box, zeta = flow.dt, flow.rate, flow.mass, flow.box, flow.zeta
-    sample_every, per_record, exclude_rattlers, t_max = sampling
+    sample_every, per_record, exclude_rattlers, t_max, kinetic_slot = sampling
     n = x.shape[0]
     d = dim
     all_i, all_j, all_image = lists.pair_i, lists.pair_j, lists.pair_image
@@ -567,7 +586,7 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
             temp = add_measurement(acc, kinetic.reshape(d * d), 0, virial.reshape(d * d), 0,
                                    pair_measures[M_CONTACTS], pair_measures[M_EPOT],
                                    pair_measures[M_MAX_OVERLAP], mass, volume, n,
-                                   dynamics != DYN_OVERDAMPED, d)
+                                   dynamics != DYN_OVERDAMPED, kinetic_slot, d)
             if exclude_rattlers:
                 c, kept = _rattler_free(x, diam, pairs, shifts, contacts, d)
                 acc[OBS_ZNR] += 2.0 * c / kept if kept > 0 else 0.0

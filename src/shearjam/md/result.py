@@ -1,14 +1,17 @@
 """Time series and steady-state averages of a finished run, and their files.
 
 Derived per record (docs/model.md, "Observables"): S = -P_xy, P = tr(P_ab)/D, power input
-gammadot S V, omega = gammadot S / (n T). Averages use the records after the transient;
-omega and the energy balance are ratios of means with linearised blocking errors. Frictional
-runs also give the fraction of sliding contacts (``sliding_fraction``) and the mean angular
-velocity about z (``omega_z``, to compare with the vorticity -gammadot/2), and their power is
--gammadot V P_yx integrated at every step. With a
-bath (dynamics "drag", "overdamped") the records also hold the bath dissipation
-zeta sum |u_i|^2 (``bath_dissipation``), and the energy balance compares the power with the
-total dissipation, pair plus bath.
+gammadot S V, omega = gammadot S / (n T); the kinetic part of the tensor, m sum_i u_a u_b / V
+(recorded; zero in the overdamped limit, equal to n T otherwise), the contact part the
+rest (S_kinetic and S_contact from the measured tensor: they add up to its -P_xy, and to
+S within errors).
+Averages use the records after the transient; omega and the energy balance are ratios of
+means with linearised blocking errors. Frictional runs also give the fraction of sliding
+contacts (``sliding_fraction``) and the mean angular velocity about z (``omega_z``, to
+compare with the vorticity -gammadot/2), and their power is -gammadot V P_yx integrated at
+every step. With a bath (dynamics "drag", "overdamped") the records also hold the bath
+dissipation zeta sum |u_i|^2 (``bath_dissipation``), and the energy balance compares the
+power with the total dissipation, pair plus bath.
 """
 
 from __future__ import annotations
@@ -63,6 +66,15 @@ def time_series(state: EngineState) -> dict[str, np.ndarray]:
         power = rec[:, col + fr.FR_POWER]
         extra["sliding_fraction"] = rec[:, col + fr.FR_SLIDING]
         extra["omega_z"] = rec[:, col + fr.FR_OMEGA]
+    slot = state.kinetic_slot
+    if slot >= 0:  # the kinetic and contact parts of the tensor (measured, as P)
+        kinetic = rec[:, slot:slot + d * d].reshape(r, d, d)
+        contact = tensor - kinetic
+        extra.update({
+            "pressure_tensor_kinetic": kinetic, "pressure_tensor_contact": contact,
+            "P_kinetic": np.trace(kinetic, axis1=1, axis2=2) / d,
+            "P_contact": np.trace(contact, axis1=1, axis2=2) / d,
+            "S_kinetic": -kinetic[:, 0, 1], "S_contact": -contact[:, 0, 1]})
     return {
         "step": steps,
         "time": time,
@@ -84,9 +96,11 @@ def time_series(state: EngineState) -> dict[str, np.ndarray]:
 
 
 #: series whose steady mean is an observable, where the run records them (a bath adds
-#: ``bath_dissipation``, friction ``sliding_fraction`` and ``omega_z``)
+#: ``bath_dissipation``, friction ``sliding_fraction`` and ``omega_z``; the kinetic and
+#: contact parts of P and S are absent in a run resumed from a checkpoint without them)
 AVERAGED = ("T", "S", "P", "Z", "dissipation", "power", "epot", "bath_dissipation",
-            "sliding_fraction", "omega_z")
+            "sliding_fraction", "omega_z", "P_kinetic", "P_contact", "S_kinetic",
+            "S_contact")
 
 
 def steady_estimates(ts: dict[str, np.ndarray], rate: float, number_density: float,

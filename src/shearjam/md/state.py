@@ -15,12 +15,40 @@ import numpy as np
 
 from shearjam import model
 from shearjam.config import EngineSettings, RunConfig
+from shearjam.md import friction as fr
 from shearjam.md import integrator as itg
 from shearjam.md.geometry import shift_table, wrap_positions
 from shearjam.md.integrator import list_offset, offset_at
+from shearjam.units import AXES
 
 if TYPE_CHECKING:
     from shearjam.md.backend import Backend
+
+def record_width(cfg: RunConfig) -> int:
+    """Columns of the records of a run of ``cfg`` in this version's layout: the inertial
+    one, with a bath its column, with rotations the friction columns, and last the kinetic
+    part of the pressure tensor (``integrator.kinetic_slot``)."""
+    if model.has_rotations(cfg.contact_law):
+        return fr.n_observables(cfg.dim)
+    return itg.n_observables(cfg.dim, bath=cfg.dynamics != "inertial")
+
+
+def record_columns(cfg: RunConfig, kinetic: bool = True) -> list[str]:
+    """The names of the record columns of a run of ``cfg``, in order (checkpoints record
+    them); without ``kinetic``, the layout of a run resumed from before the kinetic part."""
+    d = cfg.dim
+    tensor = [f"{a}{b}" for a in AXES[:d] for b in AXES[:d]]
+    names = ["T", "dissipation", "Z", "epot", "Z_nr", "max_overlap", "S",
+             *(f"pressure_tensor_{ab}" for ab in tensor)]
+    if model.has_rotations(cfg.contact_law):
+        names += ["sliding_fraction", "omega_z", "power"]
+    elif cfg.dynamics != "inertial":
+        names.append("bath_dissipation")
+    if kinetic:
+        names += [f"pressure_tensor_kinetic_{ab}" for ab in tensor]
+    assert len(names) == record_width(cfg) - (0 if kinetic else d * d)
+    return names
+
 
 #: the arrays of an EngineState, as checkpoints save them
 STATE_ARRAYS = ("x", "u", "f", "upred", "x_ref", "diam", "outer_nbr", "outer_image", "outer_count",
@@ -108,11 +136,15 @@ class EngineState:
         """Whether the run has rotations and contact history (``md.friction``)."""
         return model.has_rotations(self.config.contact_law)
 
+    @property
+    def kinetic_slot(self) -> int:
+        """Column of the records' kinetic part of the pressure tensor; -1 in a run resumed
+        from a checkpoint written without it (``integrator.kinetic_slot``)."""
+        return itg.kinetic_slot(self.acc.shape[0], record_width(self.config), self.config.dim)
+
     def array_names(self) -> tuple[str, ...]:
         """The names of the arrays that make up this state (checkpoints save them)."""
-        from shearjam.md.friction import FRICTION_ARRAYS
-
-        return STATE_ARRAYS + (FRICTION_ARRAYS if self.frictional else ())
+        return STATE_ARRAYS + (fr.FRICTION_ARRAYS if self.frictional else ())
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {name: getattr(self, name) for name in self.array_names()}

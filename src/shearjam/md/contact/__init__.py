@@ -73,6 +73,12 @@ def history_release(par, hs, base, dim):
     raise NotImplementedError("history_release runs inside compiled kernels only")
 
 
+def history_stride(par, dim):
+    """Compiled only: the law's ``history_width(dim)``, a compile-time constant for a
+    literal ``dim`` (a law's width is D plus a constant)."""
+    raise NotImplementedError("history_stride runs inside compiled kernels only")
+
+
 def _law_of(par_type: object) -> ModuleType | None:
     """The law whose parameter record (``RECORD``) has the numba type ``par_type``."""
     record = getattr(par_type, "instance_class", None)
@@ -127,6 +133,21 @@ def _history_release(par, hs, base, dim):
 
     def impl(par, hs, base, dim):
         return kernel(par, hs, base, dim)
+
+    return impl
+
+
+@overload(history_stride, inline="always")
+def _history_stride(par, dim):
+    law = _law_of(par)
+    if law is None:
+        return None
+    extra = law.history_width(3) - 3
+    if law.history_width(2) != 2 + extra:
+        raise TypeError(f"{law.__name__}.history_width is not D plus a constant")
+
+    def impl(par, dim):
+        return dim + extra
 
     return impl
 

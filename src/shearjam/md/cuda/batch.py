@@ -128,6 +128,7 @@ class Batch:
             sysi[s, K.S_CLAMP] = bool(par.clamp)
             sysi[s, K.S_NOBS] = st.acc.shape[0]
             sysi[s, K.S_NREC] = st.records.shape[0]
+            sysi[s, K.S_KINETIC_SLOT] = st.kinetic_slot
             volume = 1.0
             for _ in range(d):  # box**D as the CPU kernel multiplies it
                 volume *= st.box

@@ -85,7 +85,8 @@ S_NEED_CAP = 19  # largest Verlet row length seen (atomic max)
 S_NEED_CELL = 20  # largest cell occupancy seen (atomic max)
 S_NOBS = 21  # columns of its records (integrator.n_observables)
 S_NREC = 22  # rows of its records
-N_SYSI = 23
+S_KINETIC_SLOT = 23  # column of the kinetic part of the pressure tensor (-1: none)
+N_SYSI = 24
 
 # float parameters of a system: sysf[s, G_*]
 G_BOX = 0
@@ -410,7 +411,7 @@ def finish(sysi, sysf, istate, acc, records, record_steps, chunk_part, dim):
     if measure:
         temp = add_measurement(record, sums, P_VIR + dim * dim, sums, P_VIR,
                                sums[P_CONTACTS], sums[P_EPOT], sums[P_MAXOV], mass, volume,
-                               sysi[s, S_N], inertia, dim)
+                               sysi[s, S_N], inertia, sysi[s, S_KINETIC_SLOT], dim)
         record[itg.OBS_ZNR] = math.nan  # (the rattler-free Z is a CPU-only option)
         istate[s, itg.I_ACC] += 1
         status = blow_up_status(temp, sums[P_DIS], sums[P_MAXOV], sysf[s, G_TMAX])
