@@ -20,7 +20,8 @@ from shearjam.errors import ConfigError
 from shearjam.md import contact
 from shearjam.md.contact import hertz_mindlin as hm
 
-PAR = hm.HertzMindlinParams(k=1.3, eta=0.4, clamp=False, kt=0.7, eta_t=0.3, mu=0.5)
+PAR = hm.HertzMindlinParams(k=1.3, eta=0.4, expo=1.5, clamp=False, kt=0.7, eta_t=0.3,
+                            mu=0.5)
 
 
 def kernel_step(par, normal, overlap, g_half, g_pred, spring, stored, dt):
@@ -122,7 +123,8 @@ def test_law_declarations_agree():
     assert contact.LAWS["hertz_mindlin"] is hm
     cfg = RunConfig(dim=3, n=64, phi=0.5, contact_law="hertz_mindlin", delta=1.5, mu=0.3)
     assert contact.law_for(cfg).history_width(3) == 4
-    assert hm.params(cfg) == hm.HertzMindlinParams(1.0, 1.0, False, 0.5, 0.5, 0.3)
+    assert hm.params(cfg) == hm.HertzMindlinParams(1.0, 1.0, 1.5, False, 0.5, 0.5, 0.3)
+    assert type(hm.params(cfg)) is hm.RECORD
     assert hm.stiffness(hm.params(cfg)) == 1.5
 
 

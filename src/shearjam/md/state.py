@@ -34,19 +34,32 @@ def record_width(cfg: RunConfig) -> int:
 
 
 def record_columns(cfg: RunConfig, kinetic: bool = True) -> list[str]:
-    """The names of the record columns of a run of ``cfg``, in order (checkpoints record
-    them); without ``kinetic``, the layout of a run resumed from before the kinetic part."""
+    """The names of the record columns of a run of ``cfg``, placed by the column offsets
+    themselves (``integrator.OBS_*``, ``obs_bath``, ``friction.FR_*``, ``kinetic_slot``), so
+    that they cannot disagree with the layout (checkpoints record them); without
+    ``kinetic``, the layout of a run resumed from before the kinetic part."""
     d = cfg.dim
+    width = record_width(cfg)
+    names = [""] * (width if kinetic else width - d * d)
     tensor = [f"{a}{b}" for a in AXES[:d] for b in AXES[:d]]
-    names = ["T", "dissipation", "Z", "epot", "Z_nr", "max_overlap", "S",
-             *(f"pressure_tensor_{ab}" for ab in tensor)]
+    for slot, name in ((itg.OBS_T, "T"), (itg.OBS_DIS, "dissipation"), (itg.OBS_Z, "Z"),
+                       (itg.OBS_EPOT, "epot"), (itg.OBS_ZNR, "Z_nr"),
+                       (itg.OBS_MAX_OVERLAP, "max_overlap"), (itg.OBS_S, "S")):
+        names[slot] = name
+    for q, ab in enumerate(tensor):
+        names[itg.OBS_P + q] = f"pressure_tensor_{ab}"
     if model.has_rotations(cfg.contact_law):
-        names += ["sliding_fraction", "omega_z", "power"]
+        col = fr.obs_friction(d)
+        for slot, name in ((fr.FR_SLIDING, "sliding_fraction"), (fr.FR_OMEGA, "omega_z"),
+                           (fr.FR_POWER, "power")):
+            names[col + slot] = name
     elif cfg.dynamics != "inertial":
-        names.append("bath_dissipation")
+        names[itg.obs_bath(d)] = "bath_dissipation"
     if kinetic:
-        names += [f"pressure_tensor_kinetic_{ab}" for ab in tensor]
-    assert len(names) == record_width(cfg) - (0 if kinetic else d * d)
+        slot = itg.kinetic_slot(width, width, d)
+        for q, ab in enumerate(tensor):
+            names[slot + q] = f"pressure_tensor_kinetic_{ab}"
+    assert all(names), f"record columns without a name: {names}"
     return names
 
 

@@ -66,7 +66,8 @@ def params(cfg: RunConfig) -> FrictionalParams:
 
 
 def normal_part(par: FrictionalParams) -> power_law.PowerLawParams:
-    """The normal law alone (``power_law``)."""
+    """The normal law alone (``power_law``; also of ``hertz_mindlin``'s record, which has the
+    same normal fields)."""
     return power_law.PowerLawParams(par.k, par.eta, par.expo, par.clamp)
 
 
@@ -158,9 +159,7 @@ def pair_history(par, nvec, overlap, gh, gp, hs, base, vt, ft, fij, dt, dim):
     vt[D] is work space. Returns (k delta^Delta, dissipated power, sliding, U_t after the
     step) [force, energy / time, bool, energy].
     """
-    f_el = par.k * overlap
-    if par.expo != 1.0:
-        f_el = f_el * math.sqrt(overlap) if par.expo == 1.5 else par.k * overlap**par.expo
+    f_el = power_law.elastic_magnitude(par.k, par.expo, overlap)
     gn, ghn, old2, new2, turn = spring_turn(hs, base, nvec, gp, gh, ft, dim)
     fn = fmax(f_el - par.eta * gn, 0.0 if par.clamp else -math.inf)
     lost = (f_el - fn) * gn

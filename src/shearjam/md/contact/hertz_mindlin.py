@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from shearjam.md.contact import power_law
+from shearjam.md.contact import frictional, power_law
 from shearjam.md.contact.frictional import spring_slide, spring_trial, spring_turn
 from shearjam.md.target import fmax, formula
 
@@ -48,11 +48,14 @@ def history_width(dim: int) -> int:
 
 
 class HertzMindlinParams(NamedTuple):
-    """k [force / length^(3/2)], eta [mass / time], clamp (F_n >= 0) of the normal law;
-    kt [force / length^(3/2)], eta_t [mass / time], mu of the tangential one."""
+    """k [force / length^(3/2)], eta [mass / time], expo = 3/2, clamp (F_n >= 0) of the
+    normal law; kt [force / length^(3/2)], eta_t [mass / time], mu of the tangential one.
+    (The fields of ``frictional.FrictionalParams``: its normal-law helpers serve both; the
+    class tells the compiled kernels which law it is.)"""
 
     k: float
     eta: float
+    expo: float
     clamp: bool
     kt: float
     eta_t: float
@@ -65,33 +68,16 @@ RECORD = HertzMindlinParams
 
 def params(cfg: RunConfig) -> HertzMindlinParams:
     """The law's parameters of a run (``cfg.delta`` is 1.5: ``RunConfig`` checks it)."""
-    return HertzMindlinParams(float(cfg.k), float(cfg.eta), bool(cfg.clamp), float(cfg.kt),
-                              float(cfg.eta_t), float(cfg.mu))
+    return HertzMindlinParams(*frictional.params(cfg))
 
 
-def normal_part(par: HertzMindlinParams) -> power_law.PowerLawParams:
-    """The normal law alone (``power_law`` with Delta = 3/2)."""
-    return power_law.PowerLawParams(par.k, par.eta, HERTZ, par.clamp)
-
-
-def elastic_part(par: HertzMindlinParams) -> power_law.PowerLawParams:
-    """The conservative normal law that FIRE minimises (a packing without history)."""
-    return power_law.elastic_part(normal_part(par))
-
-
-def stiffness(par: HertzMindlinParams) -> float:
-    """Normal stiffness at unit overlap [force / length] (``power_law.stiffness``)."""
-    return power_law.stiffness(normal_part(par))
-
-
-def elastic_force(par: HertzMindlinParams, overlap: np.ndarray | float) -> np.ndarray | float:
-    """k delta^(3/2) [force]."""
-    return power_law.elastic_force(normal_part(par), overlap)
-
-
-def elastic_energy(par: HertzMindlinParams, overlap: np.ndarray | float) -> np.ndarray | float:
-    """Normal elastic energy k delta^(5/2) / (5/2) [energy]."""
-    return power_law.elastic_energy(normal_part(par), overlap)
+# the normal law is frictional's with Delta = 3/2
+normal_part = frictional.normal_part
+elastic_part = frictional.elastic_part
+stiffness = frictional.stiffness
+elastic_force = frictional.elastic_force
+elastic_energy = frictional.elastic_energy
+pair_energy = frictional.pair_energy
 
 
 @formula(contract=True)
@@ -105,7 +91,7 @@ def pair_history(par, nvec, overlap, gh, gp, hs, base, vt, ft, fij, dt, dim):
     """One contact: force on i from j into fij[D], its tangential part into ft[D]; the
     spring xi = hs[base : base + D] and its stored energy hs[base + D] updated in place.
     Arguments and returns as ``frictional.pair_history``."""
-    f_el = par.k * overlap * math.sqrt(overlap)
+    f_el = power_law.elastic_magnitude(par.k, par.expo, overlap)
     gn, ghn, _old2, _new2, turn = spring_turn(hs, base, nvec, gp, gh, ft, dim)
     fn = fmax(f_el - par.eta * gn, 0.0 if par.clamp else -math.inf)
     lost = (f_el - fn) * gn
@@ -140,13 +126,6 @@ def release(par, hs, base, dim):
     return stored
 
 
-@formula(contract=True)
-def pair_energy(par, overlap, f_el):
-    """Normal elastic energy of a contact from its overlap and k delta^(3/2) [energy] (the
-    tangential spring's is returned by ``pair_history``)."""
-    return f_el * overlap / (HERTZ + 1.0)
-
-
 class StepTerms(NamedTuple):
     """Per-contact results of ``reference_step`` for M contacts: force [M, D] on i from j,
     its tangential part [M, D], the spring after the step [M, D] and its stored energy [M],
@@ -168,7 +147,7 @@ def reference_step(par: HertzMindlinParams, normal: np.ndarray, overlap: np.ndar
     half step g_half and at the predicted velocities g_pred [M, D], the springs [M, D] and
     their stored energies [M] before the step, the time step dt."""
     dot = lambda a, b: np.einsum("ma,ma->m", a, b)  # noqa: E731
-    f_el = par.k * overlap**HERTZ
+    f_el = elastic_force(par, overlap)
     gn = dot(g_pred, normal)
     fn = f_el - par.eta * gn
     if par.clamp:

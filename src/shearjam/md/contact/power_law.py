@@ -73,18 +73,23 @@ def elastic_energy(par: PowerLawParams, overlap: np.ndarray | float) -> np.ndarr
 
 
 @formula(contract=True)
+def elastic_magnitude(k, expo, overlap):
+    """k delta^Delta [force] on every backend: one branch on Delta (linear, Hertz via sqrt,
+    else a pow: loop invariant, so it predicts perfectly)."""
+    f_el = k * overlap
+    if expo != 1.0:
+        f_el = f_el * math.sqrt(overlap) if expo == 1.5 else k * overlap**expo
+    return f_el
+
+
+@formula(contract=True)
 def force(k, eta, expo, clamp, tangential, dr, inv_r, overlap, g, fij, dim):
     """The law for one contact on every backend: the force on i from j into fij[D] from
     dr[D] = r_ij [length], 1 / r, the overlap [length] and g[D] = g_ij [length/time]; k
     [force/length^Delta], eta [mass/time], expo = Delta, ``clamp`` and ``tangential`` the
     law's options. Returns (k delta^Delta, dissipated power).
-
-    The force law is one branch on Delta (linear, Hertz via sqrt, else a pow: loop
-    invariant, so it predicts perfectly).
     """
-    f_el = k * overlap
-    if expo != 1.0:
-        f_el = f_el * math.sqrt(overlap) if expo == 1.5 else k * overlap**expo
+    f_el = elastic_magnitude(k, expo, overlap)
     gn = 0.0
     for a in range(dim):
         gn += g[a] * dr[a]
