@@ -8,7 +8,8 @@ Run it with each build's Python, then compare the two outputs:
 
 The cases cover every code path of the CPU engine that a refactoring of the kernels can
 change: D = 2, 3, 4, the three dynamics, the clamp and the tangential dashpot, Hertz, the
-frictional law in 2D and 3D, one and two threads. Each runs a few thousand steps from its
+frictional and Hertz-Mindlin laws in 2D and 3D, one and two threads (a build without a
+law skips its cases, and ``compare`` names them). Each runs a few thousand steps from its
 seed's random packing, and the final positions, velocities and every record are compared.
 """
 
@@ -29,6 +30,10 @@ CASES = {
                           dt=0.02),
     "d2-frictional": dict(dim=2, n=256, phi=0.84, contact_law="frictional", mu=0.5),
     "d3-frictional": dict(dim=3, n=256, phi=0.64, contact_law="frictional", mu=0.5),
+    "d2-hertz-mindlin": dict(dim=2, n=256, phi=0.84, contact_law="hertz_mindlin", mu=0.5,
+                             delta=1.5),
+    "d3-hertz-mindlin": dict(dim=3, n=256, phi=0.64, contact_law="hertz_mindlin", mu=0.5,
+                             delta=1.5),
 }
 
 
@@ -40,7 +45,11 @@ def run(out: str) -> None:
     for name, opts in CASES.items():
         opts = dict(opts)
         threads = opts.pop("threads", 1)
-        cfg = RunConfig(rate=1e-3, equil_strain=0.5, strain=1.0, seed=3, **opts)
+        try:
+            cfg = RunConfig(rate=1e-3, equil_strain=0.5, strain=1.0, seed=3, **opts)
+        except ValueError as err:  # a law this build does not have
+            print(name, "skipped:", err, flush=True)
+            continue
         res = simulate(cfg, EngineSettings(threads=threads))
         arrays[f"{name}/x"] = np.asarray(res.final_positions)
         arrays[f"{name}/u"] = np.asarray(res.final_velocities)

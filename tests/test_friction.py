@@ -14,6 +14,7 @@ from shearjam.config import EngineSettings, RunConfig
 from shearjam.errors import ConfigError
 from shearjam.md import checkpoint
 from shearjam.md import friction as fr
+from shearjam.md import integrator as itg
 from shearjam.md.cpu import build_growing, step_chunk
 from shearjam.md.engine import initial_state, run_state, simulate
 from shearjam.md.initial import Packing
@@ -179,10 +180,10 @@ def test_energy_identity_in_steady_shear(dim, phi, law):
     run_state(state, stop_after_steps=10_000)
     e1, r1 = _energy(state), int(state.istate[2])
     rec = state.records[r0:r1]
-    col = fr.obs_friction(dim)
-    power = rec[:, col + fr.FR_POWER].sum() * 10 * cfg.dt
+    col = itg.obs_friction(dim)
+    power = rec[:, col + itg.FR_POWER].sum() * 10 * cfg.dt
     lost = rec[:, 1].sum() * 10 * cfg.dt
-    assert 0.0 < rec[:, col + fr.FR_SLIDING].mean() < 1.0  # both kinds of contact
+    assert 0.0 < rec[:, col + itg.FR_SLIDING].mean() < 1.0  # both kinds of contact
     assert e1 - e0 == pytest.approx(power - lost, abs=5e-3 * lost)
     result = simulate(cfg.replace(equil_strain=4.0, strain=8.0))
     assert abs(result.energy_balance) < 0.02 + 2 * result.energy_balance_err

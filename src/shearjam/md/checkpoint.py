@@ -29,6 +29,7 @@ from shearjam._version import __version__
 from shearjam.config import EngineSettings, RunConfig, split_settings
 from shearjam.errors import DamagedFileError, ShearjamError
 from shearjam.md import friction as fr
+from shearjam.md import integrator as itg
 from shearjam.md.state import STATE_ARRAYS, EngineState, Schedule, record_columns, record_width
 
 FILENAME = "checkpoint.npz"
@@ -67,7 +68,7 @@ def write(state: EngineState, directory: str | Path, trajectory: str | None = No
         "record_columns": record_columns(state.config, state.kinetic_slot >= 0),
     }
     if state.frictional:
-        meta["friction_layout"] = fr.layout()
+        meta["friction_layout"] = itg.friction_layout()
     if trajectory is not None:
         meta["trajectory_chain"] = trajectory
     # a full disk: the checkpoint before this one is still there
@@ -96,7 +97,7 @@ def load(directory: str | Path | None, config: RunConfig,
     frictional = model.has_rotations(saved.contact_law)
     if frictional:
         names = STATE_ARRAYS + fr.FRICTION_ARRAYS
-        if meta.get("friction_layout") != fr.layout():
+        if meta.get("friction_layout") != itg.friction_layout():
             raise ShearjamError(
                 f"checkpoint {path} was written by shearjam {meta.get('version', '?')}, whose "
                 f"frictional records are laid out differently from this version's "
@@ -192,8 +193,6 @@ def _read(path: Path, arrays: bool = True) -> tuple[dict, dict[str, np.ndarray]]
 
 def _check_arrays(path: Path, meta: dict, cfg: RunConfig, arrays: dict[str, np.ndarray]) -> None:
     """Shapes and types of the state arrays agree with the configuration and schedule."""
-    from shearjam.md import integrator as itg
-
     n, d = cfg.n, cfg.dim
     try:
         sched = meta["schedule"]

@@ -1,10 +1,11 @@
-"""The CPU backend: the numba kernels of ``md.kernels`` (and ``md.friction``) stepping an
-``EngineState`` in place, on ``EngineSettings.threads`` cores.
+"""The CPU backend: the numba kernels of ``md.kernels`` stepping an ``EngineState`` in place,
+on ``EngineSettings.threads`` cores.
 
-``step_chunk`` is its step loop: it hands the state's arrays to the compiled ``advance`` of the
-configuration and rebuilds the neighbour lists (``build_growing``, growing them until they fit,
-carrying a frictional run's springs) when a kernel returns for that. The host arrays are the
-kernels' own, so there is nothing to synchronise.
+``step_chunk`` drives its one step loop: it hands the state's arrays to the compiled
+``advance`` of the configuration (``integrator.advance``, with or without rotations) and
+rebuilds the neighbour lists (``build_growing``, growing them until they fit, carrying a
+frictional run's springs) when a kernel returns for that. The host arrays are the kernels' own,
+so there is nothing to synchronise.
 """
 
 from __future__ import annotations
@@ -62,7 +63,7 @@ def ensure_scratch(state: EngineState, threads: int) -> None:
         "virial": np.zeros((d, d)), "pair_measures": np.zeros(N_PAIR_MEASURES),
         "contacts": np.zeros(n, np.int64),
         "buffers": (np.zeros((t + 1, d, d)), np.zeros((t + 1, N_PAIR_MEASURES))),
-        "segments": np.zeros(t + 2, np.int64),
+        "segments": np.zeros(t + 2, np.int64), "fmeas": np.zeros(fr.N_FM),
     }
     if t > 1:
         build_growing(state, state.step)
@@ -72,6 +73,13 @@ def rotation(state: EngineState) -> fr.Rotation:
     """The rotational state and contact history of a frictional run, as the kernels take it."""
     return fr.Rotation(state.omega, state.omega_pred, state.torque, state.inertia(),
                        state.history)
+
+
+def scratch_tuple(state: EngineState) -> itg.Scratch:
+    """The force kernels' work arrays of ``ensure_scratch``, as the kernels take them."""
+    s = state.scratch
+    return itg.Scratch(PairOutput(s["virial"], s["pair_measures"], s["contacts"]),
+                       *s["buffers"], s["fmeas"])
 
 
 def saved_lists(state: EngineState) -> fr.Saved:
@@ -111,40 +119,32 @@ def build_growing(state: EngineState, step: int, saved: fr.Saved | None = None) 
 
 
 def step_chunk(state: EngineState, nsteps: int) -> None:
-    cfg, eng, s = state.config, state.settings, state.scratch
-    advance = None if state.frictional else for_config(cfg).advance
+    cfg, eng = state.config, state.settings
+    advance = for_config(cfg).advance
     par = law_for(cfg).params(cfg)
     flow = state.flow()
     skins = itg.Skins(eng.skin, eng.near_skin)
     sampling = itg.Sampling(state.schedule.sample_every, state.schedule.per_record,
                             cfg.exclude_rattlers, temperature_bound(cfg), state.kinetic_slot)
-    scratch = itg.Scratch(PairOutput(s["virial"], s["pair_measures"], s["contacts"]),
-                          *s["buffers"])
+    scratch = scratch_tuple(state)
     mid_step = False
     target = state.step + nsteps
-    frictional = state.frictional
-    if frictional:
-        advance_fr = fr.compiled(cfg.dim).advance
-        fmeas = np.zeros(fr.N_FM)
+    rot, saved = fr.no_rotation()
     while state.step < target:
         particles = itg.Particles(state.x, state.u, state.f, state.upred, state.x_ref,
                                   state.diam)
         book = itg.Book(state.istate, state.fstate, state.acc, state.records,
                         state.record_steps)
-        saved = saved_lists(state) if frictional else None
-        if frictional:
-            status = advance_fr(particles, Lists(*state.lists()), rotation(state), saved, par,
-                                flow, skins, sampling, target - state.step, book, scratch,
-                                fmeas, mid_step)
-        else:
-            status = advance(particles, Lists(*state.lists()), par, flow, skins, sampling,
-                             target - state.step, book, scratch, mid_step)
+        if state.frictional:  # (the lists, and with them these arrays, may have grown)
+            rot, saved = rotation(state), saved_lists(state)
+        status = advance(particles, Lists(*state.lists()), rot, saved, par, flow, skins,
+                         sampling, target - state.step, book, scratch, mid_step)
         if status == itg.STATUS_OK:
             return
         if status == itg.STATUS_OVERFLOW:
             # the kernel drifted to step + 1 and reset the bookkeeping; only the list is
             # missing (and with friction the springs, carried from the list it saved)
-            build_growing(state, state.step + 1, saved)
+            build_growing(state, state.step + 1, saved if state.frictional else None)
             mid_step = True
             continue
         raise blowup_error(cfg, status, state.step)

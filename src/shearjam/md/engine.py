@@ -85,10 +85,10 @@ def initial_state(cfg: RunConfig, settings: EngineSettings | None = None,
     out = PairOutput(s["virial"], s["pair_measures"], s["contacts"])
     par = law_for(cfg).params(cfg)
     if frictional:
-        fr.compiled(d).forces(state.x, state.u, state.upred, rotation(state), state.diam,
-                              state.outer_nbr, state.outer_image, state.outer_count,
-                              state.image_shifts(), cfg.rate, cfg.dt, par, state.f, False, out,
-                              np.zeros(fr.N_FM))
+        for_config(cfg).frictional_forces(
+            state.x, state.u, state.upred, rotation(state), state.diam, state.outer_nbr,
+            state.outer_image, state.outer_count, state.image_shifts(), cfg.rate, cfg.dt, par,
+            state.f, False, out, s["fmeas"])
     else:
         for_config(cfg).pair_forces(state.x, state.u, state.diam, Pairs(*state.pairs()),
                                     state.image_shifts(), cfg.rate, par, state.f, False, out)

@@ -13,26 +13,24 @@ tangential force F_t on i gives the torques tau_i = -a_i n x F_t and tau_j = -a_
 momentum is conserved), so that F_ij . g_ij + tau_i . omega_i + tau_j . omega_j = F_ij . g_c:
 the contact's power on the relative surface motion, which is what the energy identity needs.
 
-The step is the one of ``integrator`` (kick, drift, forces at the predicted velocities,
-kick), with I d omega / dt = tau kicked alongside u (no SLLOD term: the streaming is a
-translation). The tangential spring of each contact lives in ``history`` [N, capacity, W]
-(W = the law's ``history_width``: the spring's D components, and whatever else the law keeps),
-aligned with the Verlet list (entry m of row i is the pair (i, nbr[i, m])); the force loop
-reads the Verlet list, so the short-list rebuilds do not touch it. At a Verlet rebuild the
-old list is kept (``Saved``) and every new entry takes the spring of the same pair (i, j)
-from it (``carry_history``), so it survives rebuilds and reordering. A listed pair that is
-not in contact has its spring zeroed by the force loop.
+The step is the one of ``integrator.advance`` (kick, drift, forces at the predicted velocities,
+kick), with I d omega / dt = tau kicked alongside u (``kick_rotation``; no SLLOD term: the
+streaming is a translation). The tangential spring of each contact lives in ``history`` [N,
+capacity, W] (W = the law's ``history_width``: the spring's D components, and whatever else the
+law keeps), aligned with the Verlet list (entry m of row i is the pair (i, nbr[i, m])); the
+force loop reads the Verlet list, so the short-list rebuilds do not touch it. At a Verlet
+rebuild the old list is kept (``Saved``) and every new entry takes the spring of the same pair
+(i, j) from it (``carry_history``), so it survives rebuilds and reordering. A listed pair that
+is not in contact has its spring zeroed by the force loop.
 
-Records: the inertial layout, then at ``obs_friction(D)`` the fraction of sliding contacts
-(FR_SLIDING), the mean angular velocity about z (FR_OMEGA; -gammadot/2 in a rigidly rotating
-flow), both measured, and the power of the shear -gammadot V P_yx (FR_POWER), integrated at
-every step like S and the dissipation; last, as in every layout, the kinetic part of the
-pressure tensor (``integrator.kinetic_slot``).
+The records of a run with rotations add the friction columns (``integrator.FR_*``): the
+fraction of sliding contacts, the mean angular velocity about z (-gammadot/2 in a rigidly
+rotating flow), both measured, and the power of the shear -gammadot V P_yx, integrated at
+every step like S and the dissipation.
 """
 
 from __future__ import annotations
 
-import functools
 from typing import NamedTuple
 
 import numba
@@ -41,39 +39,7 @@ from numba import njit
 
 from shearjam.md._intrinsics import stack_vector
 from shearjam.md.contact import history_pair, history_release, history_stride, law_for, pair_energy
-from shearjam.md.forces import M_CONTACTS, M_DISSIPATION, M_EPOT, M_MAX_OVERLAP, M_VIRIAL_XY, Pairs
-from shearjam.md.forces import rattler_free_contacts as _rattler_free
-from shearjam.md.geometry import image_shifts, n_image_codes
-from shearjam.md.integrator import (
-    DYN_INERTIAL,
-    F_MOVED,
-    I_ACC,
-    I_BUILD,
-    I_NEAR_BUILD,
-    I_NPAIRS,
-    I_RECORD,
-    I_STEP,
-    OBS_P,
-    OBS_ZNR,
-    STATUS_OK,
-    STATUS_OVERFLOW,
-    _kick,
-    _kick_drift,
-    add_every_step,
-    add_measurement,
-    blow_up_status,
-    list_offset,
-    rebuild_lists,
-    write_record,
-)
-from shearjam.md.neighbors import needs_rebuild
-from shearjam.md.sllod import drag_factors, drift_factors, kick_factors
-
-# columns after the pressure tensor, from obs_friction(D)
-FR_SLIDING = 0  # fraction of the contacts that slide (measured; 0 without contacts)
-FR_OMEGA = 1  # mean angular velocity about z [1/time] (measured)
-FR_POWER = 2  # power of the shear -gammadot V P_yx [energy / time], every step
-N_FR = 3
+from shearjam.md.forces import M_CONTACTS, M_DISSIPATION, M_EPOT, M_MAX_OVERLAP, M_VIRIAL_XY
 
 # friction measures of the force loop: fmeas[...]
 FM_SLIDING = 0  # number of sliding contacts
@@ -83,17 +49,6 @@ N_FM = 3
 
 #: the per-particle and per-pair arrays a frictional EngineState adds (checkpoints save them)
 FRICTION_ARRAYS = ("omega", "omega_pred", "torque", "history")
-
-
-def obs_friction(dim: int) -> int:
-    """First friction column of the records."""
-    return OBS_P + dim * dim
-
-
-def n_observables(dim: int) -> int:
-    """Columns of the records of a frictional run: the inertial layout's tensor, the
-    friction columns, the kinetic part of the tensor (``integrator.kinetic_slot``)."""
-    return obs_friction(dim) + N_FR + dim * dim
 
 
 def rotation_components(dim: int) -> int:
@@ -107,11 +62,6 @@ def history_shape(cfg, capacity: int) -> tuple[int, int, int]:
     """Shape [N, capacity, W] of the contact history of a run with Verlet rows of
     ``capacity`` entries: W is the width its law declares (``contact`` ``history_width``)."""
     return (cfg.n, capacity, law_for(cfg).history_width(cfg.dim))
-
-
-def layout() -> dict[str, int]:
-    """The friction index tables (FR_*, N_FR), as checkpoints record them."""
-    return {"FR_SLIDING": FR_SLIDING, "FR_OMEGA": FR_OMEGA, "FR_POWER": FR_POWER, "N_FR": N_FR}
 
 
 class Rotation(NamedTuple):
@@ -134,6 +84,14 @@ class Saved(NamedTuple):
     nbr: np.ndarray
     count: np.ndarray
     history: np.ndarray
+
+
+def no_rotation() -> tuple[Rotation, Saved]:
+    """The empty ``Rotation`` and ``Saved`` of a run without rotations (the step loop takes
+    them in every run; compiled without rotations, it never reads them)."""
+    flat = np.empty((0, 1))
+    return (Rotation(flat, flat, flat, np.empty(0), np.empty((0, 0, 1))),
+            Saved(np.empty((0, 0), np.uint32), np.empty(0, np.int32), np.empty((0, 0, 1))))
 
 
 @njit(cache=True, error_model="numpy")
@@ -303,7 +261,7 @@ def frictional_forces(x, u, upred, rot, diam, nbr, image, count, shifts, rate, d
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _kick_rotation(omega, torque, inertia, h, pred):
+def kick_rotation(omega, torque, inertia, h, pred):
     """omega += h tau / I; with pred (an array [N, R]) also pred = omega + h tau / I after
     the kick (the predicted angular velocity). Returns sum_i I_i omega_i^2 (after)."""
     kin = 0.0
@@ -316,153 +274,3 @@ def _kick_rotation(omega, torque, inertia, h, pred):
                 pred[i, a] = w + s * torque[i, a]
             kin += inertia[i] * w * w
     return kin
-
-
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
-def advance(particles, lists, rot, saved, par, flow, skins, sampling, nsteps, book, scratch,
-            fmeas, mid_step, dim):
-    """Advance a frictional run by up to ``nsteps`` steps in place; returns a STATUS_* code.
-
-    Arguments as ``integrator.advance`` (one thread, inertial dynamics), with ``rot``
-    (``Rotation``), ``saved`` (``Saved``, room for the list before a Verlet rebuild) and
-    fmeas [N_FM]. On STATUS_OVERFLOW ``saved`` holds the list before the failed rebuild:
-    grow the lists, build them, ``carry_history`` from ``saved``, and call again with
-    ``mid_step=True``.
-    """
-    numba.literally(dim)
-    x, u, f, upred, x_ref, diam = particles
-    omega, omega_pred, torque, inertia, hist = rot
-    istate, fstate, acc, records, record_steps = book
-    out, _vbuf, _mbuf = scratch
-    virial, pair_measures, contacts = out
-    dt, rate, mass, box, zeta = flow.dt, flow.rate, flow.mass, flow.box, flow.zeta
-    sample_every, per_record, exclude_rattlers, t_max, kinetic_slot = sampling
-    n = x.shape[0]
-    d = dim
-    skin, near_skin = skins
-    h = 0.5 * dt
-    kick_f = kick_factors(h, rate, 1.0 / mass)
-    drag_f = drag_factors(h, rate, 1.0 / mass, zeta)
-    drift_f = drift_factors(dt, rate, box)
-    no_pred = np.empty((0, omega.shape[1]))
-    fr = OBS_P + d * d
-    dmax = diam.max()
-    volume = box**d
-    shifts = np.empty((n_image_codes(d), d))
-    kinetic = np.empty((d, d))
-    done = 0
-    while done < nsteps:
-        step = istate[I_STEP]
-        rebuilt = False
-        if not mid_step:
-            since_near = (step + 1 - istate[I_NEAR_BUILD]) * dt
-            sheared = rate * since_near
-            max_d2 = _kick_drift(x, u, f, upred, kick_f, drag_f, drift_f, x_ref, sheared,
-                                 DYN_INERTIAL, d)
-            _kick_rotation(omega, torque, inertia, h, omega_pred)
-            moved = np.sqrt(max_d2)
-            if needs_rebuild(moved, rate, since_near, dmax, near_skin, 0.0):
-                moved += fstate[F_MOVED]
-                fstate[F_MOVED] = moved
-                verlet = needs_rebuild(moved, rate, (step + 1 - istate[I_BUILD]) * dt, dmax,
-                                       skin, near_skin)
-                if verlet:
-                    save_lists(lists.outer_nbr, lists.outer_count, hist, saved)
-                if not rebuild_lists(x, x_ref, diam, lists, flow, skins, step + 1, verlet,
-                                     istate, fstate, shifts, d):
-                    return STATUS_OVERFLOW
-                if verlet:
-                    carry_history(saved.nbr, saved.count, saved.history, lists.outer_nbr,
-                                  lists.outer_count, hist)
-                rebuilt = True
-        if not rebuilt:
-            image_shifts(box, list_offset(step + 1, istate[I_BUILD], dt, rate, box,
-                                          flow.strain0), shifts, d)
-        mid_step = False
-        measure = (step + 1) % sample_every == 0
-        if measure:
-            frictional_forces(x, u, upred, rot, diam, lists.outer_nbr, lists.outer_image,
-                              lists.outer_count, shifts, rate, dt, par, f, True, out, fmeas, d)
-        else:
-            frictional_forces(x, u, upred, rot, diam, lists.outer_nbr, lists.outer_image,
-                              lists.outer_count, shifts, rate, dt, par, f, False, out, fmeas, d)
-        istate[I_STEP] = step + 1
-        done += 1
-        if measure:
-            kxy, _u2 = _kick(u, f, kick_f, drag_f, kinetic, True, 1, DYN_INERTIAL, d)
-        else:
-            kxy, _u2 = _kick(u, f, kick_f, drag_f, kinetic, False, 1, DYN_INERTIAL, d)
-        _kick_rotation(omega, torque, inertia, h, no_pred)
-        add_every_step(acc, pair_measures[M_DISSIPATION], kxy, pair_measures[M_VIRIAL_XY],
-                       mass, volume, True, fr + FR_POWER,
-                       -rate * (mass * kxy + fmeas[FM_VIRIAL_YX]))
-        if measure:
-            nc = pair_measures[M_CONTACTS]
-            temp = add_measurement(acc, kinetic.reshape(d * d), 0, virial.reshape(d * d), 0,
-                                   nc, pair_measures[M_EPOT], pair_measures[M_MAX_OVERLAP],
-                                   mass, volume, n, True, kinetic_slot, d)
-            acc[fr + FR_SLIDING] += fmeas[FM_SLIDING] / nc if nc > 0 else 0.0
-            wz = 0.0
-            for i in range(n):
-                wz += omega[i, omega.shape[1] - 1]
-            acc[fr + FR_OMEGA] += wz / n
-            if exclude_rattlers:
-                npairs = istate[I_NPAIRS]  # the short list holds every contact
-                c, kept = _rattler_free(x, diam, Pairs(lists.pair_i[:npairs],
-                                                       lists.pair_j[:npairs],
-                                                       lists.pair_image[:npairs]),
-                                        shifts, contacts, d)
-                acc[OBS_ZNR] += 2.0 * c / kept if kept > 0 else 0.0
-            else:
-                acc[OBS_ZNR] = np.nan
-            istate[I_ACC] += 1
-            status = blow_up_status(temp, pair_measures[M_DISSIPATION],
-                                    pair_measures[M_MAX_OVERLAP], t_max)
-            if status != STATUS_OK:
-                return status
-            if istate[I_ACC] == per_record:
-                r = istate[I_RECORD]
-                if r < records.shape[0]:
-                    write_record(acc, records[r], acc.shape[0], per_record, sample_every,
-                                 fr + FR_POWER)
-                    record_steps[r] = step + 1
-                    istate[I_RECORD] = r + 1
-                acc[:] = 0.0
-                istate[I_ACC] = 0
-    return STATUS_OK
-
-
-_OPTIONS = {"cache": True, "error_model": "numpy", "fastmath": {"contract"}}
-
-
-class FrictionKernels(NamedTuple):
-    """Entry points of the frictional kernels for one D (arguments as the inner kernels'
-    without ``dim``)."""
-
-    advance: object
-    forces: object
-
-
-@functools.cache
-def compiled(dim: int) -> FrictionKernels:
-    """The frictional kernels for D = ``dim`` (2 or 3), closures over D as in ``kernels``."""
-    rotation_components(dim)
-    D = int(dim)  # noqa: N806
-
-    @njit(**_OPTIONS)
-    def advance_d(particles, lists, rot, saved, par, flow, skins, sampling, nsteps, book,
-                  scratch, fmeas, mid_step):
-        return advance(particles, lists, rot, saved, par, flow, skins, sampling, nsteps, book,
-                       scratch, fmeas, mid_step, D)
-
-    @njit(**_OPTIONS)
-    def forces_d(x, u, upred, rot, diam, nbr, image, count, shifts, rate, dt, par, f, measure,
-                 out, fmeas):
-        if measure:
-            frictional_forces(x, u, upred, rot, diam, nbr, image, count, shifts, rate, dt, par,
-                              f, True, out, fmeas, D)
-        else:
-            frictional_forces(x, u, upred, rot, diam, nbr, image, count, shifts, rate, dt, par,
-                              f, False, out, fmeas, D)
-
-    return FrictionKernels(advance_d, forces_d)

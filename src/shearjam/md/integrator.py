@@ -14,6 +14,12 @@ One step (velocity Verlet, each sub-step solved exactly for fixed forces):
   5. half kick with the new forces; on steps without a measurement it is done in the same
      pass as steps 1-2 of the next step (``_kick_kick_drift``, same arithmetic).
 
+Rotations (a compile-time constant, from the contact law: ``model.Law.rotations``; D = 2, 3,
+inertial dynamics, one thread) add the angular velocities and the contact history of
+``friction``: the spins are kicked beside u (``friction.kick_rotation``), the forces come from
+``friction.frictional_forces`` over the Verlet list, whose springs follow it across rebuilds
+(``friction.carry_history``), and the records carry the friction columns (FR_* below).
+
 Dynamics (a compile-time constant, ``DYN_*``; docs/model.md "Dynamics"): INERTIAL is the
 above. DRAG adds -zeta u to m du/dt, solved exactly in the kicks (``sllod.kick_drag``), and
 accumulates the bath dissipation zeta sum |u|^2 at every step. OVERDAMPED is the massless
@@ -39,8 +45,10 @@ from typing import NamedTuple
 import numba
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 from shearjam.md._intrinsics import fma, stack_vector
+from shearjam.md.contact import keeps_history
 from shearjam.md.forces import (
     M_CONTACTS,
     M_DISSIPATION,
@@ -53,6 +61,14 @@ from shearjam.md.forces import (
     thread_forces,
 )
 from shearjam.md.forces import rattler_free_contacts as _rattler_free
+from shearjam.md.friction import (
+    FM_SLIDING,
+    FM_VIRIAL_YX,
+    carry_history,
+    frictional_forces,
+    kick_rotation,
+    save_lists,
+)
 from shearjam.md.geometry import image_shifts, n_image_codes, wrap_positions
 from shearjam.md.neighbors import build_near, build_near_owned, build_neighbors, needs_rebuild
 from shearjam.md.sllod import (
@@ -81,8 +97,13 @@ OBS_ZNR = 4  # rattler-free coordination number (NaN unless requested)
 OBS_MAX_OVERLAP = 5  # largest overlap / contact distance
 OBS_S = 6  # shear stress -P_xy, time average of every step
 OBS_P = 7
-# with a bath (DRAG, OVERDAMPED) one more column follows the tensor: obs_bath(D); every
-# layout ends with the kinetic part of the tensor (``kinetic_slot``)
+# with a bath (DRAG, OVERDAMPED) one more column follows the tensor: obs_bath(D); with
+# rotations N_FR columns, from obs_friction(D):
+FR_SLIDING = 0  # fraction of the contacts that slide (measured; 0 without contacts)
+FR_OMEGA = 1  # mean angular velocity about z [1/time] (measured)
+FR_POWER = 2  # power of the shear -gammadot V P_yx [energy / time], every step
+N_FR = 3
+# every layout ends with the kinetic part of the tensor (``kinetic_slot``)
 
 #: RunConfig.dynamics (the DYN_* codes of ``sllod``) -> DYN_*
 DYNAMICS_CODES = {"inertial": DYN_INERTIAL, "drag": DYN_DRAG, "overdamped": DYN_OVERDAMPED}
@@ -111,18 +132,22 @@ STATUS_HOT = 4
 MAX_OVERLAP_RATIO = 0.5
 
 
-def n_observables(dim: int, bath: bool = False) -> int:
+def n_observables(dim: int, bath: bool = False, rotations: bool = False) -> int:
     """Columns of the records: the scalars, the pressure tensor, with ``bath`` the bath
-    dissipation (``obs_bath``), and the kinetic part of the tensor (``kinetic_slot``)."""
-    return OBS_P + dim * dim + (1 if bath else 0) + dim * dim
+    dissipation (``obs_bath``), with ``rotations`` the friction columns (``obs_friction``),
+    and the kinetic part of the tensor (``kinetic_slot``)."""
+    if bath and rotations:
+        raise ValueError("rotations are integrated with inertial dynamics only (no bath)")
+    extra = N_FR if rotations else (1 if bath else 0)
+    return OBS_P + dim * dim + extra + dim * dim
 
 
 def kinetic_slot(columns: int, full: int, dim: int) -> int:
     """First column of the kinetic part of the pressure tensor, m sum_i u_a u_b / V at
     [slot + a D + b], in records of ``columns`` columns whose layout in this version has
-    ``full``: the last D^2 columns of every layout (``n_observables``,
-    ``friction.n_observables``). -1 where the records lack it: a run resumed from a
-    checkpoint of a version without it (its records end D^2 columns earlier)."""
+    ``full``: the last D^2 columns of every layout (``n_observables``). -1 where the records
+    lack it: a run resumed from a checkpoint of a version without it (its records end D^2
+    columns earlier)."""
     if columns == full:
         return full - dim * dim
     if columns == full - dim * dim:
@@ -133,6 +158,16 @@ def kinetic_slot(columns: int, full: int, dim: int) -> int:
 def obs_bath(dim: int) -> int:
     """Column of the bath dissipation zeta sum |u|^2 in runs with a bath."""
     return OBS_P + dim * dim
+
+
+def obs_friction(dim: int) -> int:
+    """First friction column (FR_*) of the records of a run with rotations."""
+    return OBS_P + dim * dim
+
+
+def friction_layout() -> dict[str, int]:
+    """The friction column offsets (FR_*, N_FR), as checkpoints record them."""
+    return {"FR_SLIDING": FR_SLIDING, "FR_OMEGA": FR_OMEGA, "FR_POWER": FR_POWER, "N_FR": N_FR}
 
 
 class Particles(NamedTuple):
@@ -193,12 +228,14 @@ class Book(NamedTuple):
 
 
 class Scratch(NamedTuple):
-    """Work arrays of the force kernels: their measurements ``out`` and the per-thread
-    buffers vbuf [T + 1, D, D], mbuf [T + 1, N_PAIR_MEASURES] of ``forces.thread_forces``."""
+    """Work arrays of the force kernels: their measurements ``out``, the per-thread
+    buffers vbuf [T + 1, D, D], mbuf [T + 1, N_PAIR_MEASURES] of ``forces.thread_forces``,
+    and the friction measures fmeas [friction.N_FM] of ``friction.frictional_forces``."""
 
     out: PairOutput
     vbuf: np.ndarray
     mbuf: np.ndarray
+    fmeas: np.ndarray
 
 
 @njit(cache=True, error_model="numpy")
@@ -468,29 +505,76 @@ def rebuild_lists(x, x_ref, diam, lists, flow, skins, step, verlet, istate, fsta
     return True
 
 
+def contact_forces(par, x, u, upred, rot, diam, lists, pairs, shifts, rate, dt, f, measure,
+                   scratch, threads, tangential, d):
+    """Compiled only: overwrite f [N, D] (and with rotations rot.torque) with the contact
+    forces of a step, by the loop the law needs, picked by the class of ``par``: for a law
+    with history ``friction.frictional_forces`` over the Verlet list of ``lists`` (whose
+    entries own the springs), else ``forces.pair_forces`` over the short list ``pairs``, or
+    ``forces.thread_forces`` with ``threads`` > 1."""
+    raise NotImplementedError("contact_forces runs inside compiled kernels only")
+
+
+@overload(contact_forces)
+def _contact_forces(par, x, u, upred, rot, diam, lists, pairs, shifts, rate, dt, f, measure,
+                    scratch, threads, tangential, d):
+    if keeps_history(par):
+        def frictional(par, x, u, upred, rot, diam, lists, pairs, shifts, rate, dt, f,
+                       measure, scratch, threads, tangential, d):
+            out, _vbuf, _mbuf, fmeas = scratch
+            if measure:
+                frictional_forces(x, u, upred, rot, diam, lists.outer_nbr, lists.outer_image,
+                                  lists.outer_count, shifts, rate, dt, par, f, True, out,
+                                  fmeas, d)
+            else:
+                frictional_forces(x, u, upred, rot, diam, lists.outer_nbr, lists.outer_image,
+                                  lists.outer_count, shifts, rate, dt, par, f, False, out,
+                                  fmeas, d)
+
+        return frictional
+
+    def frictionless(par, x, u, upred, rot, diam, lists, pairs, shifts, rate, dt, f, measure,
+                     scratch, threads, tangential, d):
+        out, vbuf, mbuf, _fmeas = scratch
+        if threads > 1:
+            thread_forces(x, upred, diam, pairs, lists.segments, shifts, rate, par, f, measure,
+                          out, vbuf, mbuf, tangential, d)
+        else:
+            pair_forces(x, upred, diam, pairs, shifts, rate, par, f, measure, out, tangential,
+                        d)
+
+    return frictionless
+
+
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch, mid_step,
-            tangential, dynamics, dim):
+def advance(particles, lists, rot, saved, par, flow, skins, sampling, nsteps, book, scratch,
+            mid_step, tangential, dynamics, rotations, dim):
     """Advance by up to ``nsteps`` steps in place. Returns a STATUS_* code.
 
     Records: ``particles`` (``Particles``), ``lists`` (``neighbors.Lists``: the Verlet list
     and the room for the flat short list the forces use, of which the first istate[I_NPAIRS]
-    are current), ``par`` the contact law's parameters, ``flow`` (``StepParams``), ``skins``
-    (``Skins``), ``sampling`` (``Sampling``), ``book`` (``Book``), ``scratch`` (``Scratch``).
-    ``tangential``, ``dynamics`` (DYN_*) and ``dim`` are compile-time constants
-    (``kernels``). The threads are T = lists.segments.shape[0] - 2
-    (``neighbors.build_near_owned``); with T = 1 the single-threaded kernels run, with T > 1
-    the forces and the kick passes run over T ranges of particles in parallel.
+    are current), ``rot`` (``friction.Rotation``) and ``saved`` (``friction.Saved``, room for
+    the Verlet list before a rebuild; both empty without rotations), ``par`` the contact
+    law's parameters, ``flow`` (``StepParams``), ``skins`` (``Skins``), ``sampling``
+    (``Sampling``), ``book`` (``Book``), ``scratch`` (``Scratch``). ``tangential``,
+    ``dynamics`` (DYN_*), ``rotations`` and ``dim`` are compile-time constants (``kernels``).
+    The threads are T = lists.segments.shape[0] - 2 (``neighbors.build_near_owned``); with
+    T = 1 the single-threaded kernels run, with T > 1 the forces and the kick passes run over
+    T ranges of particles in parallel (never with rotations).
     On STATUS_OVERFLOW the step is half done (drifted, Verlet list rebuilt into too small
-    arrays): grow them, ``rebuild_lists`` at the next step, and call again with
-    ``mid_step=True``. Blow-up codes leave the state at the failing step (istate[I_STEP]).
+    arrays; with rotations ``saved`` holds the list before): grow them, ``rebuild_lists`` at
+    the next step (with rotations ``friction.carry_history`` from ``saved``), and call again
+    with ``mid_step=True``. Blow-up codes leave the state at the failing step
+    (istate[I_STEP]).
     """
     numba.literally(tangential)
     numba.literally(dynamics)
+    numba.literally(rotations)
     numba.literally(dim)
     x, u, f, upred, x_ref, diam = particles
+    omega, omega_pred, torque, inertia, hist = rot
     istate, fstate, acc, records, record_steps = book
-    out, vbuf, mbuf = scratch
+    out, _vbuf, _mbuf, fmeas = scratch
     virial, pair_measures, contacts = out
     dt, rate, mass, box, zeta = flow.dt, flow.rate, flow.mass, flow.box, flow.zeta
     sample_every, per_record, exclude_rattlers, t_max, kinetic_slot = sampling
@@ -498,11 +582,17 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
     d = dim
     all_i, all_j, all_image = lists.pair_i, lists.pair_j, lists.pair_image
     skin, near_skin = skins
-    kick_f = kick_factors(0.5 * dt, rate, 1.0 / mass)
-    drag_f = drag_factors(0.5 * dt, rate, 1.0 / mass, zeta)
-    # the bath's column (-1: none; ``obs_bath``)
-    bath_slot = -1 if dynamics == DYN_INERTIAL else OBS_P + d * d
+    h = 0.5 * dt
+    kick_f = kick_factors(h, rate, 1.0 / mass)
+    drag_f = drag_factors(h, rate, 1.0 / mass, zeta)
+    # the column integrated at every step besides S and the dissipation (-1: none): the
+    # shear's power with rotations (FR_POWER), else the bath's dissipation (``obs_bath``)
+    if rotations:
+        extra_slot = OBS_P + d * d + FR_POWER
+    else:
+        extra_slot = -1 if dynamics == DYN_INERTIAL else OBS_P + d * d
     drift_f = drift_factors(dt, rate, box)
+    no_pred = np.empty((0, omega.shape[1]))
     dmax = diam.max()
     volume = box**d
     shifts = np.empty((n_image_codes(d), d))
@@ -528,12 +618,14 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
                     kxy, u2, max_d2 = _kick_kick_drift(x, u, f, upred, kick_f, drag_f,
                                                        drift_f, x_ref, sheared, dynamics, d)
                 add_every_step(acc, pair_measures[M_DISSIPATION], kxy,
-                               pair_measures[M_VIRIAL_XY], mass, volume, True, bath_slot,
+                               pair_measures[M_VIRIAL_XY], mass, volume, True, extra_slot,
                                zeta * u2)
                 pending = False
             else:
                 max_d2 = _kick_drift(x, u, f, upred, kick_f, drag_f, drift_f, x_ref, sheared,
                                      dynamics, d)
+            if rotations:
+                kick_rotation(omega, torque, inertia, h, omega_pred)
             moved = np.sqrt(max_d2)
             if needs_rebuild(moved, rate, since_near, dmax, near_skin, 0.0):
                 # the Verlet list too, once the displacement since its build may reach
@@ -542,9 +634,16 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
                 fstate[F_MOVED] = moved
                 verlet = needs_rebuild(moved, rate, (step + 1 - istate[I_BUILD]) * dt, dmax,
                                        skin, near_skin)
+                if rotations:
+                    if verlet:  # the springs follow their pairs into the new list
+                        save_lists(lists.outer_nbr, lists.outer_count, hist, saved)
                 if not rebuild_lists(x, x_ref, diam, lists, flow, skins, step + 1, verlet,
                                      istate, fstate, shifts, d):
                     return STATUS_OVERFLOW
+                if rotations:
+                    if verlet:
+                        carry_history(saved.nbr, saved.count, saved.history, lists.outer_nbr,
+                                      lists.outer_count, hist)
                 rebuilt = True
         if not rebuilt:  # (a rebuild leaves this step's image table in shifts)
             image_shifts(box, list_offset(step + 1, istate[I_BUILD], dt, rate, box,
@@ -554,13 +653,10 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
         pairs = Pairs(all_i[:npairs], all_j[:npairs], all_image[:npairs])
         measure = (step + 1) % sample_every == 0
         # the second half kick goes with the next step (OVERDAMPED: no kicks)
-        deferred = dynamics != DYN_OVERDAMPED and not measure and done + 1 < nsteps
-        if threads > 1:
-            thread_forces(x, upred, diam, pairs, segments, shifts, rate, par, f, measure, out,
-                          vbuf, mbuf, tangential, d)
-        else:
-            pair_forces(x, upred, diam, pairs, shifts, rate, par, f, measure, out,
-                        tangential, d)
+        deferred = (dynamics != DYN_OVERDAMPED and not rotations and not measure
+                    and done + 1 < nsteps)
+        contact_forces(par, x, u, upred, rot, diam, lists, pairs, shifts, rate, dt, f, measure,
+                       scratch, threads, tangential, d)
         istate[I_STEP] = step + 1
         done += 1
         if deferred:
@@ -573,21 +669,33 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
             else:
                 bath = _overdamped_velocities(u, f, zeta, kinetic, False, d)
             add_every_step(acc, pair_measures[M_DISSIPATION], 0.0,
-                           pair_measures[M_VIRIAL_XY], mass, volume, False, bath_slot, bath)
+                           pair_measures[M_VIRIAL_XY], mass, volume, False, extra_slot, bath)
         else:
             if measure:
                 kxy, u2 = _kick(u, f, kick_f, drag_f, kinetic, True, threads, dynamics, d)
             else:
                 kxy, u2 = _kick(u, f, kick_f, drag_f, kinetic, False, threads, dynamics, d)
+            if rotations:
+                kick_rotation(omega, torque, inertia, h, no_pred)
+                extra = -rate * (mass * kxy + fmeas[FM_VIRIAL_YX])
+            else:
+                extra = zeta * u2
             add_every_step(acc, pair_measures[M_DISSIPATION], kxy,
-                           pair_measures[M_VIRIAL_XY], mass, volume, True, bath_slot,
-                           zeta * u2)
+                           pair_measures[M_VIRIAL_XY], mass, volume, True, extra_slot, extra)
         if measure:
+            nc = pair_measures[M_CONTACTS]
             temp = add_measurement(acc, kinetic.reshape(d * d), 0, virial.reshape(d * d), 0,
-                                   pair_measures[M_CONTACTS], pair_measures[M_EPOT],
-                                   pair_measures[M_MAX_OVERLAP], mass, volume, n,
-                                   dynamics != DYN_OVERDAMPED, kinetic_slot, d)
-            if exclude_rattlers:
+                                   nc, pair_measures[M_EPOT], pair_measures[M_MAX_OVERLAP],
+                                   mass, volume, n, dynamics != DYN_OVERDAMPED, kinetic_slot,
+                                   d)
+            if rotations:
+                fr = OBS_P + d * d
+                acc[fr + FR_SLIDING] += fmeas[FM_SLIDING] / nc if nc > 0 else 0.0
+                wz = 0.0
+                for i in range(n):
+                    wz += omega[i, omega.shape[1] - 1]
+                acc[fr + FR_OMEGA] += wz / n
+            if exclude_rattlers:  # the short list holds every contact
                 c, kept = _rattler_free(x, diam, pairs, shifts, contacts, d)
                 acc[OBS_ZNR] += 2.0 * c / kept if kept > 0 else 0.0
             else:
@@ -601,7 +709,7 @@ def advance(particles, lists, par, flow, skins, sampling, nsteps, book, scratch,
                 r = istate[I_RECORD]
                 if r < records.shape[0]:  # past the schedule the state goes on, unrecorded
                     write_record(acc, records[r], acc.shape[0], per_record, sample_every,
-                                 bath_slot)
+                                 extra_slot)
                     record_steps[r] = step + 1
                     istate[I_RECORD] = r + 1
                 acc[:] = 0.0

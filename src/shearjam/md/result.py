@@ -59,13 +59,11 @@ def time_series(state: EngineState) -> dict[str, np.ndarray]:
     if cfg.dynamics != "inertial":
         extra["bath_dissipation"] = rec[:, itg.obs_bath(d)]
     if model.has_rotations(cfg.contact_law):
-        # friction: the power -gammadot V P_yx is integrated at every step (md.friction)
-        from shearjam.md import friction as fr
-
-        col = fr.obs_friction(d)
-        power = rec[:, col + fr.FR_POWER]
-        extra["sliding_fraction"] = rec[:, col + fr.FR_SLIDING]
-        extra["omega_z"] = rec[:, col + fr.FR_OMEGA]
+        # friction: the power -gammadot V P_yx is integrated at every step (integrator.FR_*)
+        col = itg.obs_friction(d)
+        power = rec[:, col + itg.FR_POWER]
+        extra["sliding_fraction"] = rec[:, col + itg.FR_SLIDING]
+        extra["omega_z"] = rec[:, col + itg.FR_OMEGA]
     slot = state.kinetic_slot
     if slot >= 0:  # the kinetic and contact parts of the tensor (measured, as P)
         kinetic = rec[:, slot:slot + d * d].reshape(r, d, d)

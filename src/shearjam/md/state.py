@@ -29,13 +29,13 @@ def record_width(cfg: RunConfig) -> int:
     one, with a bath its column, with rotations the friction columns, and last the kinetic
     part of the pressure tensor (``integrator.kinetic_slot``)."""
     if model.has_rotations(cfg.contact_law):
-        return fr.n_observables(cfg.dim)
+        return itg.n_observables(cfg.dim, rotations=True)
     return itg.n_observables(cfg.dim, bath=cfg.dynamics != "inertial")
 
 
 def record_columns(cfg: RunConfig, kinetic: bool = True) -> list[str]:
     """The names of the record columns of a run of ``cfg``, placed by the column offsets
-    themselves (``integrator.OBS_*``, ``obs_bath``, ``friction.FR_*``, ``kinetic_slot``), so
+    themselves (``integrator.OBS_*``, ``obs_bath``, ``integrator.FR_*``, ``kinetic_slot``), so
     that they cannot disagree with the layout (checkpoints record them); without
     ``kinetic``, the layout of a run resumed from before the kinetic part."""
     d = cfg.dim
@@ -49,9 +49,9 @@ def record_columns(cfg: RunConfig, kinetic: bool = True) -> list[str]:
     for q, ab in enumerate(tensor):
         names[itg.OBS_P + q] = f"pressure_tensor_{ab}"
     if model.has_rotations(cfg.contact_law):
-        col = fr.obs_friction(d)
-        for slot, name in ((fr.FR_SLIDING, "sliding_fraction"), (fr.FR_OMEGA, "omega_z"),
-                           (fr.FR_POWER, "power")):
+        col = itg.obs_friction(d)
+        for slot, name in ((itg.FR_SLIDING, "sliding_fraction"), (itg.FR_OMEGA, "omega_z"),
+                           (itg.FR_POWER, "power")):
             names[col + slot] = name
     elif cfg.dynamics != "inertial":
         names[itg.obs_bath(d)] = "bath_dissipation"

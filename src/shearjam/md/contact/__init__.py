@@ -85,6 +85,13 @@ def _law_of(par_type: object) -> ModuleType | None:
     return next((law for law in LAWS.values() if law.RECORD is record), None)
 
 
+def keeps_history(par_type: object) -> bool:
+    """At typing time: whether the law whose record has the numba type ``par_type`` keeps a
+    history per contact (its kernel is ``pair_history``, run by ``md.friction``'s loop)."""
+    law = _law_of(par_type)
+    return law is not None and hasattr(law, "pair_history")
+
+
 @overload(pair_force, inline="always")
 def _pair_force(par, tangential, dr, inv_r, overlap, g, fij, dim):
     law = _law_of(par)
