@@ -129,13 +129,30 @@ def test_deck_maps_shear_observables_and_schedule(tmp_path):
     assert "enforce2d" not in d3 and "dimension 3" in d3
 
 
+def test_frictional_deck_records_the_mean_spin(tmp_path):
+    cfg = RunConfig(dim=2, n=64, phi=0.8, rate=1e-2, contact_law="frictional",
+                    slide_rule="spring_dashpot")
+    assert L.observables(cfg) == ("T", "S", "P", "Z", "omega_z")
+    assert L.observables(RunConfig()) == L.OBSERVABLES
+    deck = L.write_inputs(cfg, tmp_path).deck.read_text()
+    assert "fix integrate all nve/sphere disc" in deck
+    assert "compute meanspin all reduce ave c_spin" in deck
+    series = next(line for line in deck.splitlines() if line.startswith("fix series"))
+    assert " v_Z c_meanspin start " in series
+    (tmp_path / "series.txt").write_text("# step T S P Z spin\n10 1 2 3 4 -0.5\n20 1 2 3 4 -0.7\n")
+    ts = L.read_series(tmp_path / "series.txt")
+    assert list(ts) == ["step", *L.observables(cfg)]
+    np.testing.assert_array_equal(ts["omega_z"], [-0.5, -0.7])
+
+
 @pytest.mark.parametrize(("change", "named"), [
     ({"dim": 4, "phi": 0.4}, "dim = 4"), ({"delta": 2.0}, "delta = 2.0"),
     ({"tangential_damping": True, "clamp": True}, "clamp = true with tangential_damping"),
     ({"dynamics": "drag", "zeta": 0.5}, "dynamics = 'drag'"),
     ({"exclude_rattlers": True}, "exclude_rattlers"), ({"rate": 0.0}, "rate = 0"),
-    # a frictional point maps only without its tangential dashpot (issue 35)
-    ({"contact_law": "frictional", "mu": 1.0}, "eta_t = 0.5 with contact_law = 'frictional'"),
+    # a frictional point with a tangential dashpot maps only with LAMMPS's sliding rule
+    ({"contact_law": "frictional", "mu": 1.0},
+     "eta_t = 0.5 with contact_law = 'frictional' and slide_rule = 'spring'"),
 ])
 def test_unmappable_options_are_refused_by_name(tmp_path, change, named):
     cfg = RunConfig(dim=2, n=64, phi=0.8, rate=1e-2).replace(**change)
@@ -323,3 +340,117 @@ def test_small_sheared_system_agrees(tmp_path):
         assert abs(z[key]) < 3.5, (key, comparison.table())
         # the comparison has resolving power: errors of a few per cent at most
         assert comparison.lammps[key].err < 0.05 * abs(comparison.lammps[key].mean), key
+
+
+# -- frictional contacts (issue 36) --------------------------------------------------------
+def _dump_frame(path, n: int, columns: str) -> np.ndarray:
+    """The first frame of a ``dump custom`` file, rows in atom-ID order."""
+    lines = path.read_text().splitlines()
+    first = lines.index(f"ITEM: ATOMS {columns}") + 1
+    frame = np.array([line.split() for line in lines[first:first + n]], float)
+    np.testing.assert_array_equal(frame[:, 0], np.arange(1, n + 1))
+    return frame
+
+
+@needs_lammps
+@pytest.mark.parametrize(("dim", "law", "clamp"), [
+    (2, "frictional", False), (3, "frictional", True), (2, "hertz_mindlin", True),
+    (3, "hertz_mindlin", False)])
+def test_initial_frictional_forces_and_torques_equal_shearjams(tmp_path, dim, law, clamp):
+    # a jammed, sheared packing with random peculiar velocities: the normal spring-dashpot
+    # and the tangential dashpot -eta_t v_t (x_t = eta_t / eta) of every contact, and the
+    # torques -(a - delta/2) n x F_t, against LAMMPS's step-0 forces (its springs are zero
+    # there: LAMMPS does not advance the history in the setup, so shearjam's kernel runs
+    # with dt = 0). The spins are zero: LAMMPS's surface velocity takes the lever arm a, not
+    # a - delta/2 (docs/crosscheck.md). mu is large: LAMMPS zeroes, not caps, the force of
+    # a contact that would slide with a zero spring
+    from shearjam.md import friction as fr
+    from shearjam.md.forces import PairOutput
+    from shearjam.md.kernels import for_config
+
+    cfg = RunConfig(dim=dim, n=64, phi=0.90 if dim == 2 else 0.72, rate=0.05, k=2.0, eta=0.5,
+                    dt=0.02, contact_law=law, mu=1e6, kt=0.7, eta_t=0.3, clamp=clamp,
+                    slide_rule="spring_dashpot", **({"delta": 1.5} if law == "hertz_mindlin"
+                                                    else {}))
+    state = initial_state(cfg)
+    u = np.random.default_rng(1).normal(scale=0.05, size=state.u.shape)
+    spins = np.zeros((cfg.n, fr.rotation_components(dim)))
+    rot = fr.Rotation(spins, spins.copy(), np.zeros_like(spins), state.inertia(),
+                      np.zeros_like(state.history))
+    f = np.zeros_like(u)
+    s = state.scratch
+    for_config(cfg).frictional_forces(
+        state.x, u, u, rot, state.diam, state.outer_nbr, state.outer_image, state.outer_count,
+        state.image_shifts(), cfg.rate, 0.0, law_for(cfg).params(cfg), f, False,
+        PairOutput(s["virial"], s["pair_measures"], s["contacts"]), s["fmeas"])
+    x = state.wrapped_positions()
+    lab = u.copy()
+    lab[:, 0] += cfg.rate * x[:, 1]  # LAMMPS's streaming profile, zero at ylo = 0
+    L.write_data(tmp_path / L.DATA_FILE, cfg, x, state.diam, state.box, lab, spins)
+    columns = "id fx fy fz tqx tqy tqz"
+    lmp = _lammps(tmp_path, [*L.setup_commands(cfg, cfg.dt), f"dump f all custom 1 forces.txt "
+                             f"{columns}", "dump_modify f format float %.17g sort id", "run 1"])
+    lmp.close()
+    frame = _dump_frame(tmp_path / "forces.txt", cfg.n, columns)
+    torque = frame[:, 6:7] if dim == 2 else frame[:, 4:7]
+    tangential = np.abs(rot.torque).max()
+    assert tangential > 1e-2 * np.abs(f).max()  # the tangential forces are not negligible
+    np.testing.assert_allclose(frame[:, 1:1 + dim], f, rtol=0, atol=1e-12 * np.abs(f).max())
+    np.testing.assert_allclose(torque, rot.torque, rtol=0, atol=1e-12 * tangential)
+
+
+def _oblique_collision(tmp_path, dim: int, law: str, mu: float, rule: str):
+    """Spheres of diameters 1 and 0.8 meeting at impact parameter 0.3 with relative speed
+    0.01 (and a z drift in 3D): (velocities, spins) after the collision in shearjam and in
+    LAMMPS."""
+    from shearjam.md.cpu import step_chunk
+    from shearjam.md.initial import Packing
+    from shearjam.md.state import Schedule
+
+    tmp_path.mkdir(exist_ok=True)
+    dt = 2.5e-4
+    cfg = RunConfig(dim=dim, n=2, phi=0.005, rate=0.0, diameters=(1.0, 0.8),
+                    fractions=(0.5, 0.5), dt=dt, eta=0.3, contact_law=law, mu=mu, kt=0.6,
+                    eta_t=0.2, slide_rule=rule, sample_every=1,
+                    **({"delta": 1.5} if law == "hertz_mindlin" else {}))
+    box, diam, speed = cfg.box_length, np.array([1.0, 0.8]), 0.01
+    pos = np.full((2, dim), 0.5 * box)
+    pos[:, 0] += np.array([-0.5, 0.5]) * (0.9 + 0.01)
+    pos[:, 1] += np.array([0.15, -0.15])
+    vel = np.zeros((2, dim))
+    vel[:, 0] = np.array([0.5, -0.5]) * speed
+    if dim == 3:
+        vel[0, 2] = 0.001
+    steps = round(12.0 / dt)  # the contact lasts ~pi; the pair separates before 12
+    # a measurement (and the blow-up checks) every 100 steps: 480 records, not 48000
+    state = initial_state(cfg, packing=Packing(pos.copy(), diam, box, 0, 0.0),
+                          velocities=vel.copy(), schedule=Schedule(100, 1, 0, steps))
+    step_chunk(state, steps)
+    L.write_data(tmp_path / L.DATA_FILE, cfg, pos, diam, box, vel)
+    lmp = _lammps(tmp_path, [*L.setup_commands(cfg, dt), f"run {steps}"])
+    try:
+        v, w = _atoms(lmp, "v", dim), _atoms(lmp, "omega", 3)
+    finally:
+        lmp.close()
+    return (state.u.copy(), state.omega.copy()), (v, w[:, 2:] if dim == 2 else w), speed
+
+
+@needs_lammps
+@pytest.mark.parametrize(("dim", "law", "mu"), [
+    (2, "frictional", 0.3), (3, "frictional", 0.3), (2, "hertz_mindlin", 0.3),
+    (3, "hertz_mindlin", 0.3), (2, "frictional", 10.0)])
+def test_oblique_collision_agrees_with_lammps(tmp_path, dim, law, mu):
+    # stick, slip and back (mu = 0.3), or sticking throughout (mu = 10): the velocities and
+    # spins after the collision agree to 1e-3 of the speed and of the spins. What is left
+    # is the O(dt) of the two integrators and LAMMPS's lever arm a (not a - delta/2) in the
+    # surface velocity, O(delta / d) ~ 1e-3 here (docs/crosscheck.md)
+    (u, w), (v, w_lammps), speed = _oblique_collision(tmp_path, dim, law, mu,
+                                                      "spring_dashpot")
+    spin = np.abs(w).max()
+    assert spin > 0.1 * speed  # the collision spun them up
+    assert np.abs(v - u).max() < 1e-3 * speed
+    assert np.abs(w_lammps - w).max() < 1e-2 * spin
+    if mu == 0.3 and law == "frictional" and dim == 2:
+        # the other sliding rule is another model: ten times further from LAMMPS's
+        (u, _), (v, _), _ = _oblique_collision(tmp_path / "spring", dim, law, mu, "spring")
+        assert np.abs(v - u).max() > 2e-3 * speed

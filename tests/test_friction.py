@@ -15,6 +15,7 @@ from shearjam.errors import ConfigError
 from shearjam.md import checkpoint
 from shearjam.md import friction as fr
 from shearjam.md import integrator as itg
+from shearjam.md.contact import law_for
 from shearjam.md.cpu import build_growing, step_chunk
 from shearjam.md.engine import initial_state, run_state, simulate
 from shearjam.md.initial import Packing
@@ -120,6 +121,44 @@ def test_sliding_collision_coulomb_impulse(dim, law):
     assert inertia * abs(state.omega[0, -1] - w0[0]) / A == pytest.approx(mu * j_n, rel=2e-3)
 
 
+@pytest.mark.parametrize("rule", ["spring", "spring_dashpot"])
+@pytest.mark.parametrize("law", FRICTION_LAWS)
+@pytest.mark.parametrize("dim", [2, 3])
+def test_sliding_spring_is_reset_by_the_slide_rule(dim, law, rule):
+    # contacts whose trial force exceeds the cap: F_t has the cap's length, and the spring
+    # is reset so that -kt xi = F_t (the spring alone) or -kt xi - eta_t v_t = F_t (spring
+    # and dashpot, LAMMPS's rule), kt the law's stiffness now (Mindlin: kt delta^(1/2))
+    cfg = RunConfig(dim=dim, n=64, phi=0.5, mu=0.01, kt=0.7, eta_t=0.4, slide_rule=rule,
+                    **FRICTION_LAWS[law])
+    module = law_for(cfg)
+    par = module.params(cfg)
+    rng = np.random.default_rng(7)
+    width = module.history_width(dim)
+    slid = 0
+    for _ in range(20):
+        nvec = rng.normal(size=dim)
+        nvec /= np.linalg.norm(nvec)
+        overlap = rng.uniform(1e-3, 0.05)
+        g_half = rng.normal(scale=0.1, size=dim)
+        g_pred = g_half + rng.normal(scale=1e-3, size=dim)
+        hs = np.zeros(width)  # a spring along the slip: far above the cap
+        slip = g_half - g_half @ nvec * nvec
+        hs[:dim] = 0.05 * slip / np.linalg.norm(slip)
+        vt, ft, fij = np.zeros(dim), np.zeros(dim), np.zeros(dim)
+        f_el, _, sliding, _ = module.pair_history(par, nvec, overlap, g_half, g_pred, hs, 0,
+                                                  vt, ft, fij, 1e-2, dim)
+        assert sliding
+        slid += 1
+        fn = f_el - cfg.eta * (g_pred @ nvec)
+        assert np.linalg.norm(ft) == pytest.approx(cfg.mu * abs(fn), rel=1e-12)
+        kt = cfg.kt * (math.sqrt(overlap) if law == "hertz_mindlin" else 1.0)
+        carried = -kt * hs[:dim] - (cfg.eta_t * vt if rule == "spring_dashpot" else 0.0)
+        scale = np.abs(ft).max() + cfg.eta_t * np.abs(vt).max()
+        np.testing.assert_allclose(carried, ft, rtol=0, atol=1e-13 * scale)
+        assert np.abs(vt).max() > 1e-3  # the rules differ here
+    assert slid == 20
+
+
 @pytest.mark.parametrize("law", FRICTION_LAWS)
 @pytest.mark.parametrize("dim", [2, 3])
 def test_isolated_pair_conserves_angular_momentum(dim, law):
@@ -164,16 +203,18 @@ def _energy(state) -> float:
     return float(kinetic + elastic + spring)
 
 
-@pytest.mark.parametrize("law", FRICTION_LAWS)
-@pytest.mark.parametrize(("dim", "phi"), [(2, 0.80), (3, 0.60)])
-def test_energy_identity_in_steady_shear(dim, phi, law):
+@pytest.mark.parametrize(("dim", "phi", "law", "rule"), [
+    (2, 0.80, "frictional", "spring"), (3, 0.60, "frictional", "spring"),
+    (2, 0.80, "hertz_mindlin", "spring"), (3, 0.60, "hertz_mindlin", "spring"),
+    (2, 0.80, "frictional", "spring_dashpot"), (3, 0.60, "hertz_mindlin", "spring_dashpot")])
+def test_energy_identity_in_steady_shear(dim, phi, law, rule):
     # dE/dt = -gammadot V P_yx - D: over a window the change of E equals the integrated
     # power less the integrated dissipation (normal and tangential dashpots, Coulomb
     # sliding, springs lost at opening, and with Mindlin's spring the energy its changing
     # stiffness gives or takes), each integrated at every step; E is computed here from the
     # positions, velocities and springs alone
     cfg = RunConfig(dim=dim, n=256, phi=phi, rate=2e-3, **FRICTION_LAWS[law], mu=0.5,
-                    sample_every=10)
+                    slide_rule=rule, sample_every=10)
     state = initial_state(cfg, schedule=Schedule(10, 1, 0, 10**5))
     run_state(state, stop_after_steps=20_000)  # to the steady state
     e0, r0 = _energy(state), int(state.istate[2])
@@ -310,6 +351,7 @@ def test_mean_spin_follows_the_vorticity():
     ({"eta_t": -1.0}, ["eta_t"]),
     ({"kt": 50.0}, ["dt"]),
     ({"contact_law": "sticky"}, ["contact_law", "frictional"]),
+    ({"slide_rule": "dashpot"}, ["slide_rule", "'spring' or 'spring_dashpot'", "'dashpot'"]),
 ])
 def test_bad_friction_combinations_are_refused(fields, words):
     with pytest.raises(ConfigError) as err:
@@ -321,6 +363,8 @@ def test_bad_friction_combinations_are_refused(fields, words):
 def test_friction_parameters_need_the_frictional_law():
     with pytest.raises(ConfigError, match="mu = 1.0 has no effect"):
         RunConfig(mu=1.0)
+    with pytest.raises(ConfigError, match="slide_rule = 'spring_dashpot' has no effect"):
+        RunConfig(slide_rule="spring_dashpot")
     with pytest.raises(ConfigError, match="threads"):
         EngineSettings(threads=2).check_for(RunConfig(contact_law="frictional"))
 
@@ -329,8 +373,13 @@ def test_frictionless_ids_are_unchanged():
     # the fields of friction at their frozen values are left out of the hash
     assert point_id(RunConfig()) == point_id(
         {k: v for k, v in RunConfig().to_dict().items()
-         if k not in ("contact_law", "mu", "kt", "eta_t")})
+         if k not in ("contact_law", "mu", "kt", "eta_t", "slide_rule")})
     assert point_id(RunConfig(contact_law="frictional")) != point_id(RunConfig())
+    # the rule before issue 36 keeps the ids of frictional points; the other is new physics
+    old = RunConfig(contact_law="frictional")
+    assert point_id(old) == point_id({k: v for k, v in old.to_dict().items()
+                                      if k != "slide_rule"})
+    assert point_id(old.replace(slide_rule="spring_dashpot")) != point_id(old)
 
 
 def test_campaign_grid_over_mu():
@@ -398,3 +447,27 @@ def test_flow_exponent_and_jamming_estimate():
     mixed = pd.concat([df, df.assign(mu=0.1)])
     with pytest.raises(ConfigError, match="mixes contact laws"):
         flow_exponents(mixed, 2)
+
+
+def test_laws_and_sliding_rules_are_separate_data_sets():
+    # Hertz-Mindlin rows and rows of the other sliding rule are other models: a table that
+    # mixes them with Cundall-Strack rows is refused, and the report keeps them apart
+    import pandas as pd
+
+    from shearjam.analysis.report import _law_keys
+    from shearjam.analysis.theory import table_friction
+
+    base = {"dim": 2, "phi": 0.8, "rate": 1e-3, "S": 1e-3, "mu": 0.5}
+    rows = pd.DataFrame([{**base, "contact_law": "frictional", "slide_rule": "spring"},
+                         {**base, "contact_law": "hertz_mindlin", "slide_rule": "spring"},
+                         {**base, "contact_law": "frictional",
+                          "slide_rule": "spring_dashpot"},
+                         {**base, "contact_law": "power_law", "slide_rule": "spring"}])
+    assert list(_law_keys(rows)) == ["mu0.5", "hertz_mindlin-mu0.5", "mu0.5-spring_dashpot",
+                                     "frictionless"]
+    assert table_friction(rows.iloc[[1]]) == 0.5
+    for pair in ([0, 1], [0, 2]):
+        with pytest.raises(ConfigError, match="mixes contact laws"):
+            table_friction(rows.iloc[pair])
+    # tables written before the sliding rule existed: the rule then, the spring alone
+    assert list(_law_keys(rows.iloc[[0]].drop(columns="slide_rule"))) == ["mu0.5"]

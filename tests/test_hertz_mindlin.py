@@ -21,7 +21,7 @@ from shearjam.md import contact
 from shearjam.md.contact import hertz_mindlin as hm
 
 PAR = hm.HertzMindlinParams(k=1.3, eta=0.4, expo=1.5, clamp=False, kt=0.7, eta_t=0.3,
-                            mu=0.5)
+                            mu=0.5, slide_dashpot=False)
 
 
 def kernel_step(par, normal, overlap, g_half, g_pred, spring, stored, dt):
@@ -55,9 +55,10 @@ def random_contacts(rng, m, dim):
 
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), dim=st.sampled_from([2, 3]),
-       mu=st.sampled_from([0.0, 0.05, 0.5, 1e6]), clamp=st.booleans())
-def test_kernel_agrees_with_the_numpy_reference(seed, dim, mu, clamp):
-    par = PAR._replace(mu=mu, clamp=clamp)
+       mu=st.sampled_from([0.0, 0.05, 0.5, 1e6]), clamp=st.booleans(),
+       slide_dashpot=st.booleans())
+def test_kernel_agrees_with_the_numpy_reference(seed, dim, mu, clamp, slide_dashpot):
+    par = PAR._replace(mu=mu, clamp=clamp, slide_dashpot=slide_dashpot)
     args = random_contacts(np.random.default_rng(seed), 16, dim)
     dt = 1e-2
     ref = hm.reference_step(par, *args, dt)
@@ -123,7 +124,8 @@ def test_law_declarations_agree():
     assert contact.LAWS["hertz_mindlin"] is hm
     cfg = RunConfig(dim=3, n=64, phi=0.5, contact_law="hertz_mindlin", delta=1.5, mu=0.3)
     assert contact.law_for(cfg).history_width(3) == 4
-    assert hm.params(cfg) == hm.HertzMindlinParams(1.0, 1.0, 1.5, False, 0.5, 0.5, 0.3)
+    assert hm.params(cfg) == hm.HertzMindlinParams(1.0, 1.0, 1.5, False, 0.5, 0.5, 0.3,
+                                                   False)
     assert type(hm.params(cfg)) is hm.RECORD
     assert hm.stiffness(hm.params(cfg)) == 1.5
 
@@ -143,8 +145,9 @@ def test_bad_combinations_are_refused(fields, words):
 
 @pytest.mark.parametrize("law", ["frictional", "hertz_mindlin"])
 def test_lammps_mapping_of_the_frictional_laws(law):
-    # the frictional laws map with eta_t = 0 only (LAMMPS resets a sliding spring to the
-    # cap less its dashpot), Mindlin's stiffness per pair of species as kt / sqrt(R_eff)
+    # the frictional laws map with eta_t = 0, or with LAMMPS's sliding rule (a sliding
+    # spring reset to the cap less its dashpot) and x_t = eta_t / eta; Mindlin's stiffness
+    # per pair of species as kt / sqrt(R_eff)
     from shearjam.crosscheck.lammps import pair_coeff_lines
 
     with pytest.raises(ConfigError, match=f"eta_t = 0.5 with contact_law = '{law}'"):
@@ -158,3 +161,9 @@ def test_lammps_mapping_of_the_frictional_laws(law):
     kt = 0.8 if law == "frictional" else 0.8 / math.sqrt(r_eff)
     model_name = {"frictional": "linear_history", "hertz_mindlin": "mindlin"}[law]
     assert f"tangential {model_name} {kt!r} 0.0 0.3 damping velocity" in lines[1]
+    damped = cfg.replace(eta_t=0.2, eta=0.4, slide_rule="spring_dashpot")
+    check_mappable(damped)
+    assert f"tangential {model_name} {kt!r} 0.5 0.3 damping velocity" in pair_coeff_lines(
+        damped)[1]
+    with pytest.raises(ConfigError, match="eta_t = 0.2 with eta = 0"):
+        check_mappable(damped.replace(eta=0.0))

@@ -44,8 +44,8 @@ _VALUES = {
     "diameters": [(0.7, 0.8, 0.9, 1.0), (1.0, 1.2, 1.3, 1.4)],
     "fractions": [(0.25, 0.25, 0.25, 0.25), (0.5, 0.25, 0.125, 0.125)],
     "dynamics": ["inertial", "drag", "overdamped"], "zeta": [1.0, 0.5],
-    "contact_law": ["power_law", "frictional"], "mu": [0.5, 0.0, 1.0], "kt": [0.5, 1.0],
-    "eta_t": [0.5, 0.0],
+    "contact_law": ["power_law", "frictional", "hertz_mindlin"], "mu": [0.5, 0.0, 1.0],
+    "kt": [0.5, 1.0], "eta_t": [0.5, 0.0], "slide_rule": ["spring", "spring_dashpot"],
 }
 _configs = st.fixed_dictionaries({k: st.sampled_from(v) for k, v in _VALUES.items()})
 _FAST = settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -157,6 +157,10 @@ class RunConfig:
         kt: tangential spring constant [force / length], > 0 (frictional laws only; for
             "hertz_mindlin" the stiffness at unit overlap).
         eta_t: tangential dashpot coefficient [mass / time], >= 0 (frictional laws only).
+        slide_rule: what a sliding contact's spring is reset to carry, the Coulomb force
+            alone ("spring", the default, shearjam 0.2's rule) or with the dashpot
+            ("spring_dashpot": spring plus dashpot equal the Coulomb force, LAMMPS's and
+            Luding's rule); the two differ only with eta_t > 0 (frictional laws only).
 
     Every field is physics or measurement protocol: all of them, defaults included, make up
     the identity of a state point (``campaign.spec.point_id``). How the engine computes it
@@ -187,6 +191,7 @@ class RunConfig:
     mu: float = FRICTION_DEFAULTS["mu"]
     kt: float = FRICTION_DEFAULTS["kt"]
     eta_t: float = FRICTION_DEFAULTS["eta_t"]
+    slide_rule: str = FRICTION_DEFAULTS["slide_rule"]
     _validated: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -280,8 +285,13 @@ class RunConfig:
             raise ConfigError(f"contact_law must be one of {', '.join(CONTACT_LAWS)}, got "
                               f"{self.contact_law!r}")
         for p in model.LAW_PARAMS.values():
-            set_(self, p.name, check_real(p.name, getattr(self, p.name), p.lo, p.hi,
-                                          lo_open=p.lo_open, hi_open=p.hi_open))
+            value = getattr(self, p.name)
+            if p.choices:
+                if value not in p.choices:
+                    raise ConfigError(f"{p.name} must be {p.range_text}, got {value!r}")
+                continue
+            set_(self, p.name, check_real(p.name, value, p.lo, p.hi, lo_open=p.lo_open,
+                                          hi_open=p.hi_open))
         law = model.LAWS[self.contact_law]
         inactive = [model.LAW_PARAMS[name] for name in model.inactive_params(law.name)]
         changed = [f"{p.name} = {getattr(self, p.name)!r}" for p in inactive

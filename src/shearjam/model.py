@@ -32,24 +32,29 @@ class Param:
     """One parameter of a model component: a ``RunConfig`` field.
 
     unit: kind of unit (``units.unit``); lo, hi (None: unbounded) and lo_open, hi_open the
-    allowed range; default: the ``RunConfig`` default; neutral: the value that reproduces
-    the physics from before the parameter existed (a law that is not chosen must leave its
-    parameters there); help: one line for the command line and the docs.
+    allowed range of a number, or choices, the allowed values of a named option (a string);
+    default: the ``RunConfig`` default; neutral: the value that reproduces the physics from
+    before the parameter existed (a law that is not chosen must leave its parameters
+    there); help: one line for the command line and the docs.
     """
 
     name: str
     unit: str
-    default: float
+    default: float | str
     help: str
     lo: float | None = None
     hi: float | None = None
     lo_open: bool = False
     hi_open: bool = False
-    neutral: float | None = None
+    neutral: float | str | None = None
+    choices: tuple[str, ...] = ()
 
     @property
     def range_text(self) -> str:
-        """The allowed range as ``check_real`` writes it, e.g. ``[0.0, inf)``."""
+        """The allowed range as ``check_real`` writes it, e.g. ``[0.0, inf)``, or the
+        choices, e.g. ``'spring' or 'spring_dashpot'``."""
+        if self.choices:
+            return " or ".join(repr(c) for c in self.choices)
         left = "(" if self.lo_open or self.lo is None else "["
         right = ")" if self.hi_open or self.hi is None else "]"
         lo = "-inf" if self.lo is None else repr(self.lo)
@@ -111,6 +116,8 @@ def half_period(stiffness: float, mass: float) -> float:
 #: the frictionless spring-dashpot of the paper
 POWER_LAW = Law("power_law", "frictionless spring-dashpot k delta^Delta - eta g_n (the "
                 "paper's, default)")
+#: what carries the Coulomb force when a contact slides (the spring is reset to it)
+SLIDE_RULES = ("spring", "spring_dashpot")
 #: the tangential parameters of the frictional laws (one set: each is one RunConfig field)
 TANGENTIAL_PARAMS = (
     Param("mu", "1", 0.5, "Coulomb friction coefficient, |F_t| <= mu |F_n|", lo=0.0,
@@ -118,6 +125,10 @@ TANGENTIAL_PARAMS = (
     Param("kt", "stiffness", 0.5, "tangential spring constant (hertz_mindlin: at unit "
           "overlap, kt delta^(1/2))", lo=0.0, lo_open=True, neutral=0.5),
     Param("eta_t", "damping", 0.5, "tangential dashpot coefficient", lo=0.0, neutral=0.5),
+    Param("slide_rule", "1", "spring", "what carries the Coulomb force of a sliding contact: "
+          "the spring alone (spring: xi = -F_t/kt, shearjam 0.2) or the spring with the "
+          "dashpot (spring_dashpot: -kt xi - eta_t v_t = F_t, as LAMMPS and Luding)",
+          choices=SLIDE_RULES, neutral="spring"),
 )
 _FRICTION_NOTE = ("with the rotations of the particles; its own tangential dashpot eta_t "
                   "takes the place of tangential_damping")

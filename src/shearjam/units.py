@@ -136,6 +136,7 @@ CONFIG_INFO: dict[str, tuple[str, str]] = {
     "mu": ("1", "Coulomb friction coefficient"),
     "kt": ("stiffness", "tangential spring constant"),
     "eta_t": ("damping", "tangential dashpot coefficient"),
+    "slide_rule": ("1", "what carries a sliding contact's Coulomb force"),
 }
 
 

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from shearjam import model
 from shearjam._files import atomic_write, atomic_write_text
 from shearjam._version import __version__
 from shearjam.analysis import plots
@@ -284,10 +285,20 @@ def load_results(results: str | Path) -> pd.DataFrame:
 def _law_keys(df: pd.DataFrame) -> pd.Series:
     if "contact_law" not in df:
         return pd.Series(FRICTIONLESS, index=df.index)
-    frictional = df["contact_law"].fillna("power_law").astype(str) == "frictional"
+    # Cundall-Strack with the spring-alone rule keeps the key "mu<m>" of earlier reports;
+    # the other frictional laws and rules are other models, so other data sets
+    law = df["contact_law"].fillna("power_law").astype(str)
+    rule = (df["slide_rule"].fillna("spring").astype(str) if "slide_rule" in df
+            else pd.Series("spring", index=df.index))
     mu = df["mu"] if "mu" in df else pd.Series(np.nan, index=df.index)
-    return pd.Series(np.where(frictional, [f"mu{m:g}" for m in mu], FRICTIONLESS),
-                     index=df.index)
+    keys = []
+    for name, r, m in zip(law, rule, mu, strict=True):
+        if name not in model.LAWS or not model.has_rotations(name):
+            keys.append(FRICTIONLESS)
+            continue
+        prefix = "" if name == "frictional" else f"{name}-"
+        keys.append(f"{prefix}mu{m:g}" + ("" if r == "spring" else f"-{r}"))
+    return pd.Series(keys, index=df.index)
 
 
 def split_datasets(df: pd.DataFrame) -> list[DataSet]:
@@ -1557,8 +1568,8 @@ def _overdamped_section(ds: DataSet, numbers: dict[str, Any], out: Path,
               f"({', '.join(f'{p:.4g}' for p in pts['phi'])}).", "",
               f"![newtonian viscosity](figures/{name}.png)", "",
               "| model | β | φ_J (or φ_c) | χ²/dof |", "|---|---|---|---|"]
-    for key, model in res["models"].items():
-        lines.append(_model_line(model, key))
+    for key, fitted in res["models"].items():
+        lines.append(_model_line(fitted, key))
     collapse = overdamped_collapse(ds, n_bootstrap, seed)
     numbers["collapse"] = collapse
     lines += ["", "Scaling collapse of S, S = |Φ|^y_Φ 𝒮±(γ̇/|Φ|^α) with φ_J free, as Olsson & "
@@ -1731,7 +1742,8 @@ def _ramp_section(folder: Path, numbers: dict[str, Any], out: Path,
         if table.empty:
             continue
         cfg = json.loads(table["config"].iloc[0])
-        law = (f"frictional, μ = {cfg['mu']:g}" if cfg.get("contact_law") == "frictional"
+        name = cfg.get("contact_law", "power_law")
+        law = (f"{name}, μ = {cfg['mu']:g}" if model.has_rotations(name)
                else "frictionless")
         head = (f"D = {cfg['dim']}, N = {cfg['n']}, φ = {cfg['phi']:g}, {law}, "
                 f"seed {cfg['seed']}")

@@ -352,20 +352,27 @@ def phi_j_for(dim: int, phi_j: float | dict[int, float] | None = None) -> float:
 
 def table_friction(df: pd.DataFrame) -> float | None:
     """The single friction coefficient of a table: None for frictionless rows (no
-    'contact_law' column, or "power_law"), else the 'mu' of its frictional rows.
-    A table that mixes laws or friction coefficients is refused: the scaling forms hold at
-    fixed mu, each with its own phi_J."""
+    'contact_law' column, or "power_law"), else the 'mu' of its rows with friction (a law
+    with rotations: ``model.LAWS``). A table that mixes laws, sliding rules or friction
+    coefficients is refused: the scaling forms hold for one law at fixed mu, each with its
+    own phi_J."""
     if "contact_law" not in df.columns or len(df) == 0:
         return None
     law = df["contact_law"].fillna("power_law").astype(str)
-    frictional = law == "frictional"
+    frictional = law.map(lambda name: name in model.LAWS and model.has_rotations(name))
     if not frictional.any():
         return None
+    rule = (df["slide_rule"].fillna("spring").astype(str) if "slide_rule" in df.columns
+            else pd.Series("spring", index=df.index))
+    pairs = zip(law[frictional], rule[frictional], strict=True)
+    kinds = sorted({f"{name}, slide_rule {r}" for name, r in pairs})
     mus = sorted(set(df.loc[frictional, "mu"].astype(float)))
-    if not frictional.all() or len(mus) > 1:
-        kinds = (["frictionless"] if not frictional.all() else []) + [f"mu = {m:g}" for m in mus]
-        raise ConfigError(f"the table mixes contact laws ({', '.join(kinds)}); select one "
-                          "friction coefficient (column mu) before analysing")
+    if not frictional.all() or len(mus) > 1 or len(kinds) > 1:
+        kinds = ((["frictionless"] if not frictional.all() else []) + kinds
+                 + [f"mu = {m:g}" for m in mus])
+        raise ConfigError(f"the table mixes contact laws ({'; '.join(kinds)}); select one "
+                          "law, sliding rule and friction coefficient (columns contact_law, "
+                          "slide_rule, mu) before analysing")
     return mus[0]
 
 

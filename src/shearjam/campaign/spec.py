@@ -99,6 +99,9 @@ ADDED_FIELDS: dict[str, Any] = {
     "mu": 0.5,
     "kt": 0.5,
     "eta_t": 0.5,
+    # issue 36: the sliding rule; the spring alone carrying the Coulomb force is the rule
+    # before it
+    "slide_rule": "spring",
 }
 
 

@@ -135,9 +135,14 @@ def add_model_options(p: argparse.ArgumentParser) -> None:
                    help="; ".join(f"{law.name}: {law.help}" for law in model.LAWS.values()))
     for par in model.LAW_PARAMS.values():  # the laws' own parameters (model.LAWS)
         owners = " and ".join(law.name for law in model.LAWS.values() if par in law.params)
-        p.add_argument("--" + par.name.replace("_", "-"), type=float, default=None,
-                       help=f"{par.help}, in {par.range_text} ({owners}; default "
-                       f"{par.default:g})")
+        if par.choices:
+            p.add_argument("--" + par.name.replace("_", "-"), choices=par.choices,
+                           default=None, help=f"{par.help} ({owners}; default "
+                           f"{par.default})")
+        else:
+            p.add_argument("--" + par.name.replace("_", "-"), type=float, default=None,
+                           help=f"{par.help}, in {par.range_text} ({owners}; default "
+                           f"{par.default:g})")
 
 
 def add_dynamics_option(p: argparse.ArgumentParser) -> None:

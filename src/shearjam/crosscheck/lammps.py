@@ -18,7 +18,8 @@ command mapping):
   the same dynamics without a thermostat;
 - observables: ``compute temp/deform`` with ``extra/dof 0`` (T = sum m u^2 / (D N), the
   peculiar velocities), ``compute pressure`` with that temperature (S = -P_xy,
-  P = tr P / D), ``compute contact/atom`` summed (Z = 2 N_c / N).
+  P = tr P / D), ``compute contact/atom`` summed (Z = 2 N_c / N), and with a frictional law
+  the mean spin about z, ``compute property/atom omegaz`` averaged (shearjam's omega_z).
 
 With LAMMPS importable (``pip install ".[lammps]"`` from a checkout), ``run_lammps`` runs the deck
 through the ``lammps`` Python module and ``compare`` runs both codes and takes the
@@ -52,8 +53,15 @@ DATA_FILE = "shearjam.data"
 DECK_FILE = "in.shearjam"
 SERIES_FILE = "lammps_series.txt"
 LOG_FILE = "log.lammps"
-#: the observables compared, in table order
+#: the observables compared, in table order (``observables`` adds a frictional law's)
 OBSERVABLES = ("T", "S", "P", "Z")
+#: what a law with rotations adds: the mean angular velocity about z [1/time]
+SPIN_OBSERVABLES = ("omega_z",)
+
+
+def observables(cfg: RunConfig) -> tuple[str, ...]:
+    """The observables compared at ``cfg``: OBSERVABLES, with rotations SPIN_OBSERVABLES."""
+    return OBSERVABLES + (SPIN_OBSERVABLES if model.has_rotations(cfg.contact_law) else ())
 #: Verlet skin of the LAMMPS neighbour list [sigma0]: speed only, as shearjam's skin
 LAMMPS_SKIN = 0.2
 #: contact exponents with an exact LAMMPS normal model: 1 (hooke) and 3/2 (hertz)
@@ -85,9 +93,15 @@ def check_mappable(cfg: RunConfig) -> None:
         refused.append(f"contact_law = {cfg.contact_law!r} (the deck maps "
                        f"{', '.join(TANGENTIAL_MODELS)})")
     elif model.has_rotations(cfg.contact_law) and cfg.eta_t != 0.0:
-        refused.append(f"eta_t = {cfg.eta_t!r} with contact_law = {cfg.contact_law!r} (a sliding "
-                       "contact's spring carries the whole Coulomb force in shearjam, the force "
-                       "less its dashpot in LAMMPS; the laws agree with eta_t = 0)")
+        if cfg.slide_rule != "spring_dashpot":
+            refused.append(
+                f"eta_t = {cfg.eta_t!r} with contact_law = {cfg.contact_law!r} and slide_rule "
+                f"= {cfg.slide_rule!r} (a sliding spring carries the whole Coulomb force by "
+                "this rule, the force less its dashpot in LAMMPS: choose slide_rule = "
+                "'spring_dashpot', LAMMPS's rule, or eta_t = 0)")
+        if cfg.eta == 0.0:
+            refused.append(f"eta_t = {cfg.eta_t!r} with eta = 0 (LAMMPS's tangential dashpot "
+                           "is a multiple of the normal one)")
     if cfg.dim == 4:
         refused.append("dim = 4 (LAMMPS simulates D = 2 and 3 only)")
     if cfg.delta not in MAPPED_DELTAS:
@@ -126,10 +140,13 @@ def pair_coeff_lines(cfg: RunConfig) -> list[str]:
     that never binds (mu = TANGENTIAL_MU); with ``fix nve`` the particles do not rotate, so
     the contact-point velocity is g_t.
 
-    The frictional laws (eta_t = 0: ``check_mappable``): ``frictional`` is
-    ``linear_history kt 0 mu``, the spring -kt xi capped at mu |F_n|; ``hertz_mindlin`` is
-    ``mindlin kt/sqrt(R_eff) 0 mu``, whose stiffness k_t a with a = sqrt(R_eff delta) is
-    shearjam's kt delta^(1/2).
+    The frictional laws: ``frictional`` is ``linear_history kt x_t mu``, the spring-dashpot
+    -kt xi - eta_t v_t capped at mu |F_n|, with the damping multiplier x_t = eta_t / eta
+    (LAMMPS's tangential dashpot is x_t times the normal one, constant with ``damping
+    velocity``); ``hertz_mindlin`` is ``mindlin kt/sqrt(R_eff) x_t mu``, whose stiffness
+    k_t a with a = sqrt(R_eff delta) is shearjam's kt delta^(1/2). LAMMPS resets a sliding
+    spring so that spring and dashpot carry the Coulomb force: shearjam's
+    ``slide_rule = "spring_dashpot"`` (with eta_t = 0 both rules are one; ``check_mappable``).
     """
     law = TANGENTIAL_MODELS[cfg.contact_law]
     radii = [0.5 * d for d in cfg.diameters]
@@ -145,7 +162,8 @@ def pair_coeff_lines(cfg: RunConfig) -> list[str]:
                 tangential = f"1.0 {TANGENTIAL_MU!r}" if cfg.tangential_damping else "0.0 0.0"
             else:
                 kt = cfg.kt if law == "linear_history" else cfg.kt / root_r
-                tangential = f"{kt!r} 0.0 {cfg.mu!r}"
+                xt = cfg.eta_t / cfg.eta if cfg.eta_t else 0.0
+                tangential = f"{kt!r} {xt!r} {cfg.mu!r}"
             lines.append(f"pair_coeff {i + 1} {j + 1} {normal} {kn!r} {cfg.eta!r} "
                          f"tangential {law} {tangential} damping velocity"
                          + (" limit_damping" if cfg.clamp else ""))
@@ -153,13 +171,15 @@ def pair_coeff_lines(cfg: RunConfig) -> list[str]:
 
 
 def write_data(path: Path, cfg: RunConfig, positions: np.ndarray, diameters: np.ndarray,
-               box: float, velocities: np.ndarray) -> None:
+               box: float, velocities: np.ndarray, spins: np.ndarray | None = None) -> None:
     """A LAMMPS data file (``atom_style sphere``, triclinic box with zero tilt).
 
     Numbers are written as the shortest decimals that read back as the same float64
     (``repr``), so LAMMPS reads exactly the values of shearjam. The density column is a
     placeholder: the deck sets every mass to ``cfg.mass`` with ``set group all mass``
-    (shearjam's masses do not depend on diameter). velocities are lab-frame [N, D].
+    (shearjam's masses do not depend on diameter). velocities are lab-frame [N, D], spins
+    the angular velocities [N, R] of a frictional state (R = 1 in D = 2: about z; default
+    zero).
     """
     n, d = positions.shape
     types = species_of(cfg, diameters)
@@ -184,10 +204,15 @@ def write_data(path: Path, cfg: RunConfig, positions: np.ndarray, diameters: np.
         lines.append(f"{i + 1} {types[i]} {_num(diameters[i])} 1.0 "
                      f"{_num(positions[i, 0])} {_num(positions[i, 1])} {_num(z)}")
     lines += ["", "Velocities", ""]
+    omega = np.zeros((n, 3))
+    if spins is not None:
+        omega[:, 2:] = spins if d == 2 else 0.0
+        if d == 3:
+            omega[:, :] = spins
     for i in range(n):
         vz = velocities[i, 2] if d == 3 else 0.0
         lines.append(f"{i + 1} {_num(velocities[i, 0])} {_num(velocities[i, 1])} {_num(vz)} "
-                     "0.0 0.0 0.0")
+                     + " ".join(_num(w) for w in omega[i]))
     path.write_text("\n".join(lines) + "\n")
 
 
@@ -249,6 +274,8 @@ def setup_commands(cfg: RunConfig, dt: float) -> list[str]:
         "compute ncontacts all reduce sum c_contacts",
         "variable S equal -c_ppec[4]",
         f"variable Z equal c_ncontacts/{n}",
+        *(["compute spin all property/atom omegaz", "compute meanspin all reduce ave c_spin"]
+          if model.has_rotations(cfg.contact_law) else []),
         "thermo_style custom step c_tpec v_S c_ppec v_Z",
         "thermo_modify norm no",
     ]
@@ -267,7 +294,8 @@ def deck_text(cfg: RunConfig, dt: float, equil_steps: int, measure_steps: int,
     lines = [
         *setup_commands(cfg, dt),
         f"thermo {max(1, (equil_steps + measure_steps) // 20)}",
-        f"fix series all ave/time {sample_every} 1 {sample_every} c_tpec v_S c_ppec v_Z "
+        f"fix series all ave/time {sample_every} 1 {sample_every} c_tpec v_S c_ppec v_Z"
+        + (" c_meanspin" if model.has_rotations(cfg.contact_law) else "") + " "
         f"start {equil_steps + 1} file {SERIES_FILE} format ' %.17g'",
         f"run {equil_steps + measure_steps}",
     ]
@@ -366,7 +394,7 @@ def import_lammps() -> Any:
 
 @dataclass
 class LammpsRun:
-    """A finished LAMMPS run: its time series (``step`` and OBSERVABLES, the measured
+    """A finished LAMMPS run: its time series (``step`` and ``observables``, the measured
     phase), their estimates, and the wall time of the run [s]."""
 
     timeseries: dict[str, np.ndarray]
@@ -391,19 +419,21 @@ def run_lammps(inputs: LammpsInputs) -> LammpsRun:
             lmp.close()
         wall = time.perf_counter() - t0
     ts = read_series(inputs.series)
-    return LammpsRun(ts, {key: block_estimate(ts[key]) for key in OBSERVABLES}, wall)
+    return LammpsRun(ts, {key: block_estimate(ts[key]) for key in ts if key != "step"}, wall)
 
 
 def read_series(path: Path) -> dict[str, np.ndarray]:
-    """step, T, S, P, Z of the series file written by the deck's ``fix ave/time``."""
+    """step, T, S, P, Z (and with a frictional law omega_z) of the series file written by
+    the deck's ``fix ave/time``."""
     data = np.loadtxt(path, comments="#", ndmin=2)
-    return {"step": data[:, 0].astype(np.int64), "T": data[:, 1], "S": data[:, 2],
-            "P": data[:, 3], "Z": data[:, 4]}
+    names = OBSERVABLES + (SPIN_OBSERVABLES if data.shape[1] > 1 + len(OBSERVABLES) else ())
+    return {"step": data[:, 0].astype(np.int64)} | {
+        key: data[:, 1 + q] for q, key in enumerate(names)}
 
 
 @dataclass
 class Comparison:
-    """Both codes at one state point: estimates of OBSERVABLES and wall times [s]."""
+    """Both codes at one state point: estimates of ``observables`` and wall times [s]."""
 
     config: RunConfig
     shearjam: dict[str, Estimate]
@@ -416,7 +446,7 @@ class Comparison:
     def z_scores(self) -> dict[str, float]:
         """(shearjam - LAMMPS) / combined standard error, per observable."""
         out = {}
-        for key in OBSERVABLES:
+        for key in self.shearjam:
             a, b = self.shearjam[key], self.lammps[key]
             err = math.hypot(a.err, b.err)
             out[key] = (a.mean - b.mean) / err if err > 0 else float("nan")
@@ -429,7 +459,7 @@ class Comparison:
                       "shearjam_converged": self.shearjam[key].converged,
                       "lammps": self.lammps[key].mean, "lammps_err": self.lammps[key].err,
                       "lammps_converged": self.lammps[key].converged,
-                      "z": z[key]} for key in OBSERVABLES}
+                      "z": z[key]} for key in self.shearjam}
         return {"config": self.config.to_dict(), "observables": rows,
                 "shearjam_wall_s": self.shearjam_wall_s, "lammps_wall_s": self.lammps_wall_s,
                 "lammps_dt": self.lammps_dt, "directory": str(self.directory)}
@@ -442,7 +472,7 @@ class Comparison:
                  f"Delta = {c.delta}  dt = {c.dt} (LAMMPS {self.lammps_dt})  seed = {c.seed}  "
                  f"strain {c.equil_strain:g} + {c.strain:g}",
                  f"  {'':3s} {'shearjam':>24s} {'LAMMPS':>24s} {'z':>7s}"]
-        for key in OBSERVABLES:
+        for key in self.shearjam:
             a, b = self.shearjam[key], self.lammps[key]
             lines.append(f"  {key:3s} {_pm(a):>24s} {_pm(b):>24s} {z[key]:+7.2f}")
         lines.append(f"  wall time: shearjam {self.shearjam_wall_s:.1f} s, "
@@ -474,6 +504,6 @@ def compare(cfg: RunConfig, directory: str | Path, *, lammps_dt: float | None = 
     ts = result.timeseries
     steady = ~ts["transient"]
     # shearjam's summary: S averaged over every step, T, P, Z at the measurements
-    sj = {key: block_estimate(ts[key][steady]) for key in OBSERVABLES}
+    sj = {key: block_estimate(ts[key][steady]) for key in observables(cfg)}
     lmp = run_lammps(inputs)
     return Comparison(cfg, sj, lmp.estimates, sj_wall, lmp.wall_s, inputs.dt, inputs.directory)

@@ -11,8 +11,14 @@ point (rotations included, ``md.friction``) and xi [D] the tangential spring, th
 the contact: in each step it is first turned into the current tangent plane (its normal
 part removed, its length kept, so that the turn neither stores nor releases energy), then
 advanced by v_t dt. When the trial force exceeds the cap the contact slides: F_t is scaled
-to mu |F_n| and the spring is set to carry the cap alone, xi = -F_t / kt. With mu = 0 every
-contact slides with F_t = 0 and xi = 0: the frictionless law.
+to mu |F_n| and the spring is reset to carry it, by the rule ``slide_rule`` names: alone,
+xi = -F_t / kt ("spring", shearjam 0.2's rule), or together with the dashpot,
+-kt xi - eta_t v_t = F_t, xi = -(F_t + eta_t v_t) / kt ("spring_dashpot", the rule of LAMMPS's
+``linear_history`` and of Luding, Granular Matter 10, 235 (2008)); the two agree when
+eta_t = 0. The cap's |F_n| is the normal force with its dashpot, clamped at zero with
+``clamp`` (LAMMPS's ``limit_damping``), else not: a contact whose net normal force pulls
+still carries friction, as in LAMMPS by default. With mu = 0 every contact slides with
+F_t = 0 and xi = 0 under the first rule: the frictionless law.
 
 Units: kt in force / length, eta_t in mass / time, mu dimensionless. The tangential spring
 stores U_t = kt |xi|^2 / 2 (part of the elastic energy). The dissipated power of a contact is
@@ -44,7 +50,9 @@ def history_width(dim: int) -> int:
 
 class FrictionalParams(NamedTuple):
     """k [force / length^Delta], eta [mass / time], expo = Delta, clamp (F_n >= 0) of the
-    normal law; kt [force / length], eta_t [mass / time], mu of the tangential one."""
+    normal law; kt [force / length], eta_t [mass / time], mu of the tangential one, and
+    slide_dashpot: a sliding spring is reset so that spring and dashpot carry the Coulomb
+    force (``slide_rule = "spring_dashpot"``), else the spring alone."""
 
     k: float
     eta: float
@@ -53,6 +61,7 @@ class FrictionalParams(NamedTuple):
     kt: float
     eta_t: float
     mu: float
+    slide_dashpot: bool
 
 
 #: the parameter record of the law
@@ -62,7 +71,8 @@ RECORD = FrictionalParams
 def params(cfg: RunConfig) -> FrictionalParams:
     """The law's parameters of a run."""
     return FrictionalParams(float(cfg.k), float(cfg.eta), float(cfg.delta), bool(cfg.clamp),
-                            float(cfg.kt), float(cfg.eta_t), float(cfg.mu))
+                            float(cfg.kt), float(cfg.eta_t), float(cfg.mu),
+                            cfg.slide_rule == "spring_dashpot")
 
 
 def normal_part(par: FrictionalParams) -> power_law.PowerLawParams:
@@ -132,15 +142,19 @@ def spring_trial(hs, base, nvec, gp, gh, gn, ghn, turn, kt, eta_t, vt, ft, dt, d
 
 
 @formula(contract=True)
-def spring_slide(hs, base, vt, ft, trial2, cap, kt, dim):
-    """Coulomb sliding: ft scaled to the cap, the spring set to carry it alone,
-    xi = -ft / kt. Returns (kt |xi|^2 / 2 after, ft . vt)."""
+def spring_slide(hs, base, vt, ft, trial2, cap, kt, eta_t, slide_dashpot, dim):
+    """Coulomb sliding: ft scaled to the cap, the spring reset to carry it alone,
+    xi = -ft / kt, or with ``slide_dashpot`` together with the dashpot eta_t vt,
+    xi = -(ft + eta_t vt) / kt. Returns (kt |xi|^2 / 2 after, ft . vt)."""
     scale = cap / math.sqrt(trial2)
     u_new = 0.0
     power = 0.0
     for a in range(dim):
         ft[a] *= scale
-        xi = -ft[a] / kt
+        if slide_dashpot:
+            xi = -(ft[a] + eta_t * vt[a]) / kt
+        else:
+            xi = -ft[a] / kt
         hs[base + a] = xi
         u_new += xi * xi
         power += ft[a] * vt[a]
@@ -169,8 +183,9 @@ def pair_history(par, nvec, overlap, gh, gp, hs, base, vt, ft, fij, dt, dim):
     cap = par.mu * abs(fn)
     sliding = trial2 > cap * cap
     if sliding:
-        # Coulomb: the force at the cap, the spring carrying it alone
-        u_new, power = spring_slide(hs, base, vt, ft, trial2, cap, par.kt, dim)
+        # Coulomb: the force at the cap, the spring reset to carry it (``slide_rule``)
+        u_new, power = spring_slide(hs, base, vt, ft, trial2, cap, par.kt, par.eta_t,
+                                    par.slide_dashpot, dim)
         lost += -power - (u_new - u_old) / dt
     else:
         u_new = 0.0

@@ -49,7 +49,8 @@ def history_width(dim: int) -> int:
 
 class HertzMindlinParams(NamedTuple):
     """k [force / length^(3/2)], eta [mass / time], expo = 3/2, clamp (F_n >= 0) of the
-    normal law; kt [force / length^(3/2)], eta_t [mass / time], mu of the tangential one.
+    normal law; kt [force / length^(3/2)], eta_t [mass / time], mu, slide_dashpot of the
+    tangential one.
     (The fields of ``frictional.FrictionalParams``: its normal-law helpers serve both; the
     class tells the compiled kernels which law it is.)"""
 
@@ -60,6 +61,7 @@ class HertzMindlinParams(NamedTuple):
     kt: float
     eta_t: float
     mu: float
+    slide_dashpot: bool
 
 
 #: the parameter record of the law
@@ -101,7 +103,8 @@ def pair_history(par, nvec, overlap, gh, gp, hs, base, vt, ft, fij, dt, dim):
     cap = par.mu * abs(fn)
     sliding = trial2 > cap * cap
     if sliding:
-        u_new, power = spring_slide(hs, base, vt, ft, trial2, cap, kt, dim)
+        u_new, power = spring_slide(hs, base, vt, ft, trial2, cap, kt, par.eta_t,
+                                    par.slide_dashpot, dim)
     else:
         u_new = 0.0
         power = 0.0
@@ -167,7 +170,8 @@ def reference_step(par: HertzMindlinParams, normal: np.ndarray, overlap: np.ndar
     sliding = size > cap
     scale = np.where(sliding, cap / np.where(size > 0, size, 1), 1.0)
     f_t = f_t * scale[:, None]
-    spring = np.where(sliding[:, None], -f_t / kt[:, None], spring)
+    carried = f_t + par.eta_t * v_t if par.slide_dashpot else f_t
+    spring = np.where(sliding[:, None], -carried / kt[:, None], spring)
     new_stored = 0.5 * kt * dot(spring, spring)
     lost = (f_el - fn) * gn - dot(f_t, v_t) - (new_stored - stored) / dt
     return StepTerms(fn[:, None] * normal + f_t, f_t, spring, new_stored, lost, sliding)
