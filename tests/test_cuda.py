@@ -14,7 +14,8 @@ import copy
 import numpy as np
 import pytest
 
-from shearjam.config import EngineSettings, RunConfig
+from shearjam import model
+from shearjam.config import EngineSettings, RunConfig, max_overdamped_time_step
 from shearjam.errors import ConfigError
 from shearjam.md import checkpoint
 from shearjam.md import integrator as itg
@@ -161,23 +162,68 @@ def test_forces_virial_and_lists_match_the_numpy_reference(dim: int, law: dict) 
 
 
 # -- trajectories against the CPU backend ------------------------------------------------------
-@pytest.mark.parametrize("cfg", [
-    RunConfig(dim=2, n=32, phi=0.86, rate=0.08, equil_strain=0.1, strain=1.0, sample_every=7),
-    RunConfig(dim=3, n=32, phi=0.66, rate=0.08, equil_strain=0.1, strain=1.0, sample_every=5,
-              dynamics="drag", zeta=0.5, delta=1.5),
-    RunConfig(dim=2, n=24, phi=0.84, rate=0.08, equil_strain=0.1, strain=1.0, sample_every=5,
-              dynamics="overdamped", eta=0.0),
-], ids=["D2-inertial", "D3-drag-hertz", "D2-overdamped"])
-def test_a_trajectory_matches_the_cpu_backend_to_rounding(cfg: RunConfig) -> None:
-    """100 steps at a high rate: both lists are rebuilt (and the positions wrapped) several
-    times on the way, at the same steps as on the CPU."""
+#: a small, fast-sheared state per D (D = 4 needs more particles for a box of two cells)
+_SMALL = {2: dict(n=32, phi=0.86), 3: dict(n=32, phi=0.66), 4: dict(n=112, phi=0.45)}
+
+
+def _registry_matrix() -> list:
+    """Every contact law x dynamics x D that the configuration allows, generated from the
+    registries (``model.LAWS``, ``model.DYNAMICS``), each as a small fast-shear RunConfig;
+    a combination RunConfig refuses is left out (it cannot be run on any backend)."""
+    cases = []
+    for law in model.LAWS.values():
+        for dynamics in model.DYNAMICS:
+            for dim in law.dims:
+                fields = dict(_SMALL[dim], dim=dim, rate=0.08, equil_strain=0.1, strain=1.0,
+                              sample_every=5, contact_law=law.name, dynamics=dynamics)
+                if dynamics == "overdamped":  # the largest step it allows, at most 0.05
+                    fields["dt"] = min(0.05, 0.95 * max_overdamped_time_step(
+                        1.0, 1.0, law.delta or 1.0, dim))
+                if law.delta is not None:
+                    fields["delta"] = law.delta
+                fields.update({"drag": {"zeta": 0.5}, "overdamped": {"eta": 0.0}}.get(
+                    dynamics, {}))
+                try:
+                    cfg = RunConfig(**fields)
+                except ConfigError:
+                    continue
+                cases.append(pytest.param(cfg, id=f"{law.name}-{dynamics}-D{dim}"))
+    return cases
+
+
+MATRIX = _registry_matrix()
+
+
+def test_the_matrix_covers_every_law_and_dynamics() -> None:
+    assert {p.values[0].contact_law for p in MATRIX} == set(model.LAWS)
+    assert {p.values[0].dynamics for p in MATRIX} == set(model.DYNAMICS)
+    assert {p.values[0].dim for p in MATRIX} == {2, 3, 4}
+
+
+@pytest.mark.parametrize("cfg", MATRIX)
+def test_every_allowed_combination_matches_the_cpu_backend_or_is_refused(cfg) -> None:
+    """On the cuda backend a combination either runs and matches the CPU backend to
+    rounding over 60 steps (D = 4: 20) at a high rate, through list rebuilds in D = 2, 3, or
+    the backend says why not, naming the parameter, and ``auto`` runs it on the CPU. Only
+    the laws with per-pair history (rotations) are CPU-only."""
+    reason = BACKENDS["cuda"].supports(cfg)
+    if reason is not None:
+        assert model.has_rotations(cfg.contact_law), reason
+        assert f"contact_law = {cfg.contact_law!r}" in reason
+        assert get_backend("auto", cfg).name == "cpu"
+        with pytest.raises(ConfigError, match=f"contact_law = '{cfg.contact_law}'"):
+            initial_state(cfg, CUDA)
+        return
     start = initial_state(cfg, CPU)
     cpu, gpu = _on(start, CPU), _on(start, CUDA)
     assert gpu.backend.name == "cuda"
+    steps = 20 if cfg.dim == 4 else 60
     for st in (cpu, gpu):
-        run_state(st, stop_after_steps=100)
+        run_state(st, stop_after_steps=steps)
     _assert_same_run(cpu, gpu)
-    assert cpu.istate[itg.I_BUILD] > 0 and cpu.istate[itg.I_RECORD] >= 2
+    assert cpu.istate[itg.I_RECORD] >= 2
+    if cfg.dim < 4:
+        assert cpu.istate[itg.I_BUILD] > 0
 
 
 def test_a_checkpoint_resumes_on_either_backend(tmp_path) -> None:
