@@ -454,3 +454,23 @@ def test_oblique_collision_agrees_with_lammps(tmp_path, dim, law, mu):
         # the other sliding rule is another model: ten times further from LAMMPS's
         (u, _), (v, _), _ = _oblique_collision(tmp_path / "spring", dim, law, mu, "spring")
         assert np.abs(v - u).max() > 2e-3 * speed
+
+
+@needs_lammps
+@pytest.mark.parametrize("fields", [
+    dict(dim=2, phi=0.82, contact_law="frictional", mu=0.5),
+    dict(dim=2, phi=0.82, contact_law="hertz_mindlin", mu=0.3, delta=1.5),
+    dict(dim=3, phi=0.60, contact_law="frictional", mu=1.0)],
+    ids=["D2-frictional", "D2-hertz-mindlin", "D3-frictional"])
+def test_small_sheared_frictional_system_agrees(tmp_path, fields):
+    # the statistical cross-check of benchmarks/crosscheck_friction.py, at its size: T, S,
+    # P, Z and the mean spin of both codes agree within 3.5 combined errors
+    cfg = RunConfig(n=128, rate=1e-2, equil_strain=2.0, strain=20.0,
+                    slide_rule="spring_dashpot", **fields)
+    comparison = L.compare(cfg, tmp_path)
+    z = comparison.z_scores()
+    assert set(z) == {*L.OBSERVABLES, "omega_z"}
+    assert comparison.lammps["omega_z"].mean < 0  # the grains turn with the vorticity
+    for key, value in z.items():
+        assert abs(value) < 3.5, (key, comparison.table())
+        assert comparison.lammps[key].err < 0.05 * abs(comparison.lammps[key].mean), key
