@@ -205,10 +205,8 @@ def write_data(path: Path, cfg: RunConfig, positions: np.ndarray, diameters: np.
                      f"{_num(positions[i, 0])} {_num(positions[i, 1])} {_num(z)}")
     lines += ["", "Velocities", ""]
     omega = np.zeros((n, 3))
-    if spins is not None:
-        omega[:, 2:] = spins if d == 2 else 0.0
-        if d == 3:
-            omega[:, :] = spins
+    if spins is not None:  # D = 2: the z component only
+        omega[:, 3 - spins.shape[1]:] = spins
     for i in range(n):
         vz = velocities[i, 2] if d == 3 else 0.0
         lines.append(f"{i + 1} {_num(velocities[i, 0])} {_num(velocities[i, 1])} {_num(vz)} "
