@@ -41,14 +41,19 @@ def main() -> None:
     n1, n2 = np.zeros(2, np.int32), np.zeros((2, 2), np.int32)
     b2 = np.zeros((2, 2), np.uint8)
     # the argument types of Batch._plan's launches (device arrays type as these)
+    spins = (f2, f2, f2, f1, f2, f2)  # omega, omega_pred, torque, inertia, u_half, omega_half
+    history = (f1, n2, n1, f1, 2)  # hist, saved rows, counts and history, width
     kernels = {
-        K.drift: (f2, f2, f2, f2, f2, f1, n1, i2, f2, i2),
+        K.drift: (f2, f2, f2, f2, f2, f1, n1, i2, f2, i2, *spins),
         K.chunk_max: (f1, i1, i1, f1),
         K.decide: (i2, f2, i2, f2, f1, f3, n1),
+        K.save_verlet: (n1, i2, n2, n1, *history),
         L.bin_particles: (f2, n1, i2, f2, n1, n2),
         L.build_verlet: (f2, f1, n1, i2, f2, n1, n2, n2, b2, n1),
+        K.carry_history: (n1, i2, n2, n1, *history),
         L.build_near: (f2, f2, f1, n1, i2, f2, f3, n2, b2, n1, n2, b2, n1),
-        K.forces: (f2, f2, f2, f2, f1, n1, i2, f2, f3, n2, b2, n1, f2),
+        K.forces: (f2, f2, f2, f2, f1, n1, i2, f2, f3, n2, b2, n1, n2, b2, n1, *spins, f1, 2,
+                   f2),
         K.chunk_sum: (f2, i1, i1, n1, i2, f2),
         K.finish: (i2, f2, i2, f2, f3, i2, f2, 2),
     }

@@ -69,9 +69,11 @@ def test_an_unknown_backend_is_refused_naming_the_choices(name: str) -> None:
 
 
 # -- capabilities per configuration (issue 35) -----------------------------------------------
-#: a frictional point: the CPU runs it, the cuda backend does not (per-pair history)
+#: a frictional point: both backends run it
 FRICTIONAL = RunConfig(dim=2, n=128, phi=0.84, rate=1e-3, equil_strain=0.1, strain=0.4,
                        sample_every=10, contact_law="frictional", mu=0.5)
+#: a point the CPU runs and the cuda backend does not (the rattler-free Z)
+CPU_ONLY = FRICTIONAL.replace(contact_law="power_law", exclude_rattlers=True)
 
 
 @pytest.fixture
@@ -88,19 +90,20 @@ def test_every_backend_answers_whether_it_supports_a_configuration() -> None:
     for name, cls in BACKENDS.items():
         assert cls.supports(CFG) is None, name
     assert CpuBackend.supports(FRICTIONAL) is None
-    reason = BACKENDS["cuda"].supports(FRICTIONAL)
-    assert isinstance(reason, str) and "contact_law" in reason
-    assert "exclude_rattlers" in BACKENDS["cuda"].supports(CFG.replace(exclude_rattlers=True))
+    assert BACKENDS["cuda"].supports(FRICTIONAL) is None
+    assert CpuBackend.supports(CPU_ONLY) is None
+    reason = BACKENDS["cuda"].supports(CPU_ONLY)
+    assert isinstance(reason, str) and "exclude_rattlers" in reason
 
 
 def test_auto_chooses_per_configuration(gpu_here) -> None:
-    """On a GPU machine "auto" gives cuda what it supports and the CPU the rest: a
-    frictional run with backend "auto" runs (on the CPU) instead of failing."""
+    """On a GPU machine "auto" gives cuda what it supports and the CPU the rest: a run
+    that cuda cannot do, with backend "auto", runs (on the CPU) instead of failing."""
     from shearjam.md.backend import choose_backend
 
-    assert choose_backend("auto", CFG) == "cuda"
-    assert choose_backend("auto", FRICTIONAL) == "cpu"
-    state = initial_state(FRICTIONAL, EngineSettings(backend="auto"))
+    assert choose_backend("auto", CFG) == choose_backend("auto", FRICTIONAL) == "cuda"
+    assert choose_backend("auto", CPU_ONLY) == "cpu"
+    state = initial_state(CPU_ONLY, EngineSettings(backend="auto"))
     assert state.backend.name == "cpu"
 
 
@@ -116,26 +119,25 @@ def test_naming_cuda_for_what_it_cannot_run_is_refused_before_any_work(gpu_here,
                                                                        tmp_path) -> None:
     from shearjam.cli import main
 
-    with pytest.raises(ConfigError, match="backend 'cuda' cannot run .*contact_law = "
-                       "'frictional'"):
-        initial_state(FRICTIONAL, EngineSettings(backend="cuda"))
+    with pytest.raises(ConfigError, match="backend 'cuda' cannot run .*exclude_rattlers"):
+        initial_state(CPU_ONLY, EngineSettings(backend="cuda"))
     out = tmp_path / "run"
-    rc = main(["run", "--n", "128", "--phi", "0.84", "--rate", "1e-3", "--contact-law",
-               "frictional", "--backend", "cuda", "--out", str(out)])
+    rc = main(["run", "--n", "128", "--phi", "0.84", "--rate", "1e-3", "--exclude-rattlers",
+               "--backend", "cuda", "--out", str(out)])
     err = capsys.readouterr().err
-    assert rc == 2 and "contact_law = 'frictional'" in err and "cuda" in err, err
+    assert rc == 2 and "exclude_rattlers" in err and "cuda" in err, err
     assert not out.exists()
 
 
 def _mixed_campaign():
     from shearjam.campaign.spec import Campaign
 
-    return Campaign(name="mixed", configs=(CFG, FRICTIONAL, CFG.replace(seed=1)))
+    return Campaign(name="mixed", configs=(CFG, CPU_ONLY, CFG.replace(seed=1)))
 
 
 def test_a_campaign_chooses_the_backend_per_point(gpu_here, monkeypatch, tmp_path) -> None:
     """With "auto" on a GPU machine the points cuda supports go to the GPU batches and the
-    others to the CPU workers: a campaign mixing frictional and frictionless points runs."""
+    others to the CPU workers: a campaign mixing points cuda can and cannot run runs."""
     from shearjam.campaign import sweep
 
     where: dict[str, list[RunConfig]] = {"gpu": [], "cpu": []}
@@ -145,14 +147,14 @@ def test_a_campaign_chooses_the_backend_per_point(gpu_here, monkeypatch, tmp_pat
         t.config for t in todo))
     sweep.run_campaign(_mixed_campaign(), tmp_path / "store", backend="auto", progress=False)
     assert sorted(c.seed for c in where["gpu"]) == [0, 1]
-    assert all(c.contact_law == "power_law" for c in where["gpu"])
-    assert where["cpu"] == [FRICTIONAL]
+    assert not any(c.exclude_rattlers for c in where["gpu"])
+    assert where["cpu"] == [CPU_ONLY]
 
 
 def test_a_campaign_naming_cuda_refuses_the_points_it_cannot_run(gpu_here, tmp_path) -> None:
     from shearjam.campaign import sweep
 
-    with pytest.raises(ConfigError, match="contact_law = 'frictional'"):
+    with pytest.raises(ConfigError, match="exclude_rattlers"):
         sweep.run_campaign(_mixed_campaign(), tmp_path / "store", backend="cuda",
                            progress=False)
     assert not (tmp_path / "store").exists()

@@ -58,6 +58,22 @@ def _assert_same_run(a, b, *, atol: float = 1e-11) -> None:
     r = int(a.istate[itg.I_RECORD])
     np.testing.assert_allclose(a.records[:r], b.records[:r], rtol=1e-8, atol=1e-14)
     np.testing.assert_array_equal(a.record_steps, b.record_steps)
+    if a.frictional:
+        for key in ("omega", "omega_pred", "torque"):
+            np.testing.assert_allclose(getattr(a, key), getattr(b, key), rtol=0,
+                                       atol=1e3 * atol, err_msg=key)
+        springs_a, springs_b = _springs(a), _springs(b)
+        assert springs_a.keys() == springs_b.keys()
+        for pair, value in springs_a.items():
+            np.testing.assert_allclose(springs_b[pair], value, rtol=0, atol=atol,
+                                       err_msg=str(pair))
+
+
+def _springs(state) -> dict[tuple[int, int], np.ndarray]:
+    """The contact history of each pair (i, j) of the Verlet list (rows may be ordered
+    differently by the two backends)."""
+    return {(i, int(state.outer_nbr[i, m])): state.history[i, m]
+            for i in range(state.config.n) for m in range(state.outer_count[i])}
 
 
 # -- the kernels against the numpy reference ---------------------------------------------------
@@ -99,7 +115,8 @@ def _device_forces(state, offset: float):
     K.launch(L.build_near, n)(b.x, b.x_ref, b.diam, b.sys_of, b.sysi, b.sysf, b.shifts, vnbr,
                               vimg, vcount, nnbr, nimg, ncount)
     K.launch(K.forces, n)(b.x, b.u, b.f, b.upred, b.diam, b.sys_of, b.sysi, b.sysf, b.shifts,
-                          nnbr, nimg, ncount, b.part)
+                          nnbr, nimg, ncount, vnbr, vimg, vcount, b.omega, b.omega_pred,
+                          b.torque, b.inertia, b.u_half, b.omega_half, b.hist, b.width, b.part)
     assert b.sysi.copy_to_host()[0, K.S_OVERFLOW] == 0
     host = [a.copy_to_host() for a in (vnbr, vimg, vcount, nnbr, nimg, ncount)]
     return b.f.copy_to_host(), b.part.copy_to_host(), host[:3], host[3:]
@@ -201,19 +218,12 @@ def test_the_matrix_covers_every_law_and_dynamics() -> None:
 
 
 @pytest.mark.parametrize("cfg", MATRIX)
-def test_every_allowed_combination_matches_the_cpu_backend_or_is_refused(cfg) -> None:
-    """On the cuda backend a combination either runs and matches the CPU backend to
-    rounding over 60 steps (D = 4: 20) at a high rate, through list rebuilds in D = 2, 3, or
-    the backend says why not, naming the parameter, and ``auto`` runs it on the CPU. Only
-    the laws with per-pair history (rotations) are CPU-only."""
-    reason = BACKENDS["cuda"].supports(cfg)
-    if reason is not None:
-        assert model.has_rotations(cfg.contact_law), reason
-        assert f"contact_law = {cfg.contact_law!r}" in reason
-        assert get_backend("auto", cfg).name == "cpu"
-        with pytest.raises(ConfigError, match=f"contact_law = '{cfg.contact_law}'"):
-            initial_state(cfg, CUDA)
-        return
+def test_every_allowed_combination_matches_the_cpu_backend(cfg) -> None:
+    """Every combination runs on the cuda backend and matches the CPU backend to rounding
+    over 60 steps (D = 4: 20) at a high rate, through list rebuilds in D = 2, 3: positions,
+    velocities, forces, records, and with rotations the spins, torques and the history of
+    every listed pair (the springs carried through the GPU's rebuilds)."""
+    assert BACKENDS["cuda"].supports(cfg) is None
     start = initial_state(cfg, CPU)
     cpu, gpu = _on(start, CPU), _on(start, CUDA)
     assert gpu.backend.name == "cuda"
@@ -226,12 +236,14 @@ def test_every_allowed_combination_matches_the_cpu_backend_or_is_refused(cfg) ->
         assert cpu.istate[itg.I_BUILD] > 0
 
 
-def test_a_checkpoint_resumes_on_either_backend(tmp_path) -> None:
+@pytest.mark.parametrize("law", ["power_law", "frictional"])
+def test_a_checkpoint_resumes_on_either_backend(tmp_path, law: str) -> None:
     """cuda -> checkpoint -> cpu, and cpu -> checkpoint -> cuda, end where a CPU run of the
     same steps ends (to rounding); cuda -> checkpoint -> cuda ends bit for bit where the
-    uninterrupted cuda run does."""
+    uninterrupted cuda run does. With friction the springs go through the checkpoint's half
+    list (each pair once) and back into the GPU's full rows."""
     cfg = RunConfig(dim=2, n=32, phi=0.85, rate=0.08, equil_strain=0.1, strain=1.0,
-                    sample_every=6)
+                    sample_every=6, contact_law=law)
     start = initial_state(cfg, CPU)
     whole_cpu, whole_gpu = _on(start, CPU), _on(start, CUDA)
     for st in (whole_cpu, whole_gpu):
@@ -249,7 +261,8 @@ def test_a_checkpoint_resumes_on_either_backend(tmp_path) -> None:
         if name == "g2g":
             resumed.backend.sync(resumed)
             whole_gpu.backend.sync(whole_gpu)
-            for key in ("x", "u", "f", "acc", "records", "istate"):
+            for key in ("x", "u", "f", "acc", "records", "istate",
+                        *(("omega", "torque", "history") if resumed.frictional else ())):
                 np.testing.assert_array_equal(getattr(resumed, key), getattr(whole_gpu, key),
                                               err_msg=key)
 
@@ -281,38 +294,76 @@ def test_a_batch_of_mixed_systems_equals_the_systems_run_one_by_one() -> None:
             RunConfig(dim=2, n=48, phi=0.80, rate=0.03, seed=3, equil_strain=0.1, strain=1.0,
                       sample_every=5, dynamics="drag"),
             RunConfig(dim=2, n=16, phi=0.84, rate=0.08, seed=5, equil_strain=0.1, strain=1.0,
-                      sample_every=4, dynamics="overdamped", eta=0.0)]
-    steps = [50, 20, 60]
+                      sample_every=4, dynamics="overdamped", eta=0.0),
+            RunConfig(dim=2, n=24, phi=0.85, rate=0.06, seed=9, equil_strain=0.1, strain=1.0,
+                      sample_every=3, contact_law="hertz_mindlin", delta=1.5),
+            RunConfig(dim=2, n=32, phi=0.83, rate=0.07, seed=11, equil_strain=0.1,
+                      strain=1.0, sample_every=5, contact_law="frictional", mu=0.3)]
+    steps = [50, 20, 60, 45, 30]
     starts = [initial_state(c, CPU) for c in cfgs]
     together = [copy.deepcopy(s) for s in starts]
     batch = Batch(together)
-    assert list(batch.advance(steps)) == [itg.STATUS_OK] * 3
+    assert list(batch.advance(steps)) == [itg.STATUS_OK] * len(cfgs)
+    _assert_mirrored_histories(batch)
     batch.sync()
     for start, alone_steps, mixed in zip(starts, steps, together, strict=True):
         alone = _on(start, CUDA)
         run_state(alone, stop_after_steps=alone_steps)
         alone.backend.sync(alone)
         assert mixed.step == alone.step == alone_steps
-        for key in ("x", "u", "f", "acc", "records", "record_steps", "istate", "outer_count"):
+        for key in ("x", "u", "f", "acc", "records", "record_steps", "istate", "outer_count",
+                    *(("omega", "torque", "history") if mixed.frictional else ())):
             np.testing.assert_array_equal(getattr(mixed, key), getattr(alone, key),
                                           err_msg=key)
 
 
-def test_full_cells_grow_and_the_build_is_redone() -> None:
+def _assert_mirrored_histories(batch) -> None:
+    """In the device's full rows the history of (j, i) is that of (i, j) times the law's
+    ``history_parity``, exactly, for every pair of every system with history (the two
+    threads of a pair never exchange it; only the copy of the lower index is counted)."""
+    from shearjam.md.cuda.laws import history_parity
+
+    nbr, _, count = (a.copy_to_host() for a in batch._lists["verlet"])
+    hist = batch.hist.copy_to_host().reshape(batch.n_total, batch.capacity, batch.width)
+    checked = 0
+    for st, start in zip(batch.states, batch.starts, strict=True):
+        if not st.frictional:
+            continue
+        parity = history_parity(st.config.contact_law, st.config.dim)
+        w = parity.size
+        rows = {(i, int(nbr[i, m])): hist[i, m, :w]
+                for i in range(start, start + st.config.n) for m in range(count[i])}
+        for (i, j), value in rows.items():
+            np.testing.assert_array_equal(rows[j, i], parity * value)
+            checked += np.count_nonzero(value)
+    assert checked > 0  # (springs were stretched)
+
+
+@pytest.mark.parametrize("law", ["power_law", "frictional"])
+def test_full_cells_grow_and_the_build_is_redone(law: str) -> None:
     """With room for one particle per cell the first Verlet build overflows: the cells grow,
-    the system redoes its build, and the run still matches the CPU."""
+    the system redoes its build, and the run still matches the CPU. With friction the rows
+    overflow too (cut to the longest at the start): the rows, the history and its saved
+    copy grow, the redone build carries the springs saved before the first attempt."""
     from shearjam.md.cuda.batch import Batch
 
-    cfg = RunConfig(dim=2, n=64, phi=0.86, rate=0.1, equil_strain=0.1, strain=1.0)
+    size = dict(n=64, phi=0.86) if law == "power_law" else dict(n=96, phi=0.82)
+    cfg = RunConfig(dim=2, rate=0.1, equil_strain=0.1, strain=1.0, contact_law=law, **size)
     start = initial_state(cfg, CPU)
     cpu, gpu = _on(start, CPU), copy.deepcopy(start)
     batch = Batch([gpu])
     batch.cell_members = batch.cuda.device_array((batch.cell_members.shape[0], 1), np.int32)
-    batch._plan()  # (the launches take the new array)
-    assert batch.advance([45])[0] == itg.STATUS_OK
+    if gpu.frictional:  # rows as long as the longest: a rebuild with a longer one overflows
+        small = int(batch._lists["verlet"][2].copy_to_host().max())
+        batch._grow_rows(small)
+    batch._plan()  # (the launches take the new arrays)
+    steps = 45 if law == "power_law" else 30
+    assert batch.advance([steps])[0] == itg.STATUS_OK
     assert batch.cell_members.shape[1] > 1
+    if gpu.frictional:
+        assert batch.capacity > small
     batch.sync()
-    run_state(cpu, stop_after_steps=45)
+    run_state(cpu, stop_after_steps=steps)
     assert gpu.istate[itg.I_BUILD] > 0
     _assert_same_run(cpu, gpu)
 
@@ -324,8 +375,9 @@ def test_the_simulator_is_never_auto_and_unsupported_options_are_refused() -> No
         assert get_backend("auto").name == "cpu"
     with pytest.raises(ConfigError, match="exclude_rattlers"):
         initial_state(RunConfig(dim=2, n=32, phi=0.8, exclude_rattlers=True), CUDA)
-    with pytest.raises(ConfigError, match="contact_law = 'frictional'"):
-        initial_state(RunConfig(dim=2, n=32, phi=0.8, contact_law="frictional"), CUDA)
+    from shearjam.md.cuda.laws import CUDA_LAWS
+
+    assert BACKENDS["cuda"].LAWS == CUDA_LAWS  # (the backend's copy, read without numba.cuda)
 
 
 def test_without_gpu_or_simulator_cuda_fails_at_once_with_a_clear_message(monkeypatch) -> None:

@@ -40,6 +40,7 @@ from numba import njit
 from shearjam.md._intrinsics import stack_vector
 from shearjam.md.contact import history_pair, history_release, history_stride, law_for, pair_energy
 from shearjam.md.forces import M_CONTACTS, M_DISSIPATION, M_EPOT, M_MAX_OVERLAP, M_VIRIAL_XY
+from shearjam.md.target import formula
 
 # friction measures of the force loop: fmeas[...]
 FM_SLIDING = 0  # number of sliding contacts
@@ -121,24 +122,66 @@ def save_lists(nbr, count, hist, saved):
     saved.history[:, :, :] = hist
 
 
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
-def _surface_velocity(g, us, ws, i, j, rate, dr, nvec, ai, aj, dim):
-    """g[D] = relative surface velocity at the contact from the peculiar velocities us
-    (flat [N D]) and angular velocities ws (flat [N R])."""
+@formula(contract=True)
+def surface_velocity(g, u, omega, i, j, rate, dr, nvec, ai, aj, dim):
+    """g[D] = relative surface velocity at the contact of i and j from the peculiar
+    velocities u [N, D] and the angular velocities omega [N, R], with the lever arms ai, aj
+    [length] and the unit normal nvec[D]."""
     for a in range(dim):
-        g[a] = us[i * dim + a] - us[j * dim + a]
+        g[a] = u[i, a] - u[j, a]
     g[0] += rate * dr[1]  # the shear flow's velocity difference
     if dim == 2:
-        w = ai * ws[i] + aj * ws[j]
+        w = ai * omega[i, 0] + aj * omega[j, 0]
         g[0] += w * nvec[1]
         g[1] -= w * nvec[0]
     else:
-        w0 = ai * ws[3 * i] + aj * ws[3 * j]
-        w1 = ai * ws[3 * i + 1] + aj * ws[3 * j + 1]
-        w2 = ai * ws[3 * i + 2] + aj * ws[3 * j + 2]
+        w0 = ai * omega[i, 0] + aj * omega[j, 0]
+        w1 = ai * omega[i, 1] + aj * omega[j, 1]
+        w2 = ai * omega[i, 2] + aj * omega[j, 2]
         g[0] -= w1 * nvec[2] - w2 * nvec[1]
         g[1] -= w2 * nvec[0] - w0 * nvec[2]
         g[2] -= w0 * nvec[1] - w1 * nvec[0]
+
+
+@formula(contract=True)
+def lever_arms(diam_i, diam_j, overlap):
+    """The lever arms (a_i, a_j) [length] of a contact: to the middle of the overlap, so
+    that a_i + a_j = r and the torques conserve the angular momentum (with d_i / 2 it would
+    leak as delta n x F_t)."""
+    return 0.5 * (diam_i - overlap), 0.5 * (diam_j - overlap)
+
+
+@formula(contract=True)
+def normal_cross(nvec, ft, dim):
+    """n x F_t: (its z component, 0, 0) in D = 2, its three components in D = 3."""
+    if dim == 2:
+        return nvec[0] * ft[1] - nvec[1] * ft[0], 0.0, 0.0
+    return (nvec[1] * ft[2] - nvec[2] * ft[1], nvec[2] * ft[0] - nvec[0] * ft[2],
+            nvec[0] * ft[1] - nvec[1] * ft[0])
+
+
+@formula(contract=True)
+def add_torque(torque, i, arm, c0, c1, c2, dim):
+    """torque[i] -= arm (n x F_t), with (c0, c1, c2) = ``normal_cross``."""
+    torque[i, 0] -= arm * c0
+    if dim == 3:
+        torque[i, 1] -= arm * c1
+        torque[i, 2] -= arm * c2
+
+
+@formula(contract=True)
+def kick_spin(omega, torque, inertia, i, h, pred, predict):
+    """omega_i += h tau_i / I_i; with ``predict`` also pred_i = omega_i + h tau_i / I_i after
+    the kick (the predicted angular velocity). Returns I_i |omega_i|^2 (after)."""
+    s = h / inertia[i]
+    kin = 0.0
+    for a in range(omega.shape[1]):
+        w = omega[i, a] + s * torque[i, a]
+        omega[i, a] = w
+        if predict:
+            pred[i, a] = w + s * torque[i, a]
+        kin += inertia[i] * w * w
+    return kin
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
@@ -160,10 +203,6 @@ def frictional_forces(x, u, upred, rot, diam, nbr, image, count, shifts, rate, d
     cap = nbr.shape[1]
     width = history_stride(par, dim)  # the law's history_width, known at compile time
     xs = x.reshape(x.size)
-    us = u.reshape(u.size)
-    ups = upred.reshape(upred.size)
-    ws = omega.reshape(omega.size)
-    wps = omega_pred.reshape(omega_pred.size)
     fs = f.reshape(f.size)
     hs = hist.reshape(hist.size)
     table = shifts.reshape(shifts.size)
@@ -209,32 +248,18 @@ def frictional_forces(x, u, upred, rot, diam, nbr, image, count, shifts, rate, d
             overlap = sig - r
             for a in range(dim):
                 nvec[a] = dr[a] * inv_r
-            # lever arms to the middle of the overlap: a_i + a_j = r, so that the torques
-            # conserve the angular momentum (with d_i / 2 it would leak as delta n x F_t)
-            ai = 0.5 * (diam[i] - overlap)
-            aj = 0.5 * (diam[j] - overlap)
-            _surface_velocity(gh, us, ws, i, j, rate, dr, nvec, ai, aj, dim)
-            _surface_velocity(gp, ups, wps, i, j, rate, dr, nvec, ai, aj, dim)
+            ai, aj = lever_arms(diam[i], diam[j], overlap)
+            surface_velocity(gh, u, omega, i, j, rate, dr, nvec, ai, aj, dim)
+            surface_velocity(gp, upred, omega_pred, i, j, rate, dr, nvec, ai, aj, dim)
             f_el, lost, sliding, u_t = history_pair(par, nvec, overlap, gh, gp, hs, base, vt,
                                                     ft, fij, dt, dim)
             for a in range(dim):
                 fs[i * dim + a] += fij[a]
                 fs[j * dim + a] -= fij[a]
             # torques -a n x F_t on both
-            if dim == 2:
-                c = nvec[0] * ft[1] - nvec[1] * ft[0]
-                torque[i, 0] -= ai * c
-                torque[j, 0] -= aj * c
-            else:
-                c0 = nvec[1] * ft[2] - nvec[2] * ft[1]
-                c1 = nvec[2] * ft[0] - nvec[0] * ft[2]
-                c2 = nvec[0] * ft[1] - nvec[1] * ft[0]
-                torque[i, 0] -= ai * c0
-                torque[i, 1] -= ai * c1
-                torque[i, 2] -= ai * c2
-                torque[j, 0] -= aj * c0
-                torque[j, 1] -= aj * c1
-                torque[j, 2] -= aj * c2
+            c0, c1, c2 = normal_cross(nvec, ft, dim)
+            add_torque(torque, i, ai, c0, c1, c2, dim)
+            add_torque(torque, j, aj, c0, c1, c2, dim)
             dissipation += lost
             virial_xy += dr[0] * fij[1]
             virial_yx += dr[1] * fij[0]
@@ -262,15 +287,10 @@ def frictional_forces(x, u, upred, rot, diam, nbr, image, count, shifts, rate, d
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def kick_rotation(omega, torque, inertia, h, pred):
-    """omega += h tau / I; with pred (an array [N, R]) also pred = omega + h tau / I after
-    the kick (the predicted angular velocity). Returns sum_i I_i omega_i^2 (after)."""
+    """``kick_spin`` for every particle, predicting into pred where it has rows (an array
+    [N, R], or empty). Returns sum_i I_i |omega_i|^2 (after)."""
     kin = 0.0
+    predict = pred.shape[0] > 0
     for i in range(omega.shape[0]):
-        s = h / inertia[i]
-        for a in range(omega.shape[1]):
-            w = omega[i, a] + s * torque[i, a]
-            omega[i, a] = w
-            if pred.shape[0] > 0:
-                pred[i, a] = w + s * torque[i, a]
-            kin += inertia[i] * w * w
+        kin += kick_spin(omega, torque, inertia, i, h, pred, predict)
     return kin

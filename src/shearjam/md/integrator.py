@@ -428,6 +428,23 @@ def add_measurement(acc, kinetic, k0, virial, v0, contacts, epot, max_ratio, mas
 
 
 @formula
+def shear_power(rate, mass, kxy, virial_yx):
+    """The power of the shear, -gammadot V P_yx [energy / time], from the kinetic sum
+    u_y u_x (per unit mass, ``kxy``: the tensor is symmetric in its kinetic part) and the
+    pairs' sum y_ij F_ij,x (a frictional stress is not symmetric)."""
+    return -rate * (mass * kxy + virial_yx)
+
+
+@formula
+def add_friction_measurement(acc, first, sliding, contacts, omega_z, n):
+    """Add one measurement of the friction columns (FR_*, from column ``first``) to the open
+    record acc: the fraction of the ``contacts`` that slide (0 without contacts) and the
+    mean of the n angular velocities about z whose sum is ``omega_z``."""
+    acc[first + FR_SLIDING] += sliding / contacts if contacts > 0 else 0.0
+    acc[first + FR_OMEGA] += omega_z / n
+
+
+@formula
 def blow_up_status(temp, dissipation, max_ratio, t_max):
     """STATUS_OK, or the blow-up a measurement shows: a non-finite T or dissipation, an
     overlap beyond MAX_OVERLAP_RATIO of the contact distance, T above ``t_max``."""
@@ -677,7 +694,7 @@ def advance(particles, lists, rot, saved, par, flow, skins, sampling, nsteps, bo
                 kxy, u2 = _kick(u, f, kick_f, drag_f, kinetic, False, threads, dynamics, d)
             if rotations:
                 kick_rotation(omega, torque, inertia, h, no_pred)
-                extra = -rate * (mass * kxy + fmeas[FM_VIRIAL_YX])
+                extra = shear_power(rate, mass, kxy, fmeas[FM_VIRIAL_YX])
             else:
                 extra = zeta * u2
             add_every_step(acc, pair_measures[M_DISSIPATION], kxy,
@@ -689,12 +706,10 @@ def advance(particles, lists, rot, saved, par, flow, skins, sampling, nsteps, bo
                                    mass, volume, n, dynamics != DYN_OVERDAMPED, kinetic_slot,
                                    d)
             if rotations:
-                fr = OBS_P + d * d
-                acc[fr + FR_SLIDING] += fmeas[FM_SLIDING] / nc if nc > 0 else 0.0
                 wz = 0.0
                 for i in range(n):
                     wz += omega[i, omega.shape[1] - 1]
-                acc[fr + FR_OMEGA] += wz / n
+                add_friction_measurement(acc, OBS_P + d * d, fmeas[FM_SLIDING], nc, wz, n)
             if exclude_rattlers:  # the short list holds every contact
                 c, kept = _rattler_free(x, diam, pairs, shifts, contacts, d)
                 acc[OBS_ZNR] += 2.0 * c / kept if kept > 0 else 0.0

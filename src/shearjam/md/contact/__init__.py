@@ -18,7 +18,9 @@ A law module provides
   ``pair_history`` needs the contact's history and the rotations, ``release`` forgets the
   history of a contact that opened, and both run in the force loop of ``md.friction``,
   which allocates the history (``history_width`` wide), keeps it with the contact across
-  list rebuilds and saves it in checkpoints. Its numpy reference is of one step
+  list rebuilds and saves it in checkpoints; ``history_parity(dim)`` gives the sign of each
+  history value when the pair is seen from its other particle (the GPU's full rows hold
+  both copies). Its numpy reference is of one step
   (``hertz_mindlin.reference_step``).
 
 The force loops call the generic ``pair_force``, ``pair_energy``, ``history_pair`` and

@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from shearjam.md.contact import power_law
+from shearjam.md.contact.power_law import elastic_magnitude
 from shearjam.md.target import fmax, formula
 
 if TYPE_CHECKING:
@@ -46,6 +47,12 @@ def history_width(dim: int) -> int:
     """float64 values of history per pair: the tangential spring xi, D of them (the history
     arrays are [N, capacity, D])."""
     return dim
+
+
+def history_parity(dim: int) -> np.ndarray:
+    """[history_width]: the sign of each history value when the pair is seen from the other
+    particle (i <-> j): the spring turns with the normal, -1."""
+    return -np.ones(dim)
 
 
 class FrictionalParams(NamedTuple):
@@ -173,7 +180,7 @@ def pair_history(par, nvec, overlap, gh, gp, hs, base, vt, ft, fij, dt, dim):
     vt[D] is work space. Returns (k delta^Delta, dissipated power, sliding, U_t after the
     step) [force, energy / time, bool, energy].
     """
-    f_el = power_law.elastic_magnitude(par.k, par.expo, overlap)
+    f_el = elastic_magnitude(par.k, par.expo, overlap)
     gn, ghn, old2, new2, turn = spring_turn(hs, base, nvec, gp, gh, ft, dim)
     fn = fmax(f_el - par.eta * gn, 0.0 if par.clamp else -math.inf)
     lost = (f_el - fn) * gn

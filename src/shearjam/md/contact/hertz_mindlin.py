@@ -31,8 +31,9 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from shearjam.md.contact import frictional, power_law
+from shearjam.md.contact import frictional
 from shearjam.md.contact.frictional import spring_slide, spring_trial, spring_turn
+from shearjam.md.contact.power_law import elastic_magnitude
 from shearjam.md.target import fmax, formula
 
 if TYPE_CHECKING:
@@ -45,6 +46,12 @@ HERTZ = 1.5
 def history_width(dim: int) -> int:
     """float64 values of history per pair: the spring xi [D], then its stored energy U_t."""
     return dim + 1
+
+
+def history_parity(dim: int) -> np.ndarray:
+    """[history_width]: the sign of each history value when the pair is seen from the other
+    particle (i <-> j): -1 for the spring, +1 for its stored energy."""
+    return np.concatenate([-np.ones(dim), [1.0]])
 
 
 class HertzMindlinParams(NamedTuple):
@@ -93,7 +100,7 @@ def pair_history(par, nvec, overlap, gh, gp, hs, base, vt, ft, fij, dt, dim):
     """One contact: force on i from j into fij[D], its tangential part into ft[D]; the
     spring xi = hs[base : base + D] and its stored energy hs[base + D] updated in place.
     Arguments and returns as ``frictional.pair_history``."""
-    f_el = power_law.elastic_magnitude(par.k, par.expo, overlap)
+    f_el = elastic_magnitude(par.k, par.expo, overlap)
     gn, ghn, _old2, _new2, turn = spring_turn(hs, base, nvec, gp, gh, ft, dim)
     fn = fmax(f_el - par.eta * gn, 0.0 if par.clamp else -math.inf)
     lost = (f_el - fn) * gn

@@ -25,9 +25,9 @@ class CudaBackend:
     """
 
     name: ClassVar[str] = "cuda"
-    #: the contact laws the kernels implement (``md.cuda.laws``: laws without per-pair
-    #: history)
-    LAWS: ClassVar[tuple[str, ...]] = ("power_law",)
+    #: the contact laws the kernels implement (``md.cuda.laws.CUDA_LAWS``, which a test
+    #: checks against this list; this one is read without importing numba.cuda)
+    LAWS: ClassVar[tuple[str, ...]] = ("power_law", "frictional", "hertz_mindlin")
 
     def __init__(self) -> None:
         self.batch: Batch | None = None
@@ -66,8 +66,7 @@ class CudaBackend:
         law = getattr(cfg, "contact_law", "power_law")
         if law not in CudaBackend.LAWS:
             return (f"contact_law = {law!r} is not implemented by the cuda backend (it has: "
-                    f"{', '.join(CudaBackend.LAWS)}; laws with per-pair history are CPU "
-                    "only); use --backend cpu or auto")
+                    f"{', '.join(CudaBackend.LAWS)}); use --backend cpu or auto")
         if cfg.exclude_rattlers:
             return ("exclude_rattlers = true is not implemented by the cuda backend (the "
                     "rattler-free Z is computed on the CPU only); use --backend cpu or auto, "

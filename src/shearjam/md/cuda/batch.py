@@ -5,8 +5,9 @@ schedule), packs their particles one after the other into device arrays, and kee
 system's parameters and bookkeeping in its own rows (``kernels``: sysi, sysf, istate,
 fstate, acc, records). ``advance`` gives each system its own number of steps; a system that
 reaches its target (or blows up) goes inactive and the others go on. ``sync`` writes one
-system's arrays back into its EngineState in the CPU engine's layout (half lists included),
-so that checkpoints, results and the CPU backend read it as their own.
+system's arrays back into its EngineState in the CPU engine's layout (half lists, and the
+contact history of each pair once, included), so that checkpoints, results and the CPU
+backend read it as their own.
 
 No array travels to the host during the steps of an ``advance``: the host only enqueues the
 launches; it reads the small per-system table at the end, to see which systems finished,
@@ -25,7 +26,7 @@ from shearjam.config import EngineSettings, RunConfig
 from shearjam.errors import ConfigError
 from shearjam.md import integrator as itg
 from shearjam.md.cuda import cuda_module, lists
-from shearjam.md.cuda.laws import CUDA_LAWS
+from shearjam.md.cuda.laws import CUDA_LAWS, LAW_POWER, history_parity, law_code
 from shearjam.md.geometry import n_image_codes
 from shearjam.md.sllod import drag_factors, drift_factors, kick_factors
 from shearjam.md.state import EngineState
@@ -33,14 +34,12 @@ from shearjam.md.state import EngineState
 
 def check_supported(cfg: RunConfig) -> None:
     """Refuse, naming the option, what the cuda backend does not implement."""
-    from shearjam.md.contact import DEFAULT_LAW, law_for
+    from shearjam.md.contact import DEFAULT_LAW
 
     name = getattr(cfg, "contact_law", DEFAULT_LAW)
-    law = law_for(cfg)
-    if name not in CUDA_LAWS or law.history_width(cfg.dim) > 0:
+    if name not in CUDA_LAWS:
         raise ConfigError(f"contact_law = {name!r} is not implemented by the cuda backend "
-                          f"(it has: {', '.join(CUDA_LAWS)}; laws with per-pair history are "
-                          "CPU only); use --backend cpu")
+                          f"(it has: {', '.join(CUDA_LAWS)}); use --backend cpu")
     if cfg.exclude_rattlers:
         raise ConfigError("exclude_rattlers = true is not implemented by the cuda backend "
                           "(the rattler-free Z is computed on the CPU only); use "
@@ -54,16 +53,20 @@ def n_cells(cfg: RunConfig, settings: EngineSettings, box: float) -> int:
 
 def bytes_per_system(cfg: RunConfig, settings: EngineSettings, records: int) -> int:
     """Device memory of one system in a batch (an estimate with the initial list sizes)."""
+    from shearjam.md.contact import law_for
     from shearjam.md.cuda.kernels import n_parts
     from shearjam.md.neighbors import neighbor_capacity
 
     d, n = cfg.dim, cfg.n
     row = 2 * neighbor_capacity(d, cfg.number_density, max(cfg.diameters), settings.skin) + 8
     per_particle = 8 * (5 * d + 2 + n_parts(d)) + 4 + 2 * row * 5 + 8
+    width = law_for(cfg).history_width(d)
+    if width:  # spins, and the history with its saved copy and the saved rows
+        per_particle += 8 * (3 * 3 + 1) + row * (2 * 8 * width + 4) + 4
     box = cfg.box_length
     ncell = max(1, n_cells(cfg, settings, box)) ** d
     cells = ncell * 4 * (1 + _cell_capacity(n, ncell))
-    obs = itg.n_observables(d, bath=True)
+    obs = max(itg.n_observables(d, bath=True), itg.n_observables(d, rotations=d in (2, 3)))
     return n * per_particle + cells + 8 * records * (obs + 1) + 4096
 
 
@@ -83,7 +86,7 @@ class Batch:
 
     def __init__(self, states: Sequence[EngineState]):
         from shearjam.md.blowup import temperature_bound
-        from shearjam.md.contact import law_for
+        from shearjam.md.contact import DEFAULT_LAW, law_for
         from shearjam.md.cuda import kernels as K
 
         if not states:
@@ -101,7 +104,12 @@ class Batch:
         sizes = np.array([st.config.n for st in states], np.int64)
         self.starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
         self.n_total = int(sizes.sum())
-        self.nobs = itg.n_observables(d, bath=True)  # room for every system's columns
+        # room for every system's columns
+        self.nobs = max(itg.n_observables(d, bath=True), *(st.acc.shape[0] for st in states))
+        names = [getattr(st.config, "contact_law", DEFAULT_LAW) for st in states]
+        # history values per Verlet entry: the widest law's (0: no law keeps any)
+        self.width = max(law_for(st.config).history_width(d) for st in states)
+        spins = 3 if d == 3 else 1  # angular velocity components (D = 2: about z)
 
         sysi = np.zeros((nsys, K.N_SYSI), np.int64)
         sysf = np.zeros((nsys, K.N_SYSF))
@@ -113,6 +121,11 @@ class Batch:
         record_steps = np.zeros((nsys, max(nrec, 1)), np.int64)
         acc = np.zeros((nsys, self.nobs))
         rows, cols, codes, near_rows, near_cols, near_codes = [], [], [], [], [], []
+        histories = []
+        omega = np.zeros((self.n_total, spins))
+        omega_pred = np.zeros((self.n_total, spins))
+        torque = np.zeros((self.n_total, spins))
+        inertia = np.ones(self.n_total)
         for s, st in enumerate(states):
             cfg, eng = st.config, st.settings
             n, start = cfg.n, int(self.starts[s])
@@ -129,6 +142,14 @@ class Batch:
             sysi[s, K.S_NOBS] = st.acc.shape[0]
             sysi[s, K.S_NREC] = st.records.shape[0]
             sysi[s, K.S_KINETIC_SLOT] = st.kinetic_slot
+            sysi[s, K.S_LAW] = law_code(names[s])
+            rotating = sysi[s, K.S_LAW] != LAW_POWER
+            if rotating:
+                sysi[s, K.S_SLIDE_DASHPOT] = bool(par.slide_dashpot)
+                sysf[s, [K.G_KT, K.G_ETA_T, K.G_MU]] = par.kt, par.eta_t, par.mu
+                own = slice(start, start + n)
+                omega[own], omega_pred[own], torque[own] = st.omega, st.omega_pred, st.torque
+                inertia[own] = st.inertia()
             volume = 1.0
             for _ in range(d):  # box**D as the CPU kernel multiplies it
                 volume *= st.box
@@ -155,12 +176,21 @@ class Batch:
             listed = np.arange(st.outer_nbr.shape[1])[None, :] < st.outer_count[:, None]
             i = np.repeat(np.arange(n), st.outer_count)  # (row-major: the same order)
             j, img = st.outer_nbr[listed], st.outer_image[listed]
-            for out, pairs in (((rows, cols, codes), (i, j, img)),
-                               ((near_rows, near_cols, near_codes), st.pairs())):
-                r, c, k = lists.to_full(*(np.asarray(a) for a in pairs), d)
-                out[0].append(r + start)
-                out[1].append(c + start)
-                out[2].append(k)
+            kept = np.zeros((i.size, self.width))
+            parity = np.ones(self.width)
+            if rotating:
+                w = st.history.shape[2]
+                kept[:, :w] = st.history[listed]
+                parity[:w] = history_parity(names[s], d)
+            r, c, k, h = lists.to_full(i, j, img, d, kept, parity)
+            rows.append(r + start)
+            cols.append(c + start)
+            codes.append(k)
+            histories.append(h)
+            r, c, k, _ = lists.to_full(*(np.asarray(a) for a in st.pairs()), d)
+            near_rows.append(r + start)
+            near_cols.append(c + start)
+            near_codes.append(k)
         full_rows = np.concatenate(rows)
         capacity = int(np.bincount(full_rows, minlength=self.n_total).max(initial=0) * 1.5) + 8
         self.capacity = capacity
@@ -189,16 +219,45 @@ class Batch:
         self.shifts = cuda.device_array((nsys, n_image_codes(d), d))
         self.cell_count = cuda.to_device(np.zeros(max(cell_base, 1), np.int32))
         self.cell_members = cuda.device_array((max(cell_base, 1), cell_room), np.int32)
+        self.omega = cuda.to_device(omega)
+        self.omega_pred = cuda.to_device(omega_pred)
+        self.torque = cuda.to_device(torque)
+        self.inertia = cuda.to_device(inertia)
+        self.u_half = cuda.device_array((self.n_total, d))
+        self.omega_half = cuda.device_array((self.n_total, spins))
         self._lists = {}
-        for key, parts in (("verlet", (full_rows, np.concatenate(cols), np.concatenate(codes))),
-                           ("near", (np.concatenate(near_rows), np.concatenate(near_cols),
-                                     np.concatenate(near_codes)))):
-            nbr, image, count = lists.pack_rows(self.n_total, *parts, capacity)
-            self._lists[key] = [cuda.to_device(nbr), cuda.to_device(image),
-                                cuda.to_device(count)]
+        nbr, image, count, hist = lists.pack_rows(self.n_total, full_rows, np.concatenate(cols),
+                                                  np.concatenate(codes), capacity,
+                                                  np.concatenate(histories))
+        self._lists["verlet"] = [cuda.to_device(nbr), cuda.to_device(image),
+                                 cuda.to_device(count)]
+        nbr, image, count, _ = lists.pack_rows(self.n_total, np.concatenate(near_rows),
+                                               np.concatenate(near_cols),
+                                               np.concatenate(near_codes), capacity)
+        self._lists["near"] = [cuda.to_device(nbr), cuda.to_device(image),
+                               cuda.to_device(count)]
+        self._history_arrays(hist)
         self.nchunks = len(chunk_lo)
         self.nsys = nsys
         self._plan()
+
+    def _history_arrays(self, hist: np.ndarray, saved: tuple | None = None) -> None:
+        """The device history (flat: entry m of row i at (i capacity + m) width) from hist
+        [N_total, capacity, width], and the saved rows and history of ``kernels.save_verlet``
+        (``saved``: host nbr, count, history to keep, else empty); one-element stand-ins
+        when no system keeps a history."""
+        cuda = self.cuda
+        if not self.width:
+            self.hist = cuda.device_array(1)
+            self.saved = [cuda.device_array((1, 1), np.int32), cuda.device_array(1, np.int32),
+                          cuda.device_array(1)]
+            return
+        self.hist = cuda.to_device(hist.reshape(-1))
+        if saved is None:
+            saved = (np.zeros((self.n_total, self.capacity), np.int32),
+                     np.zeros(self.n_total, np.int32), np.zeros(hist.shape))
+        self.saved = [cuda.to_device(saved[0]), cuda.to_device(saved[1]),
+                      cuda.to_device(saved[2].reshape(-1))]
 
     def _plan(self) -> None:
         """The launches of one step, configured once (again after the arrays grow)."""
@@ -207,23 +266,29 @@ class Batch:
         n, c, s = self.n_total, self.nchunks, self.nsys
         vnbr, vimg, vcount = self._lists["verlet"]
         nnbr, nimg, ncount = self._lists["near"]
+        spins = (self.omega, self.omega_pred, self.torque, self.inertia, self.u_half,
+                 self.omega_half)
+        history = (self.hist, *self.saved, self.width)
         self._launches = [
             (K.launch(K.drift, n), (self.x, self.u, self.f, self.upred, self.x_ref, self.d2,
-                                    self.sys_of, self.sysi, self.sysf, self.istate)),
+                                    self.sys_of, self.sysi, self.sysf, self.istate, *spins)),
             (K.launch(K.chunk_max, c), (self.d2, self.chunk_lo, self.chunk_hi, self.chunk_d2)),
             (K.launch(K.decide, s), (self.sysi, self.sysf, self.istate, self.fstate,
                                      self.chunk_d2, self.shifts, self.cell_count)),
+            (K.launch(K.save_verlet, n), (self.sys_of, self.sysi, vnbr, vcount, *history)),
             (K.launch(lists.bin_particles, n), (self.x, self.sys_of, self.sysi, self.sysf,
                                                 self.cell_count, self.cell_members)),
             (K.launch(lists.build_verlet, n), (self.x, self.diam, self.sys_of, self.sysi,
                                                self.sysf, self.cell_count, self.cell_members,
                                                vnbr, vimg, vcount)),
+            (K.launch(K.carry_history, n), (self.sys_of, self.sysi, vnbr, vcount, *history)),
             (K.launch(lists.build_near, n), (self.x, self.x_ref, self.diam, self.sys_of,
                                              self.sysi, self.sysf, self.shifts, vnbr, vimg,
                                              vcount, nnbr, nimg, ncount)),
             (K.launch(K.forces, n), (self.x, self.u, self.f, self.upred, self.diam,
                                      self.sys_of, self.sysi, self.sysf, self.shifts, nnbr,
-                                     nimg, ncount, self.part)),
+                                     nimg, ncount, vnbr, vimg, vcount, *spins, self.hist,
+                                     self.width, self.part)),
             (K.launch(K.chunk_sum, c), (self.part, self.chunk_lo, self.chunk_hi,
                                         self.chunk_sys, self.sysi, self.chunk_part)),
             (K.launch(K.finish, s), (self.sysi, self.sysf, self.istate, self.acc, self.records,
@@ -272,14 +337,7 @@ class Batch:
         cuda = self.cuda
         need = int(sysi[overflowed, K.S_NEED_CAP].max())
         if need > self.capacity:
-            self.capacity = int(need * 1.5) + 8
-            for key in ("verlet", "near"):
-                old = self._lists[key]
-                for q in (0, 1):
-                    host = old[q].copy_to_host()
-                    grown = np.zeros((host.shape[0], self.capacity), host.dtype)
-                    grown[:, :host.shape[1]] = host
-                    old[q] = cuda.to_device(grown)
+            self._grow_rows(int(need * 1.5) + 8)
         need_cell = int(sysi[overflowed, K.S_NEED_CELL].max())
         if need_cell > self.cell_members.shape[1]:
             self.cell_members = cuda.device_array((self.cell_members.shape[0],
@@ -291,12 +349,39 @@ class Batch:
         sysi[overflowed, K.S_OVERFLOW] = 0
         self.sysi.copy_to_device(sysi)
 
+    def _grow_rows(self, capacity: int) -> None:
+        """List rows (and the history and its saved copy, entry by entry) of ``capacity``
+        entries, their contents kept (the entries past it dropped: for tests)."""
+        cuda = self.cuda
+
+        def resized(host: np.ndarray) -> np.ndarray:
+            """host [N_total, capacity now, ...] cut or padded to ``capacity``."""
+            out = np.zeros((host.shape[0], capacity, *host.shape[2:]), host.dtype)
+            keep = min(capacity, host.shape[1])
+            out[:, :keep] = host[:, :keep]
+            return out
+
+        for key in ("verlet", "near"):
+            rows = self._lists[key]
+            for q in (0, 1):
+                rows[q] = cuda.to_device(resized(rows[q].copy_to_host()))
+        old = (self.n_total, self.capacity, self.width)
+        self.capacity = capacity
+        if self.width:
+            self._history_arrays(resized(self.hist.copy_to_host().reshape(old)),
+                                 (resized(self.saved[0].copy_to_host()),
+                                  self.saved[1].copy_to_host(),
+                                  resized(self.saved[2].copy_to_host().reshape(old))))
+
     # -- back to the host -------------------------------------------------------------------
     def sync(self, systems: Sequence[int] | None = None) -> None:
         """Write systems (default: all) back into their EngineStates, in the CPU layout."""
         host = {name: getattr(self, name).copy_to_host()
                 for name in ("x", "u", "f", "upred", "x_ref", "istate", "fstate", "acc",
-                             "records", "record_steps")}
+                             "records", "record_steps", "omega", "omega_pred", "torque",
+                             "hist")}
+        if self.width:
+            host["hist"] = host["hist"].reshape(self.n_total, self.capacity, self.width)
         for key in ("verlet", "near"):
             for q, arr in enumerate(self._lists[key]):
                 host[f"{key}{q}"] = arr.copy_to_host()
@@ -314,8 +399,10 @@ class Batch:
         st.acc[:] = host["acc"][s, :st.acc.shape[0]]
         st.records[:] = host["records"][s, :st.records.shape[0], :st.acc.shape[0]]
         st.record_steps[:] = host["record_steps"][s, :st.records.shape[0]]
-        i, j, code = lists.to_half(host["verlet0"][part], host["verlet1"][part],
-                                   host["verlet2"][part], start)
+        rotating = st.frictional
+        i, j, code, kept = lists.to_half(host["verlet0"][part], host["verlet1"][part],
+                                         host["verlet2"][part], start,
+                                         host["hist"][part] if rotating else None)
         count = np.bincount(i, minlength=n).astype(np.int32)
         width = max(st.outer_nbr.shape[1], int(count.max(initial=0)))
         if width > st.outer_nbr.shape[1]:
@@ -325,8 +412,14 @@ class Batch:
         st.outer_nbr[i, slot] = j
         st.outer_image[i, slot] = code
         st.outer_count[:] = count
-        pi, pj, pcode = lists.to_half(host["near0"][part], host["near1"][part],
-                                      host["near2"][part], start)
+        if rotating:
+            for name in ("omega", "omega_pred", "torque"):
+                getattr(st, name)[:] = host[name][part]
+            w = st.history.shape[2]
+            st.history = np.zeros((n, width, w))
+            st.history[i, slot] = kept[:, :w]
+        pi, pj, pcode, _ = lists.to_half(host["near0"][part], host["near1"][part],
+                                         host["near2"][part], start)
         room = max(st.pair_i.size, i.size)  # the CPU's rebuilds need room for every pair
         if room > st.pair_i.size:
             st.pair_i = np.empty(room, st.pair_i.dtype)

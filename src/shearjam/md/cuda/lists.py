@@ -224,21 +224,26 @@ def inverse_codes(dim: int) -> np.ndarray:
 
 
 def to_full(i: np.ndarray, j: np.ndarray, code: np.ndarray, dim: int,
-            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            values: np.ndarray | None = None, parity: np.ndarray | None = None,
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """Full rows from the pairs i < j [P] (image codes [P]): (row of each entry [2P],
-    neighbour [2P], code [2P]) sorted by row, then neighbour."""
+    neighbour [2P], code [2P], values [2P, W]) sorted by row, then neighbour. ``values``
+    [P, W] (a contact history) go with their pairs, times ``parity`` [W] in the entries
+    seen from j (the law's ``history_parity``); without them the fourth is None."""
     inv = inverse_codes(dim)
     rows = np.concatenate([i, j]).astype(np.int64)
     cols = np.concatenate([j, i]).astype(np.int64)
     codes = np.concatenate([code, inv[code]]).astype(np.uint8)
     order = np.lexsort((cols, rows))
-    return rows[order], cols[order], codes[order]
+    full = None if values is None else np.concatenate([values, values * parity])[order]
+    return rows[order], cols[order], codes[order], full
 
 
 def pack_rows(n: int, rows: np.ndarray, cols: np.ndarray, codes: np.ndarray, capacity: int,
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              values: np.ndarray | None = None,
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """Entries sorted by row into (nbr [N, capacity] int32, image [N, capacity] uint8,
-    count [N] int32)."""
+    count [N] int32, values [N, capacity, W] of the entries' ``values`` [E, W], or None)."""
     count = np.bincount(rows, minlength=n).astype(np.int32)
     starts = np.concatenate([[0], np.cumsum(count)[:-1]])
     slot = np.arange(rows.size) - starts[rows]
@@ -246,17 +251,24 @@ def pack_rows(n: int, rows: np.ndarray, cols: np.ndarray, codes: np.ndarray, cap
     image = np.zeros((n, capacity), np.uint8)
     nbr[rows, slot] = cols
     image[rows, slot] = codes
-    return nbr, image, count
+    packed = None
+    if values is not None:
+        packed = np.zeros((n, capacity, values.shape[1]))
+        packed[rows, slot] = values
+    return nbr, image, count, packed
 
 
 def to_half(nbr: np.ndarray, image: np.ndarray, count: np.ndarray, first: int,
-            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            values: np.ndarray | None = None,
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """The pairs i < j of full rows (nbr holding global indices, ``first`` the system's
-    first particle): (i, j, code) [P] in row order, local indices."""
+    first particle): (i, j, code) [P] in row order, local indices, and the rows' ``values``
+    [N, capacity, W] of those entries [P, W] (None without)."""
     n, capacity = nbr.shape
     valid = np.arange(capacity)[None, :] < count[:, None]
     rows = np.broadcast_to(np.arange(n)[:, None], nbr.shape)[valid]
     cols = nbr[valid].astype(np.int64) - first
     codes = image[valid]
     upper = cols > rows
-    return rows[upper], cols[upper], codes[upper]
+    kept = None if values is None else values[valid][upper]
+    return rows[upper], cols[upper], codes[upper], kept

@@ -40,7 +40,9 @@ _DEVICE_PRIMITIVES = ((target.fma, fma), (target.floor, floor), (target.fmax, fm
 def on_device(cpu_formula: Callable) -> Callable:
     """The CUDA device function of a formula: its Python source with every global that
     names another formula or a target primitive rebound to the device version, compiled by
-    ``numba.cuda.jit(device=True)`` (numba's simulator under NUMBA_ENABLE_CUDASIM=1)."""
+    ``numba.cuda.jit(device=True)`` (numba's simulator under NUMBA_ENABLE_CUDASIM=1).
+    A formula that reaches another through a module attribute (``power_law.force``) is
+    refused: only names can be rebound."""
     if not target.is_formula(cpu_formula):
         raise TypeError(f"{cpu_formula!r} is not a @formula")
     source = cpu_formula.py_func
@@ -49,6 +51,11 @@ def on_device(cpu_formula: Callable) -> Callable:
         value = names.get(name)
         if value is None:
             continue
+        if isinstance(value, types.ModuleType) and value is not math:
+            # (module.f would reach the CPU dispatcher, which a GPU kernel cannot call; the
+            # simulator would run it anyway and hide the fault)
+            raise TypeError(f"formula {source.__qualname__} uses {name}.<attribute>; a "
+                            "formula imports the formulas it calls by name")
         device = next((d for c, d in _DEVICE_PRIMITIVES if c is value), None)
         if device is not None:
             names[name] = device
