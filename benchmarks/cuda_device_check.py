@@ -9,9 +9,10 @@ few hundred steps (chaos), so the check is statistical: for T, S, P and Z the re
 of the two backends must agree within 4 standard errors of their difference, and the energy
 balance of every run must hold to 2 %.
 
-resume: 2D N = 4000 on the GPU, 2000 steps in one go against 1000 steps, a checkpoint written
-and read, and 1000 more: the two must end bit for bit the same (positions, velocities,
-forces, records).
+resume: 2D N = 4000 on the GPU, frictionless and frictional, 2000 steps in one go against
+1000 steps, a checkpoint written and read, and 1000 more: the two must end bit for bit the
+same (positions, velocities, forces, records, bookkeeping, and with friction the spins,
+torques and springs).
 """
 
 from __future__ import annotations
@@ -70,27 +71,33 @@ def stats(seeds: int, strain: float) -> dict:
     return out
 
 
-def resume() -> dict:
+def resume(n: int = 4000, steps: int = 2000) -> dict:
     from shearjam.md import checkpoint
     from shearjam.md.engine import initial_state, run_state
 
-    cfg = RunConfig(dim=2, n=4000, phi=0.843, rate=1e-3, equil_strain=0.0, strain=0.2)
-    settings = EngineSettings(backend="cuda")
-    whole = initial_state(cfg, settings)
-    cut = copy.deepcopy(whole)
-    run_state(whole, stop_after_steps=2000)
-    run_state(cut, stop_after_steps=1000)
-    with tempfile.TemporaryDirectory() as tmp:
-        cut.backend.sync(cut)
-        checkpoint.write(cut, tmp)
-        resumed = checkpoint.load(tmp, cfg, settings)
-    run_state(resumed, stop_after_steps=1000)
-    for st in (whole, resumed):
-        st.backend.sync(st)
-    same = {name: bool(np.array_equal(getattr(whole, name), getattr(resumed, name),
-                                      equal_nan=True))
-            for name in ("x", "u", "f", "acc", "records", "istate")}
-    return {"ok": all(same.values()), "identical": same, "step": resumed.step}
+    out: dict = {"ok": True}
+    for law, extra in (("power_law", {}), ("frictional", {"mu": 0.5})):
+        cfg = RunConfig(dim=2, n=n, phi=0.843, rate=1e-3, equil_strain=0.0, strain=0.2,
+                        contact_law=law, **extra)
+        settings = EngineSettings(backend="cuda")
+        whole = initial_state(cfg, settings)
+        cut = copy.deepcopy(whole)
+        run_state(whole, stop_after_steps=steps)
+        run_state(cut, stop_after_steps=steps // 2)
+        with tempfile.TemporaryDirectory() as tmp:
+            cut.backend.sync(cut)
+            checkpoint.write(cut, tmp)
+            resumed = checkpoint.load(tmp, cfg, settings)
+        run_state(resumed, stop_after_steps=steps - steps // 2)
+        for st in (whole, resumed):
+            st.backend.sync(st)
+        same = {name: bool(np.array_equal(getattr(whole, name), getattr(resumed, name),
+                                          equal_nan=True))
+                for name in ("x", "u", "f", "acc", "records", "istate",
+                             *(("omega", "torque", "history") if whole.frictional else ()))}
+        out[law] = {"identical": same, "step": resumed.step}
+        out["ok"] &= all(same.values())
+    return out
 
 
 def main() -> None:

@@ -7,7 +7,8 @@
 #            suite (tests/test_backends.py), whose fixture now includes cuda;
 # 2. stats:  CPU vs GPU averages at one 2D and one 3D point near phi_J, 4 replicas each
 #            (benchmarks/cuda_device_check.py stats);
-# 3. resume: a GPU run cut by a checkpoint ends bit for bit as the uninterrupted one;
+# 3. resume: a GPU run cut by a checkpoint ends bit for bit as the uninterrupted one
+#            (frictionless and frictional);
 # 4. bench:  benchmarks/bench_cuda.py (2D and 3D N = 4000 in batches of 1, 16, 64, 256; one
 #            2D system of N = 256k; the CPU backend on 1 and 16 threads; the estimate for the
 #            2D part of examples/paper.toml).
