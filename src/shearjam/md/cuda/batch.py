@@ -61,8 +61,8 @@ def bytes_per_system(cfg: RunConfig, settings: EngineSettings, records: int) -> 
     row = 2 * neighbor_capacity(d, cfg.number_density, max(cfg.diameters), settings.skin) + 8
     per_particle = 8 * (5 * d + 2 + n_parts(d)) + 4 + 2 * row * 5 + 8
     width = law_for(cfg).history_width(d)
-    if width:  # spins, and the history with its saved copy and the saved rows
-        per_particle += 8 * (3 * 3 + 1) + row * (2 * 8 * width + 4) + 4
+    if width:  # spins (4 arrays), inertia, half-step u; the history, its saved copy and rows
+        per_particle += 8 * (4 * 3 + 1 + d) + row * (2 * 8 * width + 4) + 4
     box = cfg.box_length
     ncell = max(1, n_cells(cfg, settings, box)) ** d
     cells = ncell * 4 * (1 + _cell_capacity(n, ncell))
@@ -219,12 +219,15 @@ class Batch:
         self.shifts = cuda.device_array((nsys, n_image_codes(d), d))
         self.cell_count = cuda.to_device(np.zeros(max(cell_base, 1), np.int32))
         self.cell_members = cuda.device_array((max(cell_base, 1), cell_room), np.int32)
+        if not self.width:  # no system rotates: one-element stand-ins the kernels skip
+            omega = omega_pred = torque = np.zeros((1, 1))
+            inertia = np.ones(1)
         self.omega = cuda.to_device(omega)
         self.omega_pred = cuda.to_device(omega_pred)
         self.torque = cuda.to_device(torque)
         self.inertia = cuda.to_device(inertia)
-        self.u_half = cuda.device_array((self.n_total, d))
-        self.omega_half = cuda.device_array((self.n_total, spins))
+        self.u_half = cuda.device_array((self.n_total if self.width else 1, d))
+        self.omega_half = cuda.device_array(omega.shape)
         self._lists = {}
         nbr, image, count, hist = lists.pack_rows(self.n_total, full_rows, np.concatenate(cols),
                                                   np.concatenate(codes), capacity,
