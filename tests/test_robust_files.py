@@ -118,6 +118,16 @@ def fake_store(path: Path, k: int = 3) -> Store:
     return store
 
 
+def test_a_summary_that_lost_its_own_checksum_key_is_damaged(tmp_path):
+    """A bit flip in the key "summary_sha256" must not pass the point off as one stored
+    before checksums were kept (hypothesis found this: flip of bit 1 at 15/16 of the file)."""
+    store = fake_store(tmp_path / "s", 1)
+    pid = point_id(configs(1)[0])
+    path = store.point_dir(pid) / "summary.json"
+    path.write_text(path.read_text().replace('"summary_sha256"', '"summary_sha254"'))
+    assert "summary_sha256" in store.check_points()[pid]
+
+
 def test_points_carry_checksums(tmp_path):
     store = fake_store(tmp_path / "s", 1)
     pid = point_id(configs(1)[0])

@@ -611,6 +611,10 @@ def _summary_problem(pid: str, data: Any) -> str | None:
                 or not math.isfinite(value):
             return f"{key} = {value!r} is not a number"
     digest = data.get("summary_sha256")
+    if digest is None and "files_sha256" in data:
+        # (both are written together since checksums were kept: a summary with the one and
+        # not the other had its own checksum's key damaged, not a point from before them)
+        return "its content checksum (summary_sha256) is missing"
     if digest is not None and digest != summary_digest(data):
         return "its content changed since the point was stored (sha256 differs)"
     return None
